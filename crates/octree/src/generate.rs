@@ -1,0 +1,1 @@
+//! Synthetic volumes, streamed slice by slice.

@@ -1,0 +1,99 @@
+//! Input readers: headerless raw, NRRD and NIfTI-1, each a stream of z-slices.
+//!
+//! Every reader streams: it holds at most one slice (plus decoder state) in memory, so
+//! inputs far larger than RAM can be preprocessed. Samples come out as little-endian bytes
+//! of the input's own dtype; f32 inputs are checked for NaN and infinity as they stream.
+
+use crate::{DType, Endian, Error, Result};
+use std::path::{Path, PathBuf};
+
+/// What a reader knows about a volume before reading a sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VolumeInfo {
+    /// The file the samples come from (for messages).
+    pub path: PathBuf,
+    /// Vertices per axis, x fastest.
+    pub dims: [usize; 3],
+    /// Sample type.
+    pub dtype: DType,
+    /// World distance between neighbouring vertices per axis.
+    pub spacing: [f64; 3],
+}
+
+impl VolumeInfo {
+    /// Checks that every axis has at least 2 samples (a cell) and that the sample count fits.
+    pub fn check_dims(&self) -> Result<()> {
+        let [x, y, z] = self.dims;
+        if self.dims.iter().any(|&d| d < 2) {
+            return Err(Error::new(
+                &self.path,
+                format!("dims {x}x{y}x{z}: every axis needs at least 2 samples"),
+            ));
+        }
+        let n = x
+            .checked_mul(y)
+            .and_then(|v| v.checked_mul(z))
+            .and_then(|v| v.checked_mul(self.dtype.size()));
+        if n.is_none() || n.is_some_and(|n| n > i64::MAX as usize) {
+            return Err(Error::new(&self.path, format!("dims {x}x{y}x{z}: sample count overflows")));
+        }
+        if self.spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+            return Err(Error::new(
+                &self.path,
+                format!("spacing {:?}: every spacing must be finite and positive", self.spacing),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Bytes in one z-slice.
+    pub fn slice_bytes(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dtype.size()
+    }
+}
+
+/// A volume read slice by slice, front (z = 0) to back.
+pub trait SliceSource: Send {
+    /// Dims, dtype and spacing.
+    fn info(&self) -> &VolumeInfo;
+
+    /// Reads the next z-slice into `buf` (exactly [`VolumeInfo::slice_bytes`] bytes) as
+    /// little-endian samples. Errors name the file and, for bad f32 data, the first bad sample.
+    fn read_slice(&mut self, buf: &mut [u8]) -> Result<()>;
+}
+
+/// Options for inputs whose file does not say everything (raw) or to override a header.
+#[derive(Debug, Clone, Default)]
+pub struct InputOptions {
+    /// `--dims X,Y,Z` (required for raw).
+    pub dims: Option<[usize; 3]>,
+    /// `--dtype T` (required for raw).
+    pub dtype: Option<DType>,
+    /// `--endian` (raw only; default little).
+    pub endian: Endian,
+    /// `--spacing SX,SY,SZ` (overrides a header's spacing).
+    pub spacing: Option<[f64; 3]>,
+}
+
+/// Opens `path` by its extension: `.raw` (or anything else with `--dims`), `.nrrd`/`.nhdr`,
+/// `.nii`/`.nii.gz`.
+pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
+    let _ = (path, opts);
+    Err(Error::new(path, "input readers are not built yet"))
+}
+
+/// Checks a slice of little-endian f32 samples for NaN or infinity; `z` and the dims place
+/// the first bad one in the error.
+pub fn check_finite_f32(path: &Path, dims: [usize; 3], z: usize, buf: &[u8]) -> Result<()> {
+    for (n, c) in buf.chunks_exact(4).enumerate() {
+        let v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        if !v.is_finite() {
+            let (i, j) = (n % dims[0], n / dims[0]);
+            return Err(Error::new(
+                path,
+                format!("sample ({i}, {j}, {z}) is {v}: f32 data must be finite"),
+            ));
+        }
+    }
+    Ok(())
+}

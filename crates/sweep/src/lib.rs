@@ -1,0 +1,15 @@
+//! The RZSweep renderer of przsweep: a sweep-plane cell-projection renderer for regular grids.
+//!
+//! A plane parallel to the image sweeps each leaf in increasing depth ([`sweep`]); at every
+//! vertex event the faces first reached are projected ([`raster`]) into per-pixel intersection
+//! lists ([`lists`]), and segments between consecutive crossings are integrated by one of the
+//! [`integrate`] methods and composited front to back. [`render`] walks the leaves of a
+//! [`przsweep_octree::bricks::BrickSource`] in visibility order over tiles in parallel.
+//! [`camera`], [`transfer`] and [`scene`] fix what an image means (SPEC.md sections 2, 3, 6);
+//! [`reference`] is the slow, independent ray marcher the renderer is measured against.
+
+pub mod camera;
+pub mod integrate;
+pub mod reference;
+pub mod scene;
+pub mod transfer;
