@@ -4,6 +4,17 @@
 //! inputs far larger than RAM can be preprocessed. Samples come out as little-endian bytes
 //! of the input's own dtype; f32 inputs are checked for NaN and infinity as they stream.
 
+pub mod nifti;
+pub mod nrrd;
+pub mod nrrd_header;
+pub mod raw;
+mod stream;
+
+pub use nifti::{open_nifti, parse_nifti_header, NiftiVolumeHeader};
+pub use nrrd::{open_nrrd, read_nrrd_header_bytes};
+pub use nrrd_header::{parse_nrrd_header, NrrdDataFiles, NrrdHeader};
+pub use raw::open_raw;
+
 use crate::{DType, Endian, Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -35,12 +46,18 @@ impl VolumeInfo {
             .and_then(|v| v.checked_mul(z))
             .and_then(|v| v.checked_mul(self.dtype.size()));
         if n.is_none() || n.is_some_and(|n| n > i64::MAX as usize) {
-            return Err(Error::new(&self.path, format!("dims {x}x{y}x{z}: sample count overflows")));
+            return Err(Error::new(
+                &self.path,
+                format!("dims {x}x{y}x{z}: sample count overflows"),
+            ));
         }
         if self.spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
             return Err(Error::new(
                 &self.path,
-                format!("spacing {:?}: every spacing must be finite and positive", self.spacing),
+                format!(
+                    "spacing {:?}: every spacing must be finite and positive",
+                    self.spacing
+                ),
             ));
         }
         Ok(())
@@ -75,11 +92,68 @@ pub struct InputOptions {
     pub spacing: Option<[f64; 3]>,
 }
 
-/// Opens `path` by its extension: `.raw` (or anything else with `--dims`), `.nrrd`/`.nhdr`,
-/// `.nii`/`.nii.gz`.
+/// The input formats [`open`] tells apart by file name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputFormat {
+    /// Headerless samples (`.raw` or any unknown extension).
+    Raw,
+    /// NRRD, attached (`.nrrd`) or detached (`.nhdr`).
+    Nrrd,
+    /// NIfTI-1, plain (`.nii`) or gzip (`.nii.gz`).
+    Nifti,
+}
+
+impl InputFormat {
+    /// The format a file name's extension says (case-insensitive).
+    pub fn of(path: &Path) -> InputFormat {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
+        if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
+            InputFormat::Nrrd
+        } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
+            InputFormat::Nifti
+        } else {
+            InputFormat::Raw
+        }
+    }
+}
+
+/// Opens `path` by its extension: `.nrrd`/`.nhdr`, `.nii`/`.nii.gz`, else headerless raw
+/// (which needs `--dims` and `--dtype`). `opts.spacing` overrides a header's spacing; for a
+/// header format, `opts.dims` and `opts.dtype`, when given, must agree with the header.
 pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
-    let _ = (path, opts);
-    Err(Error::new(path, "input readers are not built yet"))
+    let source = match InputFormat::of(path) {
+        InputFormat::Nrrd => open_nrrd(path, opts)?,
+        InputFormat::Nifti => open_nifti(path, opts)?,
+        InputFormat::Raw => open_raw(path, opts)?,
+    };
+    source.info().check_dims()?;
+    Ok(source)
+}
+
+/// Refuses `--dims` or `--dtype` that disagree with what a header says.
+fn check_header_agrees(opts: &InputOptions, info: &VolumeInfo) -> Result<()> {
+    if let Some(dims) = opts.dims.filter(|d| *d != info.dims) {
+        return Err(Error::new(
+            &info.path,
+            format!(
+                "--dims {dims:?} disagrees with the header's dims {:?}",
+                info.dims
+            ),
+        ));
+    }
+    if let Some(dtype) = opts.dtype.filter(|d| *d != info.dtype) {
+        return Err(Error::new(
+            &info.path,
+            format!(
+                "--dtype {dtype} disagrees with the header's type {}",
+                info.dtype
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Checks a slice of little-endian f32 samples for NaN or infinity; `z` and the dims place
@@ -97,3 +171,6 @@ pub fn check_finite_f32(path: &Path, dims: [usize; 3], z: usize, buf: &[u8]) -> 
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests;

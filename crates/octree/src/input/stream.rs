@@ -1,0 +1,246 @@
+//! The one streaming engine behind every reader: a volume's samples stored as a run of
+//! equally sized data files ("segments"), each raw or gzip-compressed, read slice by slice.
+
+use super::{check_finite_f32, SliceSource, VolumeInfo};
+use crate::{DType, Endian, Error, Result};
+use flate2::read::MultiGzDecoder;
+use std::fs::File;
+use std::io::{self, BufRead, BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+/// Where the samples sit inside each data file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct SegmentLayout {
+    /// File offset where the encoded data begins (the end of an attached header, else 0).
+    pub start: u64,
+    /// Lines skipped in the file before decoding (NRRD `line skip`).
+    pub line_skip: usize,
+    /// Bytes skipped after decoding (NRRD `byte skip`, NIfTI `vox_offset`).
+    pub byte_skip: u64,
+    /// Whether the data is gzip-compressed (every member is read, as `gzip -d` does).
+    pub gzip: bool,
+    /// Sample bytes each file holds.
+    pub len: u64,
+}
+
+/// Gives the path of data file number `index`.
+pub(crate) type SegmentNamer = Box<dyn Fn(usize) -> PathBuf + Send>;
+
+/// The data file being read and the sample bytes left in it.
+struct OpenSegment {
+    path: PathBuf,
+    reader: Box<dyn Read + Send>,
+    remaining: u64,
+    gzip: bool,
+}
+
+/// A [`SliceSource`] over `count` data files laid out as `layout` says.
+pub(crate) struct SegmentStream {
+    info: VolumeInfo,
+    endian: Endian,
+    layout: SegmentLayout,
+    count: usize,
+    name_of: SegmentNamer,
+    current: Option<OpenSegment>,
+    next_segment: usize,
+    next_z: usize,
+}
+
+impl SegmentStream {
+    /// Makes a stream after checking that every data file exists and, for raw data without a
+    /// line skip, is long enough. `info.check_dims()` must have passed.
+    pub fn new(
+        info: VolumeInfo,
+        endian: Endian,
+        layout: SegmentLayout,
+        count: usize,
+        name_of: SegmentNamer,
+    ) -> Result<SegmentStream> {
+        let total = info.slice_bytes() as u64 * info.dims[2] as u64;
+        if count == 0 || layout.len.checked_mul(count as u64) != Some(total) {
+            return Err(Error::new(
+                &info.path,
+                format!(
+                    "{count} data files of {} bytes cannot hold {total} bytes",
+                    layout.len
+                ),
+            ));
+        }
+        for index in 0..count {
+            check_segment_file(&name_of(index), &layout)?;
+        }
+        Ok(SegmentStream {
+            info,
+            endian,
+            layout,
+            count,
+            name_of,
+            current: None,
+            next_segment: 0,
+            next_z: 0,
+        })
+    }
+
+    /// Opens data file number `next_segment` and skips to its first sample.
+    fn open_next(&mut self) -> Result<OpenSegment> {
+        let path = (self.name_of)(self.next_segment);
+        self.next_segment += 1;
+        let reader = open_segment(&path, &self.layout)?;
+        Ok(OpenSegment {
+            path,
+            reader,
+            remaining: self.layout.len,
+            gzip: self.layout.gzip,
+        })
+    }
+}
+
+/// Checks that a data file exists and, when its size says so, that it holds enough bytes.
+fn check_segment_file(path: &Path, layout: &SegmentLayout) -> Result<()> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, "opening data file", e))?;
+    if !meta.is_file() {
+        return Err(Error::new(path, "data file is not a regular file"));
+    }
+    if !layout.gzip && layout.line_skip == 0 {
+        let need = layout
+            .start
+            .saturating_add(layout.byte_skip)
+            .saturating_add(layout.len);
+        if meta.len() < need {
+            return Err(Error::new(
+                path,
+                format!(
+                    "file is truncated: it is {} bytes but the samples need {need}",
+                    meta.len()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Opens one data file positioned at its first sample: seek to `start`, skip `line_skip`
+/// lines, start decoding, skip `byte_skip` decoded bytes.
+fn open_segment(path: &Path, layout: &SegmentLayout) -> Result<Box<dyn Read + Send>> {
+    let truncated = |what: &str| Error::new(path, format!("file is truncated ({what})"));
+    let file = File::open(path).map_err(|e| Error::io(path, "opening data file", e))?;
+    let mut reader = BufReader::with_capacity(1 << 16, file);
+    if layout.start > 0 {
+        reader
+            .seek(SeekFrom::Start(layout.start))
+            .map_err(|e| Error::io(path, "seeking to the data", e))?;
+    }
+    for _ in 0..layout.line_skip {
+        let skipped = skip_line(&mut reader).map_err(|e| Error::io(path, "skipping lines", e))?;
+        if !skipped {
+            return Err(truncated("it ends inside the skipped lines"));
+        }
+    }
+    let mut decoded: Box<dyn Read + Send> = if layout.gzip {
+        Box::new(MultiGzDecoder::new(reader))
+    } else if layout.byte_skip > 0 {
+        let skip = i64::try_from(layout.byte_skip).map_err(|_| {
+            Error::new(path, format!("byte skip {} is too large", layout.byte_skip))
+        })?;
+        reader
+            .seek(SeekFrom::Current(skip))
+            .map_err(|e| Error::io(path, "skipping bytes", e))?;
+        return Ok(Box::new(reader));
+    } else {
+        Box::new(reader)
+    };
+    if layout.byte_skip > 0 {
+        let copied = io::copy(&mut (&mut decoded).take(layout.byte_skip), &mut io::sink())
+            .map_err(|e| Error::io(path, "skipping bytes", e))?;
+        if copied < layout.byte_skip {
+            return Err(truncated("it ends inside the skipped bytes"));
+        }
+    }
+    Ok(decoded)
+}
+
+/// Skips one line (through its `\n`); false when the file ends first.
+fn skip_line(reader: &mut impl BufRead) -> io::Result<bool> {
+    loop {
+        let buf = reader.fill_buf()?;
+        if buf.is_empty() {
+            return Ok(false);
+        }
+        if let Some(at) = buf.iter().position(|&b| b == b'\n') {
+            reader.consume(at + 1);
+            return Ok(true);
+        }
+        let n = buf.len();
+        reader.consume(n);
+    }
+}
+
+/// Reads a finished gzip segment to its end so that a bad CRC or a damaged trailer shows up.
+fn finish_segment(segment: &mut OpenSegment) -> Result<()> {
+    if segment.gzip {
+        io::copy(&mut segment.reader, &mut io::sink())
+            .map_err(|e| Error::io(&segment.path, "reading gzip data", e))?;
+    }
+    Ok(())
+}
+
+impl SliceSource for SegmentStream {
+    fn info(&self) -> &VolumeInfo {
+        &self.info
+    }
+
+    fn read_slice(&mut self, buf: &mut [u8]) -> Result<()> {
+        let z = self.next_z;
+        if z >= self.info.dims[2] {
+            return Err(Error::new(
+                &self.info.path,
+                format!("no slice {z}: the volume has {} slices", self.info.dims[2]),
+            ));
+        }
+        if buf.len() != self.info.slice_bytes() {
+            return Err(Error::new(
+                &self.info.path,
+                format!(
+                    "slice buffer is {} bytes, expected {}",
+                    buf.len(),
+                    self.info.slice_bytes()
+                ),
+            ));
+        }
+        let mut filled = 0;
+        while filled < buf.len() {
+            let segment = match self.current.as_mut() {
+                Some(s) if s.remaining > 0 => s,
+                _ => {
+                    if let Some(mut done) = self.current.take() {
+                        finish_segment(&mut done)?;
+                    }
+                    if self.next_segment >= self.count {
+                        return Err(Error::new(&self.info.path, "ran out of data files"));
+                    }
+                    let next = self.open_next()?;
+                    self.current.insert(next)
+                }
+            };
+            let n =
+                (buf.len() - filled).min(usize::try_from(segment.remaining).unwrap_or(usize::MAX));
+            segment
+                .reader
+                .read_exact(&mut buf[filled..filled + n])
+                .map_err(|e| Error::io(&segment.path, &format!("reading slice {z}"), e))?;
+            segment.remaining -= n as u64;
+            filled += n;
+        }
+        self.next_z += 1;
+        if self.next_z == self.info.dims[2] {
+            if let Some(mut done) = self.current.take() {
+                finish_segment(&mut done)?;
+            }
+        }
+        self.endian.to_little_in_place(self.info.dtype, buf);
+        if self.info.dtype == DType::F32 {
+            check_finite_f32(&self.info.path, self.info.dims, z, buf)?;
+        }
+        Ok(())
+    }
+}

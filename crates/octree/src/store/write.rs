@@ -1,0 +1,267 @@
+//! Preprocessing: streams a volume slice by slice into a store file of leaf bricks.
+//!
+//! Only a rolling slab of `min(L + 3, nz)` z-slices is held (a leaf layer's `L + 1` vertex
+//! planes plus one ghost plane on each side), plus one padded leaf buffer, so peak memory is
+//! about `(L + 3) * nx * ny * bytes + (L + 3)^3 * bytes` whatever the volume size. When the
+//! last slice a layer of leaves needs arrives, each leaf of that layer is cut out of the slab
+//! with row copies and written with one `pwrite` at its precomputed offset.
+
+use super::atomic::AtomicOutput;
+use super::format::{self, Header, LeafEntry, NodeEntry, FLAG_CONSTANT};
+use super::StoreSummary;
+use crate::bricks::node_ranges_from_leaves;
+use crate::input::SliceSource;
+use crate::layout::{Layout, Leaf};
+use crate::{DType, Error, Result};
+use std::os::unix::fs::FileExt;
+use std::path::Path;
+
+/// The leaf size used when none is given.
+pub const DEFAULT_LEAF_SIZE: usize = 32;
+
+/// How to preprocess.
+#[derive(Debug, Clone)]
+pub struct WriteOptions {
+    /// Cells per leaf per axis (>= 1).
+    pub leaf_size: usize,
+    /// Show a progress bar on a terminal.
+    pub progress: bool,
+}
+
+impl Default for WriteOptions {
+    fn default() -> Self {
+        WriteOptions {
+            leaf_size: DEFAULT_LEAF_SIZE,
+            progress: false,
+        }
+    }
+}
+
+/// Reads every slice of `source` and writes the store to `output` (atomically: on any error
+/// no output and no temp file remain). Returns what `przsweep info` would print.
+pub fn write(
+    source: &mut dyn SliceSource,
+    output: &Path,
+    opts: &WriteOptions,
+) -> Result<StoreSummary> {
+    let info = source.info().clone();
+    info.check_dims()?;
+    if opts.leaf_size == 0 {
+        return Err(Error::new(&info.path, "leaf size must be at least 1"));
+    }
+    if info.dims.iter().any(|&d| d > u32::MAX as usize) {
+        return Err(Error::new(
+            &info.path,
+            "every axis must have fewer than 2^32 samples",
+        ));
+    }
+    let dims = info.dims;
+    let dtype = info.dtype;
+    let layout = Layout::new(dims, opts.leaf_size);
+    let format::Plan {
+        data_start,
+        leaves: places,
+        file_len,
+    } = format::plan(&layout, dtype)
+        .ok_or_else(|| Error::new(&info.path, "store size overflows"))?;
+
+    let out = AtomicOutput::create(output)?;
+    let file = out.file();
+    let werr = |e| Error::io(output, "writing store", e);
+    file.set_len(file_len).map_err(werr)?;
+
+    let slice_bytes = info.slice_bytes();
+    let ring = opts.leaf_size.saturating_add(3).min(dims[2]);
+    let mut slab = vec![0u8; ring * slice_bytes];
+    let max_leaf = places.iter().map(|p| p.1).max().unwrap_or(0) as usize;
+    let mut leaf_buf = vec![0u8; max_leaf];
+    let mut entries = vec![
+        LeafEntry {
+            offset: 0,
+            length: 0,
+            checksum: 0,
+            min_bits: 0,
+            max_bits: 0,
+            flags: 0,
+        };
+        layout.leaves().len()
+    ];
+    let grid = layout.grid();
+    let bar = crate::progress::bar(dims[2] as u64, "preprocess", opts.progress);
+    let mut layer = 0usize;
+    for z in 0..dims[2] {
+        let at = (z % ring) * slice_bytes;
+        source.read_slice(&mut slab[at..at + slice_bytes])?;
+        bar.inc(1);
+        // Every layer whose last needed plane (its upper ghost, clamped) is z is complete.
+        while layer < grid[2] {
+            let hi = layout.leaf(layout.leaf_at([0, 0, layer])).cell_hi[2] as usize;
+            if (hi + 1).min(dims[2] - 1) != z {
+                break;
+            }
+            for ly in 0..grid[1] {
+                for lx in 0..grid[0] {
+                    let id = layout.leaf_at([lx, ly, layer]);
+                    let leaf = layout.leaf(id);
+                    let (offset, length) = places[id];
+                    let buf = &mut leaf_buf[..length as usize];
+                    let (min, max) = cut_leaf(leaf, dims, dtype, &slab, ring, slice_bytes, buf);
+                    file.write_all_at(buf, offset).map_err(werr)?;
+                    entries[id] = LeafEntry {
+                        offset,
+                        length,
+                        checksum: xxhash_rust::xxh3::xxh3_64(buf),
+                        min_bits: min.to_bits(),
+                        max_bits: max.to_bits(),
+                        flags: if min == max { FLAG_CONSTANT } else { 0 },
+                    };
+                }
+            }
+            layer += 1;
+        }
+    }
+    bar.finish_and_clear();
+
+    let leaf_ranges: Vec<(f32, f32)> = entries.iter().map(|e| (e.min(), e.max())).collect();
+    let node_ranges = node_ranges_from_leaves(&layout, &leaf_ranges);
+    let nodes: Vec<NodeEntry> = layout
+        .nodes()
+        .iter()
+        .zip(&node_ranges)
+        .map(|(n, r)| NodeEntry {
+            node: *n,
+            min: r.0,
+            max: r.1,
+        })
+        .collect();
+    let header = Header {
+        dims: dims.map(|d| d as u64),
+        dtype_code: dtype.code(),
+        spacing: info.spacing,
+        leaf_size: opts.leaf_size as u64,
+        depth: layout.depth(),
+        leaf_count: entries.len() as u64,
+        node_count: nodes.len() as u64,
+        min: node_ranges[0].0,
+        max: node_ranges[0].1,
+        data_start,
+    };
+    // The header goes last: a file cut short before this point has no magic.
+    file.write_all_at(&format::encode(&header, &nodes, &entries), 0)
+        .map_err(werr)?;
+    out.commit()?;
+    Ok(StoreSummary {
+        path: output.display().to_string(),
+        dims,
+        dtype: dtype.name().to_string(),
+        spacing: info.spacing,
+        value_range: [header.min, header.max],
+        leaf_size: opts.leaf_size,
+        depth: layout.depth(),
+        leaves: entries.len(),
+        constant_leaves: entries
+            .iter()
+            .filter(|e| e.flags & FLAG_CONSTANT != 0)
+            .count(),
+        nodes: nodes.len(),
+        file_bytes: file_len,
+    })
+}
+
+/// Copies leaf `leaf`'s padded samples out of the slab into `buf` and returns the min and max
+/// over its owned vertices. Slice `k` of the volume sits at ring slot `k % ring`.
+fn cut_leaf(
+    leaf: &Leaf,
+    dims: [usize; 3],
+    dtype: DType,
+    slab: &[u8],
+    ring: usize,
+    slice_bytes: usize,
+    buf: &mut [u8],
+) -> (f32, f32) {
+    let s = dtype.size();
+    let p = leaf.padded_dims();
+    let row_bytes = p[0] * s;
+    let (x_lo, x_hi) = (leaf.cell_lo[0] as usize, leaf.cell_hi[0] as usize);
+    let ghost_lo = x_lo.saturating_sub(1) * s;
+    let ghost_hi = (x_hi + 1).min(dims[0] - 1) * s;
+    let mut range = MinMax::new(dtype);
+    for pk in 0..p[2] {
+        let k = leaf.padded_to_volume(2, pk, dims);
+        let slice = &slab[(k % ring) * slice_bytes..][..slice_bytes];
+        for pj in 0..p[1] {
+            let j = leaf.padded_to_volume(1, pj, dims);
+            let row = &slice[j * dims[0] * s..][..dims[0] * s];
+            let dst = &mut buf[(pk * p[1] + pj) * row_bytes..][..row_bytes];
+            let owned = &row[x_lo * s..(x_hi + 1) * s];
+            dst[..s].copy_from_slice(&row[ghost_lo..ghost_lo + s]);
+            dst[s..row_bytes - s].copy_from_slice(owned);
+            dst[row_bytes - s..].copy_from_slice(&row[ghost_hi..ghost_hi + s]);
+            if pk != 0 && pk != p[2] - 1 && pj != 0 && pj != p[1] - 1 {
+                range.add(owned);
+            }
+        }
+    }
+    range.get()
+}
+
+/// A running min and max over little-endian samples of one dtype, kept in the native type.
+enum MinMax {
+    U8(u8, u8),
+    U16(u16, u16),
+    I16(i16, i16),
+    F32(f32, f32),
+}
+
+impl MinMax {
+    fn new(dtype: DType) -> Self {
+        match dtype {
+            DType::U8 => MinMax::U8(u8::MAX, u8::MIN),
+            DType::U16 => MinMax::U16(u16::MAX, u16::MIN),
+            DType::I16 => MinMax::I16(i16::MAX, i16::MIN),
+            DType::F32 => MinMax::F32(f32::INFINITY, f32::NEG_INFINITY),
+        }
+    }
+
+    /// Folds a run of samples in (one tight loop per dtype).
+    fn add(&mut self, bytes: &[u8]) {
+        match self {
+            MinMax::U8(lo, hi) => {
+                for &v in bytes {
+                    *lo = (*lo).min(v);
+                    *hi = (*hi).max(v);
+                }
+            }
+            MinMax::U16(lo, hi) => {
+                for c in bytes.chunks_exact(2) {
+                    let v = u16::from_le_bytes([c[0], c[1]]);
+                    *lo = (*lo).min(v);
+                    *hi = (*hi).max(v);
+                }
+            }
+            MinMax::I16(lo, hi) => {
+                for c in bytes.chunks_exact(2) {
+                    let v = i16::from_le_bytes([c[0], c[1]]);
+                    *lo = (*lo).min(v);
+                    *hi = (*hi).max(v);
+                }
+            }
+            MinMax::F32(lo, hi) => {
+                for c in bytes.chunks_exact(4) {
+                    let v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+                    *lo = lo.min(v);
+                    *hi = hi.max(v);
+                }
+            }
+        }
+    }
+
+    fn get(&self) -> (f32, f32) {
+        match *self {
+            MinMax::U8(lo, hi) => (lo as f32, hi as f32),
+            MinMax::U16(lo, hi) => (lo as f32, hi as f32),
+            MinMax::I16(lo, hi) => (lo as f32, hi as f32),
+            MinMax::F32(lo, hi) => (lo, hi),
+        }
+    }
+}
