@@ -1,1 +1,126 @@
-//! placeholder
+//! The master/worker job of przsweep: work items (tiles or leaf groups) are dealt to ranks,
+//! rendered by a [`WorkRenderer`], and composited into one image on rank 0, over in-process
+//! threads ([`run_in_process`]) or MPI (feature `mpi`, [`MpiTransport`]).
+//!
+//! Rank 0 is the master: it deals out work (dynamic assignment), composites, and returns the
+//! image; it renders only when it is the only rank. Ranks 1.. are workers.
+
+mod composite;
+mod framing;
+mod master;
+#[cfg(feature = "mpi")]
+mod mpi;
+mod protocol;
+mod schedule;
+mod threads;
+mod transport;
+mod worker;
+
+#[cfg(test)]
+mod job_tests;
+
+pub use composite::over;
+#[cfg(feature = "mpi")]
+pub use mpi::MpiTransport;
+pub use protocol::{Counters, DecodeError, ItemResult, Message, PixelRect, RankStats, WorkItem};
+pub use schedule::{Assignment, Compositing, JobPlan, Schedule};
+pub use threads::{run_in_process, ThreadTransport};
+pub use transport::{Envelope, Received, Transport};
+
+use schedule::Layout;
+use std::time::Duration;
+use transport::CountingTransport;
+
+/// How long a waiting rank sleeps in one receive before looking at its state again.
+pub(crate) const POLL: Duration = Duration::from_millis(100);
+
+/// What a rank does with a work item; implemented by the renderer.
+pub trait WorkRenderer: Sync {
+    /// Renders one work item (a tile or a group of leaves) into a result payload.
+    fn render(&self, item: &WorkItem) -> Result<ItemResult, String>;
+}
+
+/// The finished job, on rank 0.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JobOutput {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Row-major premultiplied RGBA of the whole image, `width * height` entries.
+    pub rgba: Vec<[f32; 4]>,
+    /// The renderer's counters summed over all ranks.
+    pub counters: Counters,
+    /// What each rank did, indexed by rank.
+    pub ranks: Vec<RankStats>,
+}
+
+impl JobOutput {
+    /// Bytes sent by all ranks together.
+    pub fn bytes_sent(&self) -> u64 {
+        self.ranks.iter().map(|r| r.bytes_sent).sum()
+    }
+}
+
+/// Runs this rank's part of the job described by `plan` (the same plan on every rank).
+///
+/// Returns `Ok(Some(output))` on rank 0 and `Ok(None)` on the other ranks. When any rank fails
+/// (its renderer returns `Err` or panics, it exits early, or it sends garbage), rank 0 stops the
+/// other ranks and returns `Err("rank R: cause")`; a failed worker reports to rank 0 and returns
+/// `Ok(None)`, so only rank 0 needs to print the error. A worker returns `Err` only when it cannot
+/// reach rank 0. Under MPI, a caller whose rank 0 got `Err` may end the job with
+/// [`Transport::abort`] after printing it.
+///
+/// Each job starts and ends with a handshake through rank 0, so consecutive jobs on one
+/// transport never see each other's messages; after a failed job, do not reuse the transport.
+pub fn run_job(
+    transport: &dyn Transport,
+    renderer: &dyn WorkRenderer,
+    plan: &JobPlan,
+) -> Result<Option<JobOutput>, String> {
+    let rank = transport.rank();
+    let layout = Layout::new(plan, transport.size())
+        .map_err(|e| format!("rank {rank}: invalid job plan: {e}"))?;
+    let mut cx = RankContext {
+        transport: CountingTransport::new(transport),
+        plan,
+        layout: &layout,
+        stats: RankStats {
+            rank: rank as u32,
+            ..RankStats::default()
+        },
+    };
+    if rank == 0 {
+        master::run_master(&mut cx, renderer).map(Some)
+    } else {
+        worker::run_worker(&mut cx, renderer).map(|()| None)
+    }
+}
+
+/// What one rank knows and accumulates during a job.
+pub(crate) struct RankContext<'a> {
+    /// The transport, counting what this rank sends.
+    pub transport: CountingTransport<'a>,
+    /// The job.
+    pub plan: &'a JobPlan,
+    /// What the plan implies for this number of ranks.
+    pub layout: &'a Layout,
+    /// This rank's statistics so far.
+    pub stats: RankStats,
+}
+
+impl RankContext<'_> {
+    /// Encodes and sends `message` to rank `to`.
+    pub fn send(&self, to: usize, message: &Message) -> Result<(), String> {
+        self.transport.send(to, message.tag(), message.encode())
+    }
+
+    /// This rank's statistics including everything sent so far.
+    pub fn final_stats(&self) -> RankStats {
+        RankStats {
+            bytes_sent: self.transport.bytes_sent(),
+            messages_sent: self.transport.messages_sent(),
+            ..self.stats
+        }
+    }
+}

@@ -1,1 +1,302 @@
-//! (being written)
+//! The slow, independent reference renderer: a fine fixed-step ray marcher through the
+//! trilinear field that integrates SPEC.md section 3 directly, for tests and accuracy runs.
+//!
+//! Each pixel's ray ([`View::pixel_ray`]) is clipped to the grid's box `[0, (n-1) s]` by the
+//! slab method and cut into `m = ceil(chord / step)` equal steps of `h = chord / m <= step`.
+//! On each step the transfer function is taken at the midpoint value `s_mid` of the
+//! trilinear field (interpolated here from [`InCoreVolume::sample`], not shared with the
+//! sweep) and the step integrated exactly for that constant colour and extinction:
+//!
+//! ```text
+//! L += T_k c(s_mid) (1 - exp(-tau(s_mid) h)),   T_(k+1) = T_k exp(-tau(s_mid) h).
+//! ```
+//!
+//! This is the midpoint rule on the optical depth and on the emission integral, so where
+//! `c(s(t))` and `tau(s(t))` are smooth it converges to the exact integral with error
+//! `O(h^2)`; kinks (control points, cell faces) keep `O(h^2)`, and a jump (a transfer
+//! function end point with non-zero extinction) costs `O(h)` per jump.
+
+use crate::camera::View;
+use crate::integrate::Rgba;
+use crate::transfer::TransferFunction;
+use glam::DVec3;
+use przsweep_octree::bricks::{BrickSource, InCoreVolume};
+use rayon::prelude::*;
+
+/// Transparency below which a ray is considered opaque and marching stops.
+const OPAQUE_T: f64 = 1e-15;
+
+/// The trilinear field of SPEC.md section 1 at grid coordinates `g` (vertex `(i,j,k)` at
+/// `g = (i,j,k)`), clamped to the grid's box.
+pub fn trilinear_at(volume: &InCoreVolume, g: DVec3) -> f64 {
+    let dims = volume.info().dims;
+    let mut base = [0usize; 3];
+    let mut frac = [0.0f64; 3];
+    for axis in 0..3 {
+        let hi = (dims[axis] - 1) as f64;
+        let x = g[axis].clamp(0.0, hi);
+        // Cell index in 0..=n-2, so that the upper vertex exists.
+        let i = (x.floor() as usize).min(dims[axis] - 2);
+        base[axis] = i;
+        frac[axis] = x - i as f64;
+    }
+    let [i, j, k] = base;
+    let [fx, fy, fz] = frac;
+    let s = |di: usize, dj: usize, dk: usize| volume.sample(i + di, j + dj, k + dk) as f64;
+    let lerp = |a: f64, b: f64, w: f64| a + (b - a) * w;
+    let x00 = lerp(s(0, 0, 0), s(1, 0, 0), fx);
+    let x10 = lerp(s(0, 1, 0), s(1, 1, 0), fx);
+    let x01 = lerp(s(0, 0, 1), s(1, 0, 1), fx);
+    let x11 = lerp(s(0, 1, 1), s(1, 1, 1), fx);
+    lerp(lerp(x00, x10, fy), lerp(x01, x11, fy), fz)
+}
+
+/// The ray parameters `(t_in, t_out)` where `origin + t dir` is inside the box
+/// `[0, extent]` (slab method), or `None` if it misses the box.
+pub fn clip_to_box(origin: DVec3, dir: DVec3, extent: DVec3) -> Option<(f64, f64)> {
+    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+    for axis in 0..3 {
+        let (o, d, e) = (origin[axis], dir[axis], extent[axis]);
+        if d == 0.0 {
+            if o < 0.0 || o > e {
+                return None;
+            }
+        } else {
+            let (a, b) = ((0.0 - o) / d, (e - o) / d);
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+        }
+    }
+    (t1 > t0).then_some((t0, t1))
+}
+
+/// Premultiplied RGBA of the ray through pixel `(px, py)`, marched with steps of at most
+/// `step` world units (see the module doc; `step` must be positive).
+pub fn reference_ray(
+    volume: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    px: u32,
+    py: u32,
+    step: f64,
+) -> Rgba {
+    let info = volume.info();
+    let spacing = DVec3::from_array(info.spacing);
+    let extent = DVec3::new(
+        (info.dims[0] - 1) as f64,
+        (info.dims[1] - 1) as f64,
+        (info.dims[2] - 1) as f64,
+    ) * spacing;
+    let (origin, dir) = view.pixel_ray(px, py);
+    let Some((t_in, t_out)) = clip_to_box(origin, dir, extent) else {
+        return [0.0; 4];
+    };
+    let chord = t_out - t_in;
+    // A non-positive or non-finite step would never finish: take the whole chord as one step.
+    let steps = if step > 0.0 && step.is_finite() {
+        (chord / step).ceil().max(1.0)
+    } else {
+        1.0
+    };
+    let h = chord / steps;
+    let mut out = [0.0; 4];
+    let mut transparency = 1.0;
+    for n in 0..steps as u64 {
+        let t = t_in + (n as f64 + 0.5) * h;
+        let g = (origin + t * dir) / spacing;
+        let (c, tau) = tf.eval(trilinear_at(volume, g));
+        if tau == 0.0 {
+            continue;
+        }
+        let absorbed = -(-tau * h).exp_m1();
+        for ch in 0..3 {
+            out[ch] += transparency * c[ch] * absorbed;
+        }
+        transparency *= 1.0 - absorbed;
+        if transparency < OPAQUE_T {
+            break;
+        }
+    }
+    out[3] = 1.0 - transparency;
+    out
+}
+
+/// The whole image by [`reference_ray`]: premultiplied RGBA, rows top to bottom, parallel
+/// over rows.
+pub fn render_reference(
+    volume: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    step: f64,
+) -> Vec<[f32; 4]> {
+    let (w, h) = (view.width as usize, view.height as usize);
+    let mut image = vec![[0.0f32; 4]; w * h];
+    if w == 0 {
+        return image;
+    }
+    image.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
+        for (px, pixel) in row.iter_mut().enumerate() {
+            let v = reference_ray(volume, view, tf, px as u32, py as u32, step);
+            *pixel = v.map(|x| x as f32);
+        }
+    });
+    image
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Camera;
+    use crate::integrate::linear::linear_segment;
+    use crate::transfer::ControlPoint;
+    use przsweep_octree::input::VolumeInfo;
+    use przsweep_octree::DType;
+
+    fn volume(
+        dims: [usize; 3],
+        spacing: [f64; 3],
+        f: impl Fn(f64, f64, f64) -> f64,
+    ) -> InCoreVolume {
+        let mut data = Vec::new();
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    data.push(f(
+                        i as f64 * spacing[0],
+                        j as f64 * spacing[1],
+                        k as f64 * spacing[2],
+                    ) as f32);
+                }
+            }
+        }
+        let info = VolumeInfo {
+            path: "test".into(),
+            dims,
+            dtype: DType::F32,
+            spacing,
+        };
+        InCoreVolume::from_f32(info, data, 8).unwrap()
+    }
+
+    fn cp(v: f64, rgb: [f64; 3], tau: f64) -> ControlPoint {
+        ControlPoint { v, rgb, tau }
+    }
+
+    #[test]
+    fn constant_field_gives_beer_lambert_over_the_chord() {
+        let dims = [9, 11, 13];
+        let spacing = [1.0, 0.5, 2.0];
+        let vol = volume(dims, spacing, |_, _, _| 5.0);
+        let c = [0.2, 0.5, 0.9];
+        let tau = 0.07;
+        let tf = TransferFunction::new(vec![cp(0.0, c, tau), cp(10.0, c, tau)]).unwrap();
+        let half = [4.0, 2.5, 12.0]; // half extents (n - 1) s / 2
+        for rotate in [[0.0, 0.0, 0.0], [0.0, 30.0, 0.0], [20.0, -35.0, 10.0]] {
+            // Odd size: the centre pixel's ray goes through the box centre.
+            let cam = Camera {
+                size: [33, 33],
+                rotate,
+                zoom: 1.0,
+            };
+            let view = View::new(&cam, dims, spacing);
+            let d = view.ray_dir_world();
+            // A ray through the centre leaves the box where the first slab ends.
+            let chord = 2.0
+                * (0..3)
+                    .map(|a| half[a] / d[a].abs())
+                    .fold(f64::INFINITY, f64::min);
+            let got = reference_ray(&vol, &view, &tf, 16, 16, 0.01);
+            let alpha = 1.0 - (-tau * chord).exp();
+            assert!(
+                (got[3] - alpha).abs() < 1e-12,
+                "{rotate:?}: {got:?} vs alpha {alpha}"
+            );
+            for ch in 0..3 {
+                assert!((got[ch] - c[ch] * alpha).abs() < 1e-12);
+            }
+        }
+        // Unrotated: every ray inside the x-y footprint has chord (nz - 1) sz = 24; the
+        // corner pixel misses the box (the box fills the image diagonal, not its corner).
+        let cam = Camera {
+            size: [40, 30],
+            rotate: [0.0; 3],
+            zoom: 1.0,
+        };
+        let view = View::new(&cam, dims, spacing);
+        let got = reference_ray(&vol, &view, &tf, 20, 12, 0.5);
+        assert!((got[3] - (1.0 - (-tau * 24.0f64).exp())).abs() < 1e-12);
+        assert_eq!(reference_ray(&vol, &view, &tf, 0, 0, 0.01), [0.0; 4]);
+    }
+
+    #[test]
+    fn linear_field_along_x_matches_the_closed_form() {
+        // s = 10 + 3 x is reproduced exactly by trilinear interpolation; a TF ramp covering
+        // [10, 34] makes colour and extinction linear along an x-aligned ray.
+        let dims = [9, 5, 5];
+        let spacing = [1.0, 1.0, 1.0];
+        let vol = volume(dims, spacing, |x, _, _| 10.0 + 3.0 * x);
+        let (c0, c1) = ([1.0, 0.0, 0.2], [0.0, 1.0, 0.6]);
+        let tf = TransferFunction::new(vec![cp(0.0, c0, 0.0), cp(40.0, c1, 0.8)]).unwrap();
+        // ay = -90 turns the view direction R^T z to +x.
+        let cam = Camera {
+            size: [21, 21],
+            rotate: [0.0, -90.0, 0.0],
+            zoom: 1.0,
+        };
+        let view = View::new(&cam, dims, spacing);
+        assert!((view.ray_dir_world() - DVec3::X).length() < 1e-12);
+        let got = reference_ray(&vol, &view, &tf, 10, 10, 0.002);
+        let (cf, tf_) = tf.eval(10.0);
+        let (cb, tb) = tf.eval(34.0);
+        let want = linear_segment(8.0, cf, tf_, cb, tb);
+        for ch in 0..4 {
+            assert!((got[ch] - want[ch]).abs() < 2e-7, "{got:?} vs {want:?}");
+        }
+        // Halving the step cuts the error by about 4 (second order).
+        let err = |h: f64| (reference_ray(&vol, &view, &tf, 10, 10, h)[0] - want[0]).abs();
+        let (e1, e2) = (err(0.2), err(0.1));
+        assert!(e2 < e1 / 3.0 && e2 > e1 / 5.0, "{e1} {e2}");
+    }
+
+    #[test]
+    fn image_rows_run_top_to_bottom() {
+        // s = y: only high y emits, and row 0 is the top of the image (view +y up).
+        let dims = [5, 9, 5];
+        let vol = volume(dims, [1.0; 3], |_, y, _| y);
+        let tf =
+            TransferFunction::new(vec![cp(5.0, [1.0; 3], 0.0), cp(8.0, [1.0; 3], 1.0)]).unwrap();
+        let cam = Camera {
+            size: [16, 16],
+            rotate: [0.0; 3],
+            zoom: 1.0,
+        };
+        let view = View::new(&cam, dims, [1.0; 3]);
+        let img = render_reference(&vol, &view, &tf, 0.05);
+        assert_eq!(img.len(), 256);
+        let row_alpha = |py: usize| img[py * 16 + 8][3];
+        assert!(row_alpha(4) > 0.1, "top row {}", row_alpha(4));
+        assert_eq!(row_alpha(11), 0.0);
+        // The image agrees with single rays.
+        let one = reference_ray(&vol, &view, &tf, 3, 5, 0.05);
+        assert_eq!(img[5 * 16 + 3], one.map(|x| x as f32));
+    }
+
+    #[test]
+    fn trilinear_interpolates_and_clips() {
+        let vol = volume([2, 2, 2], [1.0; 3], |x, y, z| {
+            x + 2.0 * y + 4.0 * z + x * y * z
+        });
+        let g = DVec3::new(0.25, 0.5, 0.75);
+        let want = 0.25 + 1.0 + 3.0 + 0.25 * 0.5 * 0.75;
+        assert!((trilinear_at(&vol, g) - want).abs() < 1e-6);
+        assert_eq!(trilinear_at(&vol, DVec3::new(1.0, 1.0, 1.0)), 8.0);
+        assert_eq!(
+            clip_to_box(DVec3::new(-1.0, 0.5, 0.5), DVec3::X, DVec3::ONE),
+            Some((1.0, 2.0))
+        );
+        assert_eq!(
+            clip_to_box(DVec3::new(-1.0, 1.5, 0.5), DVec3::X, DVec3::ONE),
+            None
+        );
+    }
+}

@@ -1,1 +1,486 @@
-//! (being written)
+//! The scene file of SPEC.md section 6: camera, transfer function, integrator, background
+//! and the optional `[shading]` table, read from TOML with every problem a one-line error.
+
+use crate::camera::Camera;
+use crate::integrate::IntegratorKind;
+use crate::transfer::{ControlPoint, TransferFunction};
+use przsweep_octree::Error;
+use serde::Deserialize;
+use std::path::Path;
+
+/// Largest image width or height accepted.
+pub const MAX_IMAGE_SIDE: u32 = 32_768;
+/// Largest pixel count accepted (2^28).
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
+/// Largest `subdivide` accepted.
+pub const MAX_SUBDIVIDE: u32 = 1024;
+
+/// Parameters of gradient shading (the optional `[shading]` table; used by a later stage).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shading {
+    /// Ambient coefficient (default 0.3).
+    pub ambient: f64,
+    /// Diffuse coefficient (default 0.7).
+    pub diffuse: f64,
+    /// Specular coefficient (default 0.2).
+    pub specular: f64,
+    /// Specular exponent (default 20).
+    pub shininess: f64,
+    /// Direction towards the light in view space (default `[0, 0, -1]`, a headlight).
+    pub light: [f64; 3],
+}
+
+impl Default for Shading {
+    fn default() -> Self {
+        Shading {
+            ambient: 0.3,
+            diffuse: 0.7,
+            specular: 0.2,
+            shininess: 20.0,
+            light: [0.0, 0.0, -1.0],
+        }
+    }
+}
+
+/// Everything a scene file says.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Image size, rotation and zoom (defaults of [`Camera::default`] for missing keys).
+    pub camera: Camera,
+    /// The transfer function, if the scene gives one (see [`default_transfer_for_range`]).
+    pub transfer: Option<TransferFunction>,
+    /// The integrator (default `exact`; `trilinear` carries `subdivide`).
+    pub integrator: IntegratorKind,
+    /// `[render] subdivide` as written, so a command-line `--integrator trilinear` can use it.
+    pub subdivide: Option<u32>,
+    /// PNG background colour (default black).
+    pub background: [f64; 3],
+    /// Gradient shading, present only when the scene has a `[shading]` table.
+    pub shading: Option<Shading>,
+}
+
+impl Default for Scene {
+    /// A scene with no file: default camera, no transfer function, `exact`, black.
+    fn default() -> Self {
+        Scene {
+            camera: Camera::default(),
+            transfer: None,
+            integrator: IntegratorKind::default(),
+            subdivide: None,
+            background: [0.0; 3],
+            shading: None,
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    camera: Option<CameraTable>,
+    transfer: Option<TransferTable>,
+    render: Option<RenderTable>,
+    shading: Option<ShadingTable>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraTable {
+    size: Option<Vec<u32>>,
+    rotate: Option<Vec<f64>>,
+    zoom: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TransferTable {
+    points: Vec<Vec<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RenderTable {
+    integrator: Option<String>,
+    subdivide: Option<u32>,
+    background: Option<Vec<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ShadingTable {
+    ambient: Option<f64>,
+    diffuse: Option<f64>,
+    specular: Option<f64>,
+    shininess: Option<f64>,
+    light: Option<Vec<f64>>,
+}
+
+/// A fixed-length row: serde's arrays silently drop extra elements, so rows come in as
+/// vectors and are checked here.
+fn fixed<T: Copy + Default, const N: usize>(row: Vec<T>, what: &str) -> Result<[T; N], String> {
+    <[T; N]>::try_from(row.as_slice())
+        .map_err(|_| format!("{what}: expected {N} numbers, found {}", row.len()))
+}
+
+impl Scene {
+    /// Reads and checks the scene file at `path`.
+    pub fn load(path: &Path) -> Result<Scene, Error> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| Error::io(path, "reading scene", e))?;
+        Scene::from_toml_str(&text, path)
+    }
+
+    /// Parses and checks scene text; `path` names the file in errors.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Scene, Error> {
+        let file: SceneFile =
+            toml::from_str(text).map_err(|e| Error::new(path, toml_message(text, &e)))?;
+        let bad = |msg: String| Error::new(path, msg);
+        let mut scene = Scene::default();
+        if let Some(c) = file.camera {
+            if let Some(size) = c.size {
+                let size = fixed(size, "[camera] size").map_err(bad)?;
+                check_image_size(size).map_err(|m| bad(format!("[camera] size: {m}")))?;
+                scene.camera.size = size;
+            }
+            if let Some(r) = c.rotate {
+                let r: [f64; 3] = fixed(r, "[camera] rotate").map_err(bad)?;
+                if r.iter().any(|a| !a.is_finite()) {
+                    return Err(bad(format!("[camera] rotate: angles {r:?} must be finite")));
+                }
+                scene.camera.rotate = r;
+            }
+            if let Some(z) = c.zoom {
+                if !(z.is_finite() && z > 0.0) {
+                    return Err(bad(format!(
+                        "[camera] zoom: {z} must be finite and positive"
+                    )));
+                }
+                scene.camera.zoom = z;
+            }
+        }
+        if let Some(t) = file.transfer {
+            let tf = transfer_from_rows(&t.points)
+                .map_err(|m| bad(format!("[transfer] points: {m}")))?;
+            scene.transfer = Some(tf);
+        }
+        if let Some(r) = file.render {
+            if let Some(n) = r.subdivide {
+                if !(1..=MAX_SUBDIVIDE).contains(&n) {
+                    return Err(bad(format!(
+                        "[render] subdivide: {n} is not in 1..={MAX_SUBDIVIDE}"
+                    )));
+                }
+                scene.subdivide = Some(n);
+            }
+            if let Some(name) = r.integrator {
+                let kind: IntegratorKind = name
+                    .parse()
+                    .map_err(|m| bad(format!("[render] integrator: {m}")))?;
+                scene.integrator = kind.with_subdivide(
+                    scene
+                        .subdivide
+                        .unwrap_or(crate::integrate::DEFAULT_SUBDIVIDE),
+                );
+            }
+            if let Some(bg) = r.background {
+                let bg: [f64; 3] = fixed(bg, "[render] background").map_err(bad)?;
+                if bg.iter().any(|c| !(0.0..=1.0).contains(c)) {
+                    return Err(bad(format!(
+                        "[render] background: {bg:?} must be in [0, 1]"
+                    )));
+                }
+                scene.background = bg;
+            }
+        }
+        if let Some(s) = file.shading {
+            let d = Shading::default();
+            let light = match s.light {
+                Some(l) => fixed(l, "[shading] light").map_err(bad)?,
+                None => d.light,
+            };
+            let sh = Shading {
+                ambient: s.ambient.unwrap_or(d.ambient),
+                diffuse: s.diffuse.unwrap_or(d.diffuse),
+                specular: s.specular.unwrap_or(d.specular),
+                shininess: s.shininess.unwrap_or(d.shininess),
+                light,
+            };
+            for (name, v) in [
+                ("ambient", sh.ambient),
+                ("diffuse", sh.diffuse),
+                ("specular", sh.specular),
+                ("shininess", sh.shininess),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(bad(format!(
+                        "[shading] {name}: {v} must be finite and >= 0"
+                    )));
+                }
+            }
+            let l = sh.light;
+            if l.iter().any(|x| !x.is_finite()) || l.iter().all(|&x| x == 0.0) {
+                return Err(bad(format!(
+                    "[shading] light: {l:?} must be a finite non-zero direction"
+                )));
+            }
+            scene.shading = Some(sh);
+        }
+        Ok(scene)
+    }
+}
+
+/// Checks an image size `[W, H]`: each side in `1..=32768` and `W * H <= 2^28`.
+pub fn check_image_size(size: [u32; 2]) -> Result<(), String> {
+    let [w, h] = size;
+    if w == 0
+        || h == 0
+        || w > MAX_IMAGE_SIDE
+        || h > MAX_IMAGE_SIDE
+        || w as u64 * h as u64 > MAX_IMAGE_PIXELS
+    {
+        return Err(format!(
+            "impossible image size {w}x{h} (each side 1..={MAX_IMAGE_SIDE}, at most 2^28 pixels)"
+        ));
+    }
+    Ok(())
+}
+
+/// Builds a transfer function from rows `[v, r, g, b, tau]`, checking each row's length.
+pub fn transfer_from_rows(rows: &[Vec<f64>]) -> Result<TransferFunction, String> {
+    let points = rows
+        .iter()
+        .enumerate()
+        .map(|(n, row)| match row.as_slice() {
+            &[v, r, g, b, tau] => Ok(ControlPoint {
+                v,
+                rgb: [r, g, b],
+                tau,
+            }),
+            _ => Err(format!(
+                "control point {}: expected 5 numbers [v, r, g, b, tau], found {}",
+                n + 1,
+                row.len()
+            )),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    TransferFunction::new(points)
+}
+
+/// A transfer function for when neither scene nor flags give one, from the volume's value
+/// range: transparent over the lower 40% of `[min, max]`, then a ramp from orange to white
+/// whose extinction rises linearly to 0.2 per world unit at `max` (so the densest material
+/// shows and the background values, usually low, stay clear). A degenerate or non-finite
+/// range is widened to `[min - 1, min]` or `[0, 1]`.
+pub fn default_transfer_for_range(min: f64, max: f64) -> TransferFunction {
+    let (lo, hi) = if !(min.is_finite() && max.is_finite()) {
+        (0.0, 1.0)
+    } else if max > min {
+        (min, max)
+    } else {
+        (min - 1.0, min)
+    };
+    let at = |f: f64| lo + (hi - lo) * f;
+    let points = vec![
+        ControlPoint {
+            v: at(0.4),
+            rgb: [1.0, 0.5, 0.2],
+            tau: 0.0,
+        },
+        ControlPoint {
+            v: at(0.7),
+            rgb: [1.0, 0.8, 0.6],
+            tau: 0.08,
+        },
+        ControlPoint {
+            v: hi,
+            rgb: [1.0, 1.0, 1.0],
+            tau: 0.2,
+        },
+    ];
+    // Strictly increasing unless the range is below f64 resolution; fall back to one point.
+    TransferFunction::new(points).unwrap_or_else(|_| {
+        TransferFunction::new(vec![ControlPoint {
+            v: hi,
+            rgb: [1.0; 3],
+            tau: 0.2,
+        }])
+        .expect("one finite point")
+    })
+}
+
+/// Condenses a toml error (several lines with a source excerpt) into one line with the
+/// line and column of its span.
+fn toml_message(text: &str, err: &toml::de::Error) -> String {
+    let msg = err
+        .message()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ");
+    match err.span() {
+        Some(span) => {
+            let start = span.start.min(text.len());
+            let before = &text[..start];
+            let line = before.matches('\n').count() + 1;
+            let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!("invalid scene at line {line}, column {col}: {msg}")
+        }
+        None => format!("invalid scene: {msg}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Scene, Error> {
+        Scene::from_toml_str(text, Path::new("scene.toml"))
+    }
+
+    fn err(text: &str) -> String {
+        let e = parse(text).unwrap_err();
+        assert_eq!(e.path, Path::new("scene.toml"));
+        let s = e.to_string();
+        assert!(!s.contains('\n'), "multi-line error: {s}");
+        s
+    }
+
+    const SPEC_EXAMPLE: &str = r#"
+[camera]
+size = [800, 600]        # W, H in pixels
+rotate = [90.0, 0.0, 0.0] # degrees about x, y, z (section 2)
+zoom = 1.5
+
+[transfer]
+# value, r, g, b, extinction per world unit
+points = [[40, 0.0, 0.0, 0.0, 0.0], [60, 1.0, 0.6, 0.3, 0.08], [80, 1.0, 1.0, 1.0, 0.0]]
+
+[render]
+integrator = "exact"
+background = [0.0, 0.1, 0.2]
+"#;
+
+    #[test]
+    fn parses_the_spec_example() {
+        let s = parse(SPEC_EXAMPLE).unwrap();
+        assert_eq!(s.camera.size, [800, 600]);
+        assert_eq!(s.camera.rotate, [90.0, 0.0, 0.0]);
+        assert_eq!(s.camera.zoom, 1.5);
+        let tf = s.transfer.unwrap();
+        assert_eq!(tf.points().len(), 3);
+        assert_eq!(
+            tf.points()[1],
+            ControlPoint {
+                v: 60.0,
+                rgb: [1.0, 0.6, 0.3],
+                tau: 0.08
+            }
+        );
+        assert_eq!(s.integrator, IntegratorKind::Exact);
+        assert_eq!(s.background, [0.0, 0.1, 0.2]);
+        assert_eq!(s.shading, None);
+    }
+
+    #[test]
+    fn empty_scene_gets_defaults() {
+        let s = parse("").unwrap();
+        assert_eq!(s, Scene::default());
+        assert_eq!(s.integrator, IntegratorKind::Exact);
+        assert!(s.transfer.is_none());
+    }
+
+    #[test]
+    fn trilinear_takes_subdivide() {
+        let s = parse("[render]\nintegrator = \"trilinear\"\nsubdivide = 7\n").unwrap();
+        assert_eq!(s.integrator, IntegratorKind::Trilinear { subdivide: 7 });
+        let s = parse("[render]\nintegrator = \"trilinear\"\n").unwrap();
+        assert_eq!(s.integrator, IntegratorKind::Trilinear { subdivide: 4 });
+        let s = parse("[render]\nintegrator = \"average\"\nsubdivide = 3\n").unwrap();
+        assert_eq!(
+            (s.integrator, s.subdivide),
+            (IntegratorKind::Average, Some(3))
+        );
+        assert!(err("[render]\nsubdivide = 0\n").contains("subdivide"));
+    }
+
+    #[test]
+    fn shading_table_gets_defaults() {
+        let s = parse("[shading]\ndiffuse = 0.5\nlight = [1.0, 0.0, 0.0]\n").unwrap();
+        let sh = s.shading.unwrap();
+        assert_eq!(sh.diffuse, 0.5);
+        assert_eq!(sh.light, [1.0, 0.0, 0.0]);
+        assert_eq!(sh.ambient, Shading::default().ambient);
+        assert!(err("[shading]\nlight = [0.0, 0.0, 0.0]\n").contains("light"));
+        assert!(err("[shading]\nambient = -1.0\n").contains("ambient"));
+        assert!(err("[shading]\nglow = 1.0\n").contains("glow"));
+    }
+
+    #[test]
+    fn unknown_keys_and_tables_are_errors_with_position() {
+        let e = err("[camera]\nsize = [10, 10]\nfov = 30\n");
+        assert!(
+            e.starts_with("scene.toml: ") && e.contains("fov") && e.contains("line 3"),
+            "{e}"
+        );
+        assert!(err("[lights]\nx = 1\n").contains("lights"));
+        assert!(err("[render]\ncolour = 1\n").contains("colour"));
+        let e = err("[camera\nsize = 3");
+        assert!(e.contains("line 1"), "{e}");
+    }
+
+    #[test]
+    fn bad_transfer_points_are_errors() {
+        let e = err("[transfer]\npoints = [[10, 0, 0, 0, 0], [5, 1, 1, 1, 1]]\n");
+        assert!(
+            e.contains("control point 2") && e.contains("not strictly increasing"),
+            "{e}"
+        );
+        assert!(err("[transfer]\npoints = [[10, 0, 0, 0]]\n").contains("expected 5 numbers"));
+        assert!(err("[transfer]\npoints = [[10, 0, 0, 0, 0, 1]]\n").contains("found 6"));
+        assert!(err("[transfer]\npoints = [[10, 0, 0, 0, -1]]\n").contains("negative"));
+        assert!(err("[transfer]\npoints = [[nan, 0, 0, 0, 1]]\n").contains("finite"));
+        assert!(err("[transfer]\npoints = [[inf, 0, 0, 0, 1]]\n").contains("finite"));
+        assert!(err("[transfer]\npoints = [[1, 2, 0, 0, 1]]\n").contains("[0, 1]"));
+        assert!(err("[transfer]\npoints = []\n").contains("at least one"));
+        assert!(err("[transfer]\npoints = [[1, \"red\", 0, 0, 1]]\n").contains("line 2"));
+    }
+
+    #[test]
+    fn impossible_sizes_and_bad_camera_are_errors() {
+        for size in ["[0, 10]", "[10, 0]", "[40000, 10]", "[20000, 20000]"] {
+            let e = err(&format!("[camera]\nsize = {size}\n"));
+            assert!(e.contains("impossible image size"), "{e}");
+        }
+        assert!(parse("[camera]\nsize = [16384, 16384]\n").is_ok());
+        assert!(err("[camera]\nsize = [-5, 10]\n").contains("line 2"));
+        assert!(err("[camera]\nsize = [5, 10, 3]\n").contains("expected 2 numbers, found 3"));
+        assert!(err("[camera]\nrotate = [5, 10]\n").contains("expected 3 numbers"));
+        assert!(err("[render]\nbackground = [0, 0, 0, 1]\n").contains("found 4"));
+        assert!(err("[shading]\nlight = [0, 1]\n").contains("light"));
+        assert!(err("[camera]\nzoom = 0.0\n").contains("zoom"));
+        assert!(err("[camera]\nrotate = [nan, 0, 0]\n").contains("rotate"));
+        assert!(err("[render]\nintegrator = \"cubic\"\n").contains("unknown integrator"));
+        assert!(err("[render]\nbackground = [0, 2, 0]\n").contains("background"));
+    }
+
+    #[test]
+    fn load_names_the_missing_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("none.toml");
+        let e = Scene::load(&path).unwrap_err();
+        assert_eq!(e.path, path);
+        assert!(e.message.contains("no such file"));
+        std::fs::write(&path, SPEC_EXAMPLE).unwrap();
+        assert_eq!(Scene::load(&path).unwrap().camera.size, [800, 600]);
+    }
+
+    #[test]
+    fn default_transfer_covers_the_upper_range() {
+        let tf = default_transfer_for_range(0.0, 255.0);
+        assert!(tf.is_zero_on(0.0, 100.0));
+        assert!(!tf.is_zero_on(200.0, 255.0));
+        assert_eq!(tf.eval(255.0).1, 0.2);
+        assert!(default_transfer_for_range(3.0, 3.0).eval(3.0).1 > 0.0);
+        assert!(!default_transfer_for_range(f64::NAN, 1.0)
+            .points()
+            .is_empty());
+    }
+}

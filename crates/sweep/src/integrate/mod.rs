@@ -1,1 +1,147 @@
 //! Segment integrators, the accuracy ladder of SPEC.md section 4, behind one interface.
+//!
+//! A ray segment of length `l` runs from scalar `s_f` (front) to `s_b` (back); each integrator
+//! returns that segment's premultiplied colour and opacity alone ([`Rgba`]), which the renderer
+//! composites front to back with [`over`]. [`Average`] is Shirley–Tuchman, [`Linear`] the
+//! closed form for extinction and colour linear along the segment (module [`linear`]),
+//! [`Exact`] the same after splitting at transfer-function control points (exact for a scalar
+//! linear along the segment), and `trilinear` is [`integrate_pieces`] over samples of the true
+//! field. (Pattern: VTK's homogeneous / linear / partial pre-integration ray integrators.)
+
+mod average;
+mod exact;
+pub mod linear;
+pub mod special;
+
+pub use average::Average;
+pub use exact::Exact;
+pub use linear::Linear;
+
+use crate::transfer::TransferFunction;
+use std::fmt;
+use std::str::FromStr;
+
+/// Premultiplied colour and opacity of one segment alone: `(L_r, L_g, L_b, alpha)`.
+pub type Rgba = [f64; 4];
+
+/// Which integrator SPEC.md section 4 names (default `exact`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum IntegratorKind {
+    /// `average`: Shirley–Tuchman mean colour and mean extinction.
+    Average,
+    /// `linear`: extinction and colour linear between the segment's end values.
+    Linear,
+    /// `exact`: `linear` after splitting at every control point crossed.
+    #[default]
+    Exact,
+    /// `trilinear`: `exact` on `subdivide` pieces with the true field at the cuts.
+    Trilinear {
+        /// Number of equal pieces per segment (at least 1).
+        subdivide: u32,
+    },
+}
+
+/// The default number of pieces for `trilinear` (`--subdivide`, SPEC.md section 4).
+pub const DEFAULT_SUBDIVIDE: u32 = 4;
+
+impl IntegratorKind {
+    /// The SPEC name: `average`, `linear`, `exact` or `trilinear`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            IntegratorKind::Average => "average",
+            IntegratorKind::Linear => "linear",
+            IntegratorKind::Exact => "exact",
+            IntegratorKind::Trilinear { .. } => "trilinear",
+        }
+    }
+
+    /// All names, for messages.
+    pub const NAMES: [&'static str; 4] = ["average", "linear", "exact", "trilinear"];
+
+    /// This kind with the `trilinear` piece count replaced (other kinds are unchanged).
+    pub fn with_subdivide(self, subdivide: u32) -> IntegratorKind {
+        match self {
+            IntegratorKind::Trilinear { .. } => IntegratorKind::Trilinear { subdivide },
+            other => other,
+        }
+    }
+
+    /// The per-segment integrator for the kinds that work on end values alone (`trilinear`
+    /// integrates each of its pieces with [`Exact`], see [`integrate_pieces`]).
+    pub fn segment_integrator(&self) -> &'static dyn SegmentIntegrator {
+        match self {
+            IntegratorKind::Average => &Average,
+            IntegratorKind::Linear => &Linear,
+            IntegratorKind::Exact | IntegratorKind::Trilinear { .. } => &Exact,
+        }
+    }
+}
+
+impl fmt::Display for IntegratorKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for IntegratorKind {
+    type Err = String;
+
+    /// Parses a SPEC name; `trilinear` gets [`DEFAULT_SUBDIVIDE`] pieces.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "average" => Ok(IntegratorKind::Average),
+            "linear" => Ok(IntegratorKind::Linear),
+            "exact" => Ok(IntegratorKind::Exact),
+            "trilinear" => Ok(IntegratorKind::Trilinear {
+                subdivide: DEFAULT_SUBDIVIDE,
+            }),
+            _ => Err(format!(
+                "unknown integrator {s:?} (expected one of: {})",
+                IntegratorKind::NAMES.join(", ")
+            )),
+        }
+    }
+}
+
+/// Integrates one ray segment through the emission-absorption model (SPEC.md section 3).
+pub trait SegmentIntegrator: Sync {
+    /// Premultiplied colour and opacity of a segment of `length` world units whose scalar
+    /// goes from `s_front` to `s_back`.
+    fn segment(&self, tf: &TransferFunction, length: f64, s_front: f64, s_back: f64) -> Rgba;
+}
+
+/// `x > 0`, false for NaN: the guard for lengths and extinctions that carry no light.
+#[inline]
+fn positive(x: f64) -> bool {
+    x > 0.0
+}
+
+/// Front-to-back "over" (Porter–Duff, premultiplied): `acc = acc + (1 - acc.alpha) * seg`.
+#[inline]
+pub fn over(acc: &mut Rgba, seg: Rgba) {
+    let t = 1.0 - acc[3];
+    for (a, s) in acc.iter_mut().zip(seg) {
+        *a += t * s;
+    }
+}
+
+/// Integrates a segment of `length` from `N + 1` equally spaced samples `values` of the true
+/// field (first = front, last = back): each of the `N` pieces with [`Exact`], composited
+/// front to back. With fewer than 2 values the segment is empty.
+pub fn integrate_pieces(tf: &TransferFunction, length: f64, values: &[f64]) -> Rgba {
+    let mut acc = [0.0; 4];
+    if values.len() < 2 {
+        return acc;
+    }
+    let piece = length / (values.len() - 1) as f64;
+    for w in values.windows(2) {
+        over(&mut acc, Exact.segment(tf, piece, w[0], w[1]));
+        if acc[3] >= 1.0 {
+            break;
+        }
+    }
+    acc
+}
+
+#[cfg(test)]
+mod tests;

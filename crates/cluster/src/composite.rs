@@ -1,0 +1,222 @@
+//! Combines result pieces into one rectangle of the image: tiles are placed, leaf-group partial
+//! images are composited front to back strictly in visibility order, buffering early arrivals.
+
+use crate::protocol::PixelRect;
+use crate::schedule::Schedule;
+use std::collections::{BTreeMap, HashMap};
+
+/// Front-to-back premultiplied "over" (Porter and Duff 1984, with `src` behind `acc`):
+/// `acc = acc + (1 - acc.a) * src`, per channel (alpha included).
+pub fn over(acc: &mut [f32; 4], src: &[f32; 4]) {
+    let remaining = 1.0 - acc[3];
+    for c in 0..4 {
+        acc[c] += remaining * src[c];
+    }
+}
+
+/// Composites the pieces of every work item that fall inside one rectangle (a region, or the
+/// whole image), expecting exactly one piece (possibly empty) per item.
+pub(crate) struct RegionCompositor<'a> {
+    target: PixelRect,
+    schedule: Schedule,
+    slot_of: &'a HashMap<u32, usize>,
+    received: Vec<bool>,
+    n_received: usize,
+    next_slot: usize,
+    early: BTreeMap<usize, PixelRect>,
+}
+
+impl<'a> RegionCompositor<'a> {
+    /// A transparent `width x height` target at (x0, y0), for the items of `slot_of`.
+    pub fn new(
+        rect: (u32, u32, u32, u32),
+        schedule: Schedule,
+        slot_of: &'a HashMap<u32, usize>,
+    ) -> Self {
+        let (x0, y0, width, height) = rect;
+        let target = PixelRect {
+            x0,
+            y0,
+            width,
+            height,
+            rgba: vec![[0.0; 4]; width as usize * height as usize],
+        };
+        RegionCompositor {
+            target,
+            schedule,
+            slot_of,
+            received: vec![false; slot_of.len()],
+            n_received: 0,
+            next_slot: 0,
+            early: BTreeMap::new(),
+        }
+    }
+
+    /// Takes the piece of item `item_id`; checks that it is expected and fits the target.
+    pub fn accept(&mut self, item_id: u32, piece: PixelRect) -> Result<(), String> {
+        let slot = *self
+            .slot_of
+            .get(&item_id)
+            .ok_or_else(|| format!("result for unknown work item {item_id}"))?;
+        if std::mem::replace(&mut self.received[slot], true) {
+            return Err(format!("second result for work item {item_id}"));
+        }
+        self.n_received += 1;
+        if piece.rgba.len() as u64 != u64::from(piece.width) * u64::from(piece.height) {
+            return Err(format!(
+                "result for work item {item_id} has the wrong number of pixels"
+            ));
+        }
+        let t = &self.target;
+        let inside = piece.width == 0
+            || piece.height == 0
+            || (piece.x0 >= t.x0
+                && piece.y0 >= t.y0
+                && u64::from(piece.x0) + u64::from(piece.width)
+                    <= u64::from(t.x0) + u64::from(t.width)
+                && u64::from(piece.y0) + u64::from(piece.height)
+                    <= u64::from(t.y0) + u64::from(t.height));
+        if !inside {
+            return Err(format!(
+                "result for work item {item_id} ({}x{} at {},{}) lies outside the {}x{} area at {},{}",
+                piece.width, piece.height, piece.x0, piece.y0, t.width, t.height, t.x0, t.y0
+            ));
+        }
+        match self.schedule {
+            Schedule::Tiles => self.apply(&piece),
+            Schedule::Leaves => {
+                self.early.insert(slot, piece);
+                while let Some(next) = self.early.remove(&self.next_slot) {
+                    self.apply(&next);
+                    self.next_slot += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// True once every item's piece has arrived and been applied.
+    pub fn is_complete(&self) -> bool {
+        self.n_received == self.received.len() && self.early.is_empty()
+    }
+
+    /// The composited target.
+    pub fn into_pixels(self) -> PixelRect {
+        self.target
+    }
+
+    fn apply(&mut self, piece: &PixelRect) {
+        let tw = self.target.width as usize;
+        for row in 0..piece.height as usize {
+            let ty = (piece.y0 - self.target.y0) as usize + row;
+            let tx = (piece.x0 - self.target.x0) as usize;
+            let dst = &mut self.target.rgba[ty * tw + tx..ty * tw + tx + piece.width as usize];
+            let src = &piece.rgba[row * piece.width as usize..(row + 1) * piece.width as usize];
+            match self.schedule {
+                Schedule::Tiles => dst.copy_from_slice(src),
+                Schedule::Leaves => dst.iter_mut().zip(src).for_each(|(d, s)| over(d, s)),
+            }
+        }
+    }
+}
+
+/// Copies `src` into `image` (row-major, `width` wide) at its position; `src` must fit.
+pub(crate) fn place(image: &mut [[f32; 4]], width: u32, src: &PixelRect) {
+    let (w, sw) = (width as usize, src.width as usize);
+    for row in 0..src.height as usize {
+        let start = (src.y0 as usize + row) * w + src.x0 as usize;
+        image[start..start + sw].copy_from_slice(&src.rgba[row * sw..(row + 1) * sw]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn solid(x0: u32, y0: u32, w: u32, h: u32, c: [f32; 4]) -> PixelRect {
+        PixelRect {
+            x0,
+            y0,
+            width: w,
+            height: h,
+            rgba: vec![c; (w * h) as usize],
+        }
+    }
+
+    #[test]
+    fn over_matches_the_formula_by_hand() {
+        let mut acc = [0.2, 0.1, 0.0, 0.5];
+        over(&mut acc, &[0.4, 0.4, 0.8, 0.8]);
+        // acc + (1 - 0.5) * src
+        let expected = [0.4, 0.3, 0.4, 0.9];
+        for c in 0..4 {
+            assert!((acc[c] - expected[c]).abs() < 1e-6, "{acc:?}");
+        }
+    }
+
+    #[test]
+    fn leaves_are_composited_in_order_whatever_the_arrival_order() {
+        // Three opaque-ish layers on one pixel; ids 7, 8, 9 have orders 0, 1, 2.
+        let slot_of: HashMap<u32, usize> = [(7, 0), (8, 1), (9, 2)].into_iter().collect();
+        let layers = [
+            [0.5, 0.0, 0.0, 0.5],
+            [0.0, 0.6, 0.0, 0.6],
+            [0.0, 0.0, 0.9, 0.9],
+        ];
+        // Expected by hand: T = 1; red 0.5 (T 0.5); green 0.5*0.6 = 0.3 (T 0.2); blue 0.2*0.9 = 0.18.
+        let expected = [0.5, 0.3, 0.18, 0.5 + 0.3 + 0.18];
+        for arrival in [[7, 8, 9], [9, 8, 7], [8, 9, 7], [9, 7, 8]] {
+            let mut c = RegionCompositor::new((0, 0, 1, 1), Schedule::Leaves, &slot_of);
+            for id in arrival {
+                assert!(!c.is_complete());
+                c.accept(id, solid(0, 0, 1, 1, layers[(id - 7) as usize]))
+                    .unwrap();
+            }
+            assert!(c.is_complete());
+            let px = c.into_pixels().rgba[0];
+            for ch in 0..4 {
+                assert!((px[ch] - expected[ch]).abs() < 1e-6, "{arrival:?}: {px:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn tiles_are_placed_and_empty_pieces_count() {
+        let slot_of: HashMap<u32, usize> = [(1, 0), (2, 1), (3, 2)].into_iter().collect();
+        let mut c = RegionCompositor::new((0, 2, 3, 2), Schedule::Tiles, &slot_of);
+        c.accept(2, solid(1, 3, 2, 1, [1.0; 4])).unwrap();
+        c.accept(3, PixelRect::default()).unwrap();
+        assert!(!c.is_complete());
+        c.accept(1, solid(0, 2, 1, 1, [0.5; 4])).unwrap();
+        assert!(c.is_complete());
+        let px = c.into_pixels().rgba;
+        assert_eq!(
+            px,
+            vec![[0.5; 4], [0.0; 4], [0.0; 4], [0.0; 4], [1.0; 4], [1.0; 4]]
+        );
+    }
+
+    #[test]
+    fn bad_pieces_are_errors() {
+        let slot_of: HashMap<u32, usize> = [(1, 0)].into_iter().collect();
+        let mut c = RegionCompositor::new((0, 2, 3, 2), Schedule::Leaves, &slot_of);
+        assert!(c.accept(5, PixelRect::default()).is_err());
+        assert!(c.accept(1, solid(0, 1, 1, 1, [0.0; 4])).is_err());
+        let mut c = RegionCompositor::new((0, 2, 3, 2), Schedule::Leaves, &slot_of);
+        assert!(c
+            .accept(
+                1,
+                PixelRect {
+                    x0: 0,
+                    y0: 2,
+                    width: 2,
+                    height: 1,
+                    rgba: vec![]
+                }
+            )
+            .is_err());
+        let mut c = RegionCompositor::new((0, 2, 3, 2), Schedule::Leaves, &slot_of);
+        c.accept(1, solid(2, 3, 1, 1, [0.0; 4])).unwrap();
+        assert!(c.accept(1, PixelRect::default()).is_err());
+    }
+}

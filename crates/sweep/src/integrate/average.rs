@@ -1,0 +1,24 @@
+//! The `average` integrator (Shirley & Tuchman 1990): mean colour and mean extinction.
+
+use super::{Rgba, SegmentIntegrator};
+use crate::transfer::TransferFunction;
+
+/// Shirley–Tuchman: colour = mean of `c(s_f)`, `c(s_b)`, alpha = `1 - exp(-l (tau_f + tau_b) / 2)`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Average;
+
+impl SegmentIntegrator for Average {
+    fn segment(&self, tf: &TransferFunction, length: f64, s_front: f64, s_back: f64) -> Rgba {
+        let (cf, tau_f) = tf.eval(s_front);
+        let (cb, tau_b) = tf.eval(s_back);
+        // SPEC.md section 4, `average`: alpha = 1 - exp(-l (tau_f + tau_b) / 2), written
+        // with expm1 so that thin segments keep their relative precision.
+        let depth = length * 0.5 * (tau_f + tau_b);
+        if !super::positive(depth) {
+            return [0.0; 4];
+        }
+        let alpha = (-(-depth).exp_m1()).clamp(0.0, 1.0);
+        let c = |i: usize| (0.5 * (cf[i] + cb[i]) * alpha).min(alpha);
+        [c(0), c(1), c(2), alpha]
+    }
+}
