@@ -1,1 +1,72 @@
-fn main() {}
+//! The `przsweep` binary: a thin command line over the octree, sweep and cluster crates.
+//!
+//! Every failure ends as one `error:` line on stderr naming the file and the problem, and a
+//! non-zero exit; outputs are written to a temporary file and renamed into place.
+
+mod args;
+mod commands;
+mod volume;
+
+use args::{Cli, Command};
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    // A panic is a bug, but even then the user gets one `error:` line and no backtrace dump.
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".into());
+        let loc = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!("error: internal error (please report): {msg}{loc}");
+    }));
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage_error(e),
+    };
+    let result = match cli.command {
+        Command::Preprocess(a) => commands::preprocess(&a),
+        Command::Info(a) => commands::info(&a),
+        Command::Generate(a) => commands::generate(&a),
+        Command::Render(a) => commands::render(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Prints clap's help or version as it is, and a usage error as one `error:` line.
+fn usage_error(e: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    match e.kind() {
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+            let _ = e.print();
+            ExitCode::SUCCESS
+        }
+        _ => {
+            // clap's message may span lines (a list of missing arguments): join what comes
+            // before the usage section into one line.
+            let text = e.render().to_string();
+            let joined: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .take_while(|l| !l.starts_with("Usage:"))
+                .filter(|l| !l.is_empty())
+                .collect();
+            let line = joined.join(" ");
+            let line = line.strip_prefix("error:").map(str::trim).unwrap_or(&line);
+            eprintln!("error: {line} (see przsweep --help)");
+            ExitCode::from(2)
+        }
+    }
+}

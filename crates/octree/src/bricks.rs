@@ -4,7 +4,6 @@ use crate::input::{SliceSource, VolumeInfo};
 use crate::layout::Layout;
 use crate::{Error, Result};
 
-
 /// A volume split into leaves that a renderer can fetch one at a time.
 ///
 /// Implementations: [`crate::store::Store`] (memory-mapped, out-of-core) and
@@ -89,7 +88,9 @@ impl InCoreVolume {
                 for k in leaf.cell_lo[2]..=leaf.cell_hi[2] {
                     for j in leaf.cell_lo[1]..=leaf.cell_hi[1] {
                         let row = nx * (j as usize + ny * k as usize);
-                        for &v in &data[row + leaf.cell_lo[0] as usize..=row + leaf.cell_hi[0] as usize] {
+                        for &v in
+                            &data[row + leaf.cell_lo[0] as usize..=row + leaf.cell_hi[0] as usize]
+                        {
                             r = (r.0.min(v), r.1.max(v));
                         }
                     }
@@ -128,7 +129,9 @@ pub fn node_ranges_from_leaves(layout: &Layout, leaf_ranges: &[(f32, f32)]) -> V
         .map(|n| {
             leaf_ranges[n.leaf_start as usize..n.leaf_end as usize]
                 .iter()
-                .fold((f32::INFINITY, f32::NEG_INFINITY), |a, r| (a.0.min(r.0), a.1.max(r.1)))
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |a, r| {
+                    (a.0.min(r.0), a.1.max(r.1))
+                })
         })
         .collect()
 }
@@ -166,7 +169,8 @@ impl BrickSource for InCoreVolume {
                 }
             }
         }
-        self.loaded.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.loaded
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         Ok(())
     }
 
@@ -174,4 +178,3 @@ impl BrickSource for InCoreVolume {
         self.loaded.load(std::sync::atomic::Ordering::Relaxed)
     }
 }
-

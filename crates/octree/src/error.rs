@@ -25,7 +25,9 @@ impl Error {
     pub fn io(path: impl AsRef<Path>, context: &str, err: std::io::Error) -> Self {
         let what = match err.kind() {
             std::io::ErrorKind::NotFound => "no such file".to_string(),
-            std::io::ErrorKind::UnexpectedEof => "file is truncated (unexpected end of file)".to_string(),
+            std::io::ErrorKind::UnexpectedEof => {
+                "file is truncated (unexpected end of file)".to_string()
+            }
             _ => err.to_string(),
         };
         Error::new(path, format!("{context}: {what}"))

@@ -91,7 +91,10 @@ impl Layout {
     /// Builds the layout. Needs `dims[a] >= 2` and `leaf_size >= 1`; the caller checks both
     /// and reports them against the input file.
     pub fn new(dims: [usize; 3], leaf_size: usize) -> Layout {
-        assert!(dims.iter().all(|&d| d >= 2) && leaf_size >= 1, "invalid layout");
+        assert!(
+            dims.iter().all(|&d| d >= 2) && leaf_size >= 1,
+            "invalid layout"
+        );
         let grid: [usize; 3] = std::array::from_fn(|a| (dims[a] - 1).div_ceil(leaf_size));
         let max_grid = *grid.iter().max().unwrap_or(&1);
         let depth = max_grid.next_power_of_two().trailing_zeros();
@@ -234,7 +237,8 @@ impl Layout {
         let mut stack = vec![0usize];
         while let Some(id) = stack.pop() {
             let n = &self.nodes[id];
-            let meets = (0..3).all(|a| (n.cell_lo[a] as usize) < hi[a] && lo[a] < n.cell_hi[a] as usize);
+            let meets =
+                (0..3).all(|a| (n.cell_lo[a] as usize) < hi[a] && lo[a] < n.cell_hi[a] as usize);
             if !meets {
                 continue;
             }
@@ -293,14 +297,20 @@ mod tests {
 
     #[test]
     fn every_cell_in_exactly_one_leaf() {
-        for (dims, l) in [([37, 50, 23], 8), ([2, 2, 2], 32), ([65, 3, 17], 16), ([9, 9, 9], 4)] {
+        for (dims, l) in [
+            ([37, 50, 23], 8),
+            ([2, 2, 2], 32),
+            ([65, 3, 17], 16),
+            ([9, 9, 9], 4),
+        ] {
             let lay = Layout::new(dims, l);
             let mut count = vec![0u8; (dims[0] - 1) * (dims[1] - 1) * (dims[2] - 1)];
             for leaf in lay.leaves() {
                 for k in leaf.cell_lo[2]..leaf.cell_hi[2] {
                     for j in leaf.cell_lo[1]..leaf.cell_hi[1] {
                         for i in leaf.cell_lo[0]..leaf.cell_hi[0] {
-                            let idx = i as usize + (dims[0] - 1) * (j as usize + (dims[1] - 1) * k as usize);
+                            let idx = i as usize
+                                + (dims[0] - 1) * (j as usize + (dims[1] - 1) * k as usize);
                             count[idx] += 1;
                         }
                     }
@@ -349,7 +359,12 @@ mod tests {
     fn front_to_back_never_puts_an_occluder_later() {
         // Leaf A must come before leaf B whenever A is adjacent to B on the side rays enter from.
         let lay = Layout::new([50, 40, 30], 8);
-        for dir in [[0.3, -0.5, 0.8], [-1.0, 0.0, 0.0], [0.2, 0.9, -0.4], [0.0, 0.0, 1.0]] {
+        for dir in [
+            [0.3, -0.5, 0.8],
+            [-1.0, 0.0, 0.0],
+            [0.2, 0.9, -0.4],
+            [0.0, 0.0, 1.0],
+        ] {
             let order = lay.leaves_front_to_back(dir);
             assert_eq!(order.len(), lay.leaves().len());
             let mut pos = vec![0usize; order.len()];

@@ -177,7 +177,11 @@ mod tests {
         };
         let v = View::new(&cam, [30, 5, 60], [1.0; 3]);
         for c in 0..8 {
-            let g = DVec3::new((c & 1) as f64 * 29.0, ((c >> 1) & 1) as f64 * 4.0, ((c >> 2) & 1) as f64 * 59.0);
+            let g = DVec3::new(
+                (c & 1) as f64 * 29.0,
+                ((c >> 1) & 1) as f64 * 4.0,
+                ((c >> 2) & 1) as f64 * 59.0,
+            );
             let s = v.to_screen(g);
             assert!(s.x >= 0.0 && s.x <= 100.0 && s.y >= 0.0 && s.y <= 80.0);
         }

@@ -9,7 +9,14 @@
 //! [`reference`] is the slow, independent ray marcher the renderer is measured against.
 
 pub mod camera;
+pub mod image_out;
 pub mod integrate;
+pub mod lists;
+pub mod raster;
 pub mod reference;
+pub mod render;
 pub mod scene;
+pub mod segments;
+pub mod stats;
+pub mod sweep;
 pub mod transfer;

@@ -1,0 +1,224 @@
+//! The command line of SPEC.md section 7, as clap types.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// przsweep: a sweep-plane (RZSweep) volume renderer for regular grids too large for memory.
+#[derive(Debug, Parser)]
+#[command(name = "przsweep", version, about, long_about = None)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Split a volume (raw, NRRD, NIfTI) into an octree store of leaf bricks.
+    Preprocess(PreprocessArgs),
+    /// Describe a store: dims, dtype, spacing, value range, leaves.
+    Info(InfoArgs),
+    /// Make a synthetic volume (Marschner-Lobb, a spherical shell, smooth noise) as raw or store.
+    Generate(GenerateArgs),
+    /// Render a store or an input volume to an image (.png or .exr).
+    Render(Box<RenderArgs>),
+}
+
+/// How to read an input volume whose file does not say everything.
+#[derive(Debug, Args, Clone, Default)]
+pub struct InputArgs {
+    /// Dims X,Y,Z (required for a raw file).
+    #[arg(long, value_parser = parse_dims)]
+    pub dims: Option<[usize; 3]>,
+    /// Sample type of a raw file: u8, u16, i16, f32.
+    #[arg(long)]
+    pub dtype: Option<String>,
+    /// Byte order of a raw file: little or big.
+    #[arg(long, default_value = "little")]
+    pub endian: String,
+    /// Spacing SX,SY,SZ (overrides a header's).
+    #[arg(long, value_parser = parse_f64x3)]
+    pub spacing: Option<[f64; 3]>,
+}
+
+/// `przsweep preprocess`.
+#[derive(Debug, Args)]
+pub struct PreprocessArgs {
+    /// The input volume: .raw (with --dims and --dtype), .nrrd/.nhdr, .nii/.nii.gz.
+    pub input: PathBuf,
+    /// The store to write.
+    #[arg(long, short)]
+    pub output: PathBuf,
+    /// How to read the input.
+    #[command(flatten)]
+    pub input_args: InputArgs,
+    /// Cells per leaf along each axis.
+    #[arg(long)]
+    pub leaf_size: Option<usize>,
+    /// No progress bar even on a terminal.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `przsweep info`.
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The synthetic volumes `generate` can make.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SyntheticKind {
+    /// Marschner-Lobb (f_M = 6, alpha = 0.25).
+    Ml,
+    /// A thin spherical shell in empty space.
+    Shell,
+    /// Smooth value noise.
+    Noise,
+}
+
+/// `przsweep generate`.
+#[derive(Debug, Args)]
+pub struct GenerateArgs {
+    /// Which volume.
+    #[arg(value_enum)]
+    pub kind: SyntheticKind,
+    /// Dims X,Y,Z.
+    #[arg(long, value_parser = parse_dims, default_value = "64,64,64")]
+    pub dims: [usize; 3],
+    /// Sample type: u8, u16, i16, f32.
+    #[arg(long, default_value = "u8")]
+    pub dtype: String,
+    /// Output: a `.raw` file, or else a store.
+    #[arg(long, short)]
+    pub output: PathBuf,
+    /// Cells per leaf when writing a store.
+    #[arg(long)]
+    pub leaf_size: Option<usize>,
+    /// Noise seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// No progress bar even on a terminal.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `przsweep render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// A store made by `preprocess`, or any input volume.
+    pub volume: PathBuf,
+    /// The image to write: .png or .exr.
+    #[arg(long, short)]
+    pub output: PathBuf,
+    /// A scene file (TOML, SPEC.md section 6).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Image size WxH.
+    #[arg(long, value_parser = parse_size)]
+    pub size: Option<[u32; 2]>,
+    /// Rotation AX,AY,AZ in degrees.
+    #[arg(long, value_parser = parse_f64x3, allow_hyphen_values = true)]
+    pub rotate: Option<[f64; 3]>,
+    /// Zoom factor.
+    #[arg(long)]
+    pub zoom: Option<f64>,
+    /// Segment integrator: average, linear, exact, trilinear.
+    #[arg(long)]
+    pub integrator: Option<String>,
+    /// Transfer function inline, `V:R,G,B,TAU;V:R,G,B,TAU;...` (overrides the scene's).
+    #[arg(long)]
+    pub tf: Option<String>,
+    /// Pieces per segment for `trilinear`.
+    #[arg(long)]
+    pub subdivide: Option<u32>,
+    /// Work split: tiles (image space) or leaves (object space).
+    #[arg(long)]
+    pub schedule: Option<String>,
+    /// Worker threads per process (default: all cores, shared among the ranks on a node).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Write render statistics as JSON.
+    #[arg(long)]
+    pub stats: Option<PathBuf>,
+    /// Cells per leaf when rendering an input volume in core.
+    #[arg(long)]
+    pub leaf_size: Option<usize>,
+    /// Skip leaf checksum verification.
+    #[arg(long)]
+    pub no_verify: bool,
+    /// No progress bar even on a terminal.
+    #[arg(long)]
+    pub quiet: bool,
+    /// How to read an input volume.
+    #[command(flatten)]
+    pub input_args: InputArgs,
+}
+
+/// Parses `X,Y,Z` into three sizes.
+fn parse_dims(s: &str) -> Result<[usize; 3], String> {
+    let v: Vec<&str> = s.split([',', 'x']).collect();
+    if v.len() != 3 {
+        return Err(format!("expected X,Y,Z, got {s:?}"));
+    }
+    let mut out = [0usize; 3];
+    for (o, t) in out.iter_mut().zip(v) {
+        *o = t.trim().parse().map_err(|_| format!("not a size: {t:?}"))?;
+    }
+    Ok(out)
+}
+
+/// Parses `A,B,C` into three finite floats.
+fn parse_f64x3(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<&str> = s.split(',').collect();
+    if v.len() != 3 {
+        return Err(format!("expected three comma-separated numbers, got {s:?}"));
+    }
+    let mut out = [0f64; 3];
+    for (o, t) in out.iter_mut().zip(v) {
+        *o = t
+            .trim()
+            .parse()
+            .map_err(|_| format!("not a number: {t:?}"))?;
+        if !o.is_finite() {
+            return Err(format!("not a finite number: {t:?}"));
+        }
+    }
+    Ok(out)
+}
+
+/// Parses `WxH`.
+fn parse_size(s: &str) -> Result<[u32; 2], String> {
+    let (w, h) = s
+        .split_once(['x', 'X', ','])
+        .ok_or_else(|| format!("expected WxH, got {s:?}"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .map_err(|_| format!("not a width: {w:?}"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .map_err(|_| format!("not a height: {h:?}"))?;
+    Ok([w, h])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_lists() {
+        assert_eq!(parse_dims("37,50,23"), Ok([37, 50, 23]));
+        assert!(parse_dims("1,2").is_err());
+        assert_eq!(parse_f64x3("30,-45.5,0"), Ok([30.0, -45.5, 0.0]));
+        assert!(parse_f64x3("nan,0,0").is_err());
+        assert_eq!(parse_size("800x600"), Ok([800, 600]));
+        assert!(parse_size("800").is_err());
+    }
+}

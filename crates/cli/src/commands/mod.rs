@@ -1,0 +1,11 @@
+//! One function per subcommand; each returns the one error its caller prints.
+
+mod generate;
+mod info;
+mod preprocess;
+mod render;
+
+pub use generate::generate;
+pub use info::info;
+pub use preprocess::preprocess;
+pub use render::render;

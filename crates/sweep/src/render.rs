@@ -1,0 +1,517 @@
+//! The render driver: leaves in visibility order, swept one at a time (RZSweep per leaf,
+//! ALGORITHM.md), over image tiles in parallel ([`Schedule::Tiles`]) or as per-leaf partial
+//! images composited front to back ([`Schedule::Leaves`], what the cluster distributes).
+
+use crate::camera::View;
+use crate::image_out::Image;
+use crate::integrate::{over, IntegratorKind, Rgba};
+use crate::lists::{Entry, PixelLists, SegmentFn};
+use crate::raster::{family_det, family_edge_on, raster_face, Rect};
+use crate::segments::{EndValues, LeafSamples, Support, TrilinearCuts};
+use crate::stats::RenderStats;
+use crate::sweep::{clip_box, vertex_screen, SweepScratch};
+use crate::transfer::TransferFunction;
+use przsweep_octree::bricks::BrickSource;
+use przsweep_octree::layout::Leaf;
+use przsweep_octree::Error;
+use rayon::prelude::*;
+use std::str::FromStr;
+
+/// A tile stops walking leaves once every pixel's alpha reaches this: what is behind can add
+/// at most `1 - OPAQUE_ALPHA` per channel, below the 1e-5 agreement between schedules.
+pub const OPAQUE_ALPHA: f64 = 1.0 - 1e-6;
+
+/// How the work is split (SPEC.md section 7, `--schedule`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Schedule {
+    /// Image tiles rendered in parallel; each tile walks the leaves front to back.
+    #[default]
+    Tiles,
+    /// Every leaf swept once into a partial image; partials composited front to back.
+    Leaves,
+}
+
+impl Schedule {
+    /// The command-line name: `tiles` or `leaves`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Schedule::Tiles => "tiles",
+            Schedule::Leaves => "leaves",
+        }
+    }
+}
+
+impl FromStr for Schedule {
+    type Err = String;
+
+    /// Parses `tiles` or `leaves`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "tiles" => Ok(Schedule::Tiles),
+            "leaves" => Ok(Schedule::Leaves),
+            _ => Err(format!("unknown schedule {s:?} (expected tiles or leaves)")),
+        }
+    }
+}
+
+/// How to render.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderOptions {
+    /// The segment integrator.
+    pub integrator: IntegratorKind,
+    /// Tile edge in pixels for [`Schedule::Tiles`].
+    pub tile_size: u32,
+    /// Worker threads (0: rayon's default).
+    pub threads: usize,
+    /// Tiles or leaves.
+    pub schedule: Schedule,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            integrator: IntegratorKind::default(),
+            tile_size: 64,
+            threads: 0,
+            schedule: Schedule::Tiles,
+        }
+    }
+}
+
+/// The image and what it took.
+#[derive(Debug, Clone)]
+pub struct RenderOutput {
+    /// Premultiplied linear RGBA.
+    pub image: Image,
+    /// Counters and wall time.
+    pub stats: RenderStats,
+}
+
+/// A non-empty leaf to render and the pixels its projection may cover.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LeafPlan {
+    /// Leaf id in the layout.
+    pub id: usize,
+    /// Pixels whose centres may lie in the leaf's projection (clipped to the image).
+    pub rect: Rect,
+}
+
+/// A leaf's contribution alone: premultiplied RGBA over its rectangle, rows top to bottom.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PartialImage {
+    /// Leaf id.
+    pub leaf: usize,
+    /// The pixels covered.
+    pub rect: Rect,
+    /// `rect.width() * rect.height()` pixels.
+    pub pixels: Vec<[f32; 4]>,
+}
+
+/// Per-thread buffers, reused across leaves and tiles.
+#[derive(Debug, Default)]
+pub struct RenderScratch {
+    sweep: SweepScratch,
+    lists: PixelLists,
+    samples: Vec<f32>,
+    values: Vec<f64>,
+}
+
+impl RenderScratch {
+    /// Empty buffers.
+    pub fn new() -> RenderScratch {
+        RenderScratch::default()
+    }
+}
+
+/// The pixels whose centres may lie in the projection of `leaf` (the 8 corners' bounding box).
+pub fn leaf_screen_rect(view: &View, leaf: &Leaf) -> Rect {
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for c in 0..8 {
+        let g: [u32; 3] = std::array::from_fn(|a| {
+            if (c >> a) & 1 == 1 {
+                leaf.cell_hi[a]
+            } else {
+                leaf.cell_lo[a]
+            }
+        });
+        let s = vertex_screen(&view.grid_to_screen, view.screen_offset, g);
+        (xmin, xmax, ymin, ymax) = (xmin.min(s.x), xmax.max(s.x), ymin.min(s.y), ymax.max(s.y));
+    }
+    let image = Rect {
+        x0: 0,
+        y0: 0,
+        x1: view.width,
+        y1: view.height,
+    };
+    Rect::covering(xmin, xmax, ymin, ymax, &image)
+}
+
+/// The non-empty leaves in front-to-back order with their screen rectangles, and the number
+/// of leaves skipped because the transfer function is zero on their value range.
+pub fn plan_leaves(
+    source: &dyn BrickSource,
+    view: &View,
+    tf: &TransferFunction,
+) -> (Vec<LeafPlan>, u64) {
+    let layout = source.layout();
+    let mut skipped = 0;
+    let mut plans = Vec::new();
+    for id in layout.leaves_front_to_back(view.ray_dir_world().to_array()) {
+        let (lo, hi) = source.leaf_range(id);
+        if tf.is_zero_on(lo as f64, hi as f64) {
+            skipped += 1;
+            continue;
+        }
+        let rect = leaf_screen_rect(view, layout.leaf(id));
+        if !rect.is_empty() {
+            plans.push(LeafPlan { id, rect });
+        }
+    }
+    (plans, skipped)
+}
+
+/// Sweeps one leaf (RZSweep, ALGORITHM.md steps 2-5) restricted to the pixels of `clip`
+/// (inside `lists.rect()`), compositing its segments into `lists`. Returns faces projected.
+fn sweep_leaf<S: SegmentFn>(
+    view: &View,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists,
+    seg: &mut S,
+) -> u64 {
+    let m = view.grid_to_screen;
+    let o = view.screen_offset;
+    let visible: [bool; 3] = std::array::from_fn(|f| !family_edge_on(&m, view.scale, f));
+    let positive: [bool; 3] = std::array::from_fn(|f| family_det(&m, f) > 0.0);
+    let leaf = *samples.leaf();
+    // Only the part of the leaf whose faces can reach the clip's pixel centres: widen the
+    // centres' box by the largest screen extent of a face (sum over axes of |M_a|) plus 1.
+    let ext = |r: usize| (0..3).map(|a| m.col(a)[r].abs()).sum::<f64>() + 1.0;
+    let xr = [clip.x0 as f64 + 0.5 - ext(0), clip.x1 as f64 - 0.5 + ext(0)];
+    let yr = [clip.y0 as f64 + 0.5 - ext(1), clip.y1 as f64 - 0.5 + ext(1)];
+    let Some((lo, hi)) = clip_box(&m, o, leaf.cell_lo, leaf.cell_hi, xr, yr) else {
+        return 0;
+    };
+    let mut faces = 0u64;
+    sweep.sweep(
+        &m,
+        o,
+        lo,
+        hi,
+        |_, _| {},
+        |face, z| {
+            if !visible[face.normal] {
+                return;
+            }
+            faces += 1;
+            let cs = face.corners();
+            let p = cs.map(|c| vertex_screen(&m, o, c));
+            let s = cs.map(|c| samples.at(c));
+            raster_face(
+                &p,
+                &s,
+                positive[face.normal],
+                &clip,
+                |px, py, depth, value| lists.insert(px, py, Entry { depth, value }, z, seg),
+            );
+        },
+    );
+    lists.flush_all(seg);
+    faces
+}
+
+/// [`sweep_leaf`] with the segment integrand of `integrator`.
+#[allow(clippy::too_many_arguments)]
+fn sweep_leaf_with(
+    view: &View,
+    tf: &TransferFunction,
+    integrator: IntegratorKind,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists,
+    values: &mut Vec<f64>,
+) -> u64 {
+    match integrator {
+        IntegratorKind::Trilinear { subdivide } => {
+            let mut seg = TrilinearCuts {
+                tf,
+                view,
+                samples: *samples,
+                pieces: subdivide,
+                values: std::mem::take(values),
+            };
+            let faces = sweep_leaf(view, samples, clip, sweep, lists, &mut seg);
+            *values = seg.values;
+            faces
+        }
+        kind => {
+            let mut seg = EndValues {
+                tf,
+                integrator: kind.segment_integrator(),
+                support: Support::of(tf),
+            };
+            sweep_leaf(view, samples, clip, sweep, lists, &mut seg)
+        }
+    }
+}
+
+/// Reads leaf `id` into `buf` and checks its size.
+fn load_leaf<'a>(
+    source: &dyn BrickSource,
+    id: usize,
+    buf: &'a mut Vec<f32>,
+) -> Result<LeafSamples<'a>, Error> {
+    source.will_need(id);
+    source.read_leaf(id, buf)?;
+    let leaf = source.layout().leaf(id);
+    let n = buf.len();
+    LeafSamples::new(buf, leaf).ok_or_else(|| {
+        Error::new(
+            &source.info().path,
+            format!("leaf {id}: {n} samples, expected {}", leaf.padded_len()),
+        )
+    })
+}
+
+/// Renders the pixels of `tile`: walks `plans` (front to back) and sweeps every leaf whose
+/// rectangle meets the tile, until the tile is opaque. Returns the tile's premultiplied RGBA
+/// (f64, rows top to bottom).
+#[allow(clippy::too_many_arguments)]
+pub fn render_tile(
+    source: &dyn BrickSource,
+    view: &View,
+    tf: &TransferFunction,
+    integrator: IntegratorKind,
+    plans: &[LeafPlan],
+    tile: Rect,
+    scratch: &mut RenderScratch,
+    stats: &mut RenderStats,
+) -> Result<Vec<Rgba>, Error> {
+    let RenderScratch {
+        sweep,
+        lists,
+        samples,
+        values,
+    } = scratch;
+    lists.reset(tile);
+    let mut opaque = false;
+    for plan in plans {
+        let clip = plan.rect.intersect(&tile);
+        if clip.is_empty() {
+            continue;
+        }
+        if opaque {
+            stats.leaves_skipped_opaque += 1;
+            continue;
+        }
+        let leaf_samples = load_leaf(source, plan.id, samples)?;
+        stats.leaves_rendered += 1;
+        stats.faces_projected += sweep_leaf_with(
+            view,
+            tf,
+            integrator,
+            &leaf_samples,
+            clip,
+            sweep,
+            lists,
+            values,
+        );
+        source.release(plan.id);
+        opaque = lists.min_alpha() >= OPAQUE_ALPHA;
+    }
+    stats.segments += std::mem::take(&mut lists.segments);
+    stats.longest_list = stats.longest_list.max(lists.longest as u64);
+    Ok(lists.colors().to_vec())
+}
+
+/// Sweeps leaf `plan.id` alone over its own rectangle into a partial image.
+pub fn render_leaf_partial(
+    source: &dyn BrickSource,
+    view: &View,
+    tf: &TransferFunction,
+    integrator: IntegratorKind,
+    plan: &LeafPlan,
+    scratch: &mut RenderScratch,
+    stats: &mut RenderStats,
+) -> Result<PartialImage, Error> {
+    let RenderScratch {
+        sweep,
+        lists,
+        samples,
+        values,
+    } = scratch;
+    lists.reset(plan.rect);
+    let leaf_samples = load_leaf(source, plan.id, samples)?;
+    stats.leaves_rendered += 1;
+    stats.faces_projected += sweep_leaf_with(
+        view,
+        tf,
+        integrator,
+        &leaf_samples,
+        plan.rect,
+        sweep,
+        lists,
+        values,
+    );
+    source.release(plan.id);
+    stats.segments += std::mem::take(&mut lists.segments);
+    stats.longest_list = stats.longest_list.max(lists.longest as u64);
+    Ok(PartialImage {
+        leaf: plan.id,
+        rect: plan.rect,
+        pixels: lists.colors().iter().map(|c| c.map(|v| v as f32)).collect(),
+    })
+}
+
+/// Composites `partial` behind what `accum` (an image `width` pixels wide) already holds.
+pub fn composite_partial(accum: &mut [Rgba], width: u32, partial: &PartialImage) {
+    let r = partial.rect;
+    for (row, y) in (r.y0..r.y1).enumerate() {
+        for (col, x) in (r.x0..r.x1).enumerate() {
+            let p = partial.pixels[row * r.width() as usize + col];
+            over(
+                &mut accum[y as usize * width as usize + x as usize],
+                p.map(|v| v as f64),
+            );
+        }
+    }
+}
+
+/// Composites partial images given in front-to-back order into a `width x height` image.
+pub fn composite_partials(width: u32, height: u32, partials: &[PartialImage]) -> Image {
+    let mut accum = vec![[0.0; 4]; width as usize * height as usize];
+    for p in partials {
+        composite_partial(&mut accum, width, p);
+    }
+    to_image(width, height, &accum)
+}
+
+/// Rounds f64 colours to an [`Image`], clamping into [0, 1].
+fn to_image(width: u32, height: u32, accum: &[Rgba]) -> Image {
+    Image {
+        width,
+        height,
+        pixels: accum
+            .iter()
+            .map(|c| c.map(|v| v.clamp(0.0, 1.0) as f32))
+            .collect(),
+    }
+}
+
+/// Renders `source` under `view` and `tf` (SPEC.md sections 2-4).
+pub fn render(
+    source: &dyn BrickSource,
+    view: &View,
+    tf: &TransferFunction,
+    opts: &RenderOptions,
+) -> Result<RenderOutput, Error> {
+    let start = std::time::Instant::now();
+    let run = || -> Result<RenderOutput, Error> {
+        let (plans, skipped_empty) = plan_leaves(source, view, tf);
+        let (w, h) = (view.width, view.height);
+        let mut accum = vec![[0.0; 4]; w as usize * h as usize];
+        let mut stats = RenderStats {
+            leaves_total: source.layout().leaves().len() as u64,
+            leaves_skipped_empty: skipped_empty,
+            ..Default::default()
+        };
+        match opts.schedule {
+            Schedule::Tiles => {
+                let ts = opts.tile_size.max(1);
+                let tiles: Vec<Rect> = (0..h.div_ceil(ts))
+                    .flat_map(|ty| {
+                        (0..w.div_ceil(ts)).map(move |tx| Rect {
+                            x0: tx * ts,
+                            y0: ty * ts,
+                            x1: ((tx + 1) * ts).min(w),
+                            y1: ((ty + 1) * ts).min(h),
+                        })
+                    })
+                    .collect();
+                let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = tiles
+                    .par_iter()
+                    .map_init(RenderScratch::new, |scratch, &tile| {
+                        let mut st = RenderStats::default();
+                        let px = render_tile(
+                            source,
+                            view,
+                            tf,
+                            opts.integrator,
+                            &plans,
+                            tile,
+                            scratch,
+                            &mut st,
+                        )?;
+                        Ok((tile, px, st))
+                    })
+                    .collect::<Result<_, Error>>()?;
+                for (tile, px, st) in done {
+                    stats.merge(&st);
+                    for (row, y) in (tile.y0..tile.y1).enumerate() {
+                        let src =
+                            &px[row * tile.width() as usize..(row + 1) * tile.width() as usize];
+                        let at = y as usize * w as usize + tile.x0 as usize;
+                        accum[at..at + src.len()].copy_from_slice(src);
+                    }
+                }
+            }
+            Schedule::Leaves => {
+                // Chunks in visibility order bound the memory held by finished partials.
+                let chunk = 4 * rayon::current_num_threads().max(1);
+                for group in plans.chunks(chunk) {
+                    let parts: Vec<(PartialImage, RenderStats)> = group
+                        .par_iter()
+                        .map_init(RenderScratch::new, |scratch, plan| {
+                            let mut st = RenderStats::default();
+                            let part = render_leaf_partial(
+                                source,
+                                view,
+                                tf,
+                                opts.integrator,
+                                plan,
+                                scratch,
+                                &mut st,
+                            )?;
+                            Ok((part, st))
+                        })
+                        .collect::<Result<_, Error>>()?;
+                    for (part, st) in parts {
+                        stats.merge(&st);
+                        composite_partial(&mut accum, w, &part);
+                    }
+                }
+            }
+        }
+        Ok(RenderOutput {
+            image: to_image(w, h, &accum),
+            stats,
+        })
+    };
+    let mut out = if opts.threads > 0 {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(opts.threads)
+            .build()
+            .map_err(|e| {
+                Error::new(
+                    &source.info().path,
+                    format!("cannot start {} threads: {e}", opts.threads),
+                )
+            })?;
+        pool.install(run)?
+    } else {
+        run()?
+    };
+    out.stats.seconds = start.elapsed().as_secs_f64();
+    Ok(out)
+}
+
+#[cfg(test)]
+#[path = "render_tests.rs"]
+mod tests;

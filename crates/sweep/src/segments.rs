@@ -1,0 +1,250 @@
+//! A leaf's samples as the sweep sees them, and the per-segment integrands of the four
+//! integrators (SPEC.md section 4) behind [`SegmentFn`].
+
+use crate::camera::View;
+use crate::integrate::{integrate_pieces, Rgba, SegmentIntegrator};
+use crate::lists::{Entry, SegmentFn};
+use crate::transfer::TransferFunction;
+use glam::DVec3;
+use przsweep_octree::layout::{Leaf, GHOST};
+
+/// One leaf's padded samples (owned vertices plus the ghost layer, x fastest).
+#[derive(Debug, Clone, Copy)]
+pub struct LeafSamples<'a> {
+    data: &'a [f32],
+    leaf: Leaf,
+    pdims: [usize; 3],
+}
+
+impl<'a> LeafSamples<'a> {
+    /// Wraps `data` as read by `BrickSource::read_leaf` for `leaf`; None if its length is wrong.
+    pub fn new(data: &'a [f32], leaf: &Leaf) -> Option<LeafSamples<'a>> {
+        (data.len() == leaf.padded_len()).then_some(LeafSamples {
+            data,
+            leaf: *leaf,
+            pdims: leaf.padded_dims(),
+        })
+    }
+
+    /// The leaf.
+    pub fn leaf(&self) -> &Leaf {
+        &self.leaf
+    }
+
+    /// The sample at owned vertex `g` (volume coordinates, `cell_lo <= g <= cell_hi`):
+    /// padded index `g - cell_lo + GHOST` per axis.
+    #[inline]
+    pub fn at(&self, g: [u32; 3]) -> f64 {
+        let p: [usize; 3] = std::array::from_fn(|a| (g[a] - self.leaf.cell_lo[a]) as usize + GHOST);
+        self.data[p[0] + self.pdims[0] * (p[1] + self.pdims[1] * p[2])] as f64
+    }
+
+    /// The trilinear field (SPEC.md section 1) at grid position `g`, interpolated in the cell
+    /// whose lowest corner is `cell` (local coordinates clamped into [0, 1]).
+    pub fn trilinear(&self, g: DVec3, cell: [u32; 3]) -> f64 {
+        let t: [f64; 3] = std::array::from_fn(|a| (g[a] - cell[a] as f64).clamp(0.0, 1.0));
+        let mut v = 0.0;
+        for c in 0..8u32 {
+            let corner: [u32; 3] = std::array::from_fn(|a| cell[a] + ((c >> a) & 1));
+            let w: f64 = (0..3)
+                .map(|a| if (c >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
+                .product();
+            v += w * self.at(corner);
+        }
+        v
+    }
+
+    /// The leaf cell containing grid position `g` (clamped into the leaf).
+    pub fn cell_of(&self, g: DVec3) -> [u32; 3] {
+        std::array::from_fn(|a| {
+            let lo = self.leaf.cell_lo[a] as f64;
+            let hi = self.leaf.cell_hi[a] as f64 - 1.0;
+            g[a].floor().clamp(lo, hi.max(lo)) as u32
+        })
+    }
+}
+
+/// The scalar range outside of which the extinction is zero, so that segments whose values
+/// stay outside it contribute nothing and can be skipped before integrating.
+#[derive(Debug, Clone, Copy)]
+pub struct Support {
+    lo: f64,
+    lo_zero_at: bool,
+    hi: f64,
+    hi_zero_at: bool,
+}
+
+impl Support {
+    /// From the control points: below the first point with tau > 0 (and at the point before
+    /// it, if any) tau is zero; likewise above the last.
+    pub fn of(tf: &TransferFunction) -> Support {
+        let pts = tf.points();
+        let first = pts.iter().position(|p| p.tau > 0.0);
+        let last = pts.iter().rposition(|p| p.tau > 0.0);
+        match (first, last) {
+            (Some(f), Some(l)) => Support {
+                lo: if f > 0 { pts[f - 1].v } else { pts[0].v },
+                lo_zero_at: f > 0,
+                hi: if l + 1 < pts.len() {
+                    pts[l + 1].v
+                } else {
+                    pts[l].v
+                },
+                hi_zero_at: l + 1 < pts.len(),
+            },
+            _ => Support {
+                lo: f64::INFINITY,
+                lo_zero_at: true,
+                hi: f64::INFINITY,
+                hi_zero_at: true,
+            },
+        }
+    }
+
+    /// True if tau is zero for every scalar between `a` and `b`.
+    #[inline]
+    pub fn is_zero(&self, a: f64, b: f64) -> bool {
+        let (mn, mx) = if a <= b { (a, b) } else { (b, a) };
+        mx < self.lo
+            || (self.lo_zero_at && mx <= self.lo)
+            || mn > self.hi
+            || (self.hi_zero_at && mn >= self.hi)
+    }
+}
+
+/// `average`, `linear` and `exact`: the segment from its two end values alone.
+pub struct EndValues<'a> {
+    /// The transfer function.
+    pub tf: &'a TransferFunction,
+    /// The integrator.
+    pub integrator: &'a dyn SegmentIntegrator,
+    /// Where the extinction is non-zero.
+    pub support: Support,
+}
+
+impl SegmentFn for EndValues<'_> {
+    #[inline]
+    fn segment(&mut self, _px: u32, _py: u32, front: Entry, back: Entry) -> Rgba {
+        let length = back.depth - front.depth;
+        if length.is_nan() || length <= 0.0 || self.support.is_zero(front.value, back.value) {
+            return [0.0; 4];
+        }
+        self.integrator
+            .segment(self.tf, length, front.value, back.value)
+    }
+}
+
+/// `trilinear`: the segment cut into `pieces` equal pieces with the true trilinear field of
+/// the leaf evaluated at the cuts (in the cell containing the segment's midpoint).
+pub struct TrilinearCuts<'a> {
+    /// The transfer function.
+    pub tf: &'a TransferFunction,
+    /// The view, for the pixel rays.
+    pub view: &'a View,
+    /// The leaf's samples.
+    pub samples: LeafSamples<'a>,
+    /// Number of pieces per segment.
+    pub pieces: u32,
+    /// Scratch for the cut values.
+    pub values: Vec<f64>,
+}
+
+impl SegmentFn for TrilinearCuts<'_> {
+    fn segment(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Rgba {
+        let length = back.depth - front.depth;
+        if length.is_nan() || length <= 0.0 {
+            return [0.0; 4];
+        }
+        let n = self.pieces.max(1);
+        let (origin, dir) = self.view.pixel_ray(px, py);
+        let spacing = self.view.spacing;
+        // The point at view depth t is origin + t dir (camera.rs); grid = world / spacing.
+        let grid_at = |t: f64| -> DVec3 { (origin + dir * t) / spacing };
+        let cell = self
+            .samples
+            .cell_of(grid_at(0.5 * (front.depth + back.depth)));
+        self.values.clear();
+        self.values.push(front.value);
+        for m in 1..n {
+            let t = front.depth + length * (m as f64 / n as f64);
+            self.values.push(self.samples.trilinear(grid_at(t), cell));
+        }
+        self.values.push(back.value);
+        integrate_pieces(self.tf, length, &self.values)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::transfer::ControlPoint;
+
+    fn tf(points: &[(f64, f64)]) -> TransferFunction {
+        TransferFunction::new(
+            points
+                .iter()
+                .map(|&(v, tau)| ControlPoint {
+                    v,
+                    rgb: [1.0; 3],
+                    tau,
+                })
+                .collect(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn support_agrees_with_is_zero_on() {
+        let tfs = [
+            tf(&[(0.0, 0.0), (1.0, 2.0), (2.0, 0.0), (3.0, 0.0)]),
+            tf(&[(1.0, 1.0), (2.0, 1.0)]),
+            tf(&[(0.0, 0.0), (1.0, 0.0)]),
+            tf(&[(0.0, 0.5)]),
+        ];
+        let vals = [-1.0, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0];
+        for t in &tfs {
+            let s = Support::of(t);
+            for &a in &vals {
+                for &b in &vals {
+                    // Support may only claim zero when the transfer function really is zero.
+                    if s.is_zero(a, b) {
+                        assert!(t.is_zero_on(a, b), "claimed zero on [{a}, {b}]");
+                    }
+                    // And it is exact outside the support's interval.
+                    if (a < 0.0 && b < 0.0) || (a > 3.0 && b > 3.0) {
+                        assert!(s.is_zero(a, b));
+                    }
+                }
+            }
+        }
+        let s = Support::of(&tfs[0]);
+        assert!(s.is_zero(2.0, 3.0) && s.is_zero(-1.0, 0.0) && !s.is_zero(0.0, 0.5));
+    }
+
+    #[test]
+    fn trilinear_reproduces_a_trilinear_function() {
+        let leaf = Leaf {
+            grid: [0; 3],
+            cell_lo: [2, 0, 1],
+            cell_hi: [4, 2, 3],
+        };
+        let p = leaf.padded_dims();
+        let f = |x: f64, y: f64, z: f64| 1.0 + x - 2.0 * y + 0.5 * z + 0.25 * x * y * z;
+        let mut data = Vec::new();
+        for k in 0..p[2] {
+            for j in 0..p[1] {
+                for i in 0..p[0] {
+                    let g = [i + 2, j, k + 1].map(|c| c as f64 - 1.0);
+                    data.push(f(g[0], g[1], g[2]) as f32);
+                }
+            }
+        }
+        let s = LeafSamples::new(&data, &leaf).unwrap();
+        assert_eq!(s.at([3, 1, 2]), f(3.0, 1.0, 2.0));
+        let g = DVec3::new(3.3, 0.6, 1.9);
+        let cell = s.cell_of(g);
+        assert_eq!(cell, [3, 0, 1]);
+        assert!((s.trilinear(g, cell) - f(g.x, g.y, g.z)).abs() < 1e-5);
+        assert!(LeafSamples::new(&data[1..], &leaf).is_none());
+    }
+}

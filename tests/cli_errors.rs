@@ -1,0 +1,305 @@
+//! Bad input through the binary, table-driven: each case gives a non-zero exit, exactly one
+//! `error:` line on stderr naming the file, no panic, and no output file (nor a temporary
+//! file) left behind; a good output already in place is never overwritten.
+
+mod common;
+
+use common::{run, run_ok, write};
+use std::io::Write as _;
+use std::path::Path;
+
+/// A minimal NIfTI-1 header (348 bytes + 4 extension bytes) for u8 data of `dims`.
+fn nifti_header(dims: [i16; 3]) -> Vec<u8> {
+    let mut h = vec![0u8; 352];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    let dim = [3i16, dims[0], dims[1], dims[2], 1, 1, 1, 1];
+    for (n, d) in dim.iter().enumerate() {
+        h[40 + 2 * n..42 + 2 * n].copy_from_slice(&d.to_le_bytes());
+    }
+    h[70..72].copy_from_slice(&2i16.to_le_bytes()); // DT_UNSIGNED_CHAR
+    h[72..74].copy_from_slice(&8i16.to_le_bytes());
+    for n in 0..8 {
+        h[76 + 4 * n..80 + 4 * n].copy_from_slice(&1f32.to_le_bytes());
+    }
+    h[108..112].copy_from_slice(&352f32.to_le_bytes());
+    h[344..348].copy_from_slice(b"n+1\0");
+    h
+}
+
+fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    e.write_all(bytes).unwrap();
+    e.finish().unwrap()
+}
+
+/// Makes every input file of the table in `dir`.
+fn make_inputs(dir: &Path) {
+    let good: Vec<u8> = (0..6 * 5 * 4).map(|n| (n * 7 % 256) as u8).collect();
+    write(dir, "good.raw", &good);
+    write(dir, "short.raw", &good[..good.len() - 7]);
+    let mut nan = vec![0u8; 4 * 4 * 4 * 4];
+    nan[4 * 37..4 * 38].copy_from_slice(&f32::NAN.to_le_bytes());
+    write(dir, "nan.raw", &nan);
+    let mut inf = vec![0u8; 4 * 4 * 4 * 4];
+    inf[4 * 5..4 * 6].copy_from_slice(&f32::INFINITY.to_le_bytes());
+    write(dir, "inf.raw", &inf);
+    let nhdr = |body: &str| format!("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 6 5 4\n{body}");
+    write(
+        dir,
+        "malformed.nhdr",
+        nhdr("encoding raw\ndata file: good.raw\n").as_bytes(),
+    );
+    write(
+        dir,
+        "encoding.nhdr",
+        nhdr("encoding: bzip2\ndata file: good.raw\n").as_bytes(),
+    );
+    write(
+        dir,
+        "field.nhdr",
+        nhdr("encoding: raw\nflavour: strawberry\ndata file: good.raw\n").as_bytes(),
+    );
+    write(
+        dir,
+        "missing.nhdr",
+        nhdr("encoding: raw\ndata file: nowhere.raw\n").as_bytes(),
+    );
+    let mut gz = gzip(&good);
+    let mid = gz.len() / 2;
+    for b in &mut gz[mid..mid + 8] {
+        *b ^= 0xA5;
+    }
+    let mut att = nhdr("encoding: gzip\n").into_bytes();
+    att.push(b'\n');
+    att.extend_from_slice(&gz);
+    write(dir, "corrupt.nrrd", &att);
+    let mut bad = nifti_header([6, 5, 4]);
+    bad[0..4].copy_from_slice(&123i32.to_le_bytes());
+    bad.extend_from_slice(&good);
+    write(dir, "badheader.nii", &bad);
+    let mut trunc = nifti_header([6, 5, 4]);
+    trunc.extend_from_slice(&good[..50]);
+    write(dir, "truncated.nii.gz", &gzip(&trunc));
+    write(
+        dir,
+        "garbage.przs",
+        b"this is not a store at all, just some bytes that go on for a while",
+    );
+    write(
+        dir,
+        "unknown-key.toml",
+        b"[camera]\nsize = [32, 32]\nfov = 30\n",
+    );
+    write(
+        dir,
+        "unsorted.toml",
+        b"[transfer]\npoints = [[50, 1, 1, 1, 0.1], [40, 1, 1, 1, 0.1]]\n",
+    );
+    write(
+        dir,
+        "nan-tf.toml",
+        b"[transfer]\npoints = [[0, 1, 1, 1, nan], [40, 1, 1, 1, 0.1]]\n",
+    );
+    write(
+        dir,
+        "negative.toml",
+        b"[transfer]\npoints = [[0, 1, 1, 1, -1], [40, 1, 1, 1, 0.1]]\n",
+    );
+}
+
+/// Makes a good store `ml.przs` and its damaged copies.
+fn make_stores(dir: &Path) {
+    run_ok(
+        dir,
+        &[
+            "generate",
+            "ml",
+            "--dims",
+            "20,18,16",
+            "--leaf-size",
+            "8",
+            "--output",
+            "ml.przs",
+        ],
+    );
+    let good = std::fs::read(dir.join("ml.przs")).unwrap();
+    let mut flipped = good.clone();
+    let last = flipped.len() - 1;
+    flipped[last] ^= 0xFF; // the last sample of the last leaf
+    write(dir, "flipped.przs", &flipped);
+    write(dir, "truncated.przs", &good[..good.len() - 1000]);
+    let mut version = good.clone();
+    version[8..12].copy_from_slice(&999u32.to_le_bytes()); // the version follows the 8-byte magic
+    write(dir, "version.przs", &version);
+}
+
+const TF: &str = "0:0,0,0,0;255:1,1,1,0.05";
+
+#[test]
+fn bad_input_gives_one_error_line_and_no_output() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_inputs(dir);
+    make_stores(dir);
+    fn scene_render(scene: &str) -> Vec<&str> {
+        vec!["render", "ml.przs", "--scene", scene]
+    }
+    // (arguments, the file the error must name)
+    let mut cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec![
+                "preprocess",
+                "short.raw",
+                "--dims",
+                "6,5,4",
+                "--dtype",
+                "u8",
+            ],
+            "short.raw",
+        ),
+        (
+            vec!["preprocess", "good.raw", "--dims", "6,5,5", "--dtype", "u8"],
+            "good.raw",
+        ),
+        (
+            vec!["preprocess", "good.raw", "--dims", "7,5,4", "--dtype", "u8"],
+            "good.raw",
+        ),
+        (
+            vec![
+                "preprocess",
+                "good.raw",
+                "--dims",
+                "4294967296,4294967296,4294967296",
+                "--dtype",
+                "u8",
+            ],
+            "good.raw",
+        ),
+        (
+            vec!["preprocess", "good.raw", "--dims", "0,5,4", "--dtype", "u8"],
+            "good.raw",
+        ),
+        (vec!["preprocess", "good.raw"], "good.raw"),
+        (
+            vec![
+                "preprocess",
+                "absent.raw",
+                "--dims",
+                "6,5,4",
+                "--dtype",
+                "u8",
+            ],
+            "absent.raw",
+        ),
+        (
+            vec!["preprocess", "nan.raw", "--dims", "4,4,4", "--dtype", "f32"],
+            "nan.raw",
+        ),
+        (
+            vec!["preprocess", "inf.raw", "--dims", "4,4,4", "--dtype", "f32"],
+            "inf.raw",
+        ),
+        (vec!["preprocess", "malformed.nhdr"], "malformed.nhdr"),
+        (vec!["preprocess", "encoding.nhdr"], "encoding.nhdr"),
+        (vec!["preprocess", "field.nhdr"], "field.nhdr"),
+        (vec!["preprocess", "missing.nhdr"], "nowhere.raw"),
+        (vec!["preprocess", "corrupt.nrrd"], "corrupt.nrrd"),
+        (vec!["preprocess", "badheader.nii"], "badheader.nii"),
+        (vec!["preprocess", "truncated.nii.gz"], "truncated.nii.gz"),
+        (vec!["info", "garbage.przs"], "garbage.przs"),
+        (vec!["info", "truncated.przs"], "truncated.przs"),
+        (vec!["info", "version.przs"], "version.przs"),
+        (vec!["render", "flipped.przs", "--tf", TF], "flipped.przs"),
+        (vec!["render", "truncated.przs"], "truncated.przs"),
+        (scene_render("unknown-key.toml"), "unknown-key.toml"),
+        (scene_render("unsorted.toml"), "unsorted.toml"),
+        (scene_render("nan-tf.toml"), "nan-tf.toml"),
+        (scene_render("negative.toml"), "negative.toml"),
+        (scene_render("absent.toml"), "absent.toml"),
+        (vec!["render", "ml.przs", "--size", "0x10"], "ml.przs"),
+        (
+            vec!["render", "ml.przs", "--integrator", "magic"],
+            "ml.przs",
+        ),
+    ];
+    // Every case writes to its own output; preprocess cases to a store, render cases to an image.
+    let outputs: Vec<String> = (0..cases.len())
+        .map(|n| {
+            if cases[n].0[0] == "render" {
+                format!("out{n}.png")
+            } else {
+                format!("out{n}.przs")
+            }
+        })
+        .collect();
+    for (n, (args, _)) in cases.iter_mut().enumerate() {
+        if args[0] != "info" {
+            args.push("--output");
+            args.push(&outputs[n]);
+        }
+    }
+    assert!(cases.len() >= 15);
+    for (n, (args, names)) in cases.iter().enumerate() {
+        let before: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        let out = run(dir, args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "case {n} {args:?} succeeded");
+        let lines: Vec<&str> = stderr.lines().collect();
+        assert_eq!(
+            lines.len(),
+            1,
+            "case {n} {args:?}: want one line, got {stderr:?}"
+        );
+        assert!(
+            lines[0].starts_with("error: "),
+            "case {n} {args:?}: {stderr:?}"
+        );
+        assert!(
+            lines[0].contains(names),
+            "case {n} {args:?}: {stderr:?} does not name {names}"
+        );
+        assert!(
+            !stderr.contains("internal error"),
+            "case {n} {args:?} panicked: {stderr:?}"
+        );
+        let after: Vec<_> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(before, after, "case {n} {args:?} left files behind");
+    }
+}
+
+#[test]
+fn a_failed_render_keeps_the_good_image() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_inputs(dir);
+    make_stores(dir);
+    run_ok(
+        dir,
+        &[
+            "render", "ml.przs", "--size", "16x16", "--tf", TF, "--output", "img.png",
+        ],
+    );
+    let good = std::fs::read(dir.join("img.png")).unwrap();
+    let out = run(
+        dir,
+        &[
+            "render",
+            "flipped.przs",
+            "--size",
+            "16x16",
+            "--tf",
+            TF,
+            "--output",
+            "img.png",
+        ],
+    );
+    assert!(!out.status.success());
+    assert_eq!(std::fs::read(dir.join("img.png")).unwrap(), good);
+}

@@ -1,0 +1,165 @@
+//! `przsweep preprocess`, `generate` and `info` through the binary: `info --json` has every key
+//! with values worked out by hand from the input, the text output names dims and leaves, and
+//! preprocessing leaves nothing but its output behind.
+
+mod common;
+
+use common::{run_ok, write};
+use serde_json::Value;
+use std::path::Path;
+
+/// Input dims of the preprocessed raw file.
+const DIMS: [usize; 3] = [21, 13, 9];
+
+/// The u16 sample at (i, j, k): varying, except that the owned vertices of the leaf at grid
+/// position (2, 1, 0) for leaf size 8 (x 16..=20, y 8..=12) all hold 1234, so that exactly
+/// one leaf is constant.
+fn sample(i: usize, j: usize, k: usize) -> u16 {
+    if i >= 16 && j >= 8 {
+        1234
+    } else {
+        (common::field(i, j, k) * 60000.0).round() as u16 + 7
+    }
+}
+
+/// The raw input, big-endian u16, x fastest.
+fn raw_input() -> (Vec<u8>, u16, u16) {
+    let mut bytes = Vec::new();
+    let (mut lo, mut hi) = (u16::MAX, 0);
+    for k in 0..DIMS[2] {
+        for j in 0..DIMS[1] {
+            for i in 0..DIMS[0] {
+                let v = sample(i, j, k);
+                (lo, hi) = (lo.min(v), hi.max(v));
+                bytes.extend(v.to_be_bytes());
+            }
+        }
+    }
+    (bytes, lo, hi)
+}
+
+/// The names in `dir`, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// The whole numbers in `line`, in order.
+fn numbers(line: &str) -> Vec<u64> {
+    line.split(|c: char| !c.is_ascii_digit())
+        .filter(|w| !w.is_empty())
+        .map(|w| w.parse().unwrap())
+        .collect()
+}
+
+/// The line of `text` that starts with `key`.
+fn line_of<'a>(text: &'a str, key: &str) -> &'a str {
+    text.lines()
+        .find(|l| l.trim_start().to_ascii_lowercase().starts_with(key))
+        .unwrap_or_else(|| panic!("no line starting with {key:?} in:\n{text}"))
+}
+
+#[test]
+fn preprocess_then_info_reports_the_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bytes, lo, hi) = raw_input();
+    write(dir.path(), "in.raw", &bytes);
+    run_ok(
+        dir.path(),
+        &[
+            "preprocess",
+            "in.raw",
+            "--output",
+            "s.przs",
+            "--dims",
+            "21,13,9",
+            "--dtype",
+            "u16",
+            "--endian",
+            "big",
+            "--spacing",
+            "0.5,1.25,2",
+            "--leaf-size",
+            "8",
+        ],
+    );
+    assert_eq!(
+        names(dir.path()),
+        ["in.raw", "s.przs"],
+        "preprocess left something else behind"
+    );
+
+    let json: Value = serde_json::from_str(&run_ok(dir.path(), &["info", "s.przs", "--json"]))
+        .expect("info --json prints JSON");
+    for key in [
+        "path",
+        "dims",
+        "dtype",
+        "spacing",
+        "value_range",
+        "leaf_size",
+        "depth",
+        "leaves",
+        "constant_leaves",
+        "nodes",
+        "file_bytes",
+    ] {
+        assert!(json.get(key).is_some(), "info --json lacks {key:?}: {json}");
+    }
+    assert!(json["path"].as_str().unwrap().ends_with("s.przs"));
+    assert_eq!(json["dims"], serde_json::json!(DIMS));
+    assert_eq!(json["dtype"], "u16");
+    assert_eq!(json["spacing"], serde_json::json!([0.5, 1.25, 2.0]));
+    assert_eq!(
+        json["value_range"],
+        serde_json::json!([lo as f64, hi as f64])
+    );
+    assert_eq!(json["leaf_size"], 8);
+    // Leaves per axis ceil((n - 1) / 8) = 3, 2, 1; the octree cube is 4 leaves wide: depth 2.
+    assert_eq!(json["leaves"], 6);
+    assert_eq!(json["depth"], 2);
+    assert_eq!(json["constant_leaves"], 1);
+    // Root, its children with origins (0,0,0) and (2,0,0), and the 6 leaves under them.
+    assert_eq!(json["nodes"], 9);
+    let file_bytes = std::fs::metadata(dir.path().join("s.przs")).unwrap().len();
+    assert_eq!(json["file_bytes"], file_bytes);
+
+    let text = run_ok(dir.path(), &["info", "s.przs"]);
+    assert_eq!(numbers(line_of(&text, "dims")), [21, 13, 9], "{text}");
+    assert_eq!(numbers(line_of(&text, "leaves"))[0], 6, "{text}");
+    assert_eq!(names(dir.path()), ["in.raw", "s.przs"], "info wrote a file");
+}
+
+#[test]
+fn generate_then_info() {
+    let dir = tempfile::tempdir().unwrap();
+    run_ok(
+        dir.path(),
+        &[
+            "generate",
+            "ml",
+            "--dims",
+            "20,18,16",
+            "--leaf-size",
+            "8",
+            "--output",
+            "ml.przs",
+        ],
+    );
+    assert_eq!(names(dir.path()), ["ml.przs"]);
+    let json: Value =
+        serde_json::from_str(&run_ok(dir.path(), &["info", "ml.przs", "--json"])).unwrap();
+    assert_eq!(json["dims"], serde_json::json!([20, 18, 16]));
+    assert_eq!(json["leaf_size"], 8);
+    // ceil(19/8) * ceil(17/8) * ceil(15/8) leaves, in a cube of 4 per axis.
+    assert_eq!(json["leaves"], 3 * 3 * 2);
+    assert_eq!(json["depth"], 2);
+    assert_eq!(json["spacing"], serde_json::json!([1.0, 1.0, 1.0]));
+    let range = json["value_range"].as_array().unwrap();
+    let (lo, hi) = (range[0].as_f64().unwrap(), range[1].as_f64().unwrap());
+    assert!(lo < hi, "Marschner-Lobb is not constant: {json}");
+}

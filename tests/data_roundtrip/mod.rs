@@ -1,0 +1,256 @@
+//! Input files written by hand for the round-trip tests: a known function of (i, j, k) and
+//! its encoding as headerless raw, NRRD (attached raw or gzip, detached, detached multi-file)
+//! and NIfTI-1 (`.nii`, `.nii.gz`).
+
+use crate::common;
+use przsweep_octree::input::InputOptions;
+use przsweep_octree::{DType, Endian};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The spacing every header in these tests declares (and raw inputs pass as an option).
+pub const SPACING: [f64; 3] = [0.5, 1.25, 2.0];
+
+/// How an input file is written.
+#[derive(Debug, Clone, Copy)]
+pub enum Format {
+    /// Headerless little-endian, spacing passed as an option.
+    RawLittle,
+    /// Headerless big-endian, no spacing given (so 1, 1, 1).
+    RawBig,
+    /// `.nrrd` with raw little-endian samples after the header.
+    NrrdAttachedRaw,
+    /// `.nrrd` with gzip-compressed big-endian samples after the header.
+    NrrdAttachedGzip,
+    /// `.nhdr` naming one big-endian data file.
+    NrrdDetached,
+    /// `.nhdr` naming one little-endian file per slice (`s%02d.raw 0 N-1 1`).
+    NrrdDetachedMulti,
+    /// `.nii`, little-endian.
+    Nifti,
+    /// `.nii.gz`, big-endian (header and samples).
+    NiftiGzip,
+}
+
+/// The known sample at vertex (i, j, k) of a volume of `dims`, exactly representable in
+/// `dtype`: `common::field` (in [0, 1]) stretched over the dtype's range (negative values
+/// for i16, fractions for f32), plus the dtype's extreme values at two fixed vertices.
+pub fn known_value(dtype: DType, dims: [usize; 3], i: usize, j: usize, k: usize) -> f64 {
+    let (lo, hi) = match dtype {
+        DType::U8 => (0.0, 255.0),
+        DType::U16 => (0.0, 65535.0),
+        DType::I16 => (-32768.0, 32767.0),
+        DType::F32 => (-3.0e38f32 as f64, 2.5e38f32 as f64),
+    };
+    if [i, j, k] == [dims[0] / 2, dims[1] / 3, dims[2] - 1] {
+        return lo;
+    }
+    if [i, j, k] == [dims[0] - 1, dims[1] / 2, dims[2] / 2] {
+        return hi;
+    }
+    let v = common::field(i, j, k);
+    match dtype {
+        DType::U8 => (v * 255.0).round(),
+        DType::U16 => (v * 65535.0).round(),
+        DType::I16 => (v * 65535.0 - 32768.0).round(),
+        // Non-integer values around zero, rounded to f32 so that they are exact.
+        DType::F32 => ((v - 0.5) * 20000.0 + 0.1) as f32 as f64,
+    }
+}
+
+/// Every known sample of `dims`, x fastest.
+pub fn known_volume(dtype: DType, dims: [usize; 3]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(dims.iter().product());
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                out.push(known_value(dtype, dims, i, j, k));
+            }
+        }
+    }
+    out
+}
+
+/// Encodes samples as `dtype` in byte order `endian`.
+fn encode(dtype: DType, endian: Endian, values: &[f64]) -> Vec<u8> {
+    let big = endian == Endian::Big;
+    let mut out = Vec::with_capacity(values.len() * dtype.size());
+    for &v in values {
+        let bytes: Vec<u8> = match (dtype, big) {
+            (DType::U8, _) => vec![v as u8],
+            (DType::U16, false) => (v as u16).to_le_bytes().to_vec(),
+            (DType::U16, true) => (v as u16).to_be_bytes().to_vec(),
+            (DType::I16, false) => (v as i16).to_le_bytes().to_vec(),
+            (DType::I16, true) => (v as i16).to_be_bytes().to_vec(),
+            (DType::F32, false) => (v as f32).to_le_bytes().to_vec(),
+            (DType::F32, true) => (v as f32).to_be_bytes().to_vec(),
+        };
+        out.extend(bytes);
+    }
+    out
+}
+
+/// Gzip-compresses `bytes`.
+pub fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    enc.write_all(bytes).unwrap();
+    enc.finish().unwrap()
+}
+
+/// An NRRD header (through the blank line) for `dims`, `dtype`, `endian`; `extra` holds the
+/// encoding and data file lines.
+fn nrrd_header(dims: [usize; 3], dtype: DType, endian: Endian, extra: &str) -> String {
+    let type_name = match dtype {
+        DType::U8 => "uchar",
+        DType::U16 => "ushort",
+        DType::I16 => "short",
+        DType::F32 => "float",
+    };
+    let endian = if endian == Endian::Big {
+        "big"
+    } else {
+        "little"
+    };
+    format!(
+        "NRRD0004\n# written by tests/roundtrip.rs\ntype: {type_name}\ndimension: 3\n\
+         sizes: {} {} {}\nspacings: {} {} {}\nendian: {endian}\n{extra}\n\n",
+        dims[0], dims[1], dims[2], SPACING[0], SPACING[1], SPACING[2]
+    )
+}
+
+/// A NIfTI-1 file: the 348-byte header (offsets from nifti1.h) in byte order `endian`, four
+/// zero extension bytes, then the samples at vox_offset 352.
+fn nifti_file(dims: [usize; 3], dtype: DType, endian: Endian, samples: &[u8]) -> Vec<u8> {
+    let big = endian == Endian::Big;
+    let i16b = |v: i16| {
+        if big {
+            v.to_be_bytes()
+        } else {
+            v.to_le_bytes()
+        }
+    };
+    let f32b = |v: f32| {
+        if big {
+            v.to_be_bytes()
+        } else {
+            v.to_le_bytes()
+        }
+    };
+    let mut h = vec![0u8; 352];
+    let sizeof_hdr = if big {
+        348i32.to_be_bytes()
+    } else {
+        348i32.to_le_bytes()
+    };
+    h[0..4].copy_from_slice(&sizeof_hdr);
+    let dim = [
+        3,
+        dims[0] as i16,
+        dims[1] as i16,
+        dims[2] as i16,
+        1,
+        1,
+        1,
+        1,
+    ];
+    for (n, &d) in dim.iter().enumerate() {
+        h[40 + 2 * n..42 + 2 * n].copy_from_slice(&i16b(d));
+    }
+    let (code, bitpix) = match dtype {
+        DType::U8 => (2, 8),
+        DType::U16 => (512, 16),
+        DType::I16 => (4, 16),
+        DType::F32 => (16, 32),
+    };
+    h[70..72].copy_from_slice(&i16b(code));
+    h[72..74].copy_from_slice(&i16b(bitpix));
+    let pixdim = [1.0, SPACING[0], SPACING[1], SPACING[2], 1.0, 1.0, 1.0, 1.0];
+    for (n, &p) in pixdim.iter().enumerate() {
+        h[76 + 4 * n..80 + 4 * n].copy_from_slice(&f32b(p as f32));
+    }
+    h[108..112].copy_from_slice(&f32b(352.0));
+    h[112..116].copy_from_slice(&f32b(1.0)); // scl_slope
+    h[344..348].copy_from_slice(b"n+1\0");
+    h.extend_from_slice(samples);
+    h
+}
+
+/// Writes `values` in `format` into the fresh directory `dir`; returns the file to open, the
+/// options to open it with, and the spacing the store must report.
+pub fn write_input(
+    dir: &Path,
+    format: Format,
+    dtype: DType,
+    dims: [usize; 3],
+    values: &[f64],
+) -> (PathBuf, InputOptions, [f64; 3]) {
+    let header_opts = InputOptions::default();
+    match format {
+        Format::RawLittle | Format::RawBig => {
+            let (endian, spacing) = match format {
+                Format::RawLittle => (Endian::Little, Some(SPACING)),
+                _ => (Endian::Big, None),
+            };
+            let path = common::write(dir, "volume.raw", &encode(dtype, endian, values));
+            let opts = InputOptions {
+                dims: Some(dims),
+                dtype: Some(dtype),
+                endian,
+                spacing,
+            };
+            (path, opts, spacing.unwrap_or([1.0; 3]))
+        }
+        Format::NrrdAttachedRaw | Format::NrrdAttachedGzip => {
+            let gz = matches!(format, Format::NrrdAttachedGzip);
+            let endian = if gz { Endian::Big } else { Endian::Little };
+            let encoding = if gz {
+                "encoding: gzip"
+            } else {
+                "encoding: raw"
+            };
+            let mut bytes = nrrd_header(dims, dtype, endian, encoding).into_bytes();
+            let samples = encode(dtype, endian, values);
+            bytes.extend(if gz { gzip(&samples) } else { samples });
+            (
+                common::write(dir, "volume.nrrd", &bytes),
+                header_opts,
+                SPACING,
+            )
+        }
+        Format::NrrdDetached => {
+            let endian = Endian::Big;
+            common::write(dir, "samples.bin", &encode(dtype, endian, values));
+            let header = nrrd_header(dims, dtype, endian, "encoding: raw\ndata file: samples.bin");
+            (
+                common::write(dir, "volume.nhdr", header.as_bytes()),
+                header_opts,
+                SPACING,
+            )
+        }
+        Format::NrrdDetachedMulti => {
+            let endian = Endian::Little;
+            let slice = dims[0] * dims[1];
+            for (z, chunk) in values.chunks(slice).enumerate() {
+                common::write(dir, &format!("s{z:02}.raw"), &encode(dtype, endian, chunk));
+            }
+            let files = format!("encoding: raw\ndata file: s%02d.raw 0 {} 1", dims[2] - 1);
+            let header = nrrd_header(dims, dtype, endian, &files);
+            (
+                common::write(dir, "volume.nhdr", header.as_bytes()),
+                header_opts,
+                SPACING,
+            )
+        }
+        Format::Nifti | Format::NiftiGzip => {
+            let gz = matches!(format, Format::NiftiGzip);
+            let endian = if gz { Endian::Big } else { Endian::Little };
+            let file = nifti_file(dims, dtype, endian, &encode(dtype, endian, values));
+            let path = if gz {
+                common::write(dir, "volume.nii.gz", &gzip(&file))
+            } else {
+                common::write(dir, "volume.nii", &file)
+            };
+            (path, header_opts, SPACING)
+        }
+    }
+}
