@@ -1,1 +1,93 @@
-fn main() {}
+//! Speed of the RZSweep renderer on the peers' scene (criterion): Marschner–Lobb 256^3 u8 in
+//! memory, 800x800, rotation (30, 45, 0), the peers README transfer function, `exact`, all
+//! cores, both schedules. Throughput is in faces projected per second; segments per second
+//! are printed once per schedule from `RenderStats`.
+//!
+//! `PRZSWEEP_BENCH_SIZE=128` switches to 128^3 at 400x400 for quick iteration.
+//! Run: `cargo bench --bench sweep` (about two minutes at 256).
+
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
+use przsweep_octree::bricks::InCoreVolume;
+use przsweep_octree::generate::{Generator, Synthetic};
+use przsweep_octree::store::DEFAULT_LEAF_SIZE;
+use przsweep_octree::DType;
+use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::integrate::IntegratorKind;
+use przsweep_sweep::render::{render, RenderOptions, Schedule};
+use przsweep_sweep::transfer::{ControlPoint, TransferFunction};
+use std::time::Duration;
+
+/// The transfer function of /work/shared/peers/README.md:
+/// `0:0,0,0,0;60:0.1,0.3,1,0.004;128:1,1,1,0.01;200:1,0.5,0.1,0.03;255:1,0.1,0,0.06`.
+fn peers_tf() -> TransferFunction {
+    let rows: [(f64, [f64; 3], f64); 5] = [
+        (0.0, [0.0, 0.0, 0.0], 0.0),
+        (60.0, [0.1, 0.3, 1.0], 0.004),
+        (128.0, [1.0, 1.0, 1.0], 0.01),
+        (200.0, [1.0, 0.5, 0.1], 0.03),
+        (255.0, [1.0, 0.1, 0.0], 0.06),
+    ];
+    TransferFunction::new(
+        rows.iter()
+            .map(|&(v, rgb, tau)| ControlPoint { v, rgb, tau })
+            .collect(),
+    )
+    .expect("the peers transfer function is valid")
+}
+
+/// Volume edge and image edge: 256 and 800, or 128 and 400 with `PRZSWEEP_BENCH_SIZE=128`.
+fn sizes() -> (usize, u32) {
+    match std::env::var("PRZSWEEP_BENCH_SIZE").ok().as_deref() {
+        Some("128") => (128, 400),
+        _ => (256, 800),
+    }
+}
+
+fn bench_sweep(c: &mut Criterion) {
+    let (n, side) = sizes();
+    let dims = [n; 3];
+    let mut gen = Generator::new(Synthetic::MarschnerLobb, dims, DType::U8)
+        .expect("Marschner-Lobb generator");
+    let vol = InCoreVolume::from_source(&mut gen, DEFAULT_LEAF_SIZE).expect("in-core volume");
+    let cam = Camera {
+        size: [side, side],
+        rotate: [30.0, 45.0, 0.0],
+        zoom: 1.0,
+    };
+    let view = View::new(&cam, dims, [1.0; 3]);
+    let tf = peers_tf();
+    let mut group = c.benchmark_group(format!("sweep_ml{n}_{side}px_exact"));
+    group.sample_size(10);
+    group.sampling_mode(SamplingMode::Flat);
+    group.measurement_time(Duration::from_secs(if n >= 256 { 40 } else { 10 }));
+    group.warm_up_time(Duration::from_secs(1));
+    for schedule in [Schedule::Tiles, Schedule::Leaves] {
+        let opts = RenderOptions {
+            integrator: IntegratorKind::Exact,
+            schedule,
+            threads: 0,
+            ..RenderOptions::default()
+        };
+        // One render outside the timing for the counts (they do not depend on the run).
+        let probe = render(&vol, &view, &tf, &opts).expect("render");
+        let st = &probe.stats;
+        println!(
+            "{}: {:.3} s, {} faces ({:.1} M/s), {} segments ({:.1} M/s), tile {}",
+            schedule.name(),
+            st.seconds,
+            st.faces_projected,
+            st.faces_projected as f64 / st.seconds / 1e6,
+            st.segments,
+            st.segments as f64 / st.seconds / 1e6,
+            opts.tile_size
+        );
+        group.throughput(Throughput::Elements(st.faces_projected));
+        group.bench_function(schedule.name(), |b| {
+            b.iter(|| render(&vol, &view, &tf, &opts).expect("render"))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_sweep);
+criterion_main!(benches);
