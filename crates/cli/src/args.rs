@@ -143,6 +143,23 @@ pub struct RenderArgs {
     /// Worker threads per process (default: all cores, shared among the ranks on a node).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// How work items reach the ranks under MPI: static (round-robin, fixed in advance) or
+    /// dynamic (each worker asks rank 0 for its next item; the default).
+    #[arg(long)]
+    pub assignment: Option<String>,
+    /// How results reach rank 0 under MPI: gather (rank 0 composites everything; the default,
+    /// measured 2-10% faster than direct-send at 2 ranks on 128^3 at 512x512) or direct-send
+    /// (each rank composites a band of rows, IceT style).
+    #[arg(long)]
+    pub compositing: Option<String>,
+    /// Tile edge in pixels for --schedule tiles (default 64 in one process; 128 under MPI,
+    /// where each tile is one work item, split into 64-pixel sub-tiles for the threads).
+    #[arg(long)]
+    pub tile_size: Option<u32>,
+    /// Leaves per work item for --schedule leaves under MPI (default 4), consecutive in
+    /// visibility order.
+    #[arg(long)]
+    pub group_size: Option<usize>,
     /// Write render statistics as JSON.
     #[arg(long)]
     pub stats: Option<PathBuf>,

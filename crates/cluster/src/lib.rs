@@ -12,6 +12,7 @@ mod master;
 mod mpi;
 mod protocol;
 mod schedule;
+mod sweep_job;
 mod threads;
 mod transport;
 mod worker;
@@ -24,6 +25,7 @@ pub use composite::over;
 pub use mpi::MpiTransport;
 pub use protocol::{Counters, DecodeError, ItemResult, Message, PixelRect, RankStats, WorkItem};
 pub use schedule::{Assignment, Compositing, JobPlan, Schedule};
+pub use sweep_job::{plan_job, SweepRenderer, SUB_TILE};
 pub use threads::{run_in_process, ThreadTransport};
 pub use transport::{Envelope, Received, Transport};
 

@@ -4,6 +4,8 @@ mod generate;
 mod info;
 mod preprocess;
 mod render;
+#[cfg(feature = "mpi")]
+mod render_mpi;
 
 pub use generate::generate;
 pub use info::info;

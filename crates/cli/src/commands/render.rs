@@ -2,6 +2,7 @@
 
 use crate::args::RenderArgs;
 use crate::volume::{is_store, open_input};
+use przsweep_cluster::{Assignment, Compositing};
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::store::{OpenOptions, Store, DEFAULT_LEAF_SIZE};
 use przsweep_octree::{Error, Result};
@@ -16,9 +17,90 @@ use przsweep_sweep::transfer::TransferFunction;
 use std::path::Path;
 use std::time::Instant;
 
+/// Everything a render needs once the flags are checked and the volume is open.
+pub(super) struct Prepared {
+    /// The scene with the flags applied.
+    pub scene: Scene,
+    /// The volume.
+    pub source: Box<dyn BrickSource>,
+    /// The transfer function.
+    pub tf: TransferFunction,
+    /// The camera for this volume.
+    pub view: View,
+    /// How the work is split.
+    pub strategy: Strategy,
+    /// When the volume was opened (the start of the `seconds` in --stats).
+    pub opened: Instant,
+}
+
+/// The work-split flags: --schedule, --assignment, --compositing, --tile-size, --group-size.
+#[derive(Debug, Clone, Copy)]
+#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+pub(super) struct Strategy {
+    /// Tiles or leaves.
+    pub schedule: Schedule,
+    /// Static or dynamic (MPI only).
+    pub assignment: Assignment,
+    /// Gather or direct send (MPI only).
+    pub compositing: Compositing,
+    /// --tile-size, if given.
+    pub tile_size: Option<u32>,
+    /// Leaves per work item (MPI only).
+    pub group_size: usize,
+}
+
 /// Renders `a.volume` as the scene and flags say, and writes the image (and stats).
 pub fn render(a: &RenderArgs) -> Result<()> {
+    #[cfg(feature = "mpi")]
+    if super::render_mpi::under_mpi_launcher() {
+        return super::render_mpi::render(a);
+    }
+    let p = prepare(a)?;
+    let opts = RenderOptions {
+        integrator: p.scene.integrator,
+        threads: a.threads.unwrap_or(0),
+        schedule: p.strategy.schedule,
+        tile_size: p
+            .strategy
+            .tile_size
+            .unwrap_or(RenderOptions::default().tile_size),
+    };
+    let out = render_volume(p.source.as_ref(), &p.view, &p.tf, &opts)?;
+    let seconds = p.opened.elapsed().as_secs_f64();
+    write_image(&a.output, &out.image, background(&p.scene))?;
+    if let Some(stats_path) = &a.stats {
+        let threads = if opts.threads == 0 {
+            rayon_threads()
+        } else {
+            opts.threads
+        };
+        let mut json = common_stats(a, &p, 1, threads);
+        json.extend(
+            serde_json::json!({
+                "seconds": seconds,
+                "leaves_loaded": p.source.leaves_loaded(),
+                "bytes_read": p.source.bytes_read(),
+                "faces_projected": out.stats.faces_projected,
+                "segments": out.stats.segments,
+                "longest_list": out.stats.longest_list,
+                "leaves_skipped_empty": out.stats.leaves_skipped_empty,
+                "leaves_skipped_opaque": out.stats.leaves_skipped_opaque,
+                "gradient_evaluations": out.stats.gradient_evaluations,
+                "tile_size": opts.tile_size,
+            })
+            .as_object()
+            .cloned()
+            .unwrap_or_default(),
+        );
+        write_stats(stats_path, json)?;
+    }
+    Ok(())
+}
+
+/// Checks the flags, opens the volume and sets up the view and transfer function.
+pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
     let scene = resolve_scene(a)?;
+    let strategy = resolve_strategy(a)?;
     let opened = Instant::now();
     let source = open_volume(a)?;
     let (lo, hi) = value_range(source.as_ref());
@@ -31,54 +113,84 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     };
     let info = source.info().clone();
     let view = View::new(&scene.camera, info.dims, info.spacing);
+    Ok(Prepared {
+        scene,
+        source,
+        tf,
+        view,
+        strategy,
+        opened,
+    })
+}
+
+/// Parses the work-split flags (the same in one process and under MPI).
+fn resolve_strategy(a: &RenderArgs) -> Result<Strategy> {
+    let bad = |flag: &str, value: &str, names: &str| {
+        Error::new(&a.volume, format!("unknown --{flag} {value:?} ({names})"))
+    };
     let schedule = match a.schedule.as_deref() {
         None | Some("tiles") => Schedule::Tiles,
         Some("leaves") => Schedule::Leaves,
-        Some(s) => {
-            return Err(Error::new(
-                &a.volume,
-                format!("unknown --schedule {s:?} (tiles, leaves)"),
-            ))
-        }
+        Some(s) => return Err(bad("schedule", s, "tiles, leaves")),
     };
-    let opts = RenderOptions {
-        integrator: scene.integrator,
-        threads: a.threads.unwrap_or(0),
-        schedule,
-        ..RenderOptions::default()
+    let assignment = match a.assignment.as_deref() {
+        None | Some("dynamic") => Assignment::Dynamic,
+        Some("static") => Assignment::Static,
+        Some(s) => return Err(bad("assignment", s, "static, dynamic")),
     };
-    let out = render_volume(source.as_ref(), &view, &tf, &opts)?;
-    let seconds = opened.elapsed().as_secs_f64();
-    write_image(&a.output, &out.image, scene.background.map(|c| c as f32))?;
-    if let Some(stats_path) = &a.stats {
-        let threads = if opts.threads == 0 {
-            rayon_threads()
-        } else {
-            opts.threads
-        };
-        let json = serde_json::json!({
-            "seconds": seconds,
-            "leaves_total": source.layout().leaves().len(),
-            "leaves_loaded": source.leaves_loaded(),
-            "bytes_read": source.bytes_read(),
-            "faces_projected": out.stats.faces_projected,
-            "segments": out.stats.segments,
-            "longest_list": out.stats.longest_list,
-            "leaves_skipped_empty": out.stats.leaves_skipped_empty,
-            "leaves_skipped_opaque": out.stats.leaves_skipped_opaque,
-            "gradient_evaluations": out.stats.gradient_evaluations,
-            "ranks": 1,
-            "threads": threads,
-            "schedule": a.schedule.as_deref().unwrap_or("tiles"),
-            "integrator": scene.integrator.name(),
-            "subdivide": match scene.integrator { IntegratorKind::Trilinear { subdivide } => subdivide, _ => 0 },
-            "size": scene.camera.size,
-            "rotate": scene.camera.rotate,
-            "volume": a.volume.display().to_string(),
-        });
-        write_text_atomic(stats_path, &format!("{json:#}\n"))?;
+    let compositing = match a.compositing.as_deref() {
+        None | Some("gather") => Compositing::Gather,
+        Some("direct-send") => Compositing::DirectSend,
+        Some(s) => return Err(bad("compositing", s, "gather, direct-send")),
+    };
+    if a.tile_size == Some(0) {
+        return Err(Error::new(&a.volume, "--tile-size must be at least 1"));
     }
-    Ok(())
+    if a.group_size == Some(0) {
+        return Err(Error::new(&a.volume, "--group-size must be at least 1"));
+    }
+    Ok(Strategy {
+        schedule,
+        assignment,
+        compositing,
+        tile_size: a.tile_size,
+        group_size: a.group_size.unwrap_or(4),
+    })
+}
+
+/// The scene's background colour for the image writer.
+pub(super) fn background(scene: &Scene) -> [f32; 3] {
+    scene.background.map(|c| c as f32)
+}
+
+/// The --stats keys that do not depend on how the image was made.
+pub(super) fn common_stats(
+    a: &RenderArgs,
+    p: &Prepared,
+    ranks: usize,
+    threads: usize,
+) -> serde_json::Map<String, serde_json::Value> {
+    let json = serde_json::json!({
+        "leaves_total": p.source.layout().leaves().len(),
+        "ranks": ranks,
+        "threads": threads,
+        "schedule": p.strategy.schedule.name(),
+        "integrator": p.scene.integrator.name(),
+        "subdivide": match p.scene.integrator { IntegratorKind::Trilinear { subdivide } => subdivide, _ => 0 },
+        "size": p.scene.camera.size,
+        "rotate": p.scene.camera.rotate,
+        "volume": a.volume.display().to_string(),
+    });
+    json.as_object().cloned().unwrap_or_default()
+}
+
+/// Writes the --stats JSON object to `path` (atomically).
+pub(super) fn write_stats(
+    path: &Path,
+    json: serde_json::Map<String, serde_json::Value>,
+) -> Result<()> {
+    let text = serde_json::Value::Object(json);
+    write_text_atomic(path, &format!("{text:#}\n"))
 }
 
 /// The scene file (if any) with the command-line flags applied over it.
@@ -164,7 +276,7 @@ fn parse_tf(text: &str) -> std::result::Result<TransferFunction, String> {
 }
 
 /// The number of threads rayon's global pool uses.
-fn rayon_threads() -> usize {
+pub(super) fn rayon_threads() -> usize {
     std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)

@@ -1,0 +1,250 @@
+//! `przsweep render` under an MPI launcher (`mpirun -n N`): every rank opens the volume and
+//! renders work items of the cluster job (crates/cluster over MPI); rank 0 composites, writes
+//! the image and --stats, and is the only rank that prints an `error:` line.
+
+use super::render::{
+    background, common_stats, prepare, rayon_threads, write_stats, Prepared, Strategy,
+};
+use crate::args::RenderArgs;
+use przsweep_cluster::{
+    plan_job, run_job, JobOutput, Message, MpiTransport, RankStats, Schedule as JobSchedule,
+    SweepRenderer, Transport,
+};
+use przsweep_octree::{Error, Result};
+use przsweep_sweep::image_out::{write_image, Image};
+use przsweep_sweep::render::{plan_leaves, Schedule};
+use std::time::{Duration, Instant};
+
+/// Tile edge of a work item under MPI when --tile-size is not given.
+const MPI_TILE_SIZE: u32 = 128;
+
+/// How long a rank whose setup failed waits for rank 0 to end the job before it exits.
+const FAILED_RANK_WAIT: Duration = Duration::from_secs(30);
+
+/// The environment variables an MPI launcher sets (MPICH's hydra: `PMI_RANK`, `PMI_SIZE`,
+/// `MPI_LOCALNRANKS`; Open MPI: `OMPI_COMM_WORLD_SIZE`).
+const LAUNCHER_VARS: [&str; 4] = [
+    "PMI_RANK",
+    "PMI_SIZE",
+    "OMPI_COMM_WORLD_SIZE",
+    "MPI_LOCALNRANKS",
+];
+
+/// True when this process was started by an MPI launcher.
+pub fn under_mpi_launcher() -> bool {
+    LAUNCHER_VARS.iter().any(|v| std::env::var_os(v).is_some())
+}
+
+/// Ranks on this node, from the launcher's environment (`MPI_LOCALNRANKS` for MPICH,
+/// `OMPI_COMM_WORLD_LOCAL_SIZE` for Open MPI); 1 if neither says.
+fn local_ranks() -> usize {
+    ["MPI_LOCALNRANKS", "OMPI_COMM_WORLD_LOCAL_SIZE"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok()?.trim().parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(1)
+}
+
+/// Renders as one rank of an MPI job; returns only on success or a failure to write outputs.
+pub fn render(a: &RenderArgs) -> Result<()> {
+    let transport = MpiTransport::initialize()
+        .map_err(|e| Error::new(&a.volume, format!("cannot start MPI: {e}")))?;
+    let rank = transport.rank();
+    let p = match prepare(a) {
+        Ok(p) => p,
+        Err(e) => fail_setup(&transport, &e),
+    };
+    let threads = a
+        .threads
+        .unwrap_or_else(|| (rayon_threads() / local_ranks()).max(1));
+    let (plans, skipped_empty) = plan_leaves(p.source.as_ref(), &p.view, &p.tf);
+    let job = job_plan(&p, &p.strategy, &plans);
+    let renderer = match SweepRenderer::new(
+        p.source.as_ref(),
+        &p.view,
+        &p.tf,
+        p.scene.integrator,
+        plans,
+        threads,
+    ) {
+        Ok(r) => r,
+        Err(e) => fail_setup(&transport, &e),
+    };
+    let out = match run_job(&transport, &renderer, &job) {
+        Ok(Some(out)) => out,
+        // A worker: rank 0 has the image (or the error) now.
+        Ok(None) => return Ok(()),
+        Err(cause) => {
+            // Rank 0 names the failing rank; a worker fails here only when rank 0 is gone.
+            if rank == 0 {
+                eprintln!("error: {cause}");
+            }
+            transport.abort(1);
+            std::process::exit(1);
+        }
+    };
+    let seconds = p.opened.elapsed().as_secs_f64();
+    let written = write_outputs(
+        a,
+        &p,
+        &out,
+        seconds,
+        threads,
+        skipped_empty,
+        job.items.len(),
+    );
+    if let Err(e) = written {
+        eprintln!("error: rank 0: {e}");
+        // Every worker has finished the job: end MPI normally, then fail.
+        drop(renderer);
+        drop(p);
+        drop(transport);
+        std::process::exit(1);
+    }
+    Ok(())
+}
+
+/// The job's work items for the resolved flags.
+fn job_plan(
+    p: &Prepared,
+    s: &Strategy,
+    plans: &[przsweep_sweep::render::LeafPlan],
+) -> przsweep_cluster::JobPlan {
+    let schedule = match s.schedule {
+        Schedule::Tiles => JobSchedule::Tiles,
+        Schedule::Leaves => JobSchedule::Leaves,
+    };
+    plan_job(
+        p.view.width,
+        p.view.height,
+        plans,
+        schedule,
+        s.tile_size.unwrap_or(MPI_TILE_SIZE),
+        s.group_size,
+        s.assignment,
+        s.compositing,
+    )
+}
+
+/// Reports a failure before the job started and never returns: rank 0 prints it and aborts
+/// the job; another rank tells rank 0 (which prints it and aborts) and waits to be ended.
+fn fail_setup(transport: &MpiTransport, e: &Error) -> ! {
+    let rank = transport.rank();
+    if rank == 0 {
+        eprintln!("error: rank 0: {e}");
+        transport.abort(1);
+        std::process::exit(1);
+    }
+    let report = Message::Error(e.to_string());
+    if transport.send(0, report.tag(), report.encode()).is_ok() {
+        let deadline = Instant::now() + FAILED_RANK_WAIT;
+        while Instant::now() < deadline {
+            // Rank 0 answers the report with MPI_Abort, which ends this process.
+            let _ = transport.recv_timeout(Duration::from_millis(100));
+        }
+    }
+    std::process::exit(1);
+}
+
+/// Rank 0: writes the image and, if asked, the --stats JSON.
+fn write_outputs(
+    a: &RenderArgs,
+    p: &Prepared,
+    out: &JobOutput,
+    seconds: f64,
+    threads: usize,
+    skipped_empty: u64,
+    work_items: usize,
+) -> Result<()> {
+    let image = Image {
+        width: out.width,
+        height: out.height,
+        pixels: out
+            .rgba
+            .iter()
+            .map(|c| c.map(|v| v.clamp(0.0, 1.0)))
+            .collect(),
+    };
+    write_image(&a.output, &image, background(&p.scene))?;
+    let Some(stats_path) = &a.stats else {
+        return Ok(());
+    };
+    let s = &p.strategy;
+    let mut json = common_stats(a, p, out.ranks.len(), threads);
+    let per_rank: Vec<serde_json::Value> = out.ranks.iter().map(rank_json).collect();
+    json.extend(
+        serde_json::json!({
+            "seconds": seconds,
+            "leaves_loaded": out.counters.leaves_loaded,
+            "bytes_read": out.counters.bytes_read,
+            "faces_projected": out.counters.faces_projected,
+            "segments": out.counters.segments,
+            "gradient_evaluations": out.counters.gradient_evaluations,
+            "leaves_skipped_empty": skipped_empty,
+            "bytes_sent": out.bytes_sent(),
+            "load_balance": load_balance(&out.ranks),
+            "per_rank": per_rank,
+            "assignment": format!("{:?}", s.assignment).to_lowercase(),
+            "compositing": match s.compositing {
+                przsweep_cluster::Compositing::Gather => "gather",
+                przsweep_cluster::Compositing::DirectSend => "direct-send",
+            },
+            "tile_size": s.tile_size.unwrap_or(MPI_TILE_SIZE),
+            "group_size": s.group_size,
+            "work_items": work_items,
+        })
+        .as_object()
+        .cloned()
+        .unwrap_or_default(),
+    );
+    write_stats(stats_path, json)
+}
+
+/// One rank's line of the --stats `per_rank` list.
+fn rank_json(r: &RankStats) -> serde_json::Value {
+    serde_json::json!({
+        "rank": r.rank,
+        "items_rendered": r.items_rendered,
+        "busy_seconds": r.render_seconds,
+        "composite_seconds": r.composite_seconds,
+        "bytes_sent": r.bytes_sent,
+        "messages_sent": r.messages_sent,
+        "leaves_loaded": r.counters.leaves_loaded,
+    })
+}
+
+/// Max over mean of the rendering ranks' busy time (1 is perfect balance); with several ranks,
+/// rank 0 only serves and is left out.
+fn load_balance(ranks: &[RankStats]) -> f64 {
+    let rendering = if ranks.len() > 1 { &ranks[1..] } else { ranks };
+    let busy: Vec<f64> = rendering.iter().map(|r| r.render_seconds).collect();
+    let mean = busy.iter().sum::<f64>() / busy.len().max(1) as f64;
+    let max = busy.iter().cloned().fold(0.0, f64::max);
+    if mean > 0.0 {
+        max / mean
+    } else {
+        1.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn busy(rank: u32, s: f64) -> RankStats {
+        RankStats {
+            rank,
+            render_seconds: s,
+            ..RankStats::default()
+        }
+    }
+
+    #[test]
+    fn load_balance_leaves_out_the_serving_rank_0() {
+        // Workers busy 1 s and 3 s: mean 2, max 3; rank 0's 0 s does not count.
+        let lb = load_balance(&[busy(0, 0.0), busy(1, 1.0), busy(2, 3.0)]);
+        assert!((lb - 1.5).abs() < 1e-12, "{lb}");
+        assert_eq!(load_balance(&[busy(0, 2.0)]), 1.0);
+        assert_eq!(load_balance(&[busy(0, 0.0), busy(1, 0.0)]), 1.0);
+    }
+}

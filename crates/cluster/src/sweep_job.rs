@@ -1,0 +1,341 @@
+//! The real renderer on the cluster protocol: [`SweepRenderer`] renders a tile or a group of
+//! leaves with the sweep crate's render API, and [`plan_job`] cuts an image into work items.
+
+use crate::protocol::{Counters, ItemResult, WorkItem};
+use crate::schedule::{Assignment, Compositing, JobPlan, Schedule};
+use crate::WorkRenderer;
+use przsweep_octree::bricks::BrickSource;
+use przsweep_octree::Error;
+use przsweep_sweep::camera::View;
+use przsweep_sweep::integrate::{over, IntegratorKind, Rgba};
+use przsweep_sweep::raster::Rect;
+use przsweep_sweep::render::{render_leaf_partial, render_tile, LeafPlan, RenderScratch};
+use przsweep_sweep::stats::RenderStats;
+use przsweep_sweep::transfer::TransferFunction;
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::time::Instant;
+
+/// Edge in pixels of the sub-tiles a tile item is split into for the threads of one rank
+/// (the single-process renderer's default tile size).
+pub const SUB_TILE: u32 = 64;
+
+/// Renders work items of one view of one volume on one rank, with `threads` threads.
+pub struct SweepRenderer<'a> {
+    source: &'a dyn BrickSource,
+    view: &'a View,
+    tf: &'a TransferFunction,
+    integrator: IntegratorKind,
+    plans: Vec<LeafPlan>,
+    /// Leaf id to its position in `plans`.
+    plan_of: HashMap<usize, usize>,
+    threads: usize,
+    sub_tile: u32,
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl<'a> SweepRenderer<'a> {
+    /// A renderer over `plans` (from `render::plan_leaves`, front to back) with `threads`
+    /// threads (1: no thread pool; 0: rayon's global pool).
+    pub fn new(
+        source: &'a dyn BrickSource,
+        view: &'a View,
+        tf: &'a TransferFunction,
+        integrator: IntegratorKind,
+        plans: Vec<LeafPlan>,
+        threads: usize,
+    ) -> Result<SweepRenderer<'a>, Error> {
+        let pool = if threads > 1 {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| {
+                    Error::new(
+                        &source.info().path,
+                        format!("cannot start {threads} threads: {e}"),
+                    )
+                })?;
+            Some(pool)
+        } else {
+            None
+        };
+        let plan_of = plans.iter().enumerate().map(|(i, p)| (p.id, i)).collect();
+        Ok(SweepRenderer {
+            source,
+            view,
+            tf,
+            integrator,
+            plans,
+            plan_of,
+            threads,
+            sub_tile: SUB_TILE,
+            pool,
+        })
+    }
+
+    /// The same renderer splitting tile items into sub-tiles of edge `edge` (default
+    /// [`SUB_TILE`]).
+    pub fn with_sub_tile(mut self, edge: u32) -> SweepRenderer<'a> {
+        self.sub_tile = edge.max(1);
+        self
+    }
+
+    /// The leaves this renderer draws, front to back.
+    pub fn plans(&self) -> &[LeafPlan] {
+        &self.plans
+    }
+
+    /// Threads this renderer uses per item (0: rayon's global pool).
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// Runs `job` on this renderer's threads: its pool, the global pool, or sequentially.
+    fn on_threads<T: Send>(&self, job: impl FnOnce() -> T + Send) -> T {
+        match &self.pool {
+            Some(pool) => pool.install(job),
+            None => job(),
+        }
+    }
+
+    /// The pixels of `tile` (f64, rows top to bottom), rendered as sub-tiles in parallel.
+    fn render_tile_item(&self, tile: Rect, stats: &mut RenderStats) -> Result<Vec<Rgba>, Error> {
+        let subs = split_rect(tile, self.sub_tile);
+        let sequential = self.threads == 1 || subs.len() == 1;
+        let render_one = |scratch: &mut RenderScratch, sub: &Rect| {
+            let mut st = RenderStats::default();
+            let px = render_tile(
+                self.source,
+                self.view,
+                self.tf,
+                self.integrator,
+                &self.plans,
+                *sub,
+                scratch,
+                &mut st,
+            )?;
+            Ok::<_, Error>((*sub, px, st))
+        };
+        let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = if sequential {
+            let mut scratch = RenderScratch::new();
+            subs.iter()
+                .map(|sub| render_one(&mut scratch, sub))
+                .collect::<Result<_, Error>>()?
+        } else {
+            self.on_threads(|| {
+                subs.par_iter()
+                    .map_init(RenderScratch::new, render_one)
+                    .collect::<Result<_, Error>>()
+            })?
+        };
+        let w = tile.width() as usize;
+        let mut pixels = vec![[0.0; 4]; w * tile.height() as usize];
+        for (sub, px, st) in done {
+            stats.merge(&st);
+            let sw = sub.width() as usize;
+            for (row, y) in (sub.y0..sub.y1).enumerate() {
+                let at = (y - tile.y0) as usize * w + (sub.x0 - tile.x0) as usize;
+                pixels[at..at + sw].copy_from_slice(&px[row * sw..(row + 1) * sw]);
+            }
+        }
+        Ok(pixels)
+    }
+
+    /// The leaves `ids` (consecutive in visibility order) rendered in parallel and composited
+    /// front to back over the union of their rectangles: the rectangle and its f64 pixels.
+    fn render_leaves_item(
+        &self,
+        ids: &[u32],
+        stats: &mut RenderStats,
+    ) -> Result<(Rect, Vec<Rgba>), String> {
+        let mut group = Vec::with_capacity(ids.len());
+        for &id in ids {
+            let plan = self
+                .plan_of
+                .get(&(id as usize))
+                .map(|&i| self.plans[i])
+                .ok_or_else(|| format!("leaf {id} is not among the leaves to render"))?;
+            group.push(plan);
+        }
+        // Front to back, whatever order the item lists them in.
+        group.sort_by_key(|p| self.plan_of[&p.id]);
+        let Some(union) = group.iter().map(|p| p.rect).reduce(union_rect) else {
+            return Err("work item has no leaves".into());
+        };
+        let render_one = |scratch: &mut RenderScratch, plan: &LeafPlan| {
+            let mut st = RenderStats::default();
+            let part = render_leaf_partial(
+                self.source,
+                self.view,
+                self.tf,
+                self.integrator,
+                plan,
+                scratch,
+                &mut st,
+            )?;
+            Ok::<_, Error>((part, st))
+        };
+        let parts: Vec<_> = if self.threads == 1 || group.len() == 1 {
+            let mut scratch = RenderScratch::new();
+            group
+                .iter()
+                .map(|p| render_one(&mut scratch, p))
+                .collect::<Result<_, Error>>()
+        } else {
+            self.on_threads(|| {
+                group
+                    .par_iter()
+                    .map_init(RenderScratch::new, render_one)
+                    .collect::<Result<_, Error>>()
+            })
+        }
+        .map_err(|e| e.to_string())?;
+        let w = union.width() as usize;
+        let mut pixels = vec![[0.0; 4]; w * union.height() as usize];
+        for (part, st) in parts {
+            stats.merge(&st);
+            let r = part.rect;
+            let pw = r.width() as usize;
+            for (row, y) in (r.y0..r.y1).enumerate() {
+                let at = (y - union.y0) as usize * w + (r.x0 - union.x0) as usize;
+                for (col, p) in part.pixels[row * pw..(row + 1) * pw].iter().enumerate() {
+                    // Front-to-back `over` (SPEC.md section 4): later leaves lie behind.
+                    over(&mut pixels[at + col], p.map(f64::from));
+                }
+            }
+        }
+        Ok((union, pixels))
+    }
+}
+
+impl WorkRenderer for SweepRenderer<'_> {
+    fn render(&self, item: &WorkItem) -> Result<ItemResult, String> {
+        let start = Instant::now();
+        let (loaded0, bytes0) = (self.source.leaves_loaded(), self.source.bytes_read());
+        let mut stats = RenderStats::default();
+        let (rect, pixels) = match item {
+            WorkItem::Tile { x0, y0, x1, y1, .. } => {
+                let tile = Rect {
+                    x0: *x0,
+                    y0: *y0,
+                    x1: *x1,
+                    y1: *y1,
+                };
+                let px = self
+                    .render_tile_item(tile, &mut stats)
+                    .map_err(|e| e.to_string())?;
+                (tile, px)
+            }
+            WorkItem::Leaves { leaves, .. } => self.render_leaves_item(leaves, &mut stats)?,
+        };
+        let counters = Counters {
+            // Deltas of the source's own counts: exact when this rank owns its source.
+            leaves_loaded: self.source.leaves_loaded().saturating_sub(loaded0),
+            bytes_read: self.source.bytes_read().saturating_sub(bytes0),
+            faces_projected: stats.faces_projected,
+            segments: stats.segments,
+            gradient_evaluations: stats.gradient_evaluations,
+            busy_seconds: start.elapsed().as_secs_f64(),
+        };
+        Ok(ItemResult {
+            x0: rect.x0,
+            y0: rect.y0,
+            width: rect.width(),
+            height: rect.height(),
+            rgba: pixels.iter().map(|c| c.map(|v| v as f32)).collect(),
+            counters,
+        })
+    }
+}
+
+/// The smallest rectangle holding `a` and `b` (both non-empty).
+fn union_rect(a: Rect, b: Rect) -> Rect {
+    Rect {
+        x0: a.x0.min(b.x0),
+        y0: a.y0.min(b.y0),
+        x1: a.x1.max(b.x1),
+        y1: a.y1.max(b.y1),
+    }
+}
+
+/// `r` cut into a row-major grid of rectangles of edge `edge` (the last row and column
+/// narrower).
+fn split_rect(r: Rect, edge: u32) -> Vec<Rect> {
+    let edge = edge.max(1);
+    let mut out = Vec::new();
+    let mut y = r.y0;
+    while y < r.y1 {
+        let mut x = r.x0;
+        let y1 = y.saturating_add(edge).min(r.y1);
+        while x < r.x1 {
+            let x1 = x.saturating_add(edge).min(r.x1);
+            out.push(Rect {
+                x0: x,
+                y0: y,
+                x1,
+                y1,
+            });
+            x = x1;
+        }
+        y = y1;
+    }
+    out
+}
+
+/// The job for a `width x height` image: a grid of `tile_size` tiles (row-major), or the
+/// visibility-ordered `plans` in consecutive groups of `group_size` leaves (`order` = group
+/// index, front to back).
+#[allow(clippy::too_many_arguments)]
+pub fn plan_job(
+    width: u32,
+    height: u32,
+    plans: &[LeafPlan],
+    schedule: Schedule,
+    tile_size: u32,
+    group_size: usize,
+    assignment: Assignment,
+    compositing: Compositing,
+) -> JobPlan {
+    let items = match schedule {
+        Schedule::Tiles => split_rect(
+            Rect {
+                x0: 0,
+                y0: 0,
+                x1: width,
+                y1: height,
+            },
+            tile_size,
+        )
+        .into_iter()
+        .enumerate()
+        .map(|(i, t)| WorkItem::Tile {
+            id: i as u32,
+            x0: t.x0,
+            y0: t.y0,
+            x1: t.x1,
+            y1: t.y1,
+        })
+        .collect(),
+        Schedule::Leaves => plans
+            .chunks(group_size.max(1))
+            .enumerate()
+            .map(|(i, group)| WorkItem::Leaves {
+                id: i as u32,
+                order: i as u32,
+                leaves: group.iter().map(|p| p.id as u32).collect(),
+            })
+            .collect(),
+    };
+    JobPlan {
+        width,
+        height,
+        items,
+        schedule,
+        assignment,
+        compositing,
+    }
+}
+
+#[cfg(test)]
+#[path = "sweep_job_tests.rs"]
+mod tests;
