@@ -93,14 +93,20 @@ impl PixelLists {
     fn composite_front(&mut self, p: usize, k: usize, px: u32, py: u32, seg: &mut impl SegmentFn) {
         let base = p * self.cap;
         let n = self.len[p] as usize;
+        let mut acc = self.accum[p];
         for i in 0..k {
-            if self.accum[p][3] < 1.0 {
+            if acc[3] < 1.0 {
                 let s = seg.segment(px, py, self.entries[base + i], self.entries[base + i + 1]);
-                over(&mut self.accum[p], s);
+                over(&mut acc, s);
                 self.segments += 1;
             }
         }
-        self.entries.copy_within(base + k..base + n, base);
+        self.accum[p] = acc;
+        // Lists are a few entries long: an element loop beats a memmove call.
+        let list = &mut self.entries[base..base + n];
+        for i in k..n {
+            list[i - k] = list[i];
+        }
         self.len[p] = (n - k) as u32;
     }
 
@@ -137,13 +143,14 @@ impl PixelLists {
             depth: entry.depth.max(sweep_depth),
             value: entry.value,
         };
+        // Insertion from the back: shift the deeper entries up by one (usually none).
+        let list = &mut self.entries[base..base + n + 1];
         let mut pos = n;
-        while pos > 0 && self.entries[base + pos - 1].depth > entry.depth {
+        while pos > 0 && list[pos - 1].depth > entry.depth {
+            list[pos] = list[pos - 1];
             pos -= 1;
         }
-        self.entries
-            .copy_within(base + pos..base + n, base + pos + 1);
-        self.entries[base + pos] = entry;
+        list[pos] = entry;
         self.len[p] = (n + 1) as u32;
         self.longest = self.longest.max(n + 1);
     }

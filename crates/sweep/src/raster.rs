@@ -61,10 +61,24 @@ impl Rect {
 
     /// The pixels whose centres `(px + 0.5, py + 0.5)` may lie in the screen box
     /// `[xmin, xmax] x [ymin, ymax]`, clipped to `clip`.
+    #[inline]
     pub fn covering(xmin: f64, xmax: f64, ymin: f64, ymax: f64, clip: &Rect) -> Rect {
-        let lo =
-            |v: f64, c: u32| -> u32 { (v - 0.5).ceil().clamp(c as f64, u32::MAX as f64) as u32 };
-        let hi = |v: f64, c: u32| -> u32 { ((v - 0.5).floor() + 1.0).clamp(0.0, c as f64) as u32 };
+        // ceil(v - 0.5) clamped to [c, u32::MAX] and floor(v - 0.5) + 1 clamped to [0, c].
+        // Clamping the argument first into [-1, 2^32] changes neither result and lets the
+        // rounding run on integers (`as i64` truncates toward zero) instead of a libm call.
+        const TOP: f64 = 4_294_967_296.0;
+        let lo = |v: f64, c: u32| -> u32 {
+            let x = (v - 0.5).clamp(-1.0, TOP);
+            let t = x as i64;
+            let ceil = t + i64::from((t as f64) < x);
+            ceil.clamp(c as i64, u32::MAX as i64) as u32
+        };
+        let hi = |v: f64, c: u32| -> u32 {
+            let x = (v - 0.5).clamp(-1.0, TOP);
+            let t = x as i64;
+            let floor = t - i64::from((t as f64) > x);
+            (floor + 1).clamp(0, c as i64) as u32
+        };
         if !(xmin <= xmax && ymin <= ymax) {
             return Rect::default();
         }
@@ -149,10 +163,14 @@ pub fn raster_face(
     clip: &Rect,
     mut emit: impl FnMut(u32, u32, f64, f64),
 ) {
-    let xmin = p[0].x.min(p[1].x).min(p[2].x).min(p[3].x);
-    let xmax = p[0].x.max(p[1].x).max(p[2].x).max(p[3].x);
-    let ymin = p[0].y.min(p[1].y).min(p[2].y).min(p[3].y);
-    let ymax = p[0].y.max(p[1].y).max(p[2].y).max(p[3].y);
+    // Plain comparisons, cheaper than f64::min / max with their NaN rules (a NaN corner,
+    // impossible for a finite view, fails every edge test below and emits nothing).
+    let lo = |a: f64, b: f64| if b < a { b } else { a };
+    let hi = |a: f64, b: f64| if b > a { b } else { a };
+    let xmin = lo(lo(p[0].x, p[1].x), lo(p[2].x, p[3].x));
+    let xmax = hi(hi(p[0].x, p[1].x), hi(p[2].x, p[3].x));
+    let ymin = lo(lo(p[0].y, p[1].y), lo(p[2].y, p[3].y));
+    let ymax = hi(hi(p[0].y, p[1].y), hi(p[2].y, p[3].y));
     let r = Rect::covering(xmin, xmax, ymin, ymax, clip);
     if r.is_empty() {
         return;
@@ -391,6 +409,47 @@ mod tests {
                     if u > m && u < 1.0 - m && v > m && v < 2.0 - m {
                         assert_eq!(c, 1, "crack at {px},{py} u {u} v {v}");
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn covering_rounds_like_ceil_and_floor() {
+        // The integer rounding in `covering` against f64::ceil / floor, at and around
+        // half-integers, far outside the clip, and for huge or infinite bounds.
+        let clip = Rect {
+            x0: 3,
+            y0: 0,
+            x1: 50,
+            y1: 40,
+        };
+        let want_lo = |v: f64, c: u32| (v - 0.5).ceil().clamp(c as f64, u32::MAX as f64) as u32;
+        let want_hi = |v: f64, c: u32| ((v - 0.5).floor() + 1.0).clamp(0.0, c as f64) as u32;
+        let mut vals = vec![
+            -1e300,
+            -7.3,
+            -0.5,
+            0.0,
+            1e20,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for i in -40..240 {
+            let v = i as f64 * 0.25;
+            vals.extend([v, v + 1e-12, v - 1e-12]);
+        }
+        for &a in &vals {
+            for &b in &[a, a + 0.3, a + 2.0, 1e300] {
+                let r = Rect::covering(a, b, a, b, &clip);
+                if a <= b {
+                    let want = Rect {
+                        x0: want_lo(a, clip.x0),
+                        y0: want_lo(a, clip.y0),
+                        x1: want_hi(b, clip.x1),
+                        y1: want_hi(b, clip.y1),
+                    };
+                    assert_eq!(r, want, "box [{a}, {b}]");
                 }
             }
         }

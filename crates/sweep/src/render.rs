@@ -4,10 +4,10 @@
 
 use crate::camera::View;
 use crate::image_out::Image;
-use crate::integrate::{over, IntegratorKind, Rgba};
+use crate::integrate::{over, Average, Exact, IntegratorKind, Linear, Rgba};
 use crate::lists::{Entry, PixelLists, SegmentFn};
 use crate::raster::{family_det, family_edge_on, raster_face, Rect};
-use crate::segments::{EndValues, LeafSamples, Support, TrilinearCuts};
+use crate::segments::{EndValuesOf, LeafSamples, Support, TrilinearCuts};
 use crate::stats::RenderStats;
 use crate::sweep::{clip_box, vertex_screen, SweepScratch};
 use crate::transfer::TransferFunction;
@@ -20,6 +20,12 @@ use std::str::FromStr;
 /// A tile stops walking leaves once every pixel's alpha reaches this: what is behind can add
 /// at most `1 - OPAQUE_ALPHA` per channel, below the 1e-5 agreement between schedules.
 pub const OPAQUE_ALPHA: f64 = 1.0 - 1e-6;
+
+/// The default tile edge for [`Schedule::Tiles`]. Every leaf under a tile is swept again for
+/// that tile, so small tiles multiply the faces projected (256^3 Marschner–Lobb at 800x800,
+/// rotation (30, 45, 0): 128 M faces with 64-pixel tiles, 81 M with 160, 51 M for the leaves
+/// schedule); 160 keeps 25 tiles at 800x800 for load balance across threads.
+pub const DEFAULT_TILE_SIZE: u32 = 160;
 
 /// How the work is split (SPEC.md section 7, `--schedule`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -71,7 +77,7 @@ impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
             integrator: IntegratorKind::default(),
-            tile_size: 64,
+            tile_size: DEFAULT_TILE_SIZE,
             threads: 0,
             schedule: Schedule::Tiles,
         }
@@ -251,14 +257,42 @@ fn sweep_leaf_with(
             *values = seg.values;
             faces
         }
-        kind => {
-            let mut seg = EndValues {
+        IntegratorKind::Average => sweep_leaf(
+            view,
+            samples,
+            clip,
+            sweep,
+            lists,
+            &mut EndValuesOf {
                 tf,
-                integrator: kind.segment_integrator(),
+                integrator: Average,
                 support: Support::of(tf),
-            };
-            sweep_leaf(view, samples, clip, sweep, lists, &mut seg)
-        }
+            },
+        ),
+        IntegratorKind::Linear => sweep_leaf(
+            view,
+            samples,
+            clip,
+            sweep,
+            lists,
+            &mut EndValuesOf {
+                tf,
+                integrator: Linear,
+                support: Support::of(tf),
+            },
+        ),
+        IntegratorKind::Exact => sweep_leaf(
+            view,
+            samples,
+            clip,
+            sweep,
+            lists,
+            &mut EndValuesOf {
+                tf,
+                integrator: Exact,
+                support: Support::of(tf),
+            },
+        ),
     }
 }
 
@@ -463,8 +497,9 @@ pub fn render(
                 }
             }
             Schedule::Leaves => {
-                // Chunks in visibility order bound the memory held by finished partials.
-                let chunk = 4 * rayon::current_num_threads().max(1);
+                // Chunks in visibility order bound the memory held by finished partials;
+                // 16 leaves per thread keep the wait at each chunk's end short.
+                let chunk = 16 * rayon::current_num_threads().max(1);
                 for group in plans.chunks(chunk) {
                     let parts: Vec<(PartialImage, RenderStats)> = group
                         .par_iter()

@@ -229,6 +229,62 @@ fn ramp_tf() -> TransferFunction {
     ])
 }
 
+/// The whole image rendered as one tile with the given sweep order.
+fn render_with_order(
+    vol: &InCoreVolume,
+    v: &View,
+    t: &TransferFunction,
+    order: crate::sweep::SweepOrder,
+) -> Vec<Rgba> {
+    let (plans, _) = plan_leaves(vol, v, t);
+    let mut scratch = RenderScratch::new();
+    scratch.sweep.order = order;
+    let tile = Rect {
+        x0: 0,
+        y0: 0,
+        x1: v.width,
+        y1: v.height,
+    };
+    let mut stats = RenderStats::default();
+    render_tile(
+        vol,
+        v,
+        t,
+        IntegratorKind::Exact,
+        &plans,
+        tile,
+        &mut scratch,
+        &mut stats,
+    )
+    .unwrap()
+}
+
+#[test]
+fn sorted_and_heap_sweeps_give_the_same_image() {
+    // Oblique views (no depth ties: bit-identical) and axis-aligned ones (ties: the order
+    // among equal depths may differ, which only moves zero-length segments).
+    use crate::sweep::SweepOrder;
+    let vol = smooth_field([13, 11, 9], 5);
+    let t = ramp_tf();
+    for (rotate, tol) in [
+        ([30.0, 45.0, 0.0], 0.0),
+        ([-20.0, 135.0, 70.0], 0.0),
+        ([0.0, 0.0, 0.0], 1e-12),
+        ([90.0, 0.0, 0.0], 1e-12),
+    ] {
+        let v = view([40, 36], rotate, 1.1, &vol);
+        let sorted = render_with_order(&vol, &v, &t, SweepOrder::Sorted);
+        let heap = render_with_order(&vol, &v, &t, SweepOrder::Heap);
+        assert!(sorted.iter().any(|p| p[3] > 0.1), "image is empty");
+        let d = sorted
+            .iter()
+            .zip(&heap)
+            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+            .fold(0.0f64, f64::max);
+        assert!(d <= tol, "rot {rotate:?}: orders differ by {d}");
+    }
+}
+
 #[test]
 fn leaf_size_and_schedule_do_not_change_the_image() {
     let dims = [13, 11, 9];

@@ -134,6 +134,29 @@ impl SegmentFn for EndValues<'_> {
     }
 }
 
+/// [`EndValues`] with the integrator known at compile time (static dispatch, so the
+/// integrator inlines into the list compositing loop): what the renderer uses.
+pub struct EndValuesOf<'a, I: SegmentIntegrator> {
+    /// The transfer function.
+    pub tf: &'a TransferFunction,
+    /// The integrator.
+    pub integrator: I,
+    /// Where the extinction is non-zero.
+    pub support: Support,
+}
+
+impl<I: SegmentIntegrator> SegmentFn for EndValuesOf<'_, I> {
+    #[inline]
+    fn segment(&mut self, _px: u32, _py: u32, front: Entry, back: Entry) -> Rgba {
+        let length = back.depth - front.depth;
+        if length.is_nan() || length <= 0.0 || self.support.is_zero(front.value, back.value) {
+            return [0.0; 4];
+        }
+        self.integrator
+            .segment(self.tf, length, front.value, back.value)
+    }
+}
+
 /// `trilinear`: the segment cut into `pieces` equal pieces with the true trilinear field of
 /// the leaf evaluated at the cuts (in the cell containing the segment's midpoint).
 pub struct TrilinearCuts<'a> {

@@ -1,11 +1,20 @@
 //! The RZSweep vertex sweep over one box of grid vertices (ALGORITHM.md, RZSweep steps 2-5).
 //!
-//! A min-heap keyed by depth (ties by vertex index) pops the box's vertices nearest first;
-//! each popped vertex is marked *swept*, its never-*sent* 6-neighbours are pushed and marked
-//! sent, and its *new* faces (incident faces whose other three vertices are not yet swept)
-//! are reported, so every face of the box is reported exactly once, when its nearest vertex
-//! is reached. The per-vertex state is two bits in a packed `Vec<u64>` sized per box and
-//! reused across boxes.
+//! Two orders, the same events. [`SweepOrder::Heap`] is the seed's: a min-heap keyed by depth
+//! (ties by vertex index) pops the box's vertices nearest first; each popped vertex is marked
+//! *swept*, its never-*sent* 6-neighbours are pushed and marked sent, and its *new* faces
+//! (incident faces whose other three vertices are not yet swept) are reported, so every face
+//! of the box is reported exactly once, when its nearest vertex is reached. The per-vertex
+//! state is two bits in a packed `Vec<u64>` sized per box and reused across boxes.
+//!
+//! [`SweepOrder::Sorted`] (the default, faster) uses that the grid is regular and the view
+//! orthographic: depth is one linear form `c . g + o` of the vertex, so the vertices are
+//! sorted once by `(depth, index)` (a counting sort on depth buckets, then the few vertices of
+//! each bucket by the exact key), and the nearest corner of every face of a family is the
+//! same offset (`+1` along each spanning axis `a` with `c_a < 0`), so each vertex reports at
+//! most one face per family. Without depth ties the two orders report the same faces at the
+//! same vertices in the same order (tested); with ties (rounding) only the order among
+//! vertices of equal depth may differ.
 
 use glam::{DMat3, DVec3};
 use std::cmp::Reverse;
@@ -22,6 +31,24 @@ pub fn vertex_screen(m: &DMat3, offset: DVec3, g: [u32; 3]) -> DVec3 {
         m.x_axis.y * x + m.y_axis.y * y + m.z_axis.y * z + offset.y,
         m.x_axis.z * x + m.y_axis.z * y + m.z_axis.z * z + offset.z,
     )
+}
+
+/// The depth (screen z) of grid vertex `g`: bit-identical to `vertex_screen(m, offset, g).z`
+/// (the same products and sums in the same order).
+#[inline]
+pub fn vertex_depth(m: &DMat3, offset: DVec3, g: [u32; 3]) -> f64 {
+    let (x, y, z) = (g[0] as f64, g[1] as f64, g[2] as f64);
+    m.x_axis.z * x + m.y_axis.z * y + m.z_axis.z * z + offset.z
+}
+
+/// Which vertex order the sweep uses (same faces, same depths; see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SweepOrder {
+    /// Sort the box's vertices by depth once (regular grid, orthographic view).
+    #[default]
+    Sorted,
+    /// The seed's min-heap with sent/swept bit flags.
+    Heap,
 }
 
 /// A face of the grid: the quad at `origin` spanned by the two axes other than `normal`.
@@ -76,11 +103,27 @@ fn depth_key(d: f64) -> u64 {
     }
 }
 
-/// Reusable sweep state: the packed sent/swept bits and the heap.
+/// The depth whose [`depth_key`] is `k` (its inverse).
+#[inline]
+fn key_depth(k: u64) -> f64 {
+    if k >> 63 == 1 {
+        f64::from_bits(k & !(1 << 63))
+    } else {
+        f64::from_bits(!k)
+    }
+}
+
+/// Reusable sweep state: the packed sent/swept bits and the heap ([`SweepOrder::Heap`]), the
+/// bucket counts and sorted vertices ([`SweepOrder::Sorted`]).
 #[derive(Debug, Default)]
 pub struct SweepScratch {
+    /// The vertex order used by [`SweepScratch::sweep`].
+    pub order: SweepOrder,
     flags: Vec<u64>,
     heap: BinaryHeap<Reverse<(u64, u32)>>,
+    keys: Vec<u64>,
+    counts: Vec<u32>,
+    sorted: Vec<(u64, u32)>,
 }
 
 const SENT: u64 = 1;
@@ -103,9 +146,134 @@ impl SweepScratch {
     }
 
     /// Sweeps the vertices `lo..=hi` (per axis, volume coordinates, `lo < hi`) in increasing
-    /// depth under the map `screen = m g + offset`. For each popped vertex, calls
-    /// `on_vertex(g, depth)` and then `on_face(face, depth)` for each of its new faces.
+    /// depth under the map `screen = m g + offset`. For each vertex, calls
+    /// `on_vertex(g, depth)` and then `on_face(face, depth)` for each of its new faces
+    /// (in the order chosen by [`SweepScratch::order`]).
     pub fn sweep(
+        &mut self,
+        m: &DMat3,
+        offset: DVec3,
+        lo: [u32; 3],
+        hi: [u32; 3],
+        on_vertex: impl FnMut([u32; 3], f64),
+        on_face: impl FnMut(Face, f64),
+    ) {
+        match self.order {
+            SweepOrder::Sorted => self.sweep_sorted(m, offset, lo, hi, on_vertex, on_face),
+            SweepOrder::Heap => self.sweep_heap(m, offset, lo, hi, on_vertex, on_face),
+        }
+    }
+
+    /// [`SweepOrder::Sorted`]: the vertices sorted by `(depth key, index)`, each reporting
+    /// the faces it is the nearest corner of.
+    pub fn sweep_sorted(
+        &mut self,
+        m: &DMat3,
+        offset: DVec3,
+        lo: [u32; 3],
+        hi: [u32; 3],
+        mut on_vertex: impl FnMut([u32; 3], f64),
+        mut on_face: impl FnMut(Face, f64),
+    ) {
+        let n: [usize; 3] = std::array::from_fn(|a| (hi[a] - lo[a]) as usize + 1);
+        let total = n[0] * n[1] * n[2];
+        // Depth keys in index order (x fastest).
+        self.keys.clear();
+        self.keys.reserve(total);
+        for k in lo[2]..=hi[2] {
+            for j in lo[1]..=hi[1] {
+                for i in lo[0]..=hi[0] {
+                    self.keys
+                        .push(depth_key(vertex_depth(m, offset, [i, j, k])));
+                }
+            }
+        }
+        // Counting sort on buckets of depth: the bucket is a monotone function of the depth
+        // (rounding is monotone), so concatenating the buckets, each sorted by the exact
+        // key, sorts all vertices by (key, index).
+        let (dmin, dmax) =
+            self.keys
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &k| {
+                    let d = key_depth(k);
+                    (a.min(d), b.max(d))
+                });
+        let buckets = total.max(1);
+        let scale = if dmax > dmin {
+            (buckets as f64 - 0.5) / (dmax - dmin)
+        } else {
+            0.0
+        };
+        let bucket = |k: u64| -> usize {
+            let b = (key_depth(k) - dmin) * scale;
+            // NaN depths (never for finite views) go to the last bucket.
+            if b >= 0.0 {
+                (b as usize).min(buckets - 1)
+            } else {
+                buckets - 1
+            }
+        };
+        self.counts.clear();
+        self.counts.resize(buckets + 1, 0);
+        for &k in &self.keys {
+            self.counts[bucket(k) + 1] += 1;
+        }
+        for b in 0..buckets {
+            self.counts[b + 1] += self.counts[b];
+        }
+        self.sorted.clear();
+        self.sorted.resize(total, (0, 0));
+        for (vi, &k) in self.keys.iter().enumerate() {
+            let b = bucket(k);
+            self.sorted[self.counts[b] as usize] = (k, vi as u32);
+            self.counts[b] += 1;
+        }
+        // After the scatter counts[b] is the end of bucket b (and the start of b + 1).
+        let mut start = 0usize;
+        for b in 0..buckets {
+            let end = self.counts[b] as usize;
+            if end - start > 1 {
+                self.sorted[start..end].sort_unstable();
+            }
+            start = end;
+        }
+        // The nearest corner of a face spanned by a and b: +1 along every axis whose depth
+        // step is negative (depth is monotone in each coordinate, also after rounding).
+        let c = m.row(2);
+        let step: [u32; 3] = std::array::from_fn(|a| u32::from(c[a] < 0.0));
+        for &(key, vi) in &self.sorted {
+            let vi = vi as usize;
+            let g = [
+                lo[0] + (vi % n[0]) as u32,
+                lo[1] + ((vi / n[0]) % n[1]) as u32,
+                lo[2] + (vi / (n[0] * n[1])) as u32,
+            ];
+            let depth = key_depth(key);
+            on_vertex(g, depth);
+            for normal in 0..3 {
+                let (a, b) = match normal {
+                    0 => (1, 2),
+                    1 => (0, 2),
+                    _ => (0, 1),
+                };
+                let (da, db) = (step[a], step[b]);
+                if g[a] < lo[a] + da
+                    || g[b] < lo[b] + db
+                    || g[a] - da >= hi[a]
+                    || g[b] - db >= hi[b]
+                {
+                    continue;
+                }
+                let mut origin = g;
+                origin[a] -= da;
+                origin[b] -= db;
+                on_face(Face { origin, normal }, depth);
+            }
+        }
+    }
+
+    /// [`SweepOrder::Heap`]: the seed's heap sweep with sent/swept flags.
+    pub fn sweep_heap(
         &mut self,
         m: &DMat3,
         offset: DVec3,
@@ -261,153 +429,5 @@ pub fn clip_box(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::camera::{Camera, View};
-    use std::collections::HashSet;
-
-    fn view(rotate: [f64; 3], dims: [usize; 3]) -> View {
-        let cam = Camera {
-            size: [64, 64],
-            rotate,
-            zoom: 1.0,
-        };
-        View::new(&cam, dims, [1.0, 1.3, 0.8])
-    }
-
-    #[test]
-    fn every_face_exactly_once_and_depth_never_decreases() {
-        let boxes = [
-            ([0u32, 0, 0], [4u32, 4, 4]),
-            ([3, 1, 2], [8, 3, 9]),
-            ([0, 0, 0], [1, 1, 1]),
-            ([2, 5, 0], [9, 6, 3]),
-        ];
-        for rotate in [
-            [0.0, 0.0, 0.0],
-            [90.0, 0.0, 0.0],
-            [45.0, 45.0, 0.0],
-            [30.0, 60.0, 10.0],
-            [-170.0, 20.0, 95.0],
-        ] {
-            let v = view(rotate, [12, 12, 12]);
-            let mut scratch = SweepScratch::new();
-            for (lo, hi) in boxes {
-                let mut seen = HashSet::new();
-                let mut faces = 0usize;
-                let mut last = f64::NEG_INFINITY;
-                let mut vertices = 0usize;
-                let mut monotone = true;
-                let mut face_depth_ok = true;
-                scratch.sweep(
-                    &v.grid_to_screen,
-                    v.screen_offset,
-                    lo,
-                    hi,
-                    |_, d| {
-                        monotone &= d >= last;
-                        last = d;
-                        vertices += 1;
-                    },
-                    |f, d| {
-                        faces += 1;
-                        assert!(seen.insert(f), "face {f:?} twice");
-                        // The face's corners are all at least as deep as the vertex that projects it.
-                        for c in f.corners() {
-                            face_depth_ok &=
-                                vertex_screen(&v.grid_to_screen, v.screen_offset, c).z >= d;
-                            assert!((0..3).all(|a| c[a] >= lo[a] && c[a] <= hi[a]));
-                        }
-                    },
-                );
-                let cells: [usize; 3] = std::array::from_fn(|a| (hi[a] - lo[a]) as usize);
-                let verts: usize = cells.iter().map(|c| c + 1).product();
-                assert!(monotone, "pop depth decreased at {rotate:?}");
-                assert!(
-                    face_depth_ok,
-                    "a face was projected before its nearest vertex"
-                );
-                assert_eq!(vertices, verts);
-                assert_eq!(faces, face_count(cells), "box {lo:?}..{hi:?} at {rotate:?}");
-            }
-        }
-    }
-
-    #[test]
-    fn cube_face_count_closed_form() {
-        for l in 1..6 {
-            assert_eq!(face_count([l, l, l]), 3 * l * l * (l + 1));
-        }
-    }
-
-    #[test]
-    fn depth_key_orders_like_depth() {
-        let ds = [-1e300, -3.5, -1e-300, -0.0, 0.0, 1e-300, 2.0, 7.5e10];
-        for w in ds.windows(2) {
-            assert!(depth_key(w[0]) <= depth_key(w[1]), "{} {}", w[0], w[1]);
-        }
-        assert!(depth_key(-3.5) < depth_key(2.0));
-    }
-
-    #[test]
-    fn clip_box_keeps_every_vertex_projecting_into_the_rectangle() {
-        for rotate in [
-            [0.0, 0.0, 0.0],
-            [30.0, 60.0, 10.0],
-            [90.0, 0.0, 0.0],
-            [45.0, 45.0, 0.0],
-        ] {
-            let v = view(rotate, [20, 20, 20]);
-            let (lo, hi) = ([2u32, 3, 1], [15u32, 12, 18]);
-            for (xr, yr) in [
-                ([10.0, 20.0], [30.0, 34.0]),
-                ([0.0, 64.0], [0.0, 64.0]),
-                ([31.0, 31.5], [5.0, 60.0]),
-            ] {
-                let clipped = clip_box(&v.grid_to_screen, v.screen_offset, lo, hi, xr, yr);
-                let mut any = false;
-                for k in lo[2]..=hi[2] {
-                    for j in lo[1]..=hi[1] {
-                        for i in lo[0]..=hi[0] {
-                            let s = vertex_screen(&v.grid_to_screen, v.screen_offset, [i, j, k]);
-                            if s.x >= xr[0] && s.x <= xr[1] && s.y >= yr[0] && s.y <= yr[1] {
-                                any = true;
-                                let (clo, chi) = clipped
-                                    .expect("a vertex projects inside but the clip is empty");
-                                for (a, c) in [i, j, k].into_iter().enumerate() {
-                                    assert!(
-                                        c >= clo[a] && c <= chi[a],
-                                        "vertex {:?} outside clip at {rotate:?}",
-                                        [i, j, k]
-                                    );
-                                }
-                            }
-                        }
-                    }
-                }
-                if let (true, Some((clo, chi))) = (any, clipped) {
-                    // A small rectangle clips the box to a small part of it.
-                    let vol = |l: [u32; 3], h: [u32; 3]| {
-                        (0..3).map(|a| (h[a] - l[a] + 1) as f64).product::<f64>()
-                    };
-                    if xr[1] - xr[0] <= 10.0 && yr[1] - yr[0] <= 10.0 {
-                        assert!(
-                            vol(clo, chi) < 0.5 * vol(lo, hi),
-                            "loose clip at {rotate:?}"
-                        );
-                    }
-                }
-            }
-        }
-        let v = view([0.0; 3], [20, 20, 20]);
-        assert!(clip_box(
-            &v.grid_to_screen,
-            v.screen_offset,
-            [0; 3],
-            [4; 3],
-            [-50.0, -40.0],
-            [0.0, 64.0]
-        )
-        .is_none());
-    }
-}
+#[path = "sweep_tests.rs"]
+mod tests;

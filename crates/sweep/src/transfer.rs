@@ -57,14 +57,34 @@ impl TransferFunction {
     /// Colour and extinction at scalar `v`: linear between control points, zero outside
     /// `[first.v, last.v]` (SPEC.md section 3).
     pub fn eval(&self, v: f64) -> ([f64; 3], f64) {
+        self.eval_located(v, self.upper_index(v))
+    }
+
+    /// The number of control points with value `<= v` (the index of the first point above
+    /// `v`; 0 for NaN): a linear scan for short functions, a binary search for long ones.
+    #[inline]
+    pub fn upper_index(&self, v: f64) -> usize {
+        let pts = &self.points;
+        if pts.len() <= 8 {
+            // Values increase strictly, so the points <= v are a prefix: count them all
+            // without an early exit (no unpredictable branch).
+            pts.iter().map(|p| usize::from(p.v <= v)).sum()
+        } else {
+            pts.partition_point(|p| p.v <= v)
+        }
+    }
+
+    /// [`TransferFunction::eval`] at `v` given `hi = self.upper_index(v)` (so callers that
+    /// need the index too locate `v` once).
+    #[inline]
+    pub fn eval_located(&self, v: f64, hi: usize) -> ([f64; 3], f64) {
         let pts = &self.points;
         let (first, last) = (pts[0], pts[pts.len() - 1]);
         // `!(a <= b)` also sends NaN to the zero branch.
         if !(v >= first.v && v <= last.v) {
             return ([0.0; 3], 0.0);
         }
-        // Index of the first point with value > v (at least 1 since v >= first.v).
-        let hi = pts.partition_point(|p| p.v <= v);
+        // hi is the index of the first point with value > v (at least 1 since v >= first.v).
         if hi >= pts.len() {
             return (last.rgb, last.tau);
         }
@@ -199,6 +219,25 @@ mod tests {
             TransferFunction::new(vec![cp(0.0, [1.0; 3], 0.0), cp(1.0, [1.0; 3], 3.0)]).unwrap();
         assert!(!edge.is_zero_on(1.0, 5.0));
         assert!(edge.is_zero_on(1.0 + 1e-9, 5.0));
+    }
+
+    #[test]
+    fn upper_index_agrees_with_a_binary_search_for_short_and_long_functions() {
+        let long = TransferFunction::new(
+            (0..20)
+                .map(|i| cp(i as f64 * 3.0, [0.5; 3], (i % 3) as f64))
+                .collect(),
+        )
+        .unwrap();
+        for tf in [three(), long] {
+            for i in -10..200 {
+                let v = i as f64 * 0.5 - 2.0;
+                let want = tf.points().partition_point(|p| p.v <= v);
+                assert_eq!(tf.upper_index(v), want, "v {v}");
+                assert_eq!(tf.eval_located(v, want), tf.eval(v));
+            }
+            assert_eq!(tf.upper_index(f64::NAN), 0);
+        }
     }
 
     #[test]

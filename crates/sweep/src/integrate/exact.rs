@@ -1,7 +1,7 @@
 //! The `exact` integrator: the linear closed form on each piece between control points.
 
 use super::linear::linear_segment;
-use super::{over, Rgba, SegmentIntegrator};
+use super::{clamp_between, over, Rgba, SegmentIntegrator};
 use crate::transfer::TransferFunction;
 
 /// Splits the segment at every control point strictly between `s_f` and `s_b` and integrates
@@ -14,31 +14,50 @@ impl SegmentIntegrator for Exact {
         if !super::positive(length) {
             return [0.0; 4];
         }
+        let pts = tf.points();
+        // Each end located once; the control points strictly between the ends are the
+        // indices start..end (those of TransferFunction::points_between).
+        let (h_f, h_b) = (tf.upper_index(s_front), tf.upper_index(s_back));
+        let (hi, h_lo, h_hi) = if s_front <= s_back {
+            (s_back, h_f, h_b)
+        } else {
+            (s_front, h_b, h_f)
+        };
+        let start = h_lo;
+        let end = h_hi - usize::from(h_hi > 0 && pts[h_hi - 1].v == hi);
+        if end <= start {
+            return piece(tf, length, s_front, h_f, s_back, h_b);
+        }
         let mut acc = [0.0; 4];
         let ds = s_back - s_front;
-        let (mut t0, mut v0) = (0.0, s_front);
-        for v in tf.points_between(s_front, s_back) {
+        let (mut t0, mut v0, mut h0) = (0.0, s_front, h_f);
+        let forward = s_front <= s_back;
+        for i in 0..end - start {
+            let k = if forward { start + i } else { end - 1 - i };
+            let v = pts[k].v;
             // The scalar is linear in t: the crossing of value v is at t = l (v - s_f) / (s_b - s_f).
-            let t = (length * ((v - s_front) / ds)).clamp(t0, length);
-            over(&mut acc, piece(tf, t - t0, v0, v));
-            (t0, v0) = (t, v);
+            let t = clamp_between(length * ((v - s_front) / ds), t0, length);
+            over(&mut acc, piece(tf, t - t0, v0, h0, v, k + 1));
+            (t0, v0, h0) = (t, v, k + 1);
         }
-        over(&mut acc, piece(tf, length - t0, v0, s_back));
+        over(&mut acc, piece(tf, length - t0, v0, h0, s_back, h_b));
         acc
     }
 }
 
-/// One piece with no control point strictly inside: the transfer function is linear on it,
-/// or zero if the piece lies outside `[first.v, last.v]` (there the end value on the range
-/// boundary is not the limit from inside the piece, so the midpoint decides).
-fn piece(tf: &TransferFunction, length: f64, s0: f64, s1: f64) -> Rgba {
+/// One piece from `s0` to `s1` (located: `h = tf.upper_index(s)`) with no control point
+/// strictly inside: the transfer function is linear on it, or zero if the piece lies outside
+/// `[first.v, last.v]` (there the end value on the range boundary is not the limit from
+/// inside the piece, so the midpoint decides).
+#[inline]
+fn piece(tf: &TransferFunction, length: f64, s0: f64, h0: usize, s1: f64, h1: usize) -> Rgba {
     let pts = tf.points();
     let mid = 0.5 * (s0 + s1);
     let outside = mid < pts[0].v || mid > pts[pts.len() - 1].v;
     if !super::positive(length) || (outside && s0 != s1) {
         return [0.0; 4];
     }
-    let (c0, tau0) = tf.eval(s0);
-    let (c1, tau1) = tf.eval(s1);
+    let (c0, tau0) = tf.eval_located(s0, h0);
+    let (c1, tau1) = tf.eval_located(s1, h1);
     linear_segment(length, c0, tau0, c1, tau1)
 }

@@ -42,7 +42,8 @@
 //!    tiny `l`): `w_f` from its power series (expand `exp(-p(u))`, `p = A u + B u^2`),
 //!    `w_f = sum_{k>=1} (-1)^(k+1) / k! int_0^1 p(u)^k du`, and `w_b = alpha - w_f` (the
 //!    same series with `int_0^1 p^k du` replaced by `(A+B)^k` sums to `alpha`; `w_b >=
-//!    alpha / 6` there, so the subtraction loses at most a few bits). No 0/0 as `l -> 0`,
+//!    alpha / 6` there, so the subtraction loses at most a few bits); `alpha` from the same
+//!    series (see `series_weights`, which sums it in O(n) by a recurrence). No 0/0 as `l -> 0`,
 //!    and none of the cancellation the closed forms suffer here (`1 - J` is small).
 //! 2. Nearly constant extinction `|B| <= 1e-6 A` (the quadratic coefficient vanishes; the
 //!    `erfcx` / Dawson arguments run off to infinity): `J = M0 - B M2 + B^2 M4 / 2` with
@@ -54,7 +55,7 @@
 //!    so `(0, 0, 0, 0)` whatever the colour.
 
 use super::special::{dawson, erfcx};
-use super::{Rgba, SegmentIntegrator};
+use super::{clamp_between, Rgba, SegmentIntegrator};
 use crate::transfer::TransferFunction;
 
 /// Extinction and colour linear between the segment's end values (control points in between
@@ -74,7 +75,7 @@ impl SegmentIntegrator for Linear {
 /// linearly from `(c_f, tau_f)` at the front to `(c_b, tau_b)` at the back.
 pub fn linear_segment(length: f64, c_f: [f64; 3], tau_f: f64, c_b: [f64; 3], tau_b: f64) -> Rgba {
     let (w_f, w_b, alpha) = linear_weights(length, tau_f, tau_b);
-    let channel = |i: usize| (w_f * c_f[i] + w_b * c_b[i]).clamp(0.0, alpha);
+    let channel = |i: usize| clamp_between(w_f * c_f[i] + w_b * c_b[i], 0.0, alpha);
     [channel(0), channel(1), channel(2), alpha]
 }
 
@@ -96,11 +97,11 @@ pub fn linear_weights(length: f64, tau_f: f64, tau_b: f64) -> (f64, f64, f64) {
         // Overflowing optical depth: opaque within an infinitesimal distance of the front.
         return (1.0, 0.0, 1.0);
     }
-    let alpha = -(-d).exp_m1();
     let size = a + b.abs();
     if size <= SERIES_MAX {
-        return series_weights(a, b, alpha);
+        return series_weights(a, b);
     }
+    let alpha = -(-d).exp_m1();
     let t_l = (-d).exp();
     let j = if b.abs() <= CONSTANT_REL * a {
         nearly_constant_j(a, b)
@@ -115,43 +116,64 @@ pub fn linear_weights(length: f64, tau_f: f64, tau_b: f64) -> (f64, f64, f64) {
         let y1 = (y0 - sb).max(0.0);
         (dawson(y0) - t_l * dawson(y1)) / sb
     };
-    let w_f = (1.0 - j).clamp(0.0, alpha);
-    let w_b = (j - t_l).clamp(0.0, alpha - w_f);
+    let w_f = clamp_between(1.0 - j, 0.0, alpha);
+    let w_b = clamp_between(j - t_l, 0.0, alpha - w_f);
     (w_f, w_b, alpha)
 }
 
-/// Branch 1: `w_f = sum_k (-1)^(k+1)/k! S_k` with
-/// `S_k = int_0^1 (A u + B u^2)^k du = sum_j C(k,j) A^j B^(k-j) / (2k-j+1)`; the terms fall
-/// like `(A+|B|)^k / k!`, and the sum stops once that bound is below 1e-17 of the size.
-fn series_weights(a: f64, b: f64, alpha: f64) -> (f64, f64, f64) {
-    const MAX_K: usize = 40;
+/// Branch 1: `w_f = 1 - J` from the Maclaurin series of the integrand of `J`:
+/// `exp(-A u - B u^2) = sum_n c_n u^n`. Since `f' = -(A + 2 B u) f`, the coefficients obey
+/// `c_0 = 1`, `c_1 = -A`, `(n + 1) c_(n+1) = -A c_n - 2 B c_(n-1)`, and integrating term by
+/// term `w_f = -sum_(n>=1) c_n / (n + 1)`: the same power series as expanding `exp(-p)` with
+/// `p = A u + B u^2` (module doc), summed in O(n) instead of O(n^2). By the recurrence each
+/// coefficient is at most `(A + 2|B|) / (n + 1) <= 1 / (n + 1)` times the larger of the two
+/// before it (`A + |B| <= 0.5`), so once two consecutive coefficients are below 1e-18 of the
+/// size the whole tail is too, and `w_f >= size / 5` (`A >= 0`, `B >= -A/2`) keeps that far
+/// below an ulp of the result. (The decay is slower than the `(A+|B|)^k / k!` of the
+/// expansion in powers of `p` when `B` dominates: `c_2m = (-B)^m / m!` for `A = 0`.)
+/// The same coefficients give `alpha = 1 - exp(-D) = -sum_(n>=1) c_n` (the integrand at
+/// `u = 1`), with `D >= size / 3`, so `alpha` is as accurate as `expm1` here, for free.
+fn series_weights(a: f64, b: f64) -> (f64, f64, f64) {
     let size = a + b.abs();
-    // Powers of A and B, filled as k grows.
-    let mut pa = [1.0f64; MAX_K + 1];
-    let mut pb = [1.0f64; MAX_K + 1];
-    let mut w_f = 0.0;
-    let mut sign_over_fact = 1.0; // (-1)^(k+1) / k!
-    let mut bound = 1.0; // size^k / k!
-    for k in 1..=MAX_K {
-        pa[k] = pa[k - 1] * a;
-        pb[k] = pb[k - 1] * b;
-        sign_over_fact /= k as f64;
-        bound *= size / k as f64;
-        let mut s_k = 0.0;
-        let mut binom = 1.0; // C(k, j)
-        for j in 0..=k {
-            s_k += binom * pa[j] * pb[k - j] / (2 * k - j + 1) as f64;
-            binom = binom * (k - j) as f64 / (j + 1) as f64;
-        }
-        w_f += sign_over_fact * s_k;
-        sign_over_fact = -sign_over_fact;
-        if bound <= 1e-17 * size {
+    const MAX_N: usize = 60;
+    let tiny = 1e-18 * size;
+    let (mut c_prev, mut c) = (1.0f64, -a); // c_(n-1), c_n for n = 1
+    let mut w_f = -0.5 * c;
+    let mut alpha = -c;
+    let (neg_a, neg_2b) = (-a, -2.0 * b);
+    let mut n = 1;
+    while n + 2 < MAX_N {
+        // Two steps at once: with c_(n+1) = f_n c_n + g_n c_(n-1) (f_n = -A/(n+1),
+        // g_n = -2B/(n+1)), c_(n+2) = (f_(n+1) f_n + g_(n+1)) c_n + f_(n+1) g_n c_(n-1).
+        // The factors do not depend on the coefficients, so the dependency chain carries one
+        // multiply-add per two terms.
+        let (f0, g0) = (neg_a * RECIP[n + 1], neg_2b * RECIP[n + 1]);
+        let (f1, g1) = (neg_a * RECIP[n + 2], neg_2b * RECIP[n + 2]);
+        let c1 = f0 * c + g0 * c_prev;
+        let c2 = (f1 * f0 + g1) * c + (f1 * g0) * c_prev;
+        w_f -= c1 * RECIP[n + 2] + c2 * RECIP[n + 3];
+        alpha -= c1 + c2;
+        (c_prev, c) = (c1, c2);
+        n += 2;
+        if c.abs() + c_prev.abs() <= tiny {
             break;
         }
     }
-    let w_f = w_f.clamp(0.0, alpha);
+    let alpha = alpha.clamp(0.0, 1.0);
+    let w_f = clamp_between(w_f, 0.0, alpha);
     (w_f, alpha - w_f, alpha)
 }
+
+/// `RECIP[k] = 1 / k` (`RECIP[0]` unused), so the series divides by nothing.
+const RECIP: [f64; 64] = {
+    let mut r = [0.0; 64];
+    let mut k = 1;
+    while k < 64 {
+        r[k] = 1.0 / k as f64;
+        k += 1;
+    }
+    r
+};
 
 /// Branch 2: `J = M0 - B M2 + B^2 M4 / 2` with `M_n = int_0^1 u^n exp(-A u) du` from the
 /// recurrence `M_n = (n M_(n-1) - exp(-A)) / A`, `M_0 = (1 - exp(-A)) / A` (stable here,

@@ -116,6 +116,19 @@ fn positive(x: f64) -> bool {
     x > 0.0
 }
 
+/// `x.clamp(lo, hi)` for `lo <= hi` (NaN `x` stays NaN, as with `f64::clamp`) without its
+/// `lo <= hi` assertion, which costs a branch in the per-segment hot path.
+#[inline]
+fn clamp_between(x: f64, lo: f64, hi: f64) -> f64 {
+    if x < lo {
+        lo
+    } else if x > hi {
+        hi
+    } else {
+        x
+    }
+}
+
 /// Front-to-back "over" (Porter–Duff, premultiplied): `acc = acc + (1 - acc.alpha) * seg`.
 #[inline]
 pub fn over(acc: &mut Rgba, seg: Rgba) {

@@ -442,6 +442,108 @@ fn weights_sum_to_alpha() {
     }
 }
 
+/// `exact` written the slow way: split at `points_between`, `eval` at each piece end.
+fn exact_by_points_between(tf: &TransferFunction, length: f64, s_f: f64, s_b: f64) -> Rgba {
+    let piece = |l: f64, s0: f64, s1: f64| -> Rgba {
+        let pts = tf.points();
+        let mid = 0.5 * (s0 + s1);
+        let outside = mid < pts[0].v || mid > pts[pts.len() - 1].v;
+        if l.is_nan() || l <= 0.0 || (outside && s0 != s1) {
+            return [0.0; 4];
+        }
+        let (c0, t0) = tf.eval(s0);
+        let (c1, t1) = tf.eval(s1);
+        linear_segment(l, c0, t0, c1, t1)
+    };
+    let mut acc = [0.0; 4];
+    let ds = s_b - s_f;
+    let (mut t0, mut v0) = (0.0, s_f);
+    for v in tf.points_between(s_f, s_b) {
+        let t = (length * ((v - s_f) / ds)).clamp(t0, length);
+        over(&mut acc, piece(t - t0, v0, v));
+        (t0, v0) = (t, v);
+    }
+    over(&mut acc, piece(length - t0, v0, s_b));
+    acc
+}
+
+#[test]
+fn exact_locates_ends_like_points_between() {
+    // Ends on, between, and outside the control points, in both directions: bit-identical.
+    let tf = ramp_tf();
+    let mut vals: Vec<f64> = tf.points().iter().map(|p| p.v).collect();
+    let (lo, hi) = (vals[0], vals[vals.len() - 1]);
+    for i in 0..=24 {
+        vals.push(lo - 1.0 + (hi - lo + 2.0) * i as f64 / 24.0);
+    }
+    for &a in &vals {
+        for &b in &vals {
+            for l in [0.3, 2.0] {
+                let got = Exact.segment(&tf, l, a, b);
+                let want = exact_by_points_between(&tf, l, a, b);
+                assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "{a} -> {b}");
+            }
+        }
+    }
+}
+
+/// The binomial form of branch 1 (the series before it was summed by recurrence):
+/// `w_f = sum_k (-1)^(k+1)/k! S_k`, `S_k = sum_j C(k,j) A^j B^(k-j) / (2k-j+1)`, 40 terms.
+fn binomial_series_w_f(a: f64, b: f64) -> f64 {
+    let mut w_f = 0.0;
+    let mut sign_over_fact = 1.0;
+    for k in 1..=40usize {
+        sign_over_fact /= k as f64;
+        let mut s_k = 0.0;
+        let mut binom = 1.0;
+        for j in 0..=k {
+            s_k += binom * a.powi(j as i32) * b.powi((k - j) as i32) / (2 * k - j + 1) as f64;
+            binom = binom * (k - j) as f64 / (j + 1) as f64;
+        }
+        w_f += sign_over_fact * s_k;
+        sign_over_fact = -sign_over_fact;
+    }
+    w_f
+}
+
+#[test]
+fn series_recurrence_matches_the_binomial_sum() {
+    // Branch 1 (A + |B| <= 0.5) against the O(k^2) binomial sum, over the whole branch,
+    // from tiny optical depths to the boundary, growing and falling extinction.
+    // The lengths 0.16, 0.8 (and 0.0533, 0.2667) put A + |B| on the tiers 0.02 and 0.1.
+    for &l in &[
+        1e-9f64, 1e-4, 0.01, 0.3, 1.0, 1.7, 0.16, 0.1601, 0.8, 0.8001, 0.0533, 0.0534, 0.2666,
+        0.2667,
+    ] {
+        for &(tf_, tb) in &[
+            (0.0f64, 0.25f64),
+            (0.25, 0.0),
+            (0.004, 0.01),
+            (0.01, 0.004),
+            (0.06, 0.03),
+            (0.2, 0.2001),
+            (0.1, 0.29),
+            (0.29, 0.1),
+        ] {
+            let (a, b) = (tf_ * l, 0.5 * (tb - tf_) * l);
+            if a + b.abs() > 0.5 {
+                continue;
+            }
+            let (w_f, w_b, alpha) = linear_weights(l, tf_, tb);
+            let want = binomial_series_w_f(a, b);
+            let rel = (w_f - want).abs() / want;
+            assert!(rel <= 1e-14, "l {l} tau {tf_}->{tb}: w_f {w_f} want {want}");
+            assert!((w_f + w_b - alpha).abs() <= 1e-16 && w_b >= 0.0);
+            let d = a + b;
+            let want_alpha = -(-d).exp_m1();
+            assert!(
+                (alpha - want_alpha).abs() <= 1e-15 * want_alpha,
+                "l {l} tau {tf_}->{tb}: alpha {alpha} want {want_alpha}"
+            );
+        }
+    }
+}
+
 /// A random transfer function: 1 to 6 points, sorted, some with zero extinction.
 fn arb_tf() -> impl Strategy<Value = TransferFunction> {
     prop::collection::vec(
