@@ -186,6 +186,13 @@ pub fn raster_face(
     // i.e. `E >= 0` for w = +1 and `E < 0` for w = -1.
     let on = |e: f64, w_pos: bool| if w_pos { e >= 0.0 } else { e < 0.0 };
     let (s00, s10, s01, s11) = (s[0], s[1], s[2], s[3]);
+    // A bilinear value is a convex combination of the corners; rounding can push it a few ulps
+    // outside their range, which matters where a corner sits exactly on the transfer
+    // function's last (or first) control point (zero just outside): clamp it back.
+    let (s_lo, s_hi) = (
+        s00.min(s10).min(s01.min(s11)),
+        s00.max(s10).max(s01.max(s11)),
+    );
     let (d00, dd_u, dd_v) = (p[0].z, p[1].z - p[0].z, p[2].z - p[0].z);
     for py in r.y0..r.y1 {
         let y = py as f64 + 0.5;
@@ -215,7 +222,8 @@ pub fn raster_face(
             };
             let depth = d00 + u * dd_u + v * dd_v;
             // Bilinear face value: (1-u)(1-v) s00 + u(1-v) s10 + (1-u) v s01 + u v s11.
-            let value = (1.0 - v) * (s00 + u * (s10 - s00)) + v * (s01 + u * (s11 - s01));
+            let value = ((1.0 - v) * (s00 + u * (s10 - s00)) + v * (s01 + u * (s11 - s01)))
+                .clamp(s_lo, s_hi);
             emit(px, py, depth, value);
         }
     }

@@ -43,15 +43,19 @@ impl<'a> LeafSamples<'a> {
     /// whose lowest corner is `cell` (local coordinates clamped into [0, 1]).
     pub fn trilinear(&self, g: DVec3, cell: [u32; 3]) -> f64 {
         let t: [f64; 3] = std::array::from_fn(|a| (g[a] - cell[a] as f64).clamp(0.0, 1.0));
-        let mut v = 0.0;
+        let (mut v, mut lo, mut hi) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
         for c in 0..8u32 {
             let corner: [u32; 3] = std::array::from_fn(|a| cell[a] + ((c >> a) & 1));
             let w: f64 = (0..3)
                 .map(|a| if (c >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
                 .product();
-            v += w * self.at(corner);
+            let s = self.at(corner);
+            (lo, hi) = (lo.min(s), hi.max(s));
+            v += w * s;
         }
-        v
+        // A convex combination of the corners: keep rounding from leaving their range (a
+        // value a few ulps past the transfer function's last point would count as zero).
+        v.clamp(lo, hi)
     }
 
     /// The leaf cell containing grid position `g` (clamped into the leaf).
