@@ -67,6 +67,8 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     };
     let out = render_volume(p.source.as_ref(), &p.view, &p.tf, &opts)?;
     let seconds = p.opened.elapsed().as_secs_f64();
+    // Read at the end of the render, before the image writer's buffers (docs/out-of-core.md).
+    let peak_rss = peak_rss_bytes();
     write_image(&a.output, &out.image, background(&p.scene))?;
     if let Some(stats_path) = &a.stats {
         let threads = if opts.threads == 0 {
@@ -92,6 +94,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
             .cloned()
             .unwrap_or_default(),
         );
+        insert_peak_rss(&mut json, peak_rss);
         write_stats(stats_path, json)?;
     }
     Ok(())
@@ -275,6 +278,34 @@ fn parse_tf(text: &str) -> std::result::Result<TransferFunction, String> {
     transfer_from_rows(&rows)
 }
 
+/// The process's peak resident set size so far (`VmHWM` in `/proc/self/status`), in bytes;
+/// `None` where that file does not exist (not Linux) or has no such line.
+pub(super) fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    parse_vm_hwm(&status)
+}
+
+/// The `VmHWM:  <n> kB` line of a `/proc/PID/status` text, in bytes.
+fn parse_vm_hwm(status: &str) -> Option<u64> {
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let mut words = line["VmHWM:".len()..].split_whitespace();
+    let kib: u64 = words.next()?.parse().ok()?;
+    match words.next() {
+        Some("kB") => kib.checked_mul(1024),
+        _ => None,
+    }
+}
+
+/// Adds `peak_rss_bytes` to the --stats JSON when it is known (the key is left out elsewhere).
+pub(super) fn insert_peak_rss(
+    json: &mut serde_json::Map<String, serde_json::Value>,
+    peak_rss: Option<u64>,
+) {
+    if let Some(bytes) = peak_rss {
+        json.insert("peak_rss_bytes".into(), bytes.into());
+    }
+}
+
 /// The number of threads rayon's global pool uses.
 pub(super) fn rayon_threads() -> usize {
     std::thread::available_parallelism()
@@ -298,4 +329,28 @@ fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
         Error::io(path, "writing stats", e)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vm_hwm_is_read_in_bytes_from_a_status_text() {
+        let status =
+            "Name:\tprzsweep\nVmPeak:\t  20000 kB\nVmHWM:\t    1234 kB\nVmRSS:\t 1000 kB\n";
+        assert_eq!(parse_vm_hwm(status), Some(1234 * 1024));
+        assert_eq!(parse_vm_hwm("VmRSS:\t 1000 kB\n"), None);
+        assert_eq!(parse_vm_hwm("VmHWM:\t lots kB\n"), None);
+        assert_eq!(parse_vm_hwm("VmHWM:\t 12 pages\n"), None);
+    }
+
+    #[test]
+    fn this_process_has_a_peak_rss_on_linux() {
+        let peak = peak_rss_bytes();
+        if cfg!(target_os = "linux") {
+            // A running test binary holds at least its code and stacks: more than 1 MiB.
+            assert!(peak.is_some_and(|b| b > 1 << 20), "{peak:?}");
+        }
+    }
 }

@@ -3,7 +3,8 @@
 //! the image and --stats, and is the only rank that prints an `error:` line.
 
 use super::render::{
-    background, common_stats, prepare, rayon_threads, write_stats, Prepared, Strategy,
+    background, common_stats, insert_peak_rss, peak_rss_bytes, prepare, rayon_threads, write_stats,
+    Prepared, Strategy,
 };
 use crate::args::RenderArgs;
 use przsweep_cluster::{
@@ -156,6 +157,8 @@ fn write_outputs(
     skipped_empty: u64,
     work_items: usize,
 ) -> Result<()> {
+    // Rank 0's own peak (the ranks' stats do not carry theirs), before the image writer's.
+    let peak_rss = peak_rss_bytes();
     let image = Image {
         width: out.width,
         height: out.height,
@@ -197,6 +200,7 @@ fn write_outputs(
         .cloned()
         .unwrap_or_default(),
     );
+    insert_peak_rss(&mut json, peak_rss);
     write_stats(stats_path, json)
 }
 

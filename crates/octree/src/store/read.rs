@@ -12,6 +12,10 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
+/// The span Linux maps around a faulting page of a file mapping (its default
+/// `fault_around_bytes`, a power of two), which [`Store::release`] drops as a whole.
+const FAULT_AROUND_BYTES: usize = 64 << 10;
+
 /// How to open a store.
 #[derive(Debug, Clone)]
 pub struct OpenOptions {
@@ -330,14 +334,28 @@ impl Store {
     }
 
     /// Lets the kernel drop leaf `id`'s pages (a hint; errors are ignored).
+    ///
+    /// A read fault also maps the cached pages of the whole `FAULT_AROUND_BYTES` window
+    /// around it, pages of neighbouring leaves included (often leaves the renderer never
+    /// reads, so never releases): dropping only the leaf's own span let those accumulate,
+    /// O(volume read) resident (docs/out-of-core.md). So the whole windows are dropped; a
+    /// neighbour another thread is reading just faults its pages back in from the cache.
     pub fn release(&self, id: usize) {
         if let Some(&(offset, length)) = self.spans.get(id) {
+            let base = self.map.as_ptr() as usize;
+            let window = FAULT_AROUND_BYTES;
+            let start = ((base + offset) & !(window - 1)).max(base) - base;
+            let end = (base + offset + length)
+                .div_ceil(window)
+                .saturating_mul(window)
+                .min(base + self.map.len())
+                - base;
             // SAFETY: MADV_DONTNEED on a read-only, private file mapping only discards the
             // page cache view: later reads fault the same bytes back in from the file, so
             // slices borrowed from the mapping keep seeing the same contents.
             let _ = unsafe {
                 self.map
-                    .unchecked_advise_range(UncheckedAdvice::DontNeed, offset, length)
+                    .unchecked_advise_range(UncheckedAdvice::DontNeed, start, end - start)
             };
         }
     }

@@ -1,0 +1,157 @@
+//! Out-of-core rendering in bounded memory: the peak resident set of `przsweep render` on a
+//! store (the --stats `peak_rss_bytes`) stays under the bound of docs/out-of-core.md, and far
+//! below the store's size, so the renderer never holds the volume in memory.
+
+mod common;
+
+use common::run_ok;
+use std::path::Path;
+
+/// Cells per leaf (the store default, given explicitly so the bound does not drift with it).
+const LEAF_SIZE: u64 = 32;
+/// Render threads.
+const THREADS: u64 = 2;
+/// Tile edge in pixels.
+const TILE_SIZE: u64 = 64;
+/// Image edge in pixels.
+const IMAGE: u64 = 256;
+/// Bytes per f32 sample.
+const F32_BYTES: u64 = 4;
+/// The kernel's page.
+const PAGE: u64 = 4096;
+/// Mapped pages a fault may bring in around the faulting one (Linux `fault_around_bytes`).
+const FAULT_AROUND: u64 = 64 << 10;
+/// Sweep scratch per vertex of the swept box: a u64 depth key, a (u64, u32) sorted entry
+/// padded to 16 bytes and a u32 bucket count (crates/sweep/src/sweep.rs, `SweepScratch`).
+const SWEEP_BYTES_PER_VERTEX: u64 = 8 + 16 + 4;
+/// One pixel-list entry: depth and value as f64 (crates/sweep/src/lists.rs, `Entry`).
+const ENTRY_BYTES: u64 = 16;
+/// Pixel lists start this long (crates/sweep/src/lists.rs, `INITIAL_CAP`).
+const INITIAL_LIST_CAP: u64 = 8;
+/// Per-leaf metadata, bytes: table entry in the mapped header (40), its decoded copy (40),
+/// span (16), value range (8), `Leaf` (36), grid index (4), visibility order (8), plan (24),
+/// and the file plan decoded at open (16), which the allocator may keep after freeing it.
+const BYTES_PER_LEAF: u64 = 40 + 40 + 16 + 8 + 36 + 4 + 8 + 24 + 16;
+/// Per-node metadata, bytes: table entry in the mapped header (52), `Node` (44), range (8),
+/// and the node table decoded at open (52, freed after it is checked).
+const BYTES_PER_NODE: u64 = 52 + 44 + 8 + 52;
+
+/// The figures of one render that the bound depends on.
+struct Case {
+    leaves: u64,
+    nodes: u64,
+    longest_list: u64,
+}
+
+/// The bound of docs/out-of-core.md above a baseline measured with the same image size,
+/// tile size and threads (which holds the binary, the image buffers and the thread stacks):
+/// per thread, one leaf's f32 copy, its mapped pages, the sweep scratch and one tile's lists
+/// and colours; plus the per-leaf and per-node tables.
+fn bound_above_baseline(c: &Case, sample_bytes: u64) -> u64 {
+    // A leaf stores (L + 1) owned vertices plus one ghost vertex each side per axis.
+    let padded = (LEAF_SIZE + 3).pow(3);
+    let leaf_f32 = padded * F32_BYTES;
+    let mapped = (padded * sample_bytes).div_ceil(PAGE) * PAGE + FAULT_AROUND;
+    // Vec growth may leave a buffer at twice the largest box swept so far.
+    let sweep = 2 * SWEEP_BYTES_PER_VERTEX * (LEAF_SIZE + 1).pow(3);
+    // A list grows by doubling when full, so its capacity is the next power of two of the
+    // longest list; while it grows, the old and the new entries coexist (1.5x).
+    let cap = INITIAL_LIST_CAP.max(c.longest_list.next_power_of_two());
+    let pixel = 4 + ENTRY_BYTES * cap * 3 / 2 + 32;
+    let tile = TILE_SIZE * TILE_SIZE * (pixel + 32);
+    let per_thread = leaf_f32 + mapped + sweep + tile;
+    THREADS * per_thread + c.leaves * BYTES_PER_LEAF + c.nodes * BYTES_PER_NODE
+}
+
+/// Generates a Marschner–Lobb f32 store of `n^3` vertices at `path`; returns its size.
+fn generate(dir: &Path, path: &str, n: u64) -> u64 {
+    let dims = format!("{n},{n},{n}");
+    let leaf = LEAF_SIZE.to_string();
+    run_ok(
+        dir,
+        &[
+            "generate",
+            "ml",
+            "--dims",
+            &dims,
+            "--dtype",
+            "f32",
+            "--leaf-size",
+            &leaf,
+            "--quiet",
+            "--output",
+            path,
+        ],
+    );
+    std::fs::metadata(dir.join(path)).expect("store").len()
+}
+
+/// Renders `volume` with the test's image, tile and thread settings; returns the --stats JSON.
+fn render(dir: &Path, volume: &str, extra: &[&str]) -> serde_json::Value {
+    let size = format!("{IMAGE}x{IMAGE}");
+    let (tile, threads) = (TILE_SIZE.to_string(), THREADS.to_string());
+    let stats = format!("{volume}.json");
+    let mut args = vec![
+        "render",
+        volume,
+        "--output",
+        "out.exr",
+        "--size",
+        &size,
+        "--rotate",
+        "30,45,0",
+        "--tile-size",
+        &tile,
+        "--threads",
+        &threads,
+        "--schedule",
+        "tiles",
+        "--stats",
+        &stats,
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    run_ok(dir, &args);
+    let text = std::fs::read_to_string(dir.join(&stats)).expect("stats");
+    serde_json::from_str(&text).expect("stats JSON")
+}
+
+fn field(json: &serde_json::Value, key: &str) -> u64 {
+    json[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("stats key {key} missing in {json}"))
+}
+
+#[test]
+#[cfg(target_os = "linux")]
+fn peak_rss_of_an_out_of_core_render_stays_under_the_bound() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    generate(dir, "tiny.przs", 8);
+    let store_bytes = generate(dir, "ml256.przs", 256);
+    let baseline = field(&render(dir, "tiny.przs", &[]), "peak_rss_bytes");
+    let stats = render(dir, "ml256.przs", &[]);
+    let peak = field(&stats, "peak_rss_bytes");
+    let info: serde_json::Value =
+        serde_json::from_str(&run_ok(dir, &["info", "ml256.przs", "--json"])).unwrap();
+    let case = Case {
+        leaves: field(&info, "leaves"),
+        nodes: field(&info, "nodes"),
+        longest_list: field(&stats, "longest_list"),
+    };
+    // The render must have read most of the volume for the figure to mean anything.
+    assert!(field(&stats, "leaves_loaded") >= case.leaves / 2, "{stats}");
+    let bound = baseline + bound_above_baseline(&case, F32_BYTES);
+    eprintln!(
+        "peak {peak} B, baseline {baseline} B, bound {bound} B, store {store_bytes} B ({} leaves)",
+        case.leaves
+    );
+    assert!(
+        peak <= bound,
+        "peak RSS {peak} B over the bound {bound} B (baseline {baseline} B)"
+    );
+    assert!(
+        peak < store_bytes / 3,
+        "peak RSS {peak} B is not well under the store's {store_bytes} B"
+    );
+}
