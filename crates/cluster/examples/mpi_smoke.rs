@@ -83,6 +83,7 @@ fn plan(schedule: Schedule, assignment: Assignment, compositing: Compositing) ->
         schedule,
         assignment,
         compositing,
+        master_renders: true,
     }
 }
 

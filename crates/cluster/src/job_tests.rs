@@ -144,6 +144,7 @@ fn tiles_plan(assignment: Assignment, compositing: Compositing) -> JobPlan {
         schedule: Schedule::Tiles,
         assignment,
         compositing,
+        master_renders: true,
     }
 }
 
@@ -173,6 +174,7 @@ fn leaves_plan(assignment: Assignment, compositing: Compositing) -> JobPlan {
         schedule: Schedule::Leaves,
         assignment,
         compositing,
+        master_renders: true,
     }
 }
 
@@ -435,13 +437,20 @@ fn a_renderer_result_outside_the_image_is_an_error() {
             })
         }
     }
-    let plan = leaves_plan(Assignment::Static, Compositing::Gather);
-    let results = run_in_process(2, |t| run_job(t, &Outside, &plan));
-    let err = results[0].clone().unwrap().unwrap_err();
-    assert!(
-        err.starts_with("rank 1: renderer returned 2 pixels"),
-        "{err}"
-    );
+    for master_renders in [false, true] {
+        let mut plan = leaves_plan(Assignment::Static, Compositing::Gather);
+        plan.master_renders = master_renders;
+        let results = run_in_process(2, |t| run_job(t, &Outside, &plan));
+        let err = results[0].clone().unwrap().unwrap_err();
+        // Only the worker renders unless the master does too; then either may fail first.
+        let ranks: &[u32] = if master_renders { &[0, 1] } else { &[1] };
+        assert!(
+            ranks
+                .iter()
+                .any(|r| err.starts_with(&format!("rank {r}: renderer returned 2 pixels"))),
+            "{err}"
+        );
+    }
 }
 
 #[test]

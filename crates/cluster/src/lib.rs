@@ -3,7 +3,8 @@
 //! threads ([`run_in_process`]) or MPI (feature `mpi`, [`MpiTransport`]).
 //!
 //! Rank 0 is the master: it deals out work (dynamic assignment), composites, and returns the
-//! image; it renders only when it is the only rank. Ranks 1.. are workers.
+//! image; it also renders items between messages unless `JobPlan::master_renders` is off.
+//! Ranks 1.. are workers.
 
 mod composite;
 mod framing;

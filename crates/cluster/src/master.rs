@@ -1,13 +1,20 @@
-//! The master rank (rank 0): deals out work under dynamic assignment, composites results (all of
-//! them, or its own region under direct send), assembles the image and stops the job on failure.
+//! The master rank (rank 0): deals out work under dynamic assignment, renders items itself
+//! while its inbox is empty (`JobPlan::master_renders`), composites results (all of them, or its
+//! own region under direct send), assembles the image and stops the job on failure.
 
 use crate::composite::{place, RegionCompositor};
-use crate::protocol::{Counters, Message};
-use crate::schedule::{Assignment, Compositing};
+use crate::protocol::{Counters, Message, PixelRect};
+use crate::schedule::JobPlan;
+use crate::schedule::{clip_rows, static_share, Assignment, Compositing};
 use crate::transport::{Received, Transport};
-use crate::worker::render_item;
+use crate::worker::{record, render_checked, render_item, REQUESTS_AHEAD};
 use crate::{JobOutput, RankContext, WorkRenderer, POLL};
-use std::time::Instant;
+use std::collections::VecDeque;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// How often rank 0 looks for its render thread's result while it waits for messages.
+const LOCAL_POLL: Duration = Duration::from_millis(1);
 
 /// Runs rank 0 to the end: the image on success, `Err("rank R: cause")` on any rank's failure.
 pub(crate) fn run_master(
@@ -17,7 +24,7 @@ pub(crate) fn run_master(
     if cx.transport.size() == 1 {
         return run_alone(cx, renderer).map_err(|cause| format!("rank 0: {cause}"));
     }
-    let outcome = serve(cx);
+    let outcome = serve(cx, renderer);
     if outcome.is_err() {
         for rank in 1..cx.transport.size() {
             // A rank that already exited cannot be stopped and needs no stopping.
@@ -59,8 +66,50 @@ fn output(
     }
 }
 
-/// The master's receive loop when there are workers.
-fn serve(cx: &mut RankContext) -> Result<JobOutput, String> {
+/// The master's receive loop when there are workers. With `plan.master_renders` it also
+/// renders items of its own, on a second thread, so that this thread keeps receiving (under
+/// MPI a worker's large send completes only when rank 0 receives it).
+fn serve(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput, String> {
+    if !cx.plan.master_renders {
+        return serve_with(cx, None);
+    }
+    let plan: &JobPlan = cx.plan;
+    std::thread::scope(|scope| {
+        let (to_thread, positions) = mpsc::channel::<usize>();
+        let (results, from_thread) = mpsc::channel();
+        scope.spawn(move || {
+            for position in positions {
+                let item = &plan.items[position];
+                let outcome = render_checked(renderer, item, plan.width, plan.height);
+                if results.send((item.id(), outcome)).is_err() {
+                    break;
+                }
+            }
+        });
+        let local = LocalRenderer {
+            to_thread,
+            from_thread,
+            busy: false,
+        };
+        // `local` (and with it the thread's item channel) is dropped when this returns, so
+        // the thread ends before the scope joins it.
+        serve_with(cx, Some(local))
+    })
+}
+
+/// What rank 0's render thread sends back: the item id, its outcome and seconds.
+type LocalOutcome = (u32, (Result<(PixelRect, Counters), String>, f64));
+
+/// Rank 0's render thread: items go in by plan position, outcomes come back.
+struct LocalRenderer {
+    to_thread: mpsc::Sender<usize>,
+    from_thread: mpsc::Receiver<LocalOutcome>,
+    /// Whether an item is on the thread now.
+    busy: bool,
+}
+
+/// [`serve`] with or without a render thread.
+fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<JobOutput, String> {
     let size = cx.transport.size();
     let (width, height) = (cx.plan.width, cx.plan.height);
     let direct = cx.plan.compositing == Compositing::DirectSend;
@@ -79,42 +128,62 @@ fn serve(cx: &mut RankContext) -> Result<JobOutput, String> {
     let mut region_in = vec![!direct; size];
     let mut done = vec![None; size];
     let mut next_item = 0;
-    // Start handshake: every worker is in this job before anyone sends it job messages.
-    let mut ready = vec![false; size];
-    while (1..size).any(|r| !ready[r]) {
-        match cx.transport.recv_timeout(POLL)? {
-            None => {}
-            Some(Received::Gone(rank)) => {
-                return Err(format!("rank {rank}: exited before the job started"))
-            }
-            Some(Received::Message(envelope)) => {
-                let from = envelope.from;
-                match Message::decode(envelope.tag, &envelope.bytes)
-                    .map_err(|e| format!("rank {from}: {e}"))?
-                {
-                    Message::Ready if !ready[from] => ready[from] = true,
-                    Message::Error(cause) => return Err(format!("rank {from}: {cause}")),
-                    other => {
-                        return Err(format!(
-                            "rank {from}: sent a message of kind {} before the job started",
-                            other.tag()
-                        ))
-                    }
-                }
-            }
-        }
-    }
-    for rank in 1..size {
-        cx.send(rank, &Message::Go)
-            .map_err(|e| format!("rank {rank}: {e}"))?;
-    }
+    // The master's own items under static assignment (dynamic: it takes the next unassigned one).
+    let mut own_items: VecDeque<usize> = if dynamic {
+        VecDeque::new()
+    } else {
+        static_share(cx.plan.items.len(), 0, size, cx.plan.master_renders).into()
+    };
+    // Under dynamic assignment the master renders only once every worker has made all its
+    // first requests, so that no worker waits for its first items while the master renders.
+    let mut asked = vec![REQUESTS_AHEAD; size];
+    asked[1..].fill(0);
+    start_handshake(cx)?;
     loop {
         let finished =
             compositor.is_complete() && (1..size).all(|r| done[r].is_some() && region_in[r]);
         if finished {
             break;
         }
-        let envelope = match cx.transport.recv_timeout(POLL)? {
+        let busy = local.as_ref().is_some_and(|l| l.busy);
+        if let Some(l) = local.as_mut().filter(|l| l.busy) {
+            if let Ok((item_id, (outcome, seconds))) = l.from_thread.try_recv() {
+                l.busy = false;
+                let pixels = record(cx, outcome, seconds).map_err(|e| format!("rank 0: {e}"))?;
+                deliver_own(cx, &mut compositor, item_id, pixels)?;
+                continue;
+            }
+        }
+        let may_render = local.is_some()
+            && !busy
+            && if dynamic {
+                next_item < cx.plan.items.len() && asked.iter().all(|&a| a >= REQUESTS_AHEAD)
+            } else {
+                !own_items.is_empty()
+            };
+        let wait = if busy {
+            LOCAL_POLL
+        } else if may_render {
+            Duration::ZERO
+        } else {
+            POLL
+        };
+        let envelope = match cx.transport.recv_timeout(wait)? {
+            None if may_render => {
+                let position = if dynamic {
+                    next_item += 1;
+                    next_item - 1
+                } else {
+                    own_items.pop_front().unwrap_or_default()
+                };
+                if let Some(l) = local.as_mut() {
+                    l.to_thread
+                        .send(position)
+                        .map_err(|_| "rank 0: its render thread has exited".to_string())?;
+                    l.busy = true;
+                }
+                continue;
+            }
             None => continue,
             Some(Received::Gone(rank)) if done[rank].is_none() => {
                 return Err(format!("rank {rank}: exited before finishing its work"));
@@ -127,13 +196,13 @@ fn serve(cx: &mut RankContext) -> Result<JobOutput, String> {
             .map_err(|e| format!("rank {from}: {e}"))?;
         match message {
             Message::Request if dynamic => {
+                asked[from] += 1;
                 let reply = match cx.plan.items.get(next_item) {
                     Some(item) => Message::Assign(item.clone()),
                     None => Message::NoMoreWork,
                 };
                 next_item += 1;
-                cx.send(from, &reply)
-                    .map_err(|e| format!("rank {from}: {e}"))?;
+                send_or_cause(cx, from, &reply)?;
             }
             Message::Result { item_id, result } if !direct => {
                 let start = Instant::now();
@@ -191,4 +260,192 @@ fn serve(cx: &mut RankContext) -> Result<JobOutput, String> {
     }
     ranks.extend(done.into_iter().skip(1).flatten());
     Ok(output(cx, rgba, ranks))
+}
+
+/// Start handshake: every worker is in this job before anyone sends it job messages.
+fn start_handshake(cx: &mut RankContext) -> Result<(), String> {
+    let size = cx.transport.size();
+    let mut ready = vec![false; size];
+    while (1..size).any(|r| !ready[r]) {
+        match cx.transport.recv_timeout(POLL)? {
+            None => {}
+            Some(Received::Gone(rank)) => {
+                return Err(format!("rank {rank}: exited before the job started"))
+            }
+            Some(Received::Message(envelope)) => {
+                let from = envelope.from;
+                match Message::decode(envelope.tag, &envelope.bytes)
+                    .map_err(|e| format!("rank {from}: {e}"))?
+                {
+                    Message::Ready if !ready[from] => ready[from] = true,
+                    Message::Error(cause) => return Err(format!("rank {from}: {cause}")),
+                    other => {
+                        return Err(format!(
+                            "rank {from}: sent a message of kind {} before the job started",
+                            other.tag()
+                        ))
+                    }
+                }
+            }
+        }
+    }
+    for rank in 1..size {
+        send_or_cause(cx, rank, &Message::Go)?;
+    }
+    Ok(())
+}
+
+/// Composites an item the master rendered itself: whole (gather), or its own region's part,
+/// sending the other regions' parts to their owners (direct send).
+fn deliver_own(
+    cx: &mut RankContext,
+    compositor: &mut RegionCompositor,
+    item_id: u32,
+    pixels: PixelRect,
+) -> Result<(), String> {
+    if cx.plan.compositing == Compositing::Gather {
+        let start = Instant::now();
+        compositor
+            .accept(item_id, pixels)
+            .map_err(|e| format!("rank 0: {e}"))?;
+        cx.stats.composite_seconds += start.elapsed().as_secs_f64();
+        return Ok(());
+    }
+    for (owner, &(y0, y1)) in cx.layout.regions.iter().enumerate() {
+        let piece = clip_rows(&pixels, y0, y1);
+        if owner == 0 {
+            let start = Instant::now();
+            compositor
+                .accept(item_id, piece)
+                .map_err(|e| format!("rank 0: {e}"))?;
+            cx.stats.composite_seconds += start.elapsed().as_secs_f64();
+        } else {
+            let message = Message::Piece {
+                item_id,
+                pixels: piece,
+            };
+            send_or_cause(cx, owner, &message)?;
+        }
+    }
+    Ok(())
+}
+
+/// Sends `message` to `to`; if that fails, the error names the cause a worker reported before
+/// it exited (a failing worker sends `Error` first, so it is already in the inbox), else the
+/// failed send.
+fn send_or_cause(cx: &RankContext, to: usize, message: &Message) -> Result<(), String> {
+    let Err(send_error) = cx.send(to, message) else {
+        return Ok(());
+    };
+    let deadline = Instant::now() + POLL;
+    while let Ok(Some(event)) = cx
+        .transport
+        .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+    {
+        if let Received::Message(envelope) = event {
+            if let Ok(Message::Error(cause)) = Message::decode(envelope.tag, &envelope.bytes) {
+                return Err(format!("rank {}: {cause}", envelope.from));
+            }
+        }
+    }
+    Err(format!("rank {to}: {send_error}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::*;
+
+    /// Tiles of one colour per tile id; fails on `fail_on`.
+    struct Flat {
+        fail_on: Option<u32>,
+    }
+
+    impl WorkRenderer for Flat {
+        fn render(&self, item: &WorkItem) -> Result<ItemResult, String> {
+            let WorkItem::Tile { id, x0, y0, x1, y1 } = *item else {
+                return Err("not a tile".into());
+            };
+            if self.fail_on == Some(id) {
+                return Err(format!("tile {id} failed"));
+            }
+            let n = ((x1 - x0) * (y1 - y0)) as usize;
+            Ok(ItemResult {
+                x0,
+                y0,
+                width: x1 - x0,
+                height: y1 - y0,
+                rgba: vec![[id as f32 / 100.0, 0.0, 0.0, 1.0]; n],
+                counters: Counters::default(),
+            })
+        }
+    }
+
+    /// Ten 4x3 tiles side by side in a 40x3 image, tile `i` with id `i`.
+    fn plan(assignment: Assignment, compositing: Compositing, master_renders: bool) -> JobPlan {
+        let items = (0..10)
+            .map(|i| WorkItem::Tile {
+                id: i,
+                x0: 4 * i,
+                y0: 0,
+                x1: 4 * i + 4,
+                y1: 3,
+            })
+            .collect();
+        JobPlan {
+            width: 40,
+            height: 3,
+            items,
+            schedule: Schedule::Tiles,
+            assignment,
+            compositing,
+            master_renders,
+        }
+    }
+
+    #[test]
+    fn the_master_renders_its_static_share_only_when_asked_to() {
+        for compositing in [Compositing::Gather, Compositing::DirectSend] {
+            for master_renders in [false, true] {
+                let plan = plan(Assignment::Static, compositing, master_renders);
+                let results = run_in_process(3, |t| run_job(t, &Flat { fail_on: None }, &plan));
+                let out = results[0].clone().unwrap().unwrap().unwrap();
+                // Pixel (x, y) lies in tile x / 4, whose colour is id / 100.
+                for (i, px) in out.rgba.iter().enumerate() {
+                    let tile = (i % 40) / 4;
+                    assert_eq!(*px, [tile as f32 / 100.0, 0.0, 0.0, 1.0], "pixel {i}");
+                }
+                // 10 items on 3 ranks: the master takes 10 / 3 = 3 when it renders.
+                let want = if master_renders { 3 } else { 0 };
+                assert_eq!(out.ranks[0].items_rendered, want, "{compositing:?}");
+                let all: u32 = out.ranks.iter().map(|r| r.items_rendered).sum();
+                assert_eq!(all, 10);
+            }
+        }
+    }
+
+    #[test]
+    fn a_failure_on_the_masters_own_item_names_rank_0() {
+        for compositing in [Compositing::Gather, Compositing::DirectSend] {
+            // Static on 2 ranks: the master renders the last 5 tiles, 5..10.
+            let plan = plan(Assignment::Static, compositing, true);
+            let results = run_in_process(2, |t| run_job(t, &Flat { fail_on: Some(9) }, &plan));
+            let err = results[0].clone().unwrap().unwrap_err();
+            assert_eq!(err, "rank 0: tile 9 failed");
+            assert_eq!(results[1], Ok(Ok(None)));
+        }
+    }
+
+    #[test]
+    fn dynamic_jobs_finish_with_every_item_once_either_way() {
+        for master_renders in [false, true] {
+            let plan = plan(Assignment::Dynamic, Compositing::DirectSend, master_renders);
+            let results = run_in_process(2, |t| run_job(t, &Flat { fail_on: None }, &plan));
+            let out = results[0].clone().unwrap().unwrap().unwrap();
+            let all: u32 = out.ranks.iter().map(|r| r.items_rendered).sum();
+            assert_eq!(all, 10);
+            if !master_renders {
+                assert_eq!(out.ranks[0].items_rendered, 0);
+            }
+        }
+    }
 }

@@ -47,6 +47,9 @@ pub struct JobPlan {
     pub assignment: Assignment,
     /// How results are combined.
     pub compositing: Compositing,
+    /// Whether rank 0 also renders items when there are workers (between serving messages);
+    /// `plan_job` turns it on. With one rank, rank 0 always renders everything.
+    pub master_renders: bool,
 }
 
 /// What every rank derives from a validated plan for a given number of ranks.
@@ -144,18 +147,26 @@ fn check_tiles_disjoint(plan: &JobPlan) -> Result<(), String> {
     Ok(())
 }
 
-/// The plan positions of the items that worker `rank` renders under static assignment:
-/// round-robin over the workers, which are ranks 1.. (rank 0 alone if it is the only rank).
-pub(crate) fn static_share(n_items: usize, rank: usize, ranks: usize) -> Vec<usize> {
+/// The plan positions of the items that `rank` renders under static assignment.
+///
+/// With one rank, rank 0 renders everything. With workers, the master (if `master_renders`)
+/// takes the last `n_items / ranks` items (at most an equal share, since it also serves and
+/// composites) and the rest are dealt round-robin over the workers, ranks 1.. (the seed's deal).
+pub(crate) fn static_share(
+    n_items: usize,
+    rank: usize,
+    ranks: usize,
+    master_renders: bool,
+) -> Vec<usize> {
     if ranks == 1 {
         return (0..n_items).collect();
     }
+    let master_count = if master_renders { n_items / ranks } else { 0 };
+    let dealt = n_items - master_count;
     if rank == 0 {
-        return Vec::new();
+        return (dealt..n_items).collect();
     }
-    (0..n_items)
-        .filter(|i| i % (ranks - 1) == rank - 1)
-        .collect()
+    (0..dealt).filter(|i| i % (ranks - 1) == rank - 1).collect()
 }
 
 /// The part of `src` inside the rows `[y0, y1)` (may be empty).
@@ -195,6 +206,7 @@ mod tests {
             schedule,
             assignment: Assignment::Static,
             compositing: Compositing::Gather,
+            master_renders: true,
         }
     }
 
@@ -289,14 +301,29 @@ mod tests {
 
     #[test]
     fn static_share_deals_every_item_to_exactly_one_rank() {
-        for ranks in 1..=5 {
-            let mut seen = vec![0; 11];
-            for rank in 0..ranks {
-                for i in static_share(11, rank, ranks) {
-                    seen[i] += 1;
+        for master_renders in [false, true] {
+            for ranks in 1..=5 {
+                let mut seen = vec![0; 11];
+                let mut per_rank = Vec::new();
+                for rank in 0..ranks {
+                    let share = static_share(11, rank, ranks, master_renders);
+                    per_rank.push(share.len());
+                    for i in share {
+                        seen[i] += 1;
+                    }
+                }
+                assert!(seen.iter().all(|&n| n == 1), "{ranks} ranks: {seen:?}");
+                // The master's share: nothing when it only serves, else at most an equal share.
+                let want_master = match (ranks, master_renders) {
+                    (1, _) => 11,
+                    (_, false) => 0,
+                    (r, true) => 11 / r,
+                };
+                assert_eq!(per_rank[0], want_master, "{ranks} ranks {master_renders}");
+                if ranks > 1 && master_renders {
+                    assert!(per_rank[0] >= 1 && per_rank.iter().all(|&n| n <= 11 / ranks + 1));
                 }
             }
-            assert!(seen.iter().all(|&n| n == 1), "{ranks} ranks: {seen:?}");
         }
     }
 

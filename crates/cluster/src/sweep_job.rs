@@ -9,7 +9,10 @@ use przsweep_octree::Error;
 use przsweep_sweep::camera::View;
 use przsweep_sweep::integrate::{over, IntegratorKind, Rgba};
 use przsweep_sweep::raster::Rect;
-use przsweep_sweep::render::{render_leaf_partial, render_tile, LeafPlan, RenderScratch};
+use przsweep_sweep::render::{
+    render_leaf_partial_shaded, render_tile_shaded, LeafPlan, RenderScratch,
+};
+use przsweep_sweep::scene::Shading;
 use przsweep_sweep::stats::RenderStats;
 use przsweep_sweep::transfer::TransferFunction;
 use rayon::prelude::*;
@@ -26,6 +29,8 @@ pub struct SweepRenderer<'a> {
     view: &'a View,
     tf: &'a TransferFunction,
     integrator: IntegratorKind,
+    /// Gradient shading (None: no gradient is computed).
+    shading: Option<Shading>,
     plans: Vec<LeafPlan>,
     /// Leaf id to its position in `plans`.
     plan_of: HashMap<usize, usize>,
@@ -65,6 +70,7 @@ impl<'a> SweepRenderer<'a> {
             view,
             tf,
             integrator,
+            shading: None,
             plans,
             plan_of,
             threads,
@@ -77,6 +83,12 @@ impl<'a> SweepRenderer<'a> {
     /// [`SUB_TILE`]).
     pub fn with_sub_tile(mut self, edge: u32) -> SweepRenderer<'a> {
         self.sub_tile = edge.max(1);
+        self
+    }
+
+    /// The same renderer with gradient `shading` (the scene's `[shading]` table).
+    pub fn with_shading(mut self, shading: Option<Shading>) -> SweepRenderer<'a> {
+        self.shading = shading;
         self
     }
 
@@ -104,11 +116,12 @@ impl<'a> SweepRenderer<'a> {
         let sequential = self.threads == 1 || subs.len() == 1;
         let render_one = |scratch: &mut RenderScratch, sub: &Rect| {
             let mut st = RenderStats::default();
-            let px = render_tile(
+            let px = render_tile_shaded(
                 self.source,
                 self.view,
                 self.tf,
                 self.integrator,
+                self.shading.as_ref(),
                 &self.plans,
                 *sub,
                 scratch,
@@ -164,11 +177,12 @@ impl<'a> SweepRenderer<'a> {
         };
         let render_one = |scratch: &mut RenderScratch, plan: &LeafPlan| {
             let mut st = RenderStats::default();
-            let part = render_leaf_partial(
+            let part = render_leaf_partial_shaded(
                 self.source,
                 self.view,
                 self.tf,
                 self.integrator,
+                self.shading.as_ref(),
                 plan,
                 scratch,
                 &mut st,
@@ -284,7 +298,7 @@ fn split_rect(r: Rect, edge: u32) -> Vec<Rect> {
 
 /// The job for a `width x height` image: a grid of `tile_size` tiles (row-major), or the
 /// visibility-ordered `plans` in consecutive groups of `group_size` leaves (`order` = group
-/// index, front to back).
+/// index, front to back); rank 0 renders too (`master_renders`).
 #[allow(clippy::too_many_arguments)]
 pub fn plan_job(
     width: u32,
@@ -333,6 +347,7 @@ pub fn plan_job(
         schedule,
         assignment,
         compositing,
+        master_renders: true,
     }
 }
 

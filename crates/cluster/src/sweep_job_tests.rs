@@ -284,8 +284,8 @@ fn a_failing_leaf_read_ends_the_job_with_its_rank_and_cause() {
                 .and_then(|s| s.split(':').next())
                 .and_then(|s| s.parse().ok())
                 .unwrap_or_else(|| panic!("no rank in {err:?}"));
-            // With workers, rank 0 only serves: the failing rank is a worker.
-            assert!(rank < ranks && (ranks == 1 || rank > 0), "{err}");
+            // Rank 0 renders too (plan_job sets master_renders), so any rank may be the one.
+            assert!(rank < ranks, "{err}");
             for r in &results[1..] {
                 assert_eq!(r, &Ok(Ok(None)));
             }

@@ -2,7 +2,7 @@
 //! owners), composites its own region under direct send, and reports failures to the master.
 
 use crate::composite::RegionCompositor;
-use crate::protocol::{Message, PixelRect, WorkItem};
+use crate::protocol::{Counters, Message, PixelRect, WorkItem};
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing};
 use crate::threads::panic_text;
 use crate::transport::{Received, Transport};
@@ -11,31 +11,62 @@ use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::{Duration, Instant};
 
-/// Renders one item, catching panics, timing it and checking the result's shape.
+/// Requests a worker keeps outstanding under dynamic assignment (one item in hand, one queued).
+pub(crate) const REQUESTS_AHEAD: usize = 2;
+
+/// Renders one item, catching panics, timing it and checking the result's shape, and adds
+/// it to this rank's statistics.
 pub(crate) fn render_item(
     cx: &mut RankContext,
     renderer: &dyn WorkRenderer,
     item: &WorkItem,
 ) -> Result<PixelRect, String> {
+    let (outcome, seconds) = render_checked(renderer, item, cx.plan.width, cx.plan.height);
+    record(cx, outcome, seconds)
+}
+
+/// Adds one rendered item (its outcome and seconds) to this rank's statistics.
+pub(crate) fn record(
+    cx: &mut RankContext,
+    outcome: Result<(PixelRect, Counters), String>,
+    seconds: f64,
+) -> Result<PixelRect, String> {
+    cx.stats.render_seconds += seconds;
+    let (pixels, counters) = outcome?;
+    cx.stats.counters.add(&counters);
+    cx.stats.items_rendered += 1;
+    Ok(pixels)
+}
+
+/// Renders one item of a `width x height` image, catching panics and checking the result's
+/// shape; its pixels and counters, and the seconds it took. Touches no transport, so it may
+/// run on another thread.
+pub(crate) fn render_checked(
+    renderer: &dyn WorkRenderer,
+    item: &WorkItem,
+    width: u32,
+    height: u32,
+) -> (Result<(PixelRect, Counters), String>, f64) {
     let start = Instant::now();
     let outcome = catch_unwind(AssertUnwindSafe(|| renderer.render(item)));
-    cx.stats.render_seconds += start.elapsed().as_secs_f64();
+    let seconds = start.elapsed().as_secs_f64();
     let result = match outcome {
         Ok(Ok(result)) => result,
-        Ok(Err(cause)) => return Err(cause),
+        Ok(Err(cause)) => return (Err(cause), seconds),
         Err(panic) => {
-            return Err(format!(
+            let cause = format!(
                 "renderer panicked on work item {}: {}",
                 item.id(),
                 panic_text(&*panic)
-            ))
+            );
+            return (Err(cause), seconds);
         }
     };
-    let (w, h) = (u64::from(cx.plan.width), u64::from(cx.plan.height));
+    let (w, h) = (u64::from(width), u64::from(height));
     let fits = u64::from(result.x0) + u64::from(result.width) <= w
         && u64::from(result.y0) + u64::from(result.height) <= h;
     if result.rgba.len() as u64 != u64::from(result.width) * u64::from(result.height) || !fits {
-        return Err(format!(
+        let cause = format!(
             "renderer returned {} pixels for a {}x{} rectangle at ({}, {}) of the {w}x{h} image (work item {})",
             result.rgba.len(),
             result.width,
@@ -43,17 +74,17 @@ pub(crate) fn render_item(
             result.x0,
             result.y0,
             item.id()
-        ));
+        );
+        return (Err(cause), seconds);
     }
-    cx.stats.counters.add(&result.counters);
-    cx.stats.items_rendered += 1;
-    Ok(PixelRect {
+    let pixels = PixelRect {
         x0: result.x0,
         y0: result.y0,
         width: result.width,
         height: result.height,
         rgba: result.rgba,
-    })
+    };
+    (Ok((pixels, result.counters)), seconds)
 }
 
 /// Runs a worker rank to the end; a failure is reported to the master and is `Ok` here unless
@@ -73,10 +104,15 @@ pub(crate) fn run_worker(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> R
     let queue = if dynamic {
         VecDeque::new()
     } else {
-        static_share(cx.plan.items.len(), rank, cx.transport.size())
-            .into_iter()
-            .map(|i| cx.plan.items[i].clone())
-            .collect()
+        static_share(
+            cx.plan.items.len(),
+            rank,
+            cx.transport.size(),
+            cx.plan.master_renders,
+        )
+        .into_iter()
+        .map(|i| cx.plan.items[i].clone())
+        .collect()
     };
     let mut state = WorkerState {
         queue,
@@ -133,7 +169,11 @@ impl<'a> WorkerState<'a> {
             }
         }
         if dynamic && !self.stopped {
-            cx.send(0, &Message::Request)?;
+            // Keep REQUESTS_AHEAD requests outstanding, so that the next item is already here
+            // while the master is busy rendering one of its own.
+            for _ in 0..REQUESTS_AHEAD {
+                cx.send(0, &Message::Request)?;
+            }
         }
         loop {
             while !self.stopped {
@@ -148,7 +188,7 @@ impl<'a> WorkerState<'a> {
             if let Some(item) = self.queue.pop_front() {
                 let pixels = render_item(cx, renderer, &item)?;
                 self.deliver(cx, item.id(), pixels)?;
-                if dynamic {
+                if dynamic && !self.no_more_work {
                     cx.send(0, &Message::Request)?;
                 }
                 continue;

@@ -7,16 +7,20 @@
 //! [`przsweep_octree::bricks::BrickSource`] in visibility order over tiles in parallel.
 //! [`camera`], [`transfer`] and [`scene`] fix what an image means (SPEC.md sections 2, 3, 6);
 //! [`reference`] is the slow, independent ray marcher the renderer is measured against.
+//! [`shading`] is the optional gradient shading of a scene's `[shading]` table, swept by
+//! [`leaf_sweep`] only when asked for.
 
 pub mod camera;
 pub mod image_out;
 pub mod integrate;
+pub mod leaf_sweep;
 pub mod lists;
 pub mod raster;
 pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod segments;
+pub mod shading;
 pub mod stats;
 pub mod sweep;
 pub mod transfer;

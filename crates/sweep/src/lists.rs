@@ -6,6 +6,10 @@
 //! `<= z` is final. Those segments are integrated and composited front to back (premultiplied
 //! `over`, in f64) the next time the pixel is touched, and all the rest when the leaf ends,
 //! which keeps the lists a few entries long.
+//!
+//! The entry type is generic ([`ListEntry`]): plain crossings are [`Entry`]; an effect that
+//! needs more per crossing (shading, [`crate::shading::ShadedEntry`]) brings its own type,
+//! so the plain lists carry no extra payload.
 
 use crate::integrate::{over, Rgba};
 use crate::raster::Rect;
@@ -19,19 +23,63 @@ pub struct Entry {
     pub value: f64,
 }
 
+/// What a per-pixel list holds: a crossing with a view depth (and whatever else it carries).
+pub trait ListEntry: Copy + Default {
+    /// View-space depth in world units.
+    fn depth(&self) -> f64;
+    /// The same crossing moved to depth `depth`.
+    fn with_depth(self, depth: f64) -> Self;
+}
+
+impl ListEntry for Entry {
+    #[inline]
+    fn depth(&self) -> f64 {
+        self.depth
+    }
+
+    #[inline]
+    fn with_depth(self, depth: f64) -> Self {
+        Entry { depth, ..self }
+    }
+}
+
+/// Makes the list entry of a rasterized crossing: [`PlainEntries`] or, for a shaded
+/// render, [`crate::shading::ShadedEntries`] (chosen by type, no per-crossing branch).
+pub trait MakeEntry<E> {
+    /// Called once per face before its crossings, with its corners in the order
+    /// (00, 10, 01, 11) of [`crate::sweep::Face::corners`].
+    fn face(&mut self, corners: &[[u32; 3]; 4]);
+    /// The entry at `depth` with face `value`, at face parameters `(u, v)`.
+    fn entry(&self, depth: f64, value: f64, u: f64, v: f64) -> E;
+}
+
+/// Plain crossings `(depth, value)`: nothing per face, `u` and `v` unused.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PlainEntries;
+
+impl MakeEntry<Entry> for PlainEntries {
+    #[inline]
+    fn face(&mut self, _corners: &[[u32; 3]; 4]) {}
+
+    #[inline]
+    fn entry(&self, depth: f64, value: f64, _u: f64, _v: f64) -> Entry {
+        Entry { depth, value }
+    }
+}
+
 /// Integrates the ray segment of pixel `(px, py)` between two consecutive crossings.
-pub trait SegmentFn {
+pub trait SegmentFn<E = Entry> {
     /// Premultiplied colour and opacity of the segment from `front` to `back` alone.
-    fn segment(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Rgba;
+    fn segment(&mut self, px: u32, py: u32, front: E, back: E) -> Rgba;
 }
 
 /// The lists and the composited colour of every pixel of one rectangle.
-#[derive(Debug, Default)]
-pub struct PixelLists {
+#[derive(Debug)]
+pub struct PixelLists<E = Entry> {
     rect: Rect,
     cap: usize,
     len: Vec<u32>,
-    entries: Vec<Entry>,
+    entries: Vec<E>,
     accum: Vec<Rgba>,
     /// Longest list seen (entries pending in one pixel).
     pub longest: usize,
@@ -41,9 +89,23 @@ pub struct PixelLists {
 
 const INITIAL_CAP: usize = 8;
 
-impl PixelLists {
+impl<E> Default for PixelLists<E> {
+    fn default() -> Self {
+        PixelLists {
+            rect: Rect::default(),
+            cap: 0,
+            len: Vec::new(),
+            entries: Vec::new(),
+            accum: Vec::new(),
+            longest: 0,
+            segments: 0,
+        }
+    }
+}
+
+impl<E: ListEntry> PixelLists<E> {
     /// Empty lists; call [`PixelLists::reset`] before use.
-    pub fn new() -> PixelLists {
+    pub fn new() -> PixelLists<E> {
         PixelLists::default()
     }
 
@@ -57,7 +119,7 @@ impl PixelLists {
         self.len.clear();
         self.len.resize(n, 0);
         self.entries.clear();
-        self.entries.resize(n * self.cap, Entry::default());
+        self.entries.resize(n * self.cap, E::default());
         self.accum.clear();
         self.accum.resize(n, [0.0; 4]);
     }
@@ -90,7 +152,14 @@ impl PixelLists {
     /// Composites the segments of pixel `p` from its list's front up to entry `k` and drops
     /// the entries before `k` (entry `k` stays as the front of the next segment).
     #[inline]
-    fn composite_front(&mut self, p: usize, k: usize, px: u32, py: u32, seg: &mut impl SegmentFn) {
+    fn composite_front(
+        &mut self,
+        p: usize,
+        k: usize,
+        px: u32,
+        py: u32,
+        seg: &mut impl SegmentFn<E>,
+    ) {
         let base = p * self.cap;
         let n = self.len[p] as usize;
         let mut acc = self.accum[p];
@@ -117,16 +186,16 @@ impl PixelLists {
         &mut self,
         px: u32,
         py: u32,
-        entry: Entry,
+        entry: E,
         sweep_depth: f64,
-        seg: &mut impl SegmentFn,
+        seg: &mut impl SegmentFn<E>,
     ) {
         let p = self.index(px, py);
         let base = p * self.cap;
         let mut n = self.len[p] as usize;
         // Final segments: those whose back entry is no deeper than the sweep plane.
         let mut k = 0;
-        while k + 1 < n && self.entries[base + k + 1].depth <= sweep_depth {
+        while k + 1 < n && self.entries[base + k + 1].depth() <= sweep_depth {
             k += 1;
         }
         if k > 0 {
@@ -139,14 +208,11 @@ impl PixelLists {
         }
         // A crossing is never nearer than the sweep plane (its face's nearest vertex); the
         // clamp only removes rounding, so that no entry lands before a composited one.
-        let entry = Entry {
-            depth: entry.depth.max(sweep_depth),
-            value: entry.value,
-        };
+        let entry = entry.with_depth(entry.depth().max(sweep_depth));
         // Insertion from the back: shift the deeper entries up by one (usually none).
         let list = &mut self.entries[base..base + n + 1];
         let mut pos = n;
-        while pos > 0 && list[pos - 1].depth > entry.depth {
+        while pos > 0 && list[pos - 1].depth() > entry.depth() {
             list[pos] = list[pos - 1];
             pos -= 1;
         }
@@ -158,7 +224,7 @@ impl PixelLists {
     /// Doubles the capacity of every list (rare: lists are short).
     fn grow(&mut self) {
         let new_cap = self.cap * 2;
-        let mut entries = vec![Entry::default(); self.len.len() * new_cap];
+        let mut entries = vec![E::default(); self.len.len() * new_cap];
         for (p, &n) in self.len.iter().enumerate() {
             let n = n as usize;
             entries[p * new_cap..p * new_cap + n]
@@ -170,7 +236,7 @@ impl PixelLists {
 
     /// Composites every pending segment of every pixel and empties the lists (end of a leaf:
     /// segments never span two leaves).
-    pub fn flush_all(&mut self, seg: &mut impl SegmentFn) {
+    pub fn flush_all(&mut self, seg: &mut impl SegmentFn<E>) {
         let w = self.rect.width() as usize;
         for p in 0..self.len.len() {
             let n = self.len[p] as usize;

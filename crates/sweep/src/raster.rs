@@ -163,6 +163,22 @@ pub fn raster_face(
     clip: &Rect,
     mut emit: impl FnMut(u32, u32, f64, f64),
 ) {
+    raster_face_uv(p, s, positive, clip, |px, py, depth, value, _, _| {
+        emit(px, py, depth, value)
+    })
+}
+
+/// [`raster_face`] that also hands `emit` the face parameters `(u, v)` in `[0, 1]` of the
+/// covered point (along the face's first and second spanning axes), for attributes
+/// interpolated bilinearly over the face like its value: `emit(px, py, depth, value, u, v)`.
+#[inline]
+pub fn raster_face_uv(
+    p: &[DVec3; 4],
+    s: &[f64; 4],
+    positive: bool,
+    clip: &Rect,
+    mut emit: impl FnMut(u32, u32, f64, f64, f64, f64),
+) {
     // Plain comparisons, cheaper than f64::min / max with their NaN rules (a NaN corner,
     // impossible for a finite view, fails every edge test below and emits nothing).
     let lo = |a: f64, b: f64| if b < a { b } else { a };
@@ -224,7 +240,7 @@ pub fn raster_face(
             // Bilinear face value: (1-u)(1-v) s00 + u(1-v) s10 + (1-u) v s01 + u v s11.
             let value = ((1.0 - v) * (s00 + u * (s10 - s00)) + v * (s01 + u * (s11 - s01)))
                 .clamp(s_lo, s_hi);
-            emit(px, py, depth, value);
+            emit(px, py, depth, value, u, v);
         }
     }
 }

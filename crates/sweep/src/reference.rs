@@ -15,9 +15,15 @@
 //! `c(s(t))` and `tau(s(t))` are smooth it converges to the exact integral with error
 //! `O(h^2)`; kinks (control points, cell faces) keep `O(h^2)`, and a jump (a transfer
 //! function end point with non-zero extinction) costs `O(h)` per jump.
+//!
+//! With shading ([`reference_ray_shaded`]) the colour at each midpoint is shaded as
+//! `docs/shading.md` and `crate::shading` define it, from the gradient of the trilinear
+//! field's vertex central differences ([`gradient_at`], implemented here independently of
+//! the sweep's): `c_shaded = min(1, c (ka + kd |n.l|) + ks |n.h|^shininess)`.
 
 use crate::camera::View;
 use crate::integrate::Rgba;
+use crate::scene::Shading;
 use crate::transfer::TransferFunction;
 use glam::DVec3;
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
@@ -51,6 +57,67 @@ pub fn trilinear_at(volume: &InCoreVolume, g: DVec3) -> f64 {
     lerp(lerp(x00, x10, fy), lerp(x01, x11, fy), fz)
 }
 
+/// The vertex gradient of `volume` at vertex `(i, j, k)` in world units: central
+/// differences `(f[i+1] - f[i-1]) / (2 sx)` inside, one-sided `(f[1] - f[0]) / sx`,
+/// `(f[n-1] - f[n-2]) / sx` on the border (docs/shading.md).
+pub fn vertex_gradient(volume: &InCoreVolume, v: [usize; 3]) -> DVec3 {
+    let info = volume.info();
+    let mut g = DVec3::ZERO;
+    for axis in 0..3 {
+        let n = info.dims[axis];
+        if n < 2 {
+            continue;
+        }
+        let at = |i: usize| {
+            let mut p = v;
+            p[axis] = i;
+            volume.sample(p[0], p[1], p[2]) as f64
+        };
+        let (lo, hi) = (v[axis].saturating_sub(1), (v[axis] + 1).min(n - 1));
+        // One-sided at the border (hi - lo = 1), central inside (hi - lo = 2).
+        g[axis] = (at(hi) - at(lo)) / ((hi - lo) as f64 * info.spacing[axis]);
+    }
+    g
+}
+
+/// The gradient at grid coordinates `g`: the trilinear interpolation of the 8 vertex
+/// gradients ([`vertex_gradient`]) of the cell [`trilinear_at`] would use.
+pub fn gradient_at(volume: &InCoreVolume, g: DVec3) -> DVec3 {
+    let dims = volume.info().dims;
+    let mut base = [0usize; 3];
+    let mut frac = [0.0f64; 3];
+    for axis in 0..3 {
+        let hi = (dims[axis] - 1) as f64;
+        let x = g[axis].clamp(0.0, hi);
+        let i = (x.floor() as usize).min(dims[axis].saturating_sub(2));
+        base[axis] = i;
+        frac[axis] = x - i as f64;
+    }
+    let mut out = DVec3::ZERO;
+    for corner in 0..8usize {
+        let bit = |a: usize| (corner >> a) & 1;
+        let v: [usize; 3] = std::array::from_fn(|a| (base[a] + bit(a)).min(dims[a] - 1));
+        let w: f64 = (0..3)
+            .map(|a| if bit(a) == 1 { frac[a] } else { 1.0 - frac[a] })
+            .product();
+        out += w * vertex_gradient(volume, v);
+    }
+    out
+}
+
+/// Blinn–Phong of docs/shading.md on colour `c` with world gradient `grad`, light `l` and
+/// half vector `h` (world, unit or zero).
+fn shaded_colour(c: [f64; 3], grad: DVec3, s: &Shading, l: DVec3, h: DVec3) -> [f64; 3] {
+    let len = grad.length();
+    if len.is_nan() || len < 1e-12 {
+        return c.map(|x| (x * (s.ambient + s.diffuse)).min(1.0));
+    }
+    let n = grad / len;
+    let factor = s.ambient + s.diffuse * n.dot(l).abs();
+    let specular = s.specular * n.dot(h).abs().powf(s.shininess);
+    c.map(|x| (x * factor + specular).min(1.0))
+}
+
 /// The ray parameters `(t_in, t_out)` where `origin + t dir` is inside the box
 /// `[0, extent]` (slab method), or `None` if it misses the box.
 pub fn clip_to_box(origin: DVec3, dir: DVec3, extent: DVec3) -> Option<(f64, f64)> {
@@ -80,6 +147,31 @@ pub fn reference_ray(
     py: u32,
     step: f64,
 ) -> Rgba {
+    reference_ray_shaded(volume, view, tf, None, px, py, step)
+}
+
+/// [`reference_ray`] with optional gradient `shading` of the colour at each midpoint.
+pub fn reference_ray_shaded(
+    volume: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    shading: Option<&Shading>,
+    px: u32,
+    py: u32,
+    step: f64,
+) -> Rgba {
+    // Light and half vector in world space: l = R^T normalize(light), v = -R^T z.
+    let rt = view.rotation.transpose();
+    let lights = shading.map(|s| {
+        let l = rt * DVec3::from_array(s.light).normalize();
+        let sum = l - rt * DVec3::Z;
+        let h = if sum.length() < 1e-12 {
+            DVec3::ZERO
+        } else {
+            sum / sum.length()
+        };
+        (s, l, h)
+    });
     let info = volume.info();
     let spacing = DVec3::from_array(info.spacing);
     let extent = DVec3::new(
@@ -108,6 +200,10 @@ pub fn reference_ray(
         if tau == 0.0 {
             continue;
         }
+        let c = match lights {
+            Some((s, l, h)) => shaded_colour(c, gradient_at(volume, g), s, l, h),
+            None => c,
+        };
         let absorbed = -(-tau * h).exp_m1();
         for ch in 0..3 {
             out[ch] += transparency * c[ch] * absorbed;
@@ -129,6 +225,17 @@ pub fn render_reference(
     tf: &TransferFunction,
     step: f64,
 ) -> Vec<[f32; 4]> {
+    render_reference_shaded(volume, view, tf, None, step)
+}
+
+/// [`render_reference`] with optional gradient `shading` ([`reference_ray_shaded`]).
+pub fn render_reference_shaded(
+    volume: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    shading: Option<&Shading>,
+    step: f64,
+) -> Vec<[f32; 4]> {
     let (w, h) = (view.width as usize, view.height as usize);
     let mut image = vec![[0.0f32; 4]; w * h];
     if w == 0 {
@@ -136,7 +243,7 @@ pub fn render_reference(
     }
     image.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
         for (px, pixel) in row.iter_mut().enumerate() {
-            let v = reference_ray(volume, view, tf, px as u32, py as u32, step);
+            let v = reference_ray_shaded(volume, view, tf, shading, px as u32, py as u32, step);
             *pixel = v.map(|x| x as f32);
         }
     });

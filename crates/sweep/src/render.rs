@@ -4,18 +4,23 @@
 
 use crate::camera::View;
 use crate::image_out::Image;
-use crate::integrate::{over, Average, Exact, IntegratorKind, Linear, Rgba};
-use crate::lists::{Entry, PixelLists, SegmentFn};
-use crate::raster::{family_det, family_edge_on, raster_face, Rect};
-use crate::segments::{EndValuesOf, LeafSamples, Support, TrilinearCuts};
+use crate::integrate::{over, IntegratorKind, Rgba};
+use crate::leaf_sweep::{sweep_leaf_shaded, sweep_leaf_with, ShadedScratch};
+use crate::lists::{ListEntry, PixelLists};
+use crate::raster::Rect;
+use crate::scene::Shading;
+use crate::segments::LeafSamples;
+use crate::shading::{LeafGradients, Shade, ShadedEntry, ShadingModel};
 use crate::stats::RenderStats;
-use crate::sweep::{clip_box, vertex_screen, SweepScratch};
+use crate::sweep::{vertex_screen, SweepScratch};
 use crate::transfer::TransferFunction;
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::layout::Leaf;
 use przsweep_octree::Error;
 use rayon::prelude::*;
 use std::str::FromStr;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// A tile stops walking leaves once every pixel's alpha reaches this: what is behind can add
 /// at most `1 - OPAQUE_ALPHA` per channel, below the 1e-5 agreement between schedules.
@@ -61,7 +66,7 @@ impl FromStr for Schedule {
 }
 
 /// How to render.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct RenderOptions {
     /// The segment integrator.
     pub integrator: IntegratorKind,
@@ -71,6 +76,11 @@ pub struct RenderOptions {
     pub threads: usize,
     /// Tiles or leaves.
     pub schedule: Schedule,
+    /// Gradient shading (the scene's `[shading]` table); `None` costs nothing.
+    pub shading: Option<Shading>,
+    /// Incremented by one per finished tile ([`Schedule::Tiles`]) or leaf
+    /// ([`Schedule::Leaves`]); the total is [`work_units`].
+    pub progress: Option<Arc<AtomicU64>>,
 }
 
 impl Default for RenderOptions {
@@ -80,7 +90,38 @@ impl Default for RenderOptions {
             tile_size: DEFAULT_TILE_SIZE,
             threads: 0,
             schedule: Schedule::Tiles,
+            shading: None,
+            progress: None,
         }
+    }
+}
+
+/// The image tiles of edge `tile_size` (at least 1) of a `width x height` image, row by row.
+pub fn image_tiles(width: u32, height: u32, tile_size: u32) -> Vec<Rect> {
+    let ts = tile_size.max(1);
+    (0..height.div_ceil(ts))
+        .flat_map(|ty| {
+            (0..width.div_ceil(ts)).map(move |tx| Rect {
+                x0: tx * ts,
+                y0: ty * ts,
+                x1: ((tx + 1) * ts).min(width),
+                y1: ((ty + 1) * ts).min(height),
+            })
+        })
+        .collect()
+}
+
+/// What [`RenderOptions::progress`] counts up to in a [`render`] with `opts`: the tiles, or
+/// the non-empty leaves in view.
+pub fn work_units(
+    source: &dyn BrickSource,
+    view: &View,
+    tf: &TransferFunction,
+    opts: &RenderOptions,
+) -> u64 {
+    match opts.schedule {
+        Schedule::Tiles => image_tiles(view.width, view.height, opts.tile_size).len() as u64,
+        Schedule::Leaves => plan_leaves(source, view, tf).0.len() as u64,
     }
 }
 
@@ -113,13 +154,17 @@ pub struct PartialImage {
     pub pixels: Vec<[f32; 4]>,
 }
 
-/// Per-thread buffers, reused across leaves and tiles.
+/// Per-thread buffers, reused across leaves and tiles (the shaded ones stay empty in an
+/// unshaded render).
 #[derive(Debug, Default)]
 pub struct RenderScratch {
     sweep: SweepScratch,
     lists: PixelLists,
     samples: Vec<f32>,
     values: Vec<f64>,
+    shaded_lists: PixelLists<ShadedEntry>,
+    gradients: LeafGradients,
+    cuts: Vec<(f64, Shade)>,
 }
 
 impl RenderScratch {
@@ -181,121 +226,6 @@ pub fn plan_leaves(
     (plans, skipped)
 }
 
-/// Sweeps one leaf (RZSweep, ALGORITHM.md steps 2-5) restricted to the pixels of `clip`
-/// (inside `lists.rect()`), compositing its segments into `lists`. Returns faces projected.
-fn sweep_leaf<S: SegmentFn>(
-    view: &View,
-    samples: &LeafSamples,
-    clip: Rect,
-    sweep: &mut SweepScratch,
-    lists: &mut PixelLists,
-    seg: &mut S,
-) -> u64 {
-    let m = view.grid_to_screen;
-    let o = view.screen_offset;
-    let visible: [bool; 3] = std::array::from_fn(|f| !family_edge_on(&m, view.scale, f));
-    let positive: [bool; 3] = std::array::from_fn(|f| family_det(&m, f) > 0.0);
-    let leaf = *samples.leaf();
-    // Only the part of the leaf whose faces can reach the clip's pixel centres: widen the
-    // centres' box by the largest screen extent of a face (sum over axes of |M_a|) plus 1.
-    let ext = |r: usize| (0..3).map(|a| m.col(a)[r].abs()).sum::<f64>() + 1.0;
-    let xr = [clip.x0 as f64 + 0.5 - ext(0), clip.x1 as f64 - 0.5 + ext(0)];
-    let yr = [clip.y0 as f64 + 0.5 - ext(1), clip.y1 as f64 - 0.5 + ext(1)];
-    let Some((lo, hi)) = clip_box(&m, o, leaf.cell_lo, leaf.cell_hi, xr, yr) else {
-        return 0;
-    };
-    let mut faces = 0u64;
-    sweep.sweep(
-        &m,
-        o,
-        lo,
-        hi,
-        |_, _| {},
-        |face, z| {
-            if !visible[face.normal] {
-                return;
-            }
-            faces += 1;
-            let cs = face.corners();
-            let p = cs.map(|c| vertex_screen(&m, o, c));
-            let s = cs.map(|c| samples.at(c));
-            raster_face(
-                &p,
-                &s,
-                positive[face.normal],
-                &clip,
-                |px, py, depth, value| lists.insert(px, py, Entry { depth, value }, z, seg),
-            );
-        },
-    );
-    lists.flush_all(seg);
-    faces
-}
-
-/// [`sweep_leaf`] with the segment integrand of `integrator`.
-#[allow(clippy::too_many_arguments)]
-fn sweep_leaf_with(
-    view: &View,
-    tf: &TransferFunction,
-    integrator: IntegratorKind,
-    samples: &LeafSamples,
-    clip: Rect,
-    sweep: &mut SweepScratch,
-    lists: &mut PixelLists,
-    values: &mut Vec<f64>,
-) -> u64 {
-    match integrator {
-        IntegratorKind::Trilinear { subdivide } => {
-            let mut seg = TrilinearCuts {
-                tf,
-                view,
-                samples: *samples,
-                pieces: subdivide,
-                values: std::mem::take(values),
-            };
-            let faces = sweep_leaf(view, samples, clip, sweep, lists, &mut seg);
-            *values = seg.values;
-            faces
-        }
-        IntegratorKind::Average => sweep_leaf(
-            view,
-            samples,
-            clip,
-            sweep,
-            lists,
-            &mut EndValuesOf {
-                tf,
-                integrator: Average,
-                support: Support::of(tf),
-            },
-        ),
-        IntegratorKind::Linear => sweep_leaf(
-            view,
-            samples,
-            clip,
-            sweep,
-            lists,
-            &mut EndValuesOf {
-                tf,
-                integrator: Linear,
-                support: Support::of(tf),
-            },
-        ),
-        IntegratorKind::Exact => sweep_leaf(
-            view,
-            samples,
-            clip,
-            sweep,
-            lists,
-            &mut EndValuesOf {
-                tf,
-                integrator: Exact,
-                support: Support::of(tf),
-            },
-        ),
-    }
-}
-
 /// Reads leaf `id` into `buf` and checks its size.
 fn load_leaf<'a>(
     source: &dyn BrickSource,
@@ -314,26 +244,18 @@ fn load_leaf<'a>(
     })
 }
 
-/// Renders the pixels of `tile`: walks `plans` (front to back) and sweeps every leaf whose
-/// rectangle meets the tile, until the tile is opaque. Returns the tile's premultiplied RGBA
-/// (f64, rows top to bottom).
-#[allow(clippy::too_many_arguments)]
-pub fn render_tile(
+/// Walks `plans` (front to back) over `tile` with lists of entry type `E`, sweeping every
+/// leaf whose rectangle meets the tile with `sweep_one(leaf, clip, lists, stats)` (which
+/// returns the faces projected), until the tile is opaque.
+fn walk_tile<E: ListEntry>(
     source: &dyn BrickSource,
-    view: &View,
-    tf: &TransferFunction,
-    integrator: IntegratorKind,
     plans: &[LeafPlan],
     tile: Rect,
-    scratch: &mut RenderScratch,
+    lists: &mut PixelLists<E>,
+    samples: &mut Vec<f32>,
     stats: &mut RenderStats,
+    mut sweep_one: impl FnMut(&LeafSamples, Rect, &mut PixelLists<E>, &mut RenderStats) -> u64,
 ) -> Result<Vec<Rgba>, Error> {
-    let RenderScratch {
-        sweep,
-        lists,
-        samples,
-        values,
-    } = scratch;
     lists.reset(tile);
     let mut opaque = false;
     for plan in plans {
@@ -347,22 +269,88 @@ pub fn render_tile(
         }
         let leaf_samples = load_leaf(source, plan.id, samples)?;
         stats.leaves_rendered += 1;
-        stats.faces_projected += sweep_leaf_with(
-            view,
-            tf,
-            integrator,
-            &leaf_samples,
-            clip,
-            sweep,
-            lists,
-            values,
-        );
+        stats.faces_projected += sweep_one(&leaf_samples, clip, lists, stats);
         source.release(plan.id);
         opaque = lists.min_alpha() >= OPAQUE_ALPHA;
     }
     stats.segments += std::mem::take(&mut lists.segments);
     stats.longest_list = stats.longest_list.max(lists.longest as u64);
     Ok(lists.colors().to_vec())
+}
+
+/// Renders the pixels of `tile`: walks `plans` (front to back) and sweeps every leaf whose
+/// rectangle meets the tile, until the tile is opaque. Returns the tile's premultiplied RGBA
+/// (f64, rows top to bottom). Unshaded; see [`render_tile_shaded`].
+#[allow(clippy::too_many_arguments)]
+pub fn render_tile(
+    source: &dyn BrickSource,
+    view: &View,
+    tf: &TransferFunction,
+    integrator: IntegratorKind,
+    plans: &[LeafPlan],
+    tile: Rect,
+    scratch: &mut RenderScratch,
+    stats: &mut RenderStats,
+) -> Result<Vec<Rgba>, Error> {
+    render_tile_shaded(
+        source, view, tf, integrator, None, plans, tile, scratch, stats,
+    )
+}
+
+/// [`render_tile`] with optional gradient `shading` (chosen here, once for the tile).
+#[allow(clippy::too_many_arguments)]
+pub fn render_tile_shaded(
+    source: &dyn BrickSource,
+    view: &View,
+    tf: &TransferFunction,
+    integrator: IntegratorKind,
+    shading: Option<&Shading>,
+    plans: &[LeafPlan],
+    tile: Rect,
+    scratch: &mut RenderScratch,
+    stats: &mut RenderStats,
+) -> Result<Vec<Rgba>, Error> {
+    let RenderScratch {
+        sweep,
+        lists,
+        samples,
+        values,
+        shaded_lists,
+        gradients,
+        cuts,
+    } = scratch;
+    match shading {
+        None => walk_tile(
+            source,
+            plans,
+            tile,
+            lists,
+            samples,
+            stats,
+            |ls, clip, l, _| sweep_leaf_with(view, tf, integrator, ls, clip, sweep, l, values),
+        ),
+        Some(shading) => {
+            let model = ShadingModel::new(shading, view);
+            let dims = source.info().dims;
+            walk_tile(
+                source,
+                plans,
+                tile,
+                shaded_lists,
+                samples,
+                stats,
+                |ls, clip, l, st| {
+                    let scratch = ShadedScratch {
+                        sweep,
+                        lists: l,
+                        gradients,
+                        cuts,
+                    };
+                    sweep_leaf_shaded(view, tf, integrator, &model, dims, ls, clip, scratch, st)
+                },
+            )
+        }
+    }
 }
 
 /// Sweeps leaf `plan.id` alone over its own rectangle into a partial image.
@@ -375,32 +363,37 @@ pub fn render_leaf_partial(
     scratch: &mut RenderScratch,
     stats: &mut RenderStats,
 ) -> Result<PartialImage, Error> {
-    let RenderScratch {
-        sweep,
-        lists,
-        samples,
-        values,
-    } = scratch;
-    lists.reset(plan.rect);
-    let leaf_samples = load_leaf(source, plan.id, samples)?;
-    stats.leaves_rendered += 1;
-    stats.faces_projected += sweep_leaf_with(
+    render_leaf_partial_shaded(source, view, tf, integrator, None, plan, scratch, stats)
+}
+
+/// [`render_leaf_partial`] with optional gradient `shading` (chosen here, once for the leaf).
+#[allow(clippy::too_many_arguments)]
+pub fn render_leaf_partial_shaded(
+    source: &dyn BrickSource,
+    view: &View,
+    tf: &TransferFunction,
+    integrator: IntegratorKind,
+    shading: Option<&Shading>,
+    plan: &LeafPlan,
+    scratch: &mut RenderScratch,
+    stats: &mut RenderStats,
+) -> Result<PartialImage, Error> {
+    // A leaf partial is a one-leaf walk over the leaf's own rectangle (never opaque before).
+    let pixels = render_tile_shaded(
+        source,
         view,
         tf,
         integrator,
-        &leaf_samples,
+        shading,
+        std::slice::from_ref(plan),
         plan.rect,
-        sweep,
-        lists,
-        values,
-    );
-    source.release(plan.id);
-    stats.segments += std::mem::take(&mut lists.segments);
-    stats.longest_list = stats.longest_list.max(lists.longest as u64);
+        scratch,
+        stats,
+    )?;
     Ok(PartialImage {
         leaf: plan.id,
         rect: plan.rect,
-        pixels: lists.colors().iter().map(|c| c.map(|v| v as f32)).collect(),
+        pixels: pixels.iter().map(|c| c.map(|v| v as f32)).collect(),
     })
 }
 
@@ -447,6 +440,11 @@ pub fn render(
     opts: &RenderOptions,
 ) -> Result<RenderOutput, Error> {
     let start = std::time::Instant::now();
+    let tick = || {
+        if let Some(p) = &opts.progress {
+            p.fetch_add(1, Ordering::Relaxed);
+        }
+    };
     let run = || -> Result<RenderOutput, Error> {
         let (plans, skipped_empty) = plan_leaves(source, view, tf);
         let (w, h) = (view.width, view.height);
@@ -458,31 +456,23 @@ pub fn render(
         };
         match opts.schedule {
             Schedule::Tiles => {
-                let ts = opts.tile_size.max(1);
-                let tiles: Vec<Rect> = (0..h.div_ceil(ts))
-                    .flat_map(|ty| {
-                        (0..w.div_ceil(ts)).map(move |tx| Rect {
-                            x0: tx * ts,
-                            y0: ty * ts,
-                            x1: ((tx + 1) * ts).min(w),
-                            y1: ((ty + 1) * ts).min(h),
-                        })
-                    })
-                    .collect();
+                let tiles = image_tiles(w, h, opts.tile_size);
                 let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = tiles
                     .par_iter()
                     .map_init(RenderScratch::new, |scratch, &tile| {
                         let mut st = RenderStats::default();
-                        let px = render_tile(
+                        let px = render_tile_shaded(
                             source,
                             view,
                             tf,
                             opts.integrator,
+                            opts.shading.as_ref(),
                             &plans,
                             tile,
                             scratch,
                             &mut st,
                         )?;
+                        tick();
                         Ok((tile, px, st))
                     })
                     .collect::<Result<_, Error>>()?;
@@ -505,15 +495,17 @@ pub fn render(
                         .par_iter()
                         .map_init(RenderScratch::new, |scratch, plan| {
                             let mut st = RenderStats::default();
-                            let part = render_leaf_partial(
+                            let part = render_leaf_partial_shaded(
                                 source,
                                 view,
                                 tf,
                                 opts.integrator,
+                                opts.shading.as_ref(),
                                 plan,
                                 scratch,
                                 &mut st,
                             )?;
+                            tick();
                             Ok((part, st))
                         })
                         .collect::<Result<_, Error>>()?;

@@ -59,6 +59,7 @@ fn opts(integrator: IntegratorKind, schedule: Schedule, tile_size: u32) -> Rende
         tile_size,
         threads: 2,
         schedule,
+        ..RenderOptions::default()
     }
 }
 

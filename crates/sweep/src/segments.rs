@@ -39,6 +39,16 @@ impl<'a> LeafSamples<'a> {
         self.data[p[0] + self.pdims[0] * (p[1] + self.pdims[1] * p[2])] as f64
     }
 
+    /// The sample at owned vertex `g` moved by `delta` (-1, 0 or 1) along `axis`: one step
+    /// past the owned vertices reads the ghost layer (a replicated copy at the volume border).
+    #[inline]
+    pub fn padded_at(&self, g: [u32; 3], axis: usize, delta: i32) -> f64 {
+        let mut p: [usize; 3] =
+            std::array::from_fn(|a| (g[a] - self.leaf.cell_lo[a]) as usize + GHOST);
+        p[axis] = (p[axis] as i64 + i64::from(delta)) as usize;
+        self.data[p[0] + self.pdims[0] * (p[1] + self.pdims[1] * p[2])] as f64
+    }
+
     /// The trilinear field (SPEC.md section 1) at grid position `g`, interpolated in the cell
     /// whose lowest corner is `cell` (local coordinates clamped into [0, 1]).
     pub fn trilinear(&self, g: DVec3, cell: [u32; 3]) -> f64 {

@@ -9,13 +9,17 @@ use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
 use przsweep_sweep::image_out::write_image;
 use przsweep_sweep::integrate::IntegratorKind;
-use przsweep_sweep::render::{render as render_volume, RenderOptions, Schedule};
+use przsweep_sweep::render::{
+    render as render_volume, work_units, RenderOptions, RenderOutput, Schedule,
+};
 use przsweep_sweep::scene::{
     check_image_size, default_transfer_for_range, transfer_from_rows, Scene,
 };
 use przsweep_sweep::transfer::TransferFunction;
 use std::path::Path;
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// Everything a render needs once the flags are checked and the volume is open.
 pub(super) struct Prepared {
@@ -64,8 +68,10 @@ pub fn render(a: &RenderArgs) -> Result<()> {
             .strategy
             .tile_size
             .unwrap_or(RenderOptions::default().tile_size),
+        shading: p.scene.shading,
+        progress: Some(Arc::new(AtomicU64::new(0))),
     };
-    let out = render_volume(p.source.as_ref(), &p.view, &p.tf, &opts)?;
+    let out = render_with_bar(&p, &opts, !a.quiet)?;
     let seconds = p.opened.elapsed().as_secs_f64();
     // Read at the end of the render, before the image writer's buffers (docs/out-of-core.md).
     let peak_rss = peak_rss_bytes();
@@ -98,6 +104,35 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         write_stats(stats_path, json)?;
     }
     Ok(())
+}
+
+/// Renders while a thread draws a bar from `opts.progress` (tiles or leaves done); no bar
+/// and no thread when `show` is false or stderr is not a terminal.
+fn render_with_bar(p: &Prepared, opts: &RenderOptions, show: bool) -> Result<RenderOutput> {
+    let run = || render_volume(p.source.as_ref(), &p.view, &p.tf, opts);
+    let Some(counter) = opts.progress.as_deref() else {
+        return run();
+    };
+    let total = work_units(p.source.as_ref(), &p.view, &p.tf, opts);
+    let bar = przsweep_octree::progress::bar(total, "render", show);
+    if bar.is_hidden() {
+        return run();
+    }
+    let done = AtomicBool::new(false);
+    let out = std::thread::scope(|scope| {
+        let drawer = scope.spawn(|| {
+            while !done.load(Ordering::Acquire) {
+                bar.set_position(counter.load(Ordering::Relaxed));
+                std::thread::park_timeout(Duration::from_millis(100));
+            }
+        });
+        let out = run();
+        done.store(true, Ordering::Release);
+        drawer.thread().unpark();
+        out
+    });
+    bar.finish_and_clear();
+    out
 }
 
 /// Checks the flags, opens the volume and sets up the view and transfer function.

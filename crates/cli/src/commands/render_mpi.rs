@@ -68,7 +68,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         plans,
         threads,
     ) {
-        Ok(r) => r,
+        Ok(r) => r.with_shading(p.scene.shading),
         Err(e) => fail_setup(&transport, &e),
     };
     let out = match run_job(&transport, &renderer, &job) {
@@ -217,11 +217,14 @@ fn rank_json(r: &RankStats) -> serde_json::Value {
     })
 }
 
-/// Max over mean of the rendering ranks' busy time (1 is perfect balance); with several ranks,
-/// rank 0 only serves and is left out.
+/// Max over mean of the rendering ranks' busy time (1 is perfect balance). Rank 0 renders
+/// too (the plan's `master_renders`); it counts when it rendered anything.
 fn load_balance(ranks: &[RankStats]) -> f64 {
-    let rendering = if ranks.len() > 1 { &ranks[1..] } else { ranks };
-    let busy: Vec<f64> = rendering.iter().map(|r| r.render_seconds).collect();
+    let busy: Vec<f64> = ranks
+        .iter()
+        .filter(|r| r.rank != 0 || r.items_rendered > 0)
+        .map(|r| r.render_seconds)
+        .collect();
     let mean = busy.iter().sum::<f64>() / busy.len().max(1) as f64;
     let max = busy.iter().cloned().fold(0.0, f64::max);
     if mean > 0.0 {
@@ -244,11 +247,22 @@ mod tests {
     }
 
     #[test]
-    fn load_balance_leaves_out_the_serving_rank_0() {
-        // Workers busy 1 s and 3 s: mean 2, max 3; rank 0's 0 s does not count.
+    fn load_balance_counts_rank_0_only_when_it_rendered() {
+        // Workers busy 1 s and 3 s: mean 2, max 3; a rank 0 that rendered nothing does not count.
         let lb = load_balance(&[busy(0, 0.0), busy(1, 1.0), busy(2, 3.0)]);
         assert!((lb - 1.5).abs() < 1e-12, "{lb}");
-        assert_eq!(load_balance(&[busy(0, 2.0)]), 1.0);
+        // Rank 0 rendered 2 s: busy 2, 1, 3, mean 2, max 3.
+        let mut r0 = busy(0, 2.0);
+        r0.items_rendered = 3;
+        let lb = load_balance(&[r0, busy(1, 1.0), busy(2, 3.0)]);
+        assert!((lb - 1.5).abs() < 1e-12, "{lb}");
+        let mut r0 = busy(0, 5.0);
+        r0.items_rendered = 1;
+        let lb = load_balance(&[r0, busy(1, 1.0)]);
+        assert!((lb - 5.0 / 3.0).abs() < 1e-12, "{lb}");
+        let mut alone = busy(0, 2.0);
+        alone.items_rendered = 4;
+        assert_eq!(load_balance(&[alone]), 1.0);
         assert_eq!(load_balance(&[busy(0, 0.0), busy(1, 0.0)]), 1.0);
     }
 }

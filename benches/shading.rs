@@ -1,0 +1,99 @@
+//! What gradient shading costs (criterion): Marschner–Lobb 128^3 u8 in memory, 400x400,
+//! rotation (30, 45, 0), the peers README transfer function, `exact`, tiles, all cores,
+//! rendered without and with the default `[shading]` table. Prints both times, the ratio
+//! and the gradients evaluated (0 without shading, SPEC.md section 6).
+//!
+//! Run: `cargo bench --bench shading` (about a minute after the build; measured 0.72 s
+//! without and 0.93 s with shading on 2 cores, ratio 1.29).
+
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode};
+use przsweep_octree::bricks::InCoreVolume;
+use przsweep_octree::generate::{Generator, Synthetic};
+use przsweep_octree::store::DEFAULT_LEAF_SIZE;
+use przsweep_octree::DType;
+use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::integrate::IntegratorKind;
+use przsweep_sweep::render::{render, RenderOptions};
+use przsweep_sweep::scene::Shading;
+use przsweep_sweep::transfer::{ControlPoint, TransferFunction};
+use std::time::{Duration, Instant};
+
+/// The transfer function of /work/shared/peers/README.md (as in benches/sweep.rs).
+fn peers_tf() -> TransferFunction {
+    let rows: [(f64, [f64; 3], f64); 5] = [
+        (0.0, [0.0, 0.0, 0.0], 0.0),
+        (60.0, [0.1, 0.3, 1.0], 0.004),
+        (128.0, [1.0, 1.0, 1.0], 0.01),
+        (200.0, [1.0, 0.5, 0.1], 0.03),
+        (255.0, [1.0, 0.1, 0.0], 0.06),
+    ];
+    TransferFunction::new(
+        rows.iter()
+            .map(|&(v, rgb, tau)| ControlPoint { v, rgb, tau })
+            .collect(),
+    )
+    .expect("the peers transfer function is valid")
+}
+
+/// The best of `runs` wall times of one render with `opts`, and its gradient count.
+fn best_of(
+    runs: usize,
+    vol: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    opts: &RenderOptions,
+) -> (f64, u64) {
+    let mut best = f64::INFINITY;
+    let mut gradients = 0;
+    for _ in 0..runs {
+        let t = Instant::now();
+        let out = render(vol, view, tf, opts).expect("render");
+        best = best.min(t.elapsed().as_secs_f64());
+        gradients = out.stats.gradient_evaluations;
+    }
+    (best, gradients)
+}
+
+fn bench_shading(c: &mut Criterion) {
+    let dims = [128; 3];
+    let mut gen = Generator::new(Synthetic::MarschnerLobb, dims, DType::U8)
+        .expect("Marschner-Lobb generator");
+    let vol = InCoreVolume::from_source(&mut gen, DEFAULT_LEAF_SIZE).expect("in-core volume");
+    let cam = Camera {
+        size: [400, 400],
+        rotate: [30.0, 45.0, 0.0],
+        zoom: 1.0,
+    };
+    let view = View::new(&cam, dims, [1.0; 3]);
+    let tf = peers_tf();
+    let plain = RenderOptions {
+        integrator: IntegratorKind::Exact,
+        ..RenderOptions::default()
+    };
+    let shaded = RenderOptions {
+        shading: Some(Shading::default()),
+        ..plain.clone()
+    };
+    let (t_plain, g_plain) = best_of(5, &vol, &view, &tf, &plain);
+    let (t_shaded, g_shaded) = best_of(5, &vol, &view, &tf, &shaded);
+    println!(
+        "ml128 400x400 exact, best of 5: no shading {t_plain:.3} s ({g_plain} gradients), \
+         shading {t_shaded:.3} s ({g_shaded} gradients), ratio {:.2}",
+        t_shaded / t_plain
+    );
+    let mut group = c.benchmark_group("shading_ml128_400px_exact");
+    group.sample_size(10);
+    group.sampling_mode(SamplingMode::Flat);
+    group.measurement_time(Duration::from_secs(10));
+    group.warm_up_time(Duration::from_secs(1));
+    group.bench_function("no_shading", |b| {
+        b.iter(|| render(&vol, &view, &tf, &plain).expect("render"))
+    });
+    group.bench_function("shading", |b| {
+        b.iter(|| render(&vol, &view, &tf, &shaded).expect("render"))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_shading);
+criterion_main!(benches);

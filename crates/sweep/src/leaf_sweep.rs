@@ -1,0 +1,221 @@
+//! One leaf swept into per-pixel lists (RZSweep, ALGORITHM.md steps 2-5), plain or shaded:
+//! the segment function and the list entry type are chosen here by type, once per leaf, so
+//! the inner loops carry no per-sample branch and an unshaded sweep no shading payload.
+
+use crate::camera::View;
+use crate::integrate::{Average, Exact, IntegratorKind, Linear};
+use crate::lists::{ListEntry, MakeEntry, PixelLists, PlainEntries, SegmentFn};
+use crate::raster::{family_det, family_edge_on, raster_face_uv, Rect};
+use crate::segments::{EndValuesOf, LeafSamples, Support, TrilinearCuts};
+use crate::shading::{
+    LeafGradients, Shade, ShadedEndValuesOf, ShadedEntries, ShadedEntry, ShadedTrilinearCuts,
+    ShadingModel,
+};
+use crate::stats::RenderStats;
+use crate::sweep::{clip_box, vertex_screen, SweepScratch};
+use crate::transfer::TransferFunction;
+
+/// Sweeps one leaf (RZSweep, ALGORITHM.md steps 2-5) restricted to the pixels of `clip`
+/// (inside `lists.rect()`), compositing its segments into `lists`, the entries made by
+/// `make`. Returns faces projected.
+pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
+    view: &View,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists<E>,
+    seg: &mut S,
+    make: &mut M,
+) -> u64 {
+    let m = view.grid_to_screen;
+    let o = view.screen_offset;
+    let visible: [bool; 3] = std::array::from_fn(|f| !family_edge_on(&m, view.scale, f));
+    let positive: [bool; 3] = std::array::from_fn(|f| family_det(&m, f) > 0.0);
+    let leaf = *samples.leaf();
+    // Only the part of the leaf whose faces can reach the clip's pixel centres: widen the
+    // centres' box by the largest screen extent of a face (sum over axes of |M_a|) plus 1.
+    let ext = |r: usize| (0..3).map(|a| m.col(a)[r].abs()).sum::<f64>() + 1.0;
+    let xr = [clip.x0 as f64 + 0.5 - ext(0), clip.x1 as f64 - 0.5 + ext(0)];
+    let yr = [clip.y0 as f64 + 0.5 - ext(1), clip.y1 as f64 - 0.5 + ext(1)];
+    let Some((lo, hi)) = clip_box(&m, o, leaf.cell_lo, leaf.cell_hi, xr, yr) else {
+        return 0;
+    };
+    let mut faces = 0u64;
+    sweep.sweep(
+        &m,
+        o,
+        lo,
+        hi,
+        |_, _| {},
+        |face, z| {
+            if !visible[face.normal] {
+                return;
+            }
+            faces += 1;
+            let cs = face.corners();
+            let p = cs.map(|c| vertex_screen(&m, o, c));
+            let s = cs.map(|c| samples.at(c));
+            make.face(&cs);
+            raster_face_uv(
+                &p,
+                &s,
+                positive[face.normal],
+                &clip,
+                |px, py, depth, value, u, v| {
+                    lists.insert(px, py, make.entry(depth, value, u, v), z, seg)
+                },
+            );
+        },
+    );
+    lists.flush_all(seg);
+    faces
+}
+
+/// [`sweep_leaf`] with the segment integrand of `integrator`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn sweep_leaf_with(
+    view: &View,
+    tf: &TransferFunction,
+    integrator: IntegratorKind,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists,
+    values: &mut Vec<f64>,
+) -> u64 {
+    match integrator {
+        IntegratorKind::Trilinear { subdivide } => {
+            let mut seg = TrilinearCuts {
+                tf,
+                view,
+                samples: *samples,
+                pieces: subdivide,
+                values: std::mem::take(values),
+            };
+            let faces = sweep_leaf(
+                view,
+                samples,
+                clip,
+                sweep,
+                lists,
+                &mut seg,
+                &mut PlainEntries,
+            );
+            *values = seg.values;
+            faces
+        }
+        IntegratorKind::Average => sweep_leaf(
+            view,
+            samples,
+            clip,
+            sweep,
+            lists,
+            &mut EndValuesOf {
+                tf,
+                integrator: Average,
+                support: Support::of(tf),
+            },
+            &mut PlainEntries,
+        ),
+        IntegratorKind::Linear => sweep_leaf(
+            view,
+            samples,
+            clip,
+            sweep,
+            lists,
+            &mut EndValuesOf {
+                tf,
+                integrator: Linear,
+                support: Support::of(tf),
+            },
+            &mut PlainEntries,
+        ),
+        IntegratorKind::Exact => sweep_leaf(
+            view,
+            samples,
+            clip,
+            sweep,
+            lists,
+            &mut EndValuesOf {
+                tf,
+                integrator: Exact,
+                support: Support::of(tf),
+            },
+            &mut PlainEntries,
+        ),
+    }
+}
+
+/// [`sweep_leaf_with`] shaded by `model`: the leaf's vertex gradients first (counted in
+/// `stats.gradient_evaluations`), then shaded entries and segment functions.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn sweep_leaf_shaded(
+    view: &View,
+    tf: &TransferFunction,
+    integrator: IntegratorKind,
+    model: &ShadingModel,
+    dims: [usize; 3],
+    samples: &LeafSamples,
+    clip: Rect,
+    scratch: ShadedScratch,
+    stats: &mut RenderStats,
+) -> u64 {
+    let ShadedScratch {
+        sweep,
+        lists,
+        gradients,
+        cuts,
+    } = scratch;
+    stats.gradient_evaluations += gradients.compute(samples, dims, view.spacing);
+    let gradients: &LeafGradients = gradients;
+    let mut make = ShadedEntries::new(gradients, model);
+    let support = Support::of(tf);
+    match integrator {
+        IntegratorKind::Trilinear { subdivide } => {
+            let mut seg = ShadedTrilinearCuts {
+                tf,
+                view,
+                samples: *samples,
+                gradients,
+                model,
+                pieces: subdivide,
+                cuts: std::mem::take(cuts),
+            };
+            let faces = sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut make);
+            *cuts = seg.cuts;
+            faces
+        }
+        IntegratorKind::Average => {
+            let mut seg = ShadedEndValuesOf {
+                tf,
+                integrator: Average,
+                support,
+            };
+            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut make)
+        }
+        IntegratorKind::Linear => {
+            let mut seg = ShadedEndValuesOf {
+                tf,
+                integrator: Linear,
+                support,
+            };
+            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut make)
+        }
+        IntegratorKind::Exact => {
+            let mut seg = ShadedEndValuesOf {
+                tf,
+                integrator: Exact,
+                support,
+            };
+            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut make)
+        }
+    }
+}
+
+/// The buffers of a shaded leaf sweep.
+pub(crate) struct ShadedScratch<'s> {
+    pub(crate) sweep: &'s mut SweepScratch,
+    pub(crate) lists: &'s mut PixelLists<ShadedEntry>,
+    pub(crate) gradients: &'s mut LeafGradients,
+    pub(crate) cuts: &'s mut Vec<(f64, Shade)>,
+}

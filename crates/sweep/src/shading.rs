@@ -1,0 +1,512 @@
+//! Gradient shading, the optional effect of a scene's `[shading]` table (SPEC.md section 6):
+//! normals from the field's gradient, Blinn–Phong on the emitted colour.
+//!
+//! # Definition
+//!
+//! Normals come from the gradient of the field. At each vertex the central-difference
+//! gradient `g = ((f[i+1] - f[i-1]) / (2 sx), (f[j+1] - f[j-1]) / (2 sy), (f[k+1] - f[k-1]) / (2 sz))`
+//! is taken in world units; at the volume border one-sided differences are used
+//! (`(f[1] - f[0]) / sx` at `i = 0`, `(f[n-1] - f[n-2]) / sx` at `i = n-1`; border vertices
+//! are found from the leaf's position in the volume, since the ghost layer there is a
+//! replicated copy). The gradient at a point inside a cell is the trilinear interpolation of
+//! its 8 vertex gradients (on a face: the bilinear interpolation of its 4 corners).
+//!
+//! Blinn–Phong on the emitted colour: with `n = g / |g|`, `l` = the light direction given in
+//! VIEW space (normalised, turned to world with `R^T`), `v` = the direction towards the viewer
+//! (`-` the ray direction), `h = normalize(l + v)`, two-sided (`|n.l|` and `|n.h|`):
+//!
+//! ```text
+//! c_shaded = min(1, c (ka + kd |n.l|) + ks |n.h|^shininess)     per channel.
+//! ```
+//!
+//! Where `|g| < 1e-12` (flat field) `c_shaded = c (ka + kd)` (a documented choice: fully lit,
+//! no highlight); where `l = -v` exactly, `h` is undefined and taken as 0. Extinction is
+//! unchanged. Along a segment the shading factor `ka + kd |n.l|` and the specular term
+//! `ks |n.h|^shininess` are taken linear between the segment's end points (the treatment
+//! `linear` gives colour), and the shaded colour is formed at every end of every piece the
+//! integrator integrates: so `exact` stays exact for unshaded colour, and shading converges
+//! under `trilinear` subdivision, which evaluates the gradient at its cuts.
+//!
+//! # Cost
+//!
+//! The effect is chosen once per tile or leaf by type ([`ShadedEntry`] lists and the
+//! `Shaded*` segment functions); an unshaded render computes no gradient and its lists carry
+//! plain [`Entry`]s. A shaded render computes the leaf's vertex gradients once per leaf visit
+//! into [`LeafGradients`] (3 f32 per vertex) and the shading factors once per list entry.
+
+use crate::camera::View;
+use crate::integrate::linear::linear_segment;
+use crate::integrate::{over, Average, Exact, Linear, Rgba};
+use crate::lists::{Entry, ListEntry, MakeEntry, SegmentFn};
+use crate::scene::Shading;
+use crate::segments::{LeafSamples, Support};
+use crate::transfer::TransferFunction;
+use glam::DVec3;
+
+/// Gradients shorter than this are flat: `c_shaded = c (ka + kd)` (module doc).
+pub const FLAT_GRADIENT: f64 = 1e-12;
+
+/// The shading at one point: `c_shaded = min(1, c * factor + specular)` per channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shade {
+    /// `ka + kd |n.l|`.
+    pub factor: f64,
+    /// `ks |n.h|^shininess`.
+    pub specular: f64,
+}
+
+impl Default for Shade {
+    /// No shading: factor 1, no highlight.
+    fn default() -> Self {
+        Shade::NONE
+    }
+}
+
+impl Shade {
+    /// The identity: `c_shaded = c`.
+    pub const NONE: Shade = Shade {
+        factor: 1.0,
+        specular: 0.0,
+    };
+
+    /// `a + (b - a) w`, component-wise (the shading linear along a segment).
+    #[inline]
+    pub fn lerp(a: Shade, b: Shade, w: f64) -> Shade {
+        Shade {
+            factor: a.factor + (b.factor - a.factor) * w,
+            specular: a.specular + (b.specular - a.specular) * w,
+        }
+    }
+
+    /// The shaded colour `min(1, c * factor + specular)` per channel.
+    #[inline]
+    pub fn apply(&self, c: [f64; 3]) -> [f64; 3] {
+        c.map(|x| (x * self.factor + self.specular).min(1.0))
+    }
+}
+
+/// A [`Shading`] applied to a view: coefficients and the world-space light and half vectors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShadingModel {
+    ka: f64,
+    kd: f64,
+    ks: f64,
+    shininess: f64,
+    /// `Some(e)` when the exponent is a small whole number (`powi`, cheaper than `powf`).
+    shininess_int: Option<i32>,
+    light: DVec3,
+    half: DVec3,
+}
+
+impl ShadingModel {
+    /// The model of `shading` under `view` (light from view to world by `R^T`).
+    pub fn new(shading: &Shading, view: &View) -> ShadingModel {
+        let rt = view.rotation.transpose();
+        let light = rt * DVec3::from_array(shading.light).normalize_or_zero();
+        let towards_viewer = -view.ray_dir_world();
+        let sum = light + towards_viewer;
+        let half = if sum.length() < FLAT_GRADIENT {
+            DVec3::ZERO
+        } else {
+            sum.normalize()
+        };
+        let s = shading.shininess;
+        let shininess_int = (s.fract() == 0.0 && (0.0..=64.0).contains(&s)).then_some(s as i32);
+        ShadingModel {
+            ka: shading.ambient,
+            kd: shading.diffuse,
+            ks: shading.specular,
+            shininess: s,
+            shininess_int,
+            light,
+            half,
+        }
+    }
+
+    /// The shading for world-space gradient `g` (module doc).
+    #[inline]
+    pub fn shade(&self, g: [f64; 3]) -> Shade {
+        let g = DVec3::from_array(g);
+        let len = g.length();
+        if len.is_nan() || len < FLAT_GRADIENT {
+            return Shade {
+                factor: self.ka + self.kd,
+                specular: 0.0,
+            };
+        }
+        let n = g / len;
+        let nh = n.dot(self.half).abs();
+        let highlight = match self.shininess_int {
+            Some(e) => nh.powi(e),
+            None => nh.powf(self.shininess),
+        };
+        Shade {
+            factor: self.ka + self.kd * n.dot(self.light).abs(),
+            specular: self.ks * highlight,
+        }
+    }
+}
+
+/// A list entry of a shaded render: the crossing and the shading there.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ShadedEntry {
+    /// The crossing (depth, value).
+    pub entry: Entry,
+    /// The shading at the crossing.
+    pub shade: Shade,
+}
+
+impl ListEntry for ShadedEntry {
+    #[inline]
+    fn depth(&self) -> f64 {
+        self.entry.depth
+    }
+
+    #[inline]
+    fn with_depth(self, depth: f64) -> Self {
+        ShadedEntry {
+            entry: self.entry.with_depth(depth),
+            ..self
+        }
+    }
+}
+
+/// Shaded list entries: the face's 4 corner gradients per face, the bilinear gradient and
+/// its shading per crossing.
+pub struct ShadedEntries<'a> {
+    gradients: &'a LeafGradients,
+    model: &'a ShadingModel,
+    corners: [[f64; 3]; 4],
+}
+
+impl<'a> ShadedEntries<'a> {
+    /// Entries shaded by `model` from the vertex gradients `gradients`.
+    pub fn new(gradients: &'a LeafGradients, model: &'a ShadingModel) -> ShadedEntries<'a> {
+        ShadedEntries {
+            gradients,
+            model,
+            corners: [[0.0; 3]; 4],
+        }
+    }
+}
+
+impl MakeEntry<ShadedEntry> for ShadedEntries<'_> {
+    #[inline]
+    fn face(&mut self, corners: &[[u32; 3]; 4]) {
+        self.corners = corners.map(|c| self.gradients.at(c));
+    }
+
+    #[inline]
+    fn entry(&self, depth: f64, value: f64, u: f64, v: f64) -> ShadedEntry {
+        ShadedEntry {
+            entry: Entry { depth, value },
+            shade: self.model.shade(bilinear3(&self.corners, u, v)),
+        }
+    }
+}
+
+/// The vertex gradients of one leaf's owned vertices (module doc), 3 f32 per vertex.
+#[derive(Debug, Default)]
+pub struct LeafGradients {
+    lo: [u32; 3],
+    n: [usize; 3],
+    grad: Vec<[f32; 3]>,
+}
+
+impl LeafGradients {
+    /// Empty; [`LeafGradients::compute`] fills it.
+    pub fn new() -> LeafGradients {
+        LeafGradients::default()
+    }
+
+    /// Computes the gradient at every owned vertex of `samples`' leaf in a volume of `dims`
+    /// vertices and `spacing`; returns the number of gradients evaluated.
+    pub fn compute(&mut self, samples: &LeafSamples, dims: [usize; 3], spacing: DVec3) -> u64 {
+        let leaf = *samples.leaf();
+        self.lo = leaf.cell_lo;
+        self.n = std::array::from_fn(|a| (leaf.cell_hi[a] - leaf.cell_lo[a]) as usize + 1);
+        self.grad.clear();
+        self.grad.reserve(self.n.iter().product());
+        for k in leaf.cell_lo[2]..=leaf.cell_hi[2] {
+            for j in leaf.cell_lo[1]..=leaf.cell_hi[1] {
+                for i in leaf.cell_lo[0]..=leaf.cell_hi[0] {
+                    let g = [i, j, k];
+                    let d = std::array::from_fn(|a| {
+                        vertex_derivative(samples, g, a, dims[a], spacing[a]) as f32
+                    });
+                    self.grad.push(d);
+                }
+            }
+        }
+        self.grad.len() as u64
+    }
+
+    /// The gradient at owned vertex `g` (volume coordinates).
+    #[inline]
+    pub fn at(&self, g: [u32; 3]) -> [f64; 3] {
+        let i = (g[0] - self.lo[0]) as usize
+            + self.n[0] * ((g[1] - self.lo[1]) as usize + self.n[1] * (g[2] - self.lo[2]) as usize);
+        self.grad[i].map(f64::from)
+    }
+
+    /// The gradient at grid position `g`: trilinear in the 8 vertex gradients of the cell
+    /// whose lowest corner is `cell` (local coordinates clamped into [0, 1]).
+    pub fn trilinear(&self, g: DVec3, cell: [u32; 3]) -> [f64; 3] {
+        let t: [f64; 3] = std::array::from_fn(|a| (g[a] - cell[a] as f64).clamp(0.0, 1.0));
+        let mut out = [0.0; 3];
+        for c in 0..8u32 {
+            let corner: [u32; 3] = std::array::from_fn(|a| cell[a] + ((c >> a) & 1));
+            let w: f64 = (0..3)
+                .map(|a| if (c >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
+                .product();
+            let d = self.at(corner);
+            for a in 0..3 {
+                out[a] += w * d[a];
+            }
+        }
+        out
+    }
+}
+
+/// `df/dx_axis` at owned vertex `g` of a volume with `n` vertices and spacing `h` along
+/// `axis`: central difference inside, one-sided at the volume border (module doc).
+#[inline]
+fn vertex_derivative(samples: &LeafSamples, g: [u32; 3], axis: usize, n: usize, h: f64) -> f64 {
+    if n < 2 {
+        return 0.0;
+    }
+    let f = |delta: i32| samples.padded_at(g, axis, delta);
+    let i = g[axis] as usize;
+    if i == 0 {
+        (f(1) - f(0)) / h
+    } else if i == n - 1 {
+        (f(0) - f(-1)) / h
+    } else {
+        (f(1) - f(-1)) / (2.0 * h)
+    }
+}
+
+/// `x > 0`, false for NaN: lengths and optical depths that carry no light.
+#[inline]
+fn positive(x: f64) -> bool {
+    x > 0.0
+}
+
+/// The bilinear interpolation of four corner vectors in the order (00, 10, 01, 11).
+#[inline]
+pub fn bilinear3(c: &[[f64; 3]; 4], u: f64, v: f64) -> [f64; 3] {
+    std::array::from_fn(|a| {
+        (1.0 - v) * (c[0][a] + u * (c[1][a] - c[0][a])) + v * (c[2][a] + u * (c[3][a] - c[2][a]))
+    })
+}
+
+/// An integrator of SPEC.md section 4 with the shading of the module doc: the shaded colour
+/// at the ends of every piece it integrates, the shading linear between the segment's ends.
+pub trait ShadedIntegrator: Sync {
+    /// Premultiplied colour and opacity of a segment of `length` whose scalar goes from
+    /// `s_front` to `s_back` and whose shading goes from `shade_front` to `shade_back`.
+    fn segment_shaded(
+        &self,
+        tf: &TransferFunction,
+        length: f64,
+        s_front: (f64, Shade),
+        s_back: (f64, Shade),
+    ) -> Rgba;
+}
+
+impl ShadedIntegrator for Average {
+    /// Shirley–Tuchman on the shaded end colours (average.rs).
+    fn segment_shaded(
+        &self,
+        tf: &TransferFunction,
+        length: f64,
+        (s_f, sh_f): (f64, Shade),
+        (s_b, sh_b): (f64, Shade),
+    ) -> Rgba {
+        let (cf, tau_f) = tf.eval(s_f);
+        let (cb, tau_b) = tf.eval(s_b);
+        let depth = length * 0.5 * (tau_f + tau_b);
+        if !positive(depth) {
+            return [0.0; 4];
+        }
+        let (cf, cb) = (sh_f.apply(cf), sh_b.apply(cb));
+        let alpha = (-(-depth).exp_m1()).clamp(0.0, 1.0);
+        let c = |i: usize| (0.5 * (cf[i] + cb[i]) * alpha).min(alpha);
+        [c(0), c(1), c(2), alpha]
+    }
+}
+
+impl ShadedIntegrator for Linear {
+    /// The linear closed form (linear.rs) on the shaded end colours.
+    fn segment_shaded(
+        &self,
+        tf: &TransferFunction,
+        length: f64,
+        (s_f, sh_f): (f64, Shade),
+        (s_b, sh_b): (f64, Shade),
+    ) -> Rgba {
+        let (c_f, tau_f) = tf.eval(s_f);
+        let (c_b, tau_b) = tf.eval(s_b);
+        linear_segment(length, sh_f.apply(c_f), tau_f, sh_b.apply(c_b), tau_b)
+    }
+}
+
+impl ShadedIntegrator for Exact {
+    /// exact.rs with the shading interpolated to every control-point crossing: the same
+    /// pieces, each from shaded end colours (with `Shade::NONE` the same numbers as `Exact`).
+    fn segment_shaded(
+        &self,
+        tf: &TransferFunction,
+        length: f64,
+        (s_front, sh_f): (f64, Shade),
+        (s_back, sh_b): (f64, Shade),
+    ) -> Rgba {
+        if !positive(length) {
+            return [0.0; 4];
+        }
+        let pts = tf.points();
+        let (h_f, h_b) = (tf.upper_index(s_front), tf.upper_index(s_back));
+        let (hi, h_lo, h_hi) = if s_front <= s_back {
+            (s_back, h_f, h_b)
+        } else {
+            (s_front, h_b, h_f)
+        };
+        let start = h_lo;
+        let end = h_hi - usize::from(h_hi > 0 && pts[h_hi - 1].v == hi);
+        if end <= start {
+            return shaded_piece(tf, length, (s_front, h_f, sh_f), (s_back, h_b, sh_b));
+        }
+        let mut acc = [0.0; 4];
+        let ds = s_back - s_front;
+        let (mut t0, mut v0, mut h0, mut sh0) = (0.0, s_front, h_f, sh_f);
+        let forward = s_front <= s_back;
+        for i in 0..end - start {
+            let k = if forward { start + i } else { end - 1 - i };
+            let v = pts[k].v;
+            // The scalar is linear in t: value v is crossed at t = l (v - s_f) / (s_b - s_f).
+            let t = (length * ((v - s_front) / ds)).clamp(t0, length);
+            let sh = Shade::lerp(sh_f, sh_b, t / length);
+            over(
+                &mut acc,
+                shaded_piece(tf, t - t0, (v0, h0, sh0), (v, k + 1, sh)),
+            );
+            (t0, v0, h0, sh0) = (t, v, k + 1, sh);
+        }
+        over(
+            &mut acc,
+            shaded_piece(tf, length - t0, (v0, h0, sh0), (s_back, h_b, sh_b)),
+        );
+        acc
+    }
+}
+
+/// exact.rs's `piece` from shaded end colours: `(value, located index, shade)` per end.
+#[inline]
+fn shaded_piece(
+    tf: &TransferFunction,
+    length: f64,
+    (s0, h0, sh0): (f64, usize, Shade),
+    (s1, h1, sh1): (f64, usize, Shade),
+) -> Rgba {
+    let pts = tf.points();
+    let mid = 0.5 * (s0 + s1);
+    let outside = mid < pts[0].v || mid > pts[pts.len() - 1].v;
+    if !positive(length) || (outside && s0 != s1) {
+        return [0.0; 4];
+    }
+    let (c0, tau0) = tf.eval_located(s0, h0);
+    let (c1, tau1) = tf.eval_located(s1, h1);
+    linear_segment(length, sh0.apply(c0), tau0, sh1.apply(c1), tau1)
+}
+
+/// [`crate::segments::EndValuesOf`] for shaded entries (static dispatch of `I`).
+pub struct ShadedEndValuesOf<'a, I: ShadedIntegrator> {
+    /// The transfer function.
+    pub tf: &'a TransferFunction,
+    /// The integrator.
+    pub integrator: I,
+    /// Where the extinction is non-zero.
+    pub support: Support,
+}
+
+impl<I: ShadedIntegrator> SegmentFn<ShadedEntry> for ShadedEndValuesOf<'_, I> {
+    #[inline]
+    fn segment(&mut self, _px: u32, _py: u32, front: ShadedEntry, back: ShadedEntry) -> Rgba {
+        let (f, b) = (front.entry, back.entry);
+        let length = b.depth - f.depth;
+        if length.is_nan() || length <= 0.0 || self.support.is_zero(f.value, b.value) {
+            return [0.0; 4];
+        }
+        self.integrator.segment_shaded(
+            self.tf,
+            length,
+            (f.value, front.shade),
+            (b.value, back.shade),
+        )
+    }
+}
+
+/// [`crate::segments::TrilinearCuts`] with shading: at every cut the trilinear field and the
+/// trilinear gradient (hence the shading) of the cell containing the segment's midpoint.
+pub struct ShadedTrilinearCuts<'a> {
+    /// The transfer function.
+    pub tf: &'a TransferFunction,
+    /// The view, for the pixel rays.
+    pub view: &'a View,
+    /// The leaf's samples.
+    pub samples: LeafSamples<'a>,
+    /// The leaf's vertex gradients.
+    pub gradients: &'a LeafGradients,
+    /// The shading.
+    pub model: &'a ShadingModel,
+    /// Number of pieces per segment.
+    pub pieces: u32,
+    /// Scratch for the cut values and shades.
+    pub cuts: Vec<(f64, Shade)>,
+}
+
+impl SegmentFn<ShadedEntry> for ShadedTrilinearCuts<'_> {
+    fn segment(&mut self, px: u32, py: u32, front: ShadedEntry, back: ShadedEntry) -> Rgba {
+        let (f, b) = (front.entry, back.entry);
+        let length = b.depth - f.depth;
+        if length.is_nan() || length <= 0.0 {
+            return [0.0; 4];
+        }
+        let n = self.pieces.max(1);
+        let (origin, dir) = self.view.pixel_ray(px, py);
+        let spacing = self.view.spacing;
+        // The point at view depth t is origin + t dir (camera.rs); grid = world / spacing.
+        let grid_at = |t: f64| -> DVec3 { (origin + dir * t) / spacing };
+        let cell = self.samples.cell_of(grid_at(0.5 * (f.depth + b.depth)));
+        self.cuts.clear();
+        self.cuts.push((f.value, front.shade));
+        for m in 1..n {
+            let g = grid_at(f.depth + length * (m as f64 / n as f64));
+            let shade = self.model.shade(self.gradients.trilinear(g, cell));
+            self.cuts.push((self.samples.trilinear(g, cell), shade));
+        }
+        self.cuts.push((b.value, back.shade));
+        integrate_pieces_shaded(self.tf, length, &self.cuts)
+    }
+}
+
+/// [`crate::integrate::integrate_pieces`] with shading: `N + 1` equally spaced
+/// `(value, shade)` samples, each piece by [`Exact`]'s shaded form, composited front to back.
+pub fn integrate_pieces_shaded(tf: &TransferFunction, length: f64, cuts: &[(f64, Shade)]) -> Rgba {
+    let mut acc = [0.0; 4];
+    if cuts.len() < 2 {
+        return acc;
+    }
+    let piece = length / (cuts.len() - 1) as f64;
+    for w in cuts.windows(2) {
+        over(&mut acc, Exact.segment_shaded(tf, piece, w[0], w[1]));
+        if acc[3] >= 1.0 {
+            break;
+        }
+    }
+    acc
+}
+
+#[cfg(test)]
+#[path = "shading_tests.rs"]
+mod tests;
