@@ -154,15 +154,7 @@ pub fn open_nifti(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSourc
         // check_dims proved that this product fits.
         len: (info.slice_bytes() * info.dims[2]) as u64,
     };
-    let file = path.to_path_buf();
-    let stream = SegmentStream::new(
-        info,
-        header.endian,
-        layout,
-        1,
-        Box::new(move |_| file.clone()),
-    )?;
-    Ok(Box::new(stream))
+    SegmentStream::one_file(info, header.endian, layout, path)
 }
 
 #[cfg(test)]

@@ -44,15 +44,7 @@ pub fn open_raw(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>
         gzip: false,
         len: need,
     };
-    let file = path.to_path_buf();
-    let stream = SegmentStream::new(
-        info,
-        opts.endian,
-        layout,
-        1,
-        Box::new(move |_| file.clone()),
-    )?;
-    Ok(Box::new(stream))
+    SegmentStream::one_file(info, opts.endian, layout, path)
 }
 
 #[cfg(test)]

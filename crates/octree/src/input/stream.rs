@@ -49,6 +49,18 @@ pub(crate) struct SegmentStream {
 impl SegmentStream {
     /// Makes a stream after checking that every data file exists and, for raw data without a
     /// line skip, is long enough. `info.check_dims()` must have passed.
+    /// A stream over the one data file `path` (raw and NIfTI inputs).
+    pub fn one_file(
+        info: VolumeInfo,
+        endian: Endian,
+        layout: SegmentLayout,
+        path: &Path,
+    ) -> Result<Box<dyn SliceSource>> {
+        let file = path.to_path_buf();
+        let stream = SegmentStream::new(info, endian, layout, 1, Box::new(move |_| file.clone()))?;
+        Ok(Box::new(stream))
+    }
+
     pub fn new(
         info: VolumeInfo,
         endian: Endian,
