@@ -126,31 +126,13 @@ impl Support {
     }
 }
 
-/// `average`, `linear` and `exact`: the segment from its two end values alone.
-pub struct EndValues<'a> {
-    /// The transfer function.
-    pub tf: &'a TransferFunction,
-    /// The integrator.
-    pub integrator: &'a dyn SegmentIntegrator,
-    /// Where the extinction is non-zero.
-    pub support: Support,
-}
+/// `average`, `linear` and `exact` behind a trait object: [`EndValuesOf`] with `&dyn`.
+pub type EndValues<'a> = EndValuesOf<'a, &'a dyn SegmentIntegrator>;
 
-impl SegmentFn for EndValues<'_> {
-    #[inline]
-    fn segment(&mut self, _px: u32, _py: u32, front: Entry, back: Entry) -> Rgba {
-        let length = back.depth - front.depth;
-        if length.is_nan() || length <= 0.0 || self.support.is_zero(front.value, back.value) {
-            return [0.0; 4];
-        }
-        self.integrator
-            .segment(self.tf, length, front.value, back.value)
-    }
-}
-
-/// [`EndValues`] with the integrator known at compile time (static dispatch, so the
-/// integrator inlines into the list compositing loop): what the renderer uses.
-pub struct EndValuesOf<'a, I: SegmentIntegrator> {
+/// The segment from its two end values alone (`average`, `linear`, `exact`), with the
+/// integrator known at compile time (static dispatch, so the integrator inlines into the
+/// list compositing loop): what the renderer uses, shaded or not (shading.rs).
+pub struct EndValuesOf<'a, I> {
     /// The transfer function.
     pub tf: &'a TransferFunction,
     /// The integrator.
@@ -159,15 +141,30 @@ pub struct EndValuesOf<'a, I: SegmentIntegrator> {
     pub support: Support,
 }
 
-impl<I: SegmentIntegrator> SegmentFn for EndValuesOf<'_, I> {
-    #[inline]
-    fn segment(&mut self, _px: u32, _py: u32, front: Entry, back: Entry) -> Rgba {
+impl<I> EndValuesOf<'_, I> {
+    /// `integrate(tf, integrator, length)` for the segment from `front` to `back`, or
+    /// nothing if it is empty (or NaN) or its values stay where the extinction is zero.
+    #[inline(always)]
+    pub fn guarded(
+        &self,
+        front: Entry,
+        back: Entry,
+        integrate: impl FnOnce(&TransferFunction, &I, f64) -> Rgba,
+    ) -> Rgba {
         let length = back.depth - front.depth;
         if length.is_nan() || length <= 0.0 || self.support.is_zero(front.value, back.value) {
             return [0.0; 4];
         }
-        self.integrator
-            .segment(self.tf, length, front.value, back.value)
+        integrate(self.tf, &self.integrator, length)
+    }
+}
+
+impl<I: SegmentIntegrator> SegmentFn for EndValuesOf<'_, I> {
+    #[inline]
+    fn segment(&mut self, _px: u32, _py: u32, front: Entry, back: Entry) -> Rgba {
+        self.guarded(front, back, |tf, integrator, length| {
+            integrator.segment(tf, length, front.value, back.value)
+        })
     }
 }
 
@@ -188,27 +185,57 @@ pub struct TrilinearCuts<'a> {
 
 impl SegmentFn for TrilinearCuts<'_> {
     fn segment(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Rgba {
-        let length = back.depth - front.depth;
-        if length.is_nan() || length <= 0.0 {
-            return [0.0; 4];
+        let samples = &self.samples;
+        let ends = [(front.depth, front.value), (back.depth, back.value)];
+        let cut = |g, cell| samples.trilinear(g, cell);
+        match fill_cuts(
+            self.view,
+            samples,
+            self.pieces,
+            (px, py),
+            ends,
+            cut,
+            &mut self.values,
+        ) {
+            Some(length) => integrate_pieces(self.tf, length, &self.values),
+            None => [0.0; 4],
         }
-        let n = self.pieces.max(1);
-        let (origin, dir) = self.view.pixel_ray(px, py);
-        let spacing = self.view.spacing;
-        // The point at view depth t is origin + t dir (camera.rs); grid = world / spacing.
-        let grid_at = |t: f64| -> DVec3 { (origin + dir * t) / spacing };
-        let cell = self
-            .samples
-            .cell_of(grid_at(0.5 * (front.depth + back.depth)));
-        self.values.clear();
-        self.values.push(front.value);
-        for m in 1..n {
-            let t = front.depth + length * (m as f64 / n as f64);
-            self.values.push(self.samples.trilinear(grid_at(t), cell));
-        }
-        self.values.push(back.value);
-        integrate_pieces(self.tf, length, &self.values)
     }
+}
+
+/// The cuts of a `trilinear` segment of pixel `(px, py)` whose ends are `(depth, sample)`:
+/// fills `cuts` with the front sample, `at_cut(grid position, cell)` at each of the
+/// `pieces - 1` interior cuts (equally spaced in depth; `cell` is the leaf cell containing
+/// the segment's midpoint) and the back sample, and returns the segment's length, or None
+/// (and `cuts` untouched) if it is empty or NaN.
+#[inline]
+pub fn fill_cuts<V>(
+    view: &View,
+    samples: &LeafSamples,
+    pieces: u32,
+    (px, py): (u32, u32),
+    [(front_depth, front), (back_depth, back)]: [(f64, V); 2],
+    mut at_cut: impl FnMut(DVec3, [u32; 3]) -> V,
+    cuts: &mut Vec<V>,
+) -> Option<f64> {
+    let length = back_depth - front_depth;
+    if length.is_nan() || length <= 0.0 {
+        return None;
+    }
+    let n = pieces.max(1);
+    let (origin, dir) = view.pixel_ray(px, py);
+    let spacing = view.spacing;
+    // The point at view depth t is origin + t dir (camera.rs); grid = world / spacing.
+    let grid_at = |t: f64| -> DVec3 { (origin + dir * t) / spacing };
+    let cell = samples.cell_of(grid_at(0.5 * (front_depth + back_depth)));
+    cuts.clear();
+    cuts.push(front);
+    for m in 1..n {
+        let t = front_depth + length * (m as f64 / n as f64);
+        cuts.push(at_cut(grid_at(t), cell));
+    }
+    cuts.push(back);
+    Some(length)
 }
 
 #[cfg(test)]

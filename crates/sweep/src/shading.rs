@@ -36,10 +36,10 @@
 
 use crate::camera::View;
 use crate::integrate::linear::linear_segment;
-use crate::integrate::{over, Average, Exact, Linear, Rgba};
+use crate::integrate::{exact_tinted, integrate_pieces, Average, Exact, Linear, Rgba, Tint};
 use crate::lists::{Entry, ListEntry, MakeEntry, SegmentFn};
 use crate::scene::Shading;
-use crate::segments::{LeafSamples, Support};
+use crate::segments::{fill_cuts, EndValuesOf, LeafSamples};
 use crate::transfer::TransferFunction;
 use glam::DVec3;
 
@@ -82,6 +82,19 @@ impl Shade {
     #[inline]
     pub fn apply(&self, c: [f64; 3]) -> [f64; 3] {
         c.map(|x| (x * self.factor + self.specular).min(1.0))
+    }
+}
+
+/// Shading as the integrators' tint: linear along the segment, applied at every piece end.
+impl Tint for Shade {
+    #[inline]
+    fn lerp(front: Shade, back: Shade, w: f64) -> Shade {
+        Shade::lerp(front, back, w)
+    }
+
+    #[inline]
+    fn apply(&self, c: [f64; 3]) -> [f64; 3] {
+        Shade::apply(self, c)
     }
 }
 
@@ -314,6 +327,13 @@ pub trait ShadedIntegrator: Sync {
     ) -> Rgba;
 }
 
+/// The transfer function at `s` with the colour shaded by `shade`: `(c_shaded, tau)`.
+#[inline]
+fn eval_shaded(tf: &TransferFunction, s: f64, shade: Shade) -> ([f64; 3], f64) {
+    let (c, tau) = tf.eval(s);
+    (shade.apply(c), tau)
+}
+
 impl ShadedIntegrator for Average {
     /// Shirley–Tuchman on the shaded end colours (average.rs).
     fn segment_shaded(
@@ -323,13 +343,12 @@ impl ShadedIntegrator for Average {
         (s_f, sh_f): (f64, Shade),
         (s_b, sh_b): (f64, Shade),
     ) -> Rgba {
-        let (cf, tau_f) = tf.eval(s_f);
-        let (cb, tau_b) = tf.eval(s_b);
+        let (cf, tau_f) = eval_shaded(tf, s_f, sh_f);
+        let (cb, tau_b) = eval_shaded(tf, s_b, sh_b);
         let depth = length * 0.5 * (tau_f + tau_b);
         if !positive(depth) {
             return [0.0; 4];
         }
-        let (cf, cb) = (sh_f.apply(cf), sh_b.apply(cb));
         let alpha = (-(-depth).exp_m1()).clamp(0.0, 1.0);
         let c = |i: usize| (0.5 * (cf[i] + cb[i]) * alpha).min(alpha);
         [c(0), c(1), c(2), alpha]
@@ -345,104 +364,41 @@ impl ShadedIntegrator for Linear {
         (s_f, sh_f): (f64, Shade),
         (s_b, sh_b): (f64, Shade),
     ) -> Rgba {
-        let (c_f, tau_f) = tf.eval(s_f);
-        let (c_b, tau_b) = tf.eval(s_b);
-        linear_segment(length, sh_f.apply(c_f), tau_f, sh_b.apply(c_b), tau_b)
+        let (c_f, tau_f) = eval_shaded(tf, s_f, sh_f);
+        let (c_b, tau_b) = eval_shaded(tf, s_b, sh_b);
+        linear_segment(length, c_f, tau_f, c_b, tau_b)
     }
 }
 
 impl ShadedIntegrator for Exact {
-    /// exact.rs with the shading interpolated to every control-point crossing: the same
-    /// pieces, each from shaded end colours (with `Shade::NONE` the same numbers as `Exact`).
+    /// [`exact_tinted`] with the shading as the tint: the same pieces as [`Exact`], the
+    /// shading interpolated to every control-point crossing and applied at every piece end
+    /// (with `Shade::NONE` the same numbers as `Exact`).
     fn segment_shaded(
         &self,
         tf: &TransferFunction,
         length: f64,
-        (s_front, sh_f): (f64, Shade),
-        (s_back, sh_b): (f64, Shade),
+        front: (f64, Shade),
+        back: (f64, Shade),
     ) -> Rgba {
-        if !positive(length) {
-            return [0.0; 4];
-        }
-        let pts = tf.points();
-        let (h_f, h_b) = (tf.upper_index(s_front), tf.upper_index(s_back));
-        let (hi, h_lo, h_hi) = if s_front <= s_back {
-            (s_back, h_f, h_b)
-        } else {
-            (s_front, h_b, h_f)
-        };
-        let start = h_lo;
-        let end = h_hi - usize::from(h_hi > 0 && pts[h_hi - 1].v == hi);
-        if end <= start {
-            return shaded_piece(tf, length, (s_front, h_f, sh_f), (s_back, h_b, sh_b));
-        }
-        let mut acc = [0.0; 4];
-        let ds = s_back - s_front;
-        let (mut t0, mut v0, mut h0, mut sh0) = (0.0, s_front, h_f, sh_f);
-        let forward = s_front <= s_back;
-        for i in 0..end - start {
-            let k = if forward { start + i } else { end - 1 - i };
-            let v = pts[k].v;
-            // The scalar is linear in t: value v is crossed at t = l (v - s_f) / (s_b - s_f).
-            let t = (length * ((v - s_front) / ds)).clamp(t0, length);
-            let sh = Shade::lerp(sh_f, sh_b, t / length);
-            over(
-                &mut acc,
-                shaded_piece(tf, t - t0, (v0, h0, sh0), (v, k + 1, sh)),
-            );
-            (t0, v0, h0, sh0) = (t, v, k + 1, sh);
-        }
-        over(
-            &mut acc,
-            shaded_piece(tf, length - t0, (v0, h0, sh0), (s_back, h_b, sh_b)),
-        );
-        acc
+        exact_tinted(tf, length, front, back)
     }
 }
 
-/// exact.rs's `piece` from shaded end colours: `(value, located index, shade)` per end.
-#[inline]
-fn shaded_piece(
-    tf: &TransferFunction,
-    length: f64,
-    (s0, h0, sh0): (f64, usize, Shade),
-    (s1, h1, sh1): (f64, usize, Shade),
-) -> Rgba {
-    let pts = tf.points();
-    let mid = 0.5 * (s0 + s1);
-    let outside = mid < pts[0].v || mid > pts[pts.len() - 1].v;
-    if !positive(length) || (outside && s0 != s1) {
-        return [0.0; 4];
-    }
-    let (c0, tau0) = tf.eval_located(s0, h0);
-    let (c1, tau1) = tf.eval_located(s1, h1);
-    linear_segment(length, sh0.apply(c0), tau0, sh1.apply(c1), tau1)
-}
+/// [`EndValuesOf`] for shaded entries (static dispatch of `I`).
+pub type ShadedEndValuesOf<'a, I> = EndValuesOf<'a, I>;
 
-/// [`crate::segments::EndValuesOf`] for shaded entries (static dispatch of `I`).
-pub struct ShadedEndValuesOf<'a, I: ShadedIntegrator> {
-    /// The transfer function.
-    pub tf: &'a TransferFunction,
-    /// The integrator.
-    pub integrator: I,
-    /// Where the extinction is non-zero.
-    pub support: Support,
-}
-
-impl<I: ShadedIntegrator> SegmentFn<ShadedEntry> for ShadedEndValuesOf<'_, I> {
+impl<I: ShadedIntegrator> SegmentFn<ShadedEntry> for EndValuesOf<'_, I> {
     #[inline]
     fn segment(&mut self, _px: u32, _py: u32, front: ShadedEntry, back: ShadedEntry) -> Rgba {
-        let (f, b) = (front.entry, back.entry);
-        let length = b.depth - f.depth;
-        if length.is_nan() || length <= 0.0 || self.support.is_zero(f.value, b.value) {
-            return [0.0; 4];
-        }
-        self.integrator.segment_shaded(
-            self.tf,
-            length,
-            (f.value, front.shade),
-            (b.value, back.shade),
-        )
+        self.guarded(front.entry, back.entry, |tf, integrator, length| {
+            integrator.segment_shaded(
+                tf,
+                length,
+                (front.entry.value, front.shade),
+                (back.entry.value, back.shade),
+            )
+        })
     }
 }
 
@@ -467,44 +423,25 @@ pub struct ShadedTrilinearCuts<'a> {
 
 impl SegmentFn<ShadedEntry> for ShadedTrilinearCuts<'_> {
     fn segment(&mut self, px: u32, py: u32, front: ShadedEntry, back: ShadedEntry) -> Rgba {
-        let (f, b) = (front.entry, back.entry);
-        let length = b.depth - f.depth;
-        if length.is_nan() || length <= 0.0 {
-            return [0.0; 4];
-        }
-        let n = self.pieces.max(1);
-        let (origin, dir) = self.view.pixel_ray(px, py);
-        let spacing = self.view.spacing;
-        // The point at view depth t is origin + t dir (camera.rs); grid = world / spacing.
-        let grid_at = |t: f64| -> DVec3 { (origin + dir * t) / spacing };
-        let cell = self.samples.cell_of(grid_at(0.5 * (f.depth + b.depth)));
-        self.cuts.clear();
-        self.cuts.push((f.value, front.shade));
-        for m in 1..n {
-            let g = grid_at(f.depth + length * (m as f64 / n as f64));
-            let shade = self.model.shade(self.gradients.trilinear(g, cell));
-            self.cuts.push((self.samples.trilinear(g, cell), shade));
-        }
-        self.cuts.push((b.value, back.shade));
-        integrate_pieces_shaded(self.tf, length, &self.cuts)
-    }
-}
-
-/// [`crate::integrate::integrate_pieces`] with shading: `N + 1` equally spaced
-/// `(value, shade)` samples, each piece by [`Exact`]'s shaded form, composited front to back.
-pub fn integrate_pieces_shaded(tf: &TransferFunction, length: f64, cuts: &[(f64, Shade)]) -> Rgba {
-    let mut acc = [0.0; 4];
-    if cuts.len() < 2 {
-        return acc;
-    }
-    let piece = length / (cuts.len() - 1) as f64;
-    for w in cuts.windows(2) {
-        over(&mut acc, Exact.segment_shaded(tf, piece, w[0], w[1]));
-        if acc[3] >= 1.0 {
-            break;
+        let (samples, gradients, model) = (&self.samples, self.gradients, self.model);
+        let ends = [front, back].map(|e| (e.entry.depth, (e.entry.value, e.shade)));
+        let cut = |g, cell| {
+            let shade = model.shade(gradients.trilinear(g, cell));
+            (samples.trilinear(g, cell), shade)
+        };
+        match fill_cuts(
+            self.view,
+            samples,
+            self.pieces,
+            (px, py),
+            ends,
+            cut,
+            &mut self.cuts,
+        ) {
+            Some(length) => integrate_pieces(self.tf, length, &self.cuts),
+            None => [0.0; 4],
         }
     }
-    acc
 }
 
 #[cfg(test)]

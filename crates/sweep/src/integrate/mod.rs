@@ -14,7 +14,7 @@ pub mod linear;
 pub mod special;
 
 pub use average::Average;
-pub use exact::Exact;
+pub use exact::{exact_tinted, Exact};
 pub use linear::Linear;
 
 use crate::transfer::TransferFunction;
@@ -116,6 +116,65 @@ fn positive(x: f64) -> bool {
     x > 0.0
 }
 
+/// How the colours at a piece's ends are formed from the transfer function's colour there:
+/// the one hook by which shading (shading.rs) reuses [`exact_tinted`] and [`integrate_pieces`].
+pub trait Tint: Copy {
+    /// The tint a fraction `w` of the way from `front` to `back` (linear along the segment).
+    fn lerp(front: Self, back: Self, w: f64) -> Self;
+    /// The colour to integrate where the transfer function's colour is `c`.
+    fn apply(&self, c: [f64; 3]) -> [f64; 3];
+}
+
+/// No tint: the transfer function's colour as it is (the unshaded integrators).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Untinted;
+
+impl Tint for Untinted {
+    #[inline(always)]
+    fn lerp(_: Self, _: Self, _: f64) -> Self {
+        Untinted
+    }
+
+    #[inline(always)]
+    fn apply(&self, c: [f64; 3]) -> [f64; 3] {
+        c
+    }
+}
+
+/// A sample at a cut of [`integrate_pieces`]: a plain scalar, or a `(scalar, tint)` pair.
+pub trait TintedValue: Copy {
+    /// The tint that goes with the scalar.
+    type Tint: Tint;
+    /// The scalar and its tint.
+    fn value_and_tint(self) -> (f64, Self::Tint);
+}
+
+impl TintedValue for f64 {
+    type Tint = Untinted;
+
+    #[inline(always)]
+    fn value_and_tint(self) -> (f64, Untinted) {
+        (self, Untinted)
+    }
+}
+
+impl<T: Tint> TintedValue for (f64, T) {
+    type Tint = T;
+
+    #[inline(always)]
+    fn value_and_tint(self) -> (f64, T) {
+        self
+    }
+}
+
+/// A reference integrates as what it points to (so `&dyn SegmentIntegrator` is one).
+impl<I: SegmentIntegrator + ?Sized> SegmentIntegrator for &I {
+    #[inline]
+    fn segment(&self, tf: &TransferFunction, length: f64, s_front: f64, s_back: f64) -> Rgba {
+        (**self).segment(tf, length, s_front, s_back)
+    }
+}
+
 /// `x.clamp(lo, hi)` for `lo <= hi` (NaN `x` stays NaN, as with `f64::clamp`) without its
 /// `lo <= hi` assertion, which costs a branch in the per-segment hot path.
 #[inline]
@@ -139,16 +198,18 @@ pub fn over(acc: &mut Rgba, seg: Rgba) {
 }
 
 /// Integrates a segment of `length` from `N + 1` equally spaced samples `values` of the true
-/// field (first = front, last = back): each of the `N` pieces with [`Exact`], composited
-/// front to back. With fewer than 2 values the segment is empty.
-pub fn integrate_pieces(tf: &TransferFunction, length: f64, values: &[f64]) -> Rgba {
+/// field (first = front, last = back; plain scalars, or `(scalar, tint)` pairs): each of the
+/// `N` pieces with [`Exact`] ([`exact_tinted`]), composited front to back. With fewer than 2
+/// values the segment is empty.
+pub fn integrate_pieces<V: TintedValue>(tf: &TransferFunction, length: f64, values: &[V]) -> Rgba {
     let mut acc = [0.0; 4];
     if values.len() < 2 {
         return acc;
     }
     let piece = length / (values.len() - 1) as f64;
     for w in values.windows(2) {
-        over(&mut acc, Exact.segment(tf, piece, w[0], w[1]));
+        let seg = exact_tinted(tf, piece, w[0].value_and_tint(), w[1].value_and_tint());
+        over(&mut acc, seg);
         if acc[3] >= 1.0 {
             break;
         }
