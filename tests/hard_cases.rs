@@ -4,7 +4,6 @@
 
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::generate::{Generator, Synthetic};
-use przsweep_octree::input::VolumeInfo;
 use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::image_out::Image;
@@ -15,13 +14,7 @@ use przsweep_sweep::scene::transfer_from_rows;
 use przsweep_sweep::transfer::TransferFunction;
 
 fn constant(dims: [usize; 3], value: f32) -> InCoreVolume {
-    let info = VolumeInfo {
-        path: "constant".into(),
-        dims,
-        dtype: DType::F32,
-        spacing: [1.0; 3],
-    };
-    InCoreVolume::from_f32(info, vec![value; dims.iter().product()], 4).unwrap()
+    InCoreVolume::from_fn("constant", dims, [1.0; 3], 4, |_, _, _| value).unwrap()
 }
 
 fn draw(

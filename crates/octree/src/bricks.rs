@@ -66,6 +66,33 @@ impl InCoreVolume {
         InCoreVolume::from_f32(info, data, leaf_size)
     }
 
+    /// Samples `f(i, j, k)` at every vertex of `dims` (f32, in memory; for tests and small
+    /// synthetic volumes). `path` names the volume in messages.
+    pub fn from_fn(
+        path: &str,
+        dims: [usize; 3],
+        spacing: [f64; 3],
+        leaf_size: usize,
+        f: impl Fn(usize, usize, usize) -> f32,
+    ) -> Result<InCoreVolume> {
+        let n = dims.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+        let mut data = Vec::with_capacity(n.unwrap_or(0));
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    data.push(f(i, j, k));
+                }
+            }
+        }
+        let info = VolumeInfo {
+            path: path.into(),
+            dims,
+            dtype: crate::DType::F32,
+            spacing,
+        };
+        InCoreVolume::from_f32(info, data, leaf_size)
+    }
+
     /// Wraps samples already in memory (x fastest), checking their count against the dims.
     pub fn from_f32(info: VolumeInfo, data: Vec<f32>, leaf_size: usize) -> Result<InCoreVolume> {
         let [nx, ny, nz] = info.dims;

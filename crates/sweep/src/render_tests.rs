@@ -7,8 +7,6 @@ use crate::reference::render_reference;
 use crate::transfer::ControlPoint;
 use glam::DVec3;
 use przsweep_octree::bricks::InCoreVolume;
-use przsweep_octree::input::VolumeInfo;
-use przsweep_octree::DType;
 
 fn volume(
     dims: [usize; 3],
@@ -16,21 +14,7 @@ fn volume(
     leaf: usize,
     f: impl Fn(usize, usize, usize) -> f32,
 ) -> InCoreVolume {
-    let mut data = Vec::with_capacity(dims.iter().product());
-    for k in 0..dims[2] {
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                data.push(f(i, j, k));
-            }
-        }
-    }
-    let info = VolumeInfo {
-        path: "test.raw".into(),
-        dims,
-        dtype: DType::F32,
-        spacing,
-    };
-    InCoreVolume::from_f32(info, data, leaf).unwrap()
+    InCoreVolume::from_fn("test.raw", dims, spacing, leaf, f).unwrap()
 }
 
 fn tf(points: &[(f64, [f64; 3], f64)]) -> TransferFunction {

@@ -10,8 +10,6 @@ use crate::reference::render_reference_shaded;
 use crate::render::{plan_leaves, render, work_units, RenderOptions, Schedule};
 use crate::transfer::ControlPoint;
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
-use przsweep_octree::input::VolumeInfo;
-use przsweep_octree::DType;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
@@ -22,21 +20,7 @@ fn volume_at_vertices(
     leaf: usize,
     f: impl Fn(usize, usize, usize) -> f32,
 ) -> InCoreVolume {
-    let mut data = Vec::new();
-    for k in 0..dims[2] {
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                data.push(f(i, j, k));
-            }
-        }
-    }
-    let info = VolumeInfo {
-        path: "test.raw".into(),
-        dims,
-        dtype: DType::F32,
-        spacing,
-    };
-    InCoreVolume::from_f32(info, data, leaf).unwrap()
+    InCoreVolume::from_fn("test.raw", dims, spacing, leaf, f).unwrap()
 }
 
 /// A volume sampled from `f(x, y, z)` at the vertices' world positions.
