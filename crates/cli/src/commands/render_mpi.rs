@@ -80,8 +80,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
             if rank == 0 {
                 eprintln!("error: {cause}");
             }
-            transport.abort(1);
-            std::process::exit(1);
+            abort_job(&transport);
         }
     };
     let seconds = p.opened.elapsed().as_secs_f64();
@@ -127,14 +126,28 @@ fn job_plan(
     )
 }
 
+/// How long rank 0 waits after printing its error line before MPI_Abort: the launcher
+/// forwards a rank's stderr through a pipe, and an abort that tears the job down at once
+/// could lose the line (seen: an empty stderr from a failed `mpirun -n 3`).
+const REPORT_GRACE: Duration = Duration::from_millis(500);
+
+/// Ends the whole job with exit status 1 after this rank's error line has had time to reach
+/// the launcher.
+fn abort_job(transport: &MpiTransport) -> ! {
+    use std::io::Write as _;
+    let _ = std::io::stderr().flush();
+    std::thread::sleep(REPORT_GRACE);
+    transport.abort(1);
+    std::process::exit(1);
+}
+
 /// Reports a failure before the job started and never returns: rank 0 prints it and aborts
 /// the job; another rank tells rank 0 (which prints it and aborts) and waits to be ended.
 fn fail_setup(transport: &MpiTransport, e: &Error) -> ! {
     let rank = transport.rank();
     if rank == 0 {
         eprintln!("error: rank 0: {e}");
-        transport.abort(1);
-        std::process::exit(1);
+        abort_job(transport);
     }
     let report = Message::Error(e.to_string());
     if transport.send(0, report.tag(), report.encode()).is_ok() {
