@@ -38,6 +38,9 @@
 //! `trap1b_*` for 1, `trap1_*` for 2, `linear_matches_quadrature_in_every_branch` for 3,
 //! `trap3_*` / `trap6_*` for 4, `trap4_*` for 5)
 //!
+//! 0. Thin segments, `D <= 1/16` (most of them on a fine grid): one fixed polynomial in
+//!    `(tau_f l, tau_b l)`, no loop (module [`super::thin`], which derives it and bounds its
+//!    error below 2e-17 relative; tested there against quadrature).
 //! 1. Small optical size `A + |B| <= 0.5` (thin or nearly transparent segments, including
 //!    tiny `l`): `w_f` from its power series (expand `exp(-p(u))`, `p = A u + B u^2`),
 //!    `w_f = sum_{k>=1} (-1)^(k+1) / k! int_0^1 p(u)^k du`, and `w_b = alpha - w_f` (the
@@ -55,6 +58,7 @@
 //!    so `(0, 0, 0, 0)` whatever the colour.
 
 use super::special::{dawson, erfcx};
+use super::thin::{thin_weights, THIN_MAX_DEPTH};
 use super::{clamp_between, Rgba, SegmentIntegrator};
 use crate::transfer::TransferFunction;
 
@@ -73,6 +77,7 @@ impl SegmentIntegrator for Linear {
 
 /// Premultiplied colour and opacity of a segment of `length` whose colour and extinction go
 /// linearly from `(c_f, tau_f)` at the front to `(c_b, tau_b)` at the back.
+#[inline]
 pub fn linear_segment(length: f64, c_f: [f64; 3], tau_f: f64, c_b: [f64; 3], tau_b: f64) -> Rgba {
     let (w_f, w_b, alpha) = linear_weights(length, tau_f, tau_b);
     let channel = |i: usize| clamp_between(w_f * c_f[i] + w_b * c_b[i], 0.0, alpha);
@@ -96,6 +101,9 @@ pub fn linear_weights(length: f64, tau_f: f64, tau_b: f64) -> (f64, f64, f64) {
     if !(a.is_finite() && b.is_finite() && d.is_finite()) {
         // Overflowing optical depth: opaque within an infinitesimal distance of the front.
         return (1.0, 0.0, 1.0);
+    }
+    if d <= THIN_MAX_DEPTH {
+        return thin_weights(a, tau_b * length);
     }
     let size = a + b.abs();
     if size <= SERIES_MAX {

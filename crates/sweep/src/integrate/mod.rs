@@ -12,6 +12,7 @@ mod average;
 mod exact;
 pub mod linear;
 pub mod special;
+pub mod thin;
 
 pub use average::Average;
 pub use exact::{exact_tinted, Exact};
@@ -112,7 +113,7 @@ pub trait SegmentIntegrator: Sync {
 
 /// `x > 0`, false for NaN: the guard for lengths and extinctions that carry no light.
 #[inline]
-fn positive(x: f64) -> bool {
+pub(crate) fn positive(x: f64) -> bool {
     x > 0.0
 }
 
@@ -178,7 +179,7 @@ impl<I: SegmentIntegrator + ?Sized> SegmentIntegrator for &I {
 /// `x.clamp(lo, hi)` for `lo <= hi` (NaN `x` stays NaN, as with `f64::clamp`) without its
 /// `lo <= hi` assertion, which costs a branch in the per-segment hot path.
 #[inline]
-fn clamp_between(x: f64, lo: f64, hi: f64) -> f64 {
+pub(crate) fn clamp_between(x: f64, lo: f64, hi: f64) -> f64 {
     if x < lo {
         lo
     } else if x > hi {
