@@ -3,10 +3,11 @@
 //! the inner loops carry no per-sample branch and an unshaded sweep no shading payload.
 
 use crate::camera::View;
+use crate::classified::{ClassifiedSegments, TfEntry, TfTable};
 use crate::integrate::{Average, Exact, IntegratorKind, Linear};
-use crate::lists::{ListEntry, MakeEntry, PixelLists, PlainEntries, SegmentFn};
+use crate::lists::{Entry, ListEntry, MakeEntry, PixelLists, PlainEntries, SegmentFn};
 use crate::raster::{family_det, family_edge_on, raster_face_uv, Rect};
-use crate::segments::{EndValuesOf, LeafSamples, Support, TrilinearCuts};
+use crate::segments::{LeafSamples, Support, TrilinearCuts};
 use crate::shading::{
     LeafGradients, Shade, ShadedEndValuesOf, ShadedEntries, ShadedEntry, ShadedTrilinearCuts,
     ShadingModel,
@@ -54,7 +55,8 @@ pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
             faces += 1;
             let cs = face.corners();
             let p = cs.map(|c| vertex_screen(&m, o, c));
-            let s = cs.map(|c| samples.at(c));
+            let (a, b) = face.axes();
+            let s = samples.face(face.origin, a, b);
             make.face(&cs);
             raster_face_uv(
                 &p,
@@ -71,82 +73,114 @@ pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     faces
 }
 
-/// [`sweep_leaf`] with the segment integrand of `integrator`.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn sweep_leaf_with(
-    view: &View,
-    tf: &TransferFunction,
-    integrator: IntegratorKind,
-    samples: &LeafSamples,
-    clip: Rect,
-    sweep: &mut SweepScratch,
-    lists: &mut PixelLists,
-    values: &mut Vec<f64>,
-) -> u64 {
-    match integrator {
-        IntegratorKind::Trilinear { subdivide } => {
-            let mut seg = TrilinearCuts {
-                tf,
-                view,
-                samples: *samples,
-                pieces: subdivide,
-                values: std::mem::take(values),
-            };
-            let faces = sweep_leaf(
-                view,
-                samples,
-                clip,
-                sweep,
-                lists,
-                &mut seg,
-                &mut PlainEntries,
-            );
-            *values = seg.values;
-            faces
+/// What an unshaded leaf sweep integrates, which fixes its list entries: `trilinear` keeps
+/// plain crossings (it evaluates the transfer function at its cuts), the end-value
+/// integrators classified ones ([`crate::classified`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum PlainIntegrand {
+    /// `average`, `linear` or `exact` over [`TfEntry`] lists.
+    EndValues(EndValueKind),
+    /// `trilinear` with this many pieces, over [`Entry`] lists.
+    Trilinear(u32),
+}
+
+/// The integrators that work on a segment's end values alone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum EndValueKind {
+    /// `average`.
+    Average,
+    /// `linear`.
+    Linear,
+    /// `exact`.
+    Exact,
+}
+
+impl PlainIntegrand {
+    /// The integrand of `kind`.
+    pub(crate) fn of(kind: IntegratorKind) -> PlainIntegrand {
+        match kind {
+            IntegratorKind::Average => PlainIntegrand::EndValues(EndValueKind::Average),
+            IntegratorKind::Linear => PlainIntegrand::EndValues(EndValueKind::Linear),
+            IntegratorKind::Exact => PlainIntegrand::EndValues(EndValueKind::Exact),
+            IntegratorKind::Trilinear { subdivide } => PlainIntegrand::Trilinear(subdivide),
         }
-        IntegratorKind::Average => sweep_leaf(
-            view,
-            samples,
-            clip,
-            sweep,
-            lists,
-            &mut EndValuesOf {
-                tf,
-                integrator: Average,
-                support: Support::of(tf),
-            },
-            &mut PlainEntries,
-        ),
-        IntegratorKind::Linear => sweep_leaf(
-            view,
-            samples,
-            clip,
-            sweep,
-            lists,
-            &mut EndValuesOf {
-                tf,
-                integrator: Linear,
-                support: Support::of(tf),
-            },
-            &mut PlainEntries,
-        ),
-        IntegratorKind::Exact => sweep_leaf(
-            view,
-            samples,
-            clip,
-            sweep,
-            lists,
-            &mut EndValuesOf {
-                tf,
-                integrator: Exact,
-                support: Support::of(tf),
-            },
-            &mut PlainEntries,
-        ),
     }
 }
 
-/// [`sweep_leaf_with`] shaded by `model`: the leaf's vertex gradients first (counted in
+/// [`sweep_leaf`] for `trilinear` with `pieces` pieces per segment.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn sweep_leaf_trilinear(
+    view: &View,
+    tf: &TransferFunction,
+    pieces: u32,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists<Entry>,
+    values: &mut Vec<f64>,
+) -> u64 {
+    let mut seg = TrilinearCuts {
+        tf,
+        view,
+        samples: *samples,
+        pieces,
+        values: std::mem::take(values),
+    };
+    let faces = sweep_leaf(
+        view,
+        samples,
+        clip,
+        sweep,
+        lists,
+        &mut seg,
+        &mut PlainEntries,
+    );
+    *values = seg.values;
+    faces
+}
+
+/// [`sweep_leaf`] for an end-value integrator over classified crossings: the transfer
+/// function is evaluated once per crossing, when it enters a list.
+pub(crate) fn sweep_leaf_classified(
+    view: &View,
+    tf: &TransferFunction,
+    kind: EndValueKind,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists<TfEntry>,
+) -> u64 {
+    let support = Support::of(tf);
+    let mut table = TfTable::new(tf);
+    match kind {
+        EndValueKind::Average => {
+            let mut seg = ClassifiedSegments {
+                tf,
+                integrator: Average,
+                support,
+            };
+            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut table)
+        }
+        EndValueKind::Linear => {
+            let mut seg = ClassifiedSegments {
+                tf,
+                integrator: Linear,
+                support,
+            };
+            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut table)
+        }
+        EndValueKind::Exact => {
+            let mut seg = ClassifiedSegments {
+                tf,
+                integrator: Exact,
+                support,
+            };
+            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut table)
+        }
+    }
+}
+
+/// [`sweep_leaf_classified`] / [`sweep_leaf_trilinear`] shaded by `model`: the leaf's vertex gradients first (counted in
 /// `stats.gradient_evaluations`), then shaded entries and segment functions.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_shaded(

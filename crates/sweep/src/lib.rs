@@ -11,6 +11,7 @@
 //! [`leaf_sweep`] only when asked for.
 
 pub mod camera;
+pub mod classified;
 pub mod image_out;
 pub mod integrate;
 pub mod leaf_sweep;

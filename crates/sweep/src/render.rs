@@ -3,9 +3,12 @@
 //! images composited front to back ([`Schedule::Leaves`], what the cluster distributes).
 
 use crate::camera::View;
+use crate::classified::TfEntry;
 use crate::image_out::Image;
 use crate::integrate::{over, IntegratorKind, Rgba};
-use crate::leaf_sweep::{sweep_leaf_shaded, sweep_leaf_with, ShadedScratch};
+use crate::leaf_sweep::{
+    sweep_leaf_classified, sweep_leaf_shaded, sweep_leaf_trilinear, PlainIntegrand, ShadedScratch,
+};
 use crate::lists::{ListEntry, PixelLists};
 use crate::raster::Rect;
 use crate::scene::Shading;
@@ -160,6 +163,7 @@ pub struct PartialImage {
 pub struct RenderScratch {
     sweep: SweepScratch,
     lists: PixelLists,
+    classified_lists: PixelLists<TfEntry>,
     samples: Vec<f32>,
     values: Vec<f64>,
     shaded_lists: PixelLists<ShadedEntry>,
@@ -313,6 +317,7 @@ pub fn render_tile_shaded(
     let RenderScratch {
         sweep,
         lists,
+        classified_lists,
         samples,
         values,
         shaded_lists,
@@ -320,15 +325,26 @@ pub fn render_tile_shaded(
         cuts,
     } = scratch;
     match shading {
-        None => walk_tile(
-            source,
-            plans,
-            tile,
-            lists,
-            samples,
-            stats,
-            |ls, clip, l, _| sweep_leaf_with(view, tf, integrator, ls, clip, sweep, l, values),
-        ),
+        None => match PlainIntegrand::of(integrator) {
+            PlainIntegrand::EndValues(kind) => walk_tile(
+                source,
+                plans,
+                tile,
+                classified_lists,
+                samples,
+                stats,
+                |ls, clip, l, _| sweep_leaf_classified(view, tf, kind, ls, clip, sweep, l),
+            ),
+            PlainIntegrand::Trilinear(pieces) => walk_tile(
+                source,
+                plans,
+                tile,
+                lists,
+                samples,
+                stats,
+                |ls, clip, l, _| sweep_leaf_trilinear(view, tf, pieces, ls, clip, sweep, l, values),
+            ),
+        },
         Some(shading) => {
             let model = ShadingModel::new(shading, view);
             let dims = source.info().dims;

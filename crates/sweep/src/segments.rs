@@ -39,6 +39,20 @@ impl<'a> LeafSamples<'a> {
         self.data[p[0] + self.pdims[0] * (p[1] + self.pdims[1] * p[2])] as f64
     }
 
+    /// The samples at the four corners of the face at owned vertex `origin` spanned by axes
+    /// `a < b`, in the order (00, 10, 01, 11) of [`crate::sweep::Face::corners`]: one index
+    /// computation and strides instead of four [`LeafSamples::at`] lookups.
+    #[inline]
+    pub fn face(&self, origin: [u32; 3], a: usize, b: usize) -> [f64; 4] {
+        let p: [usize; 3] =
+            std::array::from_fn(|k| (origin[k] - self.leaf.cell_lo[k]) as usize + GHOST);
+        let stride = [1, self.pdims[0], self.pdims[0] * self.pdims[1]];
+        let i = p[0] + stride[1] * p[1] + stride[2] * p[2];
+        let (sa, sb) = (stride[a], stride[b]);
+        let d = &self.data[i..=i + sa + sb];
+        [d[0], d[sa], d[sb], d[sa + sb]].map(f64::from)
+    }
+
     /// The sample at owned vertex `g` moved by `delta` (-1, 0 or 1) along `axis`: one step
     /// past the owned vertices reads the ghost layer (a replicated copy at the volume border).
     #[inline]
@@ -305,6 +319,14 @@ mod tests {
         }
         let s = LeafSamples::new(&data, &leaf).unwrap();
         assert_eq!(s.at([3, 1, 2]), f(3.0, 1.0, 2.0));
+        // Face corners by strides agree with four lookups, for every family.
+        for (normal, (a, b)) in [(1, 2), (0, 2), (0, 1)].into_iter().enumerate() {
+            let face = crate::sweep::Face {
+                origin: [3, 1, 2],
+                normal,
+            };
+            assert_eq!(s.face(face.origin, a, b), face.corners().map(|c| s.at(c)));
+        }
         let g = DVec3::new(3.3, 0.6, 1.9);
         let cell = s.cell_of(g);
         assert_eq!(cell, [3, 0, 1]);
