@@ -24,10 +24,11 @@ const FAULT_AROUND: u64 = 64 << 10;
 /// Sweep scratch per vertex of the swept box: a u64 depth key, a (u64, u32) sorted entry
 /// padded to 16 bytes and a u32 bucket count (crates/sweep/src/sweep.rs, `SweepScratch`).
 const SWEEP_BYTES_PER_VERTEX: u64 = 8 + 16 + 4;
-/// One pixel-list entry: depth and value as f64 (crates/sweep/src/lists.rs, `Entry`).
-const ENTRY_BYTES: u64 = 16;
+/// One pixel-list entry of the default `exact` render: depth, value, colour and extinction
+/// as f64 and a u32 interval index (crates/sweep/src/classified.rs, `TfEntry`).
+const ENTRY_BYTES: u64 = 56;
 /// Pixel lists start this long (crates/sweep/src/lists.rs, `INITIAL_CAP`).
-const INITIAL_LIST_CAP: u64 = 8;
+const INITIAL_LIST_CAP: u64 = 4;
 /// Per-leaf metadata, bytes: table entry in the mapped header (40), its decoded copy (40),
 /// span (16), value range (8), `Leaf` (36), grid index (4), visibility order (8), plan (24),
 /// and the file plan decoded at open (16), which the allocator may keep after freeing it.

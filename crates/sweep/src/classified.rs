@@ -354,6 +354,12 @@ mod tests {
     }
 
     #[test]
+    fn an_entry_is_56_bytes() {
+        // docs/out-of-core.md and tests/memory.rs size the pixel lists with this.
+        assert_eq!(std::mem::size_of::<TfEntry>(), 56);
+    }
+
+    #[test]
     fn entries_evaluate_the_transfer_function() {
         for tf in tfs() {
             let table = TfTable::new(&tf);

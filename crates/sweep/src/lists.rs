@@ -87,7 +87,8 @@ pub struct PixelLists<E = Entry> {
     pub segments: u64,
 }
 
-const INITIAL_CAP: usize = 8;
+/// Entries per list at first (lists grow by doubling; on fine grids they hold about 3).
+const INITIAL_CAP: usize = 4;
 
 impl<E> Default for PixelLists<E> {
     fn default() -> Self {
