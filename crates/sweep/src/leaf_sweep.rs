@@ -52,9 +52,22 @@ pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
             if !visible[face.normal] {
                 return;
             }
-            faces += 1;
+            // The face lies within (largest face extent) of its first corner, so a first
+            // corner outside the widened box means no clip pixel centre is covered: skip it
+            // before projecting the rest (under tiles, most faces of a leaf that straddles
+            // tiles are outside any one of them). Never true under leaves (clip = leaf rect).
             let cs = face.corners();
-            let p = cs.map(|c| vertex_screen(&m, o, c));
+            let p0 = vertex_screen(&m, o, cs[0]);
+            if p0.x < xr[0] || p0.x > xr[1] || p0.y < yr[0] || p0.y > yr[1] {
+                return;
+            }
+            faces += 1;
+            let p = [
+                p0,
+                vertex_screen(&m, o, cs[1]),
+                vertex_screen(&m, o, cs[2]),
+                vertex_screen(&m, o, cs[3]),
+            ];
             let (a, b) = face.axes();
             let s = samples.face(face.origin, a, b);
             make.face(&cs);
