@@ -411,6 +411,24 @@ mod tests {
             TransferFunction::new(vec![cp(0.0), cp(1e-7), cp(2e-7), cp(0.5), cp(1e6)]).unwrap(),
         );
         all.push(TransferFunction::new(vec![cp(-3.0), cp(-1.0)]).unwrap());
+        // Longer functions: clustered points and many even ones.
+        let clustered = [
+            0.0,
+            1e-7,
+            2e-7,
+            3e-7,
+            0.25,
+            0.5,
+            0.5 + 1e-9,
+            0.75,
+            1.0,
+            2.0,
+            1e3,
+        ];
+        all.push(TransferFunction::new(clustered.iter().map(|&v| cp(v)).collect()).unwrap());
+        all.push(
+            TransferFunction::new((0..40).map(|k| cp(k as f64 * 6.5 - 20.0)).collect()).unwrap(),
+        );
         let mut seed = 12345u64;
         let mut rnd = || {
             seed = seed
