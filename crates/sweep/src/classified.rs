@@ -10,7 +10,9 @@
 //! point's own values. `tests` checks all three against the value-based integrators.
 
 use crate::integrate::linear::linear_segment;
-use crate::integrate::{clamp_between, over, positive, Average, Exact, Linear, Rgba};
+use crate::integrate::{
+    average_segment, clamp_between, over, positive, Average, Exact, Linear, Rgba,
+};
 use crate::lists::{ListEntry, MakeEntry, SegmentFn};
 use crate::segments::Support;
 use crate::transfer::TransferFunction;
@@ -204,15 +206,7 @@ pub trait ClassifiedIntegrator {
 impl ClassifiedIntegrator for Average {
     #[inline]
     fn segment(&self, _tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba {
-        // SPEC.md section 4, `average`: alpha = 1 - exp(-l (tau_f + tau_b) / 2) (expm1 keeps
-        // thin segments' relative precision), colour the mean of the two ends' colours.
-        let depth = length * 0.5 * (f.tau + b.tau);
-        if !positive(depth) {
-            return [0.0; 4];
-        }
-        let alpha = (-(-depth).exp_m1()).clamp(0.0, 1.0);
-        let c = |i: usize| (0.5 * (f.rgb[i] + b.rgb[i]) * alpha).min(alpha);
-        [c(0), c(1), c(2), alpha]
+        average_segment(length, f.rgb, f.tau, b.rgb, b.tau)
     }
 }
 

@@ -36,7 +36,9 @@
 
 use crate::camera::View;
 use crate::integrate::linear::linear_segment;
-use crate::integrate::{exact_tinted, integrate_pieces, Average, Exact, Linear, Rgba, Tint};
+use crate::integrate::{
+    average_segment, exact_tinted, integrate_pieces, Average, Exact, Linear, Rgba, Tint,
+};
 use crate::lists::{Entry, ListEntry, MakeEntry, SegmentFn};
 use crate::scene::Shading;
 use crate::segments::{fill_cuts, EndValuesOf, LeafSamples};
@@ -299,12 +301,6 @@ fn vertex_derivative(samples: &LeafSamples, g: [u32; 3], axis: usize, n: usize, 
     }
 }
 
-/// `x > 0`, false for NaN: lengths and optical depths that carry no light.
-#[inline]
-fn positive(x: f64) -> bool {
-    x > 0.0
-}
-
 /// The bilinear interpolation of four corner vectors in the order (00, 10, 01, 11).
 #[inline]
 pub fn bilinear3(c: &[[f64; 3]; 4], u: f64, v: f64) -> [f64; 3] {
@@ -345,13 +341,7 @@ impl ShadedIntegrator for Average {
     ) -> Rgba {
         let (cf, tau_f) = eval_shaded(tf, s_f, sh_f);
         let (cb, tau_b) = eval_shaded(tf, s_b, sh_b);
-        let depth = length * 0.5 * (tau_f + tau_b);
-        if !positive(depth) {
-            return [0.0; 4];
-        }
-        let alpha = (-(-depth).exp_m1()).clamp(0.0, 1.0);
-        let c = |i: usize| (0.5 * (cf[i] + cb[i]) * alpha).min(alpha);
-        [c(0), c(1), c(2), alpha]
+        average_segment(length, cf, tau_f, cb, tau_b)
     }
 }
 

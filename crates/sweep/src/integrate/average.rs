@@ -11,14 +11,21 @@ impl SegmentIntegrator for Average {
     fn segment(&self, tf: &TransferFunction, length: f64, s_front: f64, s_back: f64) -> Rgba {
         let (cf, tau_f) = tf.eval(s_front);
         let (cb, tau_b) = tf.eval(s_back);
-        // SPEC.md section 4, `average`: alpha = 1 - exp(-l (tau_f + tau_b) / 2), written
-        // with expm1 so that thin segments keep their relative precision.
-        let depth = length * 0.5 * (tau_f + tau_b);
-        if !super::positive(depth) {
-            return [0.0; 4];
-        }
-        let alpha = (-(-depth).exp_m1()).clamp(0.0, 1.0);
-        let c = |i: usize| (0.5 * (cf[i] + cb[i]) * alpha).min(alpha);
-        [c(0), c(1), c(2), alpha]
+        average_segment(length, cf, tau_f, cb, tau_b)
     }
+}
+
+/// Premultiplied colour and opacity of a segment of `length` with end colours `c_f`, `c_b` and
+/// extinctions `tau_f`, `tau_b`, by SPEC.md section 4, `average`:
+/// alpha = 1 - exp(-l (tau_f + tau_b) / 2) (written with expm1 so that thin segments keep their
+/// relative precision), colour = alpha times the mean of the two end colours.
+#[inline]
+pub fn average_segment(length: f64, cf: [f64; 3], tau_f: f64, cb: [f64; 3], tau_b: f64) -> Rgba {
+    let depth = length * 0.5 * (tau_f + tau_b);
+    if !super::positive(depth) {
+        return [0.0; 4];
+    }
+    let alpha = (-(-depth).exp_m1()).clamp(0.0, 1.0);
+    let c = |i: usize| (0.5 * (cf[i] + cb[i]) * alpha).min(alpha);
+    [c(0), c(1), c(2), alpha]
 }

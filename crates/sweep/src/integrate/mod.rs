@@ -14,7 +14,7 @@ pub mod linear;
 pub mod special;
 pub mod thin;
 
-pub use average::Average;
+pub use average::{average_segment, Average};
 pub use exact::{exact_tinted, Exact};
 pub use linear::Linear;
 
