@@ -2,8 +2,9 @@
 //!
 //! A plane parallel to the image sweeps each leaf in increasing depth ([`sweep`]); at every
 //! vertex event the faces first reached are projected ([`raster`]) into per-pixel intersection
-//! lists ([`lists`]), and segments between consecutive crossings are integrated by one of the
-//! [`integrate`] methods and composited front to back. [`render`] walks the leaves of a
+//! lists ([`lists`]; for `average`, `linear` and `exact` with the transfer function evaluated
+//! once per crossing, [`classified`]), and segments between consecutive crossings are integrated
+//! by one of the [`integrate`] methods and composited front to back. [`render`] walks the leaves of a
 //! [`przsweep_octree::bricks::BrickSource`] in visibility order over tiles in parallel.
 //! [`camera`], [`transfer`] and [`scene`] fix what an image means (SPEC.md sections 2, 3, 6);
 //! [`reference`] is the slow, independent ray marcher the renderer is measured against.
