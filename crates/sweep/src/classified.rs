@@ -221,6 +221,11 @@ impl ClassifiedIntegrator for Exact {
     #[inline]
     fn segment(&self, tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba {
         let pts = tf.points();
+        // The common case first: both ends in the same interval strictly inside the range
+        // (1 <= hi < n), so no control point lies between them and the piece is inside.
+        if f.hi == b.hi && f.hi >= 1 && (f.hi as usize) < pts.len() {
+            return linear_segment(length, f.rgb, f.tau, b.rgb, b.tau);
+        }
         // The control points strictly between the ends are the indices start..end (as in
         // integrate::exact_tinted): `hi` counts the points <= the value, and a point equal
         // to the larger end is an end, not a split.

@@ -19,7 +19,8 @@
 //! `D = (a + c) / 2`, and since `0 <= alpha, gamma <= 1/2` the terms of total degree `k` sum
 //! to at most `D^k / k!` in size, while `w_f >= D / 3` (`w_f >= e^(-2D) (a/3 + c/6)`). So
 //! truncating after degree `THIN_DEGREE = 9` leaves a relative error below
-//! `3 D^9 / 10! < 2e-17` for `D <= 1/16`: the polynomial is exact to the last bit or two.
+//! `3 D^9 / 10! < 2e-17` for `D <= 1/16`, and after degree 7 below `3 D^7 / 8! < 2e-17` for
+//! `D <= 1/64`: the polynomial is exact to the last bit or two.
 //! `alpha = 1 - exp(-D)` is its Taylor polynomial of degree 11 (error `D^11 / 12!` relative),
 //! and `w_b = alpha - w_f` (`w_b >= alpha / 6`, so no cancellation).
 
@@ -28,6 +29,12 @@ pub const THIN_MAX_DEPTH: f64 = 1.0 / 16.0;
 
 /// Total degree of the polynomial in `(a, c)`.
 const THIN_DEGREE: usize = 9;
+
+/// Below this optical depth [`THINNER_DEGREE`] suffices.
+const THINNER_MAX_DEPTH: f64 = 1.0 / 64.0;
+
+/// Total degree for `D <= THINNER_MAX_DEPTH`.
+const THINNER_DEGREE: usize = 7;
 
 /// Degree of the Taylor polynomial of `1 - exp(-D)`.
 const ALPHA_DEGREE: usize = 11;
@@ -86,21 +93,13 @@ const fn coefficients() -> [[f64; THIN_DEGREE + 1]; THIN_DEGREE + 1] {
 /// `c = tau_b l >= 0` with `(a + c) / 2 <= THIN_MAX_DEPTH` (the caller checks).
 #[inline]
 pub fn thin_weights(a: f64, c: f64) -> (f64, f64, f64) {
-    // w_f = sum_j c^j P_j(a), P_j(a) = sum_i COEF[j][i] a^i: Horner in a for every j (the
-    // chains are independent), then Horner in c.
-    let mut w_f = 0.0;
-    let mut j = THIN_DEGREE + 1;
-    while j > 0 {
-        j -= 1;
-        let row = &COEF[j];
-        let mut p = 0.0;
-        let mut i = THIN_DEGREE - j + 1;
-        while i > 0 {
-            i -= 1;
-            p = p * a + row[i];
-        }
-        w_f = w_f * c + p;
-    }
+    // The thinner half of the range needs two degrees fewer (the bound of the module doc with
+    // D <= 1/64: 3 D^7 / 8! < 2e-17): 36 terms instead of 55.
+    let w_f = if a + c <= 2.0 * THINNER_MAX_DEPTH {
+        w_f_poly::<{ THINNER_DEGREE }>(a, c)
+    } else {
+        w_f_poly::<{ THIN_DEGREE }>(a, c)
+    };
     // alpha = 1 - exp(-D) = sum_{k>=1} (-1)^(k+1) D^k / k!, Horner.
     let d = 0.5 * (a + c);
     let mut alpha = 0.0;
@@ -113,6 +112,27 @@ pub fn thin_weights(a: f64, c: f64) -> (f64, f64, f64) {
     alpha *= d;
     let w_f = w_f.clamp(0.0, alpha);
     (w_f, alpha - w_f, alpha)
+}
+
+/// `w_f` truncated after total degree `DEG` (at most [`THIN_DEGREE`]):
+/// `sum_j c^j P_j(a)`, `P_j(a) = sum_i COEF[j][i] a^i`, Horner in `a` for every `j` (the chains
+/// are independent), then Horner in `c`.
+#[inline(always)]
+fn w_f_poly<const DEG: usize>(a: f64, c: f64) -> f64 {
+    let mut w_f = 0.0;
+    let mut j = DEG + 1;
+    while j > 0 {
+        j -= 1;
+        let row = &COEF[j];
+        let mut p = 0.0;
+        let mut i = DEG - j + 1;
+        while i > 0 {
+            i -= 1;
+            p = p * a + row[i];
+        }
+        w_f = w_f * c + p;
+    }
+    w_f
 }
 
 /// `1 / k!` for `k <= ALPHA_DEGREE`.
