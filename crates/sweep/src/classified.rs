@@ -101,10 +101,12 @@ impl<'a> TfTable<'a> {
             0.0
         };
         // A value v in the range lands in bin floor((v - first) * bin_scale): rounding puts it
-        // at most a few ulps of the range outside the bin's exact bounds, far inside the
-        // margin, so the points below the widened bin are all <= v and those above it > v.
+        // at most a few ulps of the range outside the bin's exact bounds, and the bounds below
+        // are computed to a few ulps of the values' magnitude; the margin covers both, so the
+        // points below the widened bin are all <= v and those above it > v.
         let bins = if bin_scale > 0.0 {
-            let margin = 1e-9 * width / nbins as f64;
+            let margin =
+                1e-9 * width / nbins as f64 + 8.0 * f64::EPSILON * first.abs().max(last.abs());
             (0..nbins)
                 .map(|b| {
                     let lo_v = first + b as f64 / bin_scale - margin;
@@ -428,6 +430,9 @@ mod tests {
         all.push(
             TransferFunction::new((0..40).map(|k| cp(k as f64 * 6.5 - 20.0)).collect()).unwrap(),
         );
+        // A narrow range far from zero (bin bounds rounded at the values' magnitude).
+        let offset = [0.0, 1e-7, 0.25, 0.5, 0.500001, 1.0];
+        all.push(TransferFunction::new(offset.iter().map(|&d| cp(1e6 + d)).collect()).unwrap());
         let mut seed = 12345u64;
         let mut rnd = || {
             seed = seed
