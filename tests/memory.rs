@@ -29,13 +29,14 @@ const SWEEP_BYTES_PER_VERTEX: u64 = 8 + 16 + 4;
 const ENTRY_BYTES: u64 = 56;
 /// Pixel lists start this long (crates/sweep/src/lists.rs, `INITIAL_CAP`).
 const INITIAL_LIST_CAP: u64 = 4;
-/// Per-leaf metadata, bytes: table entry in the mapped header (40), its decoded copy (40),
-/// span (16), value range (8), `Leaf` (36), grid index (4), visibility order (8), plan (24),
-/// and the file plan decoded at open (16), which the allocator may keep after freeing it.
-const BYTES_PER_LEAF: u64 = 40 + 40 + 16 + 8 + 36 + 4 + 8 + 24 + 16;
-/// Per-node metadata, bytes: table entry in the mapped header (52), `Node` (44), range (8),
-/// and the node table decoded at open (52, freed after it is checked).
-const BYTES_PER_NODE: u64 = 52 + 44 + 8 + 52;
+/// Per-leaf metadata, bytes: the decoded table entry (40), span (16), value range (8), `Leaf`
+/// (36), grid index (4), visibility order (8), plan (24), and the file plan decoded at open
+/// (16), which the allocator may keep after freeing it. (The mapped header's pages are dropped
+/// once decoded, crates/octree/src/store/read.rs.)
+const BYTES_PER_LEAF: u64 = 40 + 16 + 8 + 36 + 4 + 8 + 24 + 16;
+/// Per-node metadata, bytes: `Node` (44), range (8), and the node table decoded at open (52,
+/// freed after it is checked).
+const BYTES_PER_NODE: u64 = 44 + 8 + 52;
 
 /// The figures of one render that the bound depends on.
 struct Case {

@@ -199,6 +199,17 @@ impl Store {
             .map(|&(o, l)| (o as usize, l as usize))
             .collect();
         let value_range = node_ranges[0];
+        // Everything the header holds is decoded and checked now: let the kernel drop its
+        // pages (O(leaves) of them: 12 MB at 2048^3 with leaf size 32) instead of keeping
+        // them resident for the whole render. The header ends before `data_start`, a page
+        // boundary; a later read would fault the same bytes back in from the file.
+        let header_pages = (data_start as usize).min(map.len()) / 4096 * 4096;
+        if header_pages > 0 {
+            // SAFETY: as in `release`: MADV_DONTNEED on a read-only, private file mapping only
+            // discards the page cache view; nothing borrowed from the header is alive here.
+            let _ =
+                unsafe { map.unchecked_advise_range(UncheckedAdvice::DontNeed, 0, header_pages) };
+        }
         let words = leaves.len().div_ceil(64);
         Ok(Store {
             path: path.to_path_buf(),
