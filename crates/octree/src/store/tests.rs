@@ -312,3 +312,45 @@ fn write_throughput() {
         s.file_bytes
     );
 }
+
+/// The resident bytes of this process's mapping of `path`, from `/proc/self/smaps`.
+#[cfg(target_os = "linux")]
+fn mapped_rss(path: &Path) -> u64 {
+    let smaps = std::fs::read_to_string("/proc/self/smaps").unwrap();
+    let name = path.canonicalize().unwrap();
+    let name = name.to_str().unwrap();
+    let mut inside = false;
+    let mut rss = 0;
+    for line in smaps.lines() {
+        // A mapping's header line: "start-end perms offset dev inode [path]".
+        let first = line.split_whitespace().next().unwrap_or("");
+        if first.contains('-') && !first.ends_with(':') {
+            inside = line.ends_with(name);
+        } else if let (true, Some(kb)) = (inside, line.strip_prefix("Rss:")) {
+            let kb: u64 = kb.trim().trim_end_matches("kB").trim().parse().unwrap();
+            rss += kb * 1024;
+        }
+    }
+    rss
+}
+
+#[test]
+#[cfg(target_os = "linux")]
+fn the_header_pages_are_dropped_after_open() {
+    // Leaf size 1 on 14^3 vertices: 2,197 leaves and a header of about 200 KB, every page of
+    // it read by the checksum at open.
+    let dir = tempfile::tempdir().unwrap();
+    let mut src = mem_source([14, 14, 14], DType::U8);
+    let path = write_store(dir.path(), &mut src, 1);
+    let store = Store::open(&path, &OpenOptions::default()).unwrap();
+    let header = format::plan(store.layout(), DType::U8).unwrap().data_start;
+    assert!(header > 150_000, "header of {header} bytes");
+    // What may stay: pages the kernel's fault-around mapped past the header's end (one
+    // 64 KiB window).
+    let rss = mapped_rss(&path);
+    assert!(
+        rss <= 64 << 10,
+        "{rss} bytes of a {header}-byte header still resident"
+    );
+    drop(store);
+}
