@@ -13,8 +13,8 @@
 
 use criterion::{Criterion, SamplingMode};
 use przsweep_cluster::{
-    plan_job, run_in_process, run_job, Assignment, Compositing, JobOutput, JobPlan, Schedule,
-    SweepRenderer, Transport,
+    load_balance, plan_job, run_in_process, run_job, Assignment, Compositing, JobOutput, JobPlan,
+    Schedule, SweepRenderer, Transport,
 };
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::generate::{Generator, Synthetic};
@@ -130,20 +130,6 @@ fn cases() -> Vec<Case> {
     out
 }
 
-/// Max over mean of the rendering ranks' render seconds (1 is perfect balance); rank 0 is
-/// left out when it only serves.
-fn load_balance(out: &JobOutput, master_renders: bool) -> f64 {
-    let skip = usize::from(!master_renders && out.ranks.len() > 1);
-    let busy: Vec<f64> = out.ranks[skip..].iter().map(|r| r.render_seconds).collect();
-    let mean = busy.iter().sum::<f64>() / busy.len().max(1) as f64;
-    let max = busy.iter().copied().fold(0.0, f64::max);
-    if mean > 0.0 {
-        max / mean
-    } else {
-        1.0
-    }
-}
-
 /// The median wall time of 3 runs and the last run's output.
 fn timed(case: &Case, plan: &JobPlan, ranks: usize) -> (f64, JobOutput) {
     let mut times = Vec::new();
@@ -211,7 +197,7 @@ fn table(cases: &[Case]) -> String {
                     out.bytes_sent(),
                     out.counters.leaves_loaded,
                     case.plans.len(),
-                    load_balance(&out, true)
+                    load_balance(&out.ranks)
                 );
             }
         }
@@ -236,7 +222,7 @@ fn table(cases: &[Case]) -> String {
                 schedule_name(schedule),
                 if master_renders { "on" } else { "off" },
                 out.ranks[0].items_rendered,
-                load_balance(&out, master_renders)
+                load_balance(&out.ranks)
             );
         }
     }

@@ -10,7 +10,7 @@
 //! Without `--store` every rank generates Marschner–Lobb 128^3 (u8) in memory.
 
 use przsweep_cluster::{
-    over, plan_job, run_job, Assignment, Compositing, ItemResult, JobOutput, JobPlan, Message,
+    load_balance, over, plan_job, run_job, Assignment, Compositing, ItemResult, JobPlan, Message,
     MpiTransport, Schedule, SweepRenderer, Transport, WorkRenderer,
 };
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
@@ -84,19 +84,6 @@ fn open_source(f: &Flags) -> Result<Box<dyn BrickSource>, String> {
                 .map(|v| Box::new(v) as Box<dyn BrickSource>)
                 .map_err(|e| e.to_string())
         }
-    }
-}
-
-/// Max over mean of the rendering ranks' render seconds (rank 0 left out when it only serves).
-fn load_balance(out: &JobOutput, master_renders: bool) -> f64 {
-    let skip = usize::from(!master_renders && out.ranks.len() > 1);
-    let busy: Vec<f64> = out.ranks[skip..].iter().map(|r| r.render_seconds).collect();
-    let mean = busy.iter().sum::<f64>() / busy.len().max(1) as f64;
-    let max = busy.iter().copied().fold(0.0, f64::max);
-    if mean > 0.0 {
-        max / mean
-    } else {
-        1.0
     }
 }
 
@@ -243,7 +230,7 @@ fn run() -> Result<(), String> {
                         times[times.len() / 2],
                         out.bytes_sent(),
                         out.counters.leaves_loaded,
-                        load_balance(&out, master_renders)
+                        load_balance(&out.ranks)
                     );
                 }
             }

@@ -24,7 +24,9 @@ mod job_tests;
 pub use composite::over;
 #[cfg(feature = "mpi")]
 pub use mpi::MpiTransport;
-pub use protocol::{Counters, DecodeError, ItemResult, Message, PixelRect, RankStats, WorkItem};
+pub use protocol::{
+    load_balance, Counters, DecodeError, ItemResult, Message, PixelRect, RankStats, WorkItem,
+};
 pub use schedule::{Assignment, Compositing, JobPlan, Schedule};
 pub use sweep_job::{plan_job, SweepRenderer, SUB_TILE};
 pub use threads::{run_in_process, ThreadTransport};

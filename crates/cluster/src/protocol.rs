@@ -124,6 +124,24 @@ pub struct RankStats {
     pub counters: Counters,
 }
 
+/// The load balance of a job: the largest render time over the mean of the ranks that rendered
+/// (rank 0 counts only when it rendered items); 1 is perfect, and so is a job that rendered
+/// nothing.
+pub fn load_balance(ranks: &[RankStats]) -> f64 {
+    let busy: Vec<f64> = ranks
+        .iter()
+        .filter(|r| r.rank != 0 || r.items_rendered > 0)
+        .map(|r| r.render_seconds)
+        .collect();
+    let mean = busy.iter().sum::<f64>() / busy.len().max(1) as f64;
+    let max = busy.iter().cloned().fold(0.0, f64::max);
+    if mean > 0.0 {
+        max / mean
+    } else {
+        1.0
+    }
+}
+
 /// A message between two ranks.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Message {
@@ -327,6 +345,34 @@ impl std::error::Error for DecodeError {}
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn busy(rank: u32, s: f64) -> RankStats {
+        RankStats {
+            rank,
+            render_seconds: s,
+            ..RankStats::default()
+        }
+    }
+
+    #[test]
+    fn load_balance_counts_rank_0_only_when_it_rendered() {
+        // Workers busy 1 s and 3 s: mean 2, max 3; a rank 0 that rendered nothing does not count.
+        let lb = load_balance(&[busy(0, 0.0), busy(1, 1.0), busy(2, 3.0)]);
+        assert!((lb - 1.5).abs() < 1e-12, "{lb}");
+        // Rank 0 rendered 2 s: busy 2, 1, 3, mean 2, max 3.
+        let mut r0 = busy(0, 2.0);
+        r0.items_rendered = 3;
+        let lb = load_balance(&[r0, busy(1, 1.0), busy(2, 3.0)]);
+        assert!((lb - 1.5).abs() < 1e-12, "{lb}");
+        let mut r0 = busy(0, 5.0);
+        r0.items_rendered = 1;
+        let lb = load_balance(&[r0, busy(1, 1.0)]);
+        assert!((lb - 5.0 / 3.0).abs() < 1e-12, "{lb}");
+        let mut alone = busy(0, 2.0);
+        alone.items_rendered = 4;
+        assert_eq!(load_balance(&[alone]), 1.0);
+        assert_eq!(load_balance(&[busy(0, 0.0), busy(1, 0.0)]), 1.0);
+    }
     use proptest::prelude::*;
 
     fn samples() -> Vec<Message> {

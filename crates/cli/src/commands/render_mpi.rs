@@ -8,8 +8,8 @@ use super::render::{
 };
 use crate::args::RenderArgs;
 use przsweep_cluster::{
-    plan_job, run_job, JobOutput, Message, MpiTransport, RankStats, Schedule as JobSchedule,
-    SweepRenderer, Transport,
+    load_balance, plan_job, run_job, JobOutput, Message, MpiTransport, RankStats,
+    Schedule as JobSchedule, SweepRenderer, Transport,
 };
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::image_out::{write_image, Image};
@@ -228,54 +228,4 @@ fn rank_json(r: &RankStats) -> serde_json::Value {
         "messages_sent": r.messages_sent,
         "leaves_loaded": r.counters.leaves_loaded,
     })
-}
-
-/// Max over mean of the rendering ranks' busy time (1 is perfect balance). Rank 0 renders
-/// too (the plan's `master_renders`); it counts when it rendered anything.
-fn load_balance(ranks: &[RankStats]) -> f64 {
-    let busy: Vec<f64> = ranks
-        .iter()
-        .filter(|r| r.rank != 0 || r.items_rendered > 0)
-        .map(|r| r.render_seconds)
-        .collect();
-    let mean = busy.iter().sum::<f64>() / busy.len().max(1) as f64;
-    let max = busy.iter().cloned().fold(0.0, f64::max);
-    if mean > 0.0 {
-        max / mean
-    } else {
-        1.0
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn busy(rank: u32, s: f64) -> RankStats {
-        RankStats {
-            rank,
-            render_seconds: s,
-            ..RankStats::default()
-        }
-    }
-
-    #[test]
-    fn load_balance_counts_rank_0_only_when_it_rendered() {
-        // Workers busy 1 s and 3 s: mean 2, max 3; a rank 0 that rendered nothing does not count.
-        let lb = load_balance(&[busy(0, 0.0), busy(1, 1.0), busy(2, 3.0)]);
-        assert!((lb - 1.5).abs() < 1e-12, "{lb}");
-        // Rank 0 rendered 2 s: busy 2, 1, 3, mean 2, max 3.
-        let mut r0 = busy(0, 2.0);
-        r0.items_rendered = 3;
-        let lb = load_balance(&[r0, busy(1, 1.0), busy(2, 3.0)]);
-        assert!((lb - 1.5).abs() < 1e-12, "{lb}");
-        let mut r0 = busy(0, 5.0);
-        r0.items_rendered = 1;
-        let lb = load_balance(&[r0, busy(1, 1.0)]);
-        assert!((lb - 5.0 / 3.0).abs() < 1e-12, "{lb}");
-        let mut alone = busy(0, 2.0);
-        alone.items_rendered = 4;
-        assert_eq!(load_balance(&[alone]), 1.0);
-        assert_eq!(load_balance(&[busy(0, 0.0), busy(1, 0.0)]), 1.0);
-    }
 }
