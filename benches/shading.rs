@@ -15,25 +15,11 @@ use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{render, RenderOptions};
 use przsweep_sweep::scene::Shading;
-use przsweep_sweep::transfer::{ControlPoint, TransferFunction};
+#[path = "common/peers_tf.rs"]
+mod peers_tf;
+use peers_tf::peers_tf;
+use przsweep_sweep::transfer::TransferFunction;
 use std::time::{Duration, Instant};
-
-/// The transfer function of /work/shared/peers/README.md (as in benches/sweep.rs).
-fn peers_tf() -> TransferFunction {
-    let rows: [(f64, [f64; 3], f64); 5] = [
-        (0.0, [0.0, 0.0, 0.0], 0.0),
-        (60.0, [0.1, 0.3, 1.0], 0.004),
-        (128.0, [1.0, 1.0, 1.0], 0.01),
-        (200.0, [1.0, 0.5, 0.1], 0.03),
-        (255.0, [1.0, 0.1, 0.0], 0.06),
-    ];
-    TransferFunction::new(
-        rows.iter()
-            .map(|&(v, rgb, tau)| ControlPoint { v, rgb, tau })
-            .collect(),
-    )
-    .expect("the peers transfer function is valid")
-}
 
 /// The best of `runs` wall times of one render with `opts`, and its gradient count.
 fn best_of(

@@ -14,26 +14,10 @@ use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{render, RenderOptions, Schedule};
-use przsweep_sweep::transfer::{ControlPoint, TransferFunction};
+#[path = "common/peers_tf.rs"]
+mod peers_tf;
+use peers_tf::peers_tf;
 use std::time::Duration;
-
-/// The transfer function of /work/shared/peers/README.md:
-/// `0:0,0,0,0;60:0.1,0.3,1,0.004;128:1,1,1,0.01;200:1,0.5,0.1,0.03;255:1,0.1,0,0.06`.
-fn peers_tf() -> TransferFunction {
-    let rows: [(f64, [f64; 3], f64); 5] = [
-        (0.0, [0.0, 0.0, 0.0], 0.0),
-        (60.0, [0.1, 0.3, 1.0], 0.004),
-        (128.0, [1.0, 1.0, 1.0], 0.01),
-        (200.0, [1.0, 0.5, 0.1], 0.03),
-        (255.0, [1.0, 0.1, 0.0], 0.06),
-    ];
-    TransferFunction::new(
-        rows.iter()
-            .map(|&(v, rgb, tau)| ControlPoint { v, rgb, tau })
-            .collect(),
-    )
-    .expect("the peers transfer function is valid")
-}
 
 /// Volume edge and image edge: 256 and 800, or 128 and 400 with `PRZSWEEP_BENCH_SIZE=128`.
 fn sizes() -> (usize, u32) {
