@@ -11,7 +11,7 @@
 
 use crate::integrate::linear::linear_segment;
 use crate::integrate::{
-    average_segment, clamp_between, over, positive, Average, Exact, Linear, Rgba,
+    average_segment, positive, split_at_control_points, Average, Exact, Linear, Rgba,
 };
 use crate::lists::{ListEntry, MakeEntry, SegmentFn};
 use crate::segments::Support;
@@ -228,34 +228,16 @@ impl ClassifiedIntegrator for Exact {
         if f.hi == b.hi && f.hi >= 1 && (f.hi as usize) < pts.len() {
             return linear_segment(length, f.rgb, f.tau, b.rgb, b.tau);
         }
-        // The control points strictly between the ends are the indices start..end (as in
-        // integrate::exact_tinted): `hi` counts the points <= the value, and a point equal
-        // to the larger end is an end, not a split.
-        let (h_f, h_b) = (f.hi as usize, b.hi as usize);
-        let (top, start, h_top) = if f.value <= b.value {
-            (b.value, h_f, h_b)
-        } else {
-            (f.value, h_b, h_f)
-        };
-        let end = h_top - usize::from(h_top > 0 && pts[h_top - 1].v == top);
         let ends = |e: &TfEntry| (e.value, e.rgb, e.tau);
-        if end <= start {
-            return piece(tf, length, ends(f), ends(b));
-        }
-        // The scalar is linear in t: value v is crossed at t = l (v - s_f) / (s_b - s_f).
-        let ds = b.value - f.value;
-        let forward = f.value <= b.value;
-        let mut acc = [0.0; 4];
-        let (mut t0, mut e0) = (0.0, ends(f));
-        for i in 0..end - start {
-            let p = pts[if forward { start + i } else { end - 1 - i }];
-            let t = clamp_between(length * ((p.v - f.value) / ds), t0, length);
-            let e = (p.v, p.rgb, p.tau);
-            over(&mut acc, piece(tf, t - t0, e0, e));
-            (t0, e0) = (t, e);
-        }
-        over(&mut acc, piece(tf, length - t0, e0, ends(b)));
-        acc
+        split_at_control_points(
+            tf,
+            length,
+            (f.value, f.hi as usize, ends(f)),
+            (b.value, b.hi as usize, ends(b)),
+            // A piece ending on a control point takes that point's own values.
+            |k, _| (pts[k].v, pts[k].rgb, pts[k].tau),
+            |l, e0, e1| piece(tf, l, e0, e1),
+        )
     }
 }
 

@@ -29,40 +29,59 @@ pub fn exact_tinted<T: Tint>(
     if !super::positive(length) {
         return [0.0; 4];
     }
-    let pts = tf.points();
-    // Each end located once; the control points strictly between the ends are the
-    // indices start..end (those of TransferFunction::points_between).
     let (h_f, h_b) = (tf.upper_index(s_front), tf.upper_index(s_back));
-    let (hi, h_lo, h_hi) = if s_front <= s_back {
-        (s_back, h_f, h_b)
+    split_at_control_points(
+        tf,
+        length,
+        (s_front, h_f, (s_front, h_f, tint_f)),
+        (s_back, h_b, (s_back, h_b, tint_b)),
+        // A piece ending on point k: its value, located (k + 1 points are <= it).
+        |k, w| (tf.points()[k].v, k + 1, T::lerp(tint_f, tint_b, w)),
+        |l, e0, e1| piece(tf, l, e0, e1),
+    )
+}
+
+/// The `exact` split, shared by [`exact_tinted`] and the classified integrator
+/// (crate::classified): the segment of `length` from scalar `s_f` to `s_b` (located:
+/// `h = tf.upper_index(s)`; ends `front`, `back` of any type `E`) is cut at every control
+/// point strictly between `s_f` and `s_b`, in the order met; each piece is
+/// `piece(length, start, end)`, composited front to back. The end at point `k` is
+/// `at_point(k, w)`, `w` the fraction of the segment before it. The scalar is linear in the ray
+/// parameter, so value `v` is crossed at `t = l (v - s_f) / (s_b - s_f)`.
+#[inline(always)]
+pub(crate) fn split_at_control_points<E: Copy>(
+    tf: &TransferFunction,
+    length: f64,
+    (s_f, h_f, front): (f64, usize, E),
+    (s_b, h_b, back): (f64, usize, E),
+    at_point: impl Fn(usize, f64) -> E,
+    mut piece: impl FnMut(f64, E, E) -> Rgba,
+) -> Rgba {
+    let pts = tf.points();
+    // The control points strictly between the ends are the indices start..end (those of
+    // TransferFunction::points_between): `h` counts the points <= the value, and a point
+    // equal to the larger end is an end, not a split.
+    let (top, start, h_top) = if s_f <= s_b {
+        (s_b, h_f, h_b)
     } else {
-        (s_front, h_b, h_f)
+        (s_f, h_b, h_f)
     };
-    let start = h_lo;
-    let end = h_hi - usize::from(h_hi > 0 && pts[h_hi - 1].v == hi);
+    let end = h_top - usize::from(h_top > 0 && pts[h_top - 1].v == top);
     if end <= start {
-        return piece(tf, length, (s_front, h_f, tint_f), (s_back, h_b, tint_b));
+        return piece(length, front, back);
     }
     let mut acc = [0.0; 4];
-    let ds = s_back - s_front;
-    let (mut t0, mut v0, mut h0, mut tint0) = (0.0, s_front, h_f, tint_f);
-    let forward = s_front <= s_back;
+    let ds = s_b - s_f;
+    let forward = s_f <= s_b;
+    let (mut t0, mut e0) = (0.0, front);
     for i in 0..end - start {
         let k = if forward { start + i } else { end - 1 - i };
-        let v = pts[k].v;
-        // The scalar is linear in t: the crossing of value v is at t = l (v - s_f) / (s_b - s_f).
-        let t = clamp_between(length * ((v - s_front) / ds), t0, length);
-        let tint = T::lerp(tint_f, tint_b, t / length);
-        over(
-            &mut acc,
-            piece(tf, t - t0, (v0, h0, tint0), (v, k + 1, tint)),
-        );
-        (t0, v0, h0, tint0) = (t, v, k + 1, tint);
+        let t = clamp_between(length * ((pts[k].v - s_f) / ds), t0, length);
+        let e = at_point(k, t / length);
+        over(&mut acc, piece(t - t0, e0, e));
+        (t0, e0) = (t, e);
     }
-    over(
-        &mut acc,
-        piece(tf, length - t0, (v0, h0, tint0), (s_back, h_b, tint_b)),
-    );
+    over(&mut acc, piece(length - t0, e0, back));
     acc
 }
 

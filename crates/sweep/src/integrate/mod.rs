@@ -15,6 +15,7 @@ pub mod special;
 pub mod thin;
 
 pub use average::{average_segment, Average};
+pub(crate) use exact::split_at_control_points;
 pub use exact::{exact_tinted, Exact};
 pub use linear::Linear;
 
