@@ -18,6 +18,7 @@
 //! in [0, 1] for every covered pixel. Depth is affine and the face value bilinear in (u, v)
 //! (ALGORITHM.md: exact for orthographic projection).
 
+use crate::sweep::face_axes;
 use glam::{DMat3, DVec3};
 
 /// A half-open rectangle of pixels: columns `x0..x1`, rows `y0..y1`.
@@ -94,11 +95,7 @@ impl Rect {
 /// The screen determinant of face family `normal` (faces spanned by axes `a < b`):
 /// `det = M_a.x M_b.y - M_a.y M_b.x` from the columns of the grid-to-screen map.
 pub fn family_det(m: &DMat3, normal: usize) -> f64 {
-    let (a, b) = match normal {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
+    let (a, b) = face_axes(normal);
     let (ca, cb) = (m.col(a), m.col(b));
     ca.x * cb.y - ca.y * cb.x
 }
@@ -112,11 +109,7 @@ pub const EDGE_ON: f64 = 1e-12;
 /// `det = ±s^2 h_a h_b (R e_normal)_z`, so `|det| / (s^2 h_a h_b)` is the cosine between the
 /// face normal and the view direction; `h_a = |(M_a.x / s, M_a.y / s, M_a.z)|`.
 pub fn family_edge_on(m: &DMat3, scale: f64, normal: usize) -> bool {
-    let (a, b) = match normal {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
+    let (a, b) = face_axes(normal);
     let world_len = |c: DVec3| ((c.x / scale).powi(2) + (c.y / scale).powi(2) + c.z * c.z).sqrt();
     let (ha, hb) = (world_len(m.col(a)), world_len(m.col(b)));
     let cos = family_det(m, normal).abs() / (scale * scale * ha * hb);

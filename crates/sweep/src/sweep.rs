@@ -60,15 +60,21 @@ pub struct Face {
     pub normal: usize,
 }
 
+/// The two axes `(a, b)`, `a < b`, spanning the faces perpendicular to axis `normal`.
+#[inline]
+pub fn face_axes(normal: usize) -> (usize, usize) {
+    match normal {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    }
+}
+
 impl Face {
     /// The two spanning axes `(a, b)`, `a < b`.
     #[inline]
     pub fn axes(&self) -> (usize, usize) {
-        match self.normal {
-            0 => (1, 2),
-            1 => (0, 2),
-            _ => (0, 1),
-        }
+        face_axes(self.normal)
     }
 
     /// The corners in the order (00, 10, 01, 11): origin, +a, +b, +a+b.
@@ -251,11 +257,7 @@ impl SweepScratch {
             let depth = key_depth(key);
             on_vertex(g, depth);
             for normal in 0..3 {
-                let (a, b) = match normal {
-                    0 => (1, 2),
-                    1 => (0, 2),
-                    _ => (0, 1),
-                };
+                let (a, b) = face_axes(normal);
                 let (da, db) = (step[a], step[b]);
                 if g[a] < lo[a] + da
                     || g[b] < lo[b] + db
@@ -328,11 +330,7 @@ impl SweepScratch {
                 }
             }
             for normal in 0..3 {
-                let (a, b) = match normal {
-                    0 => (1, 2),
-                    1 => (0, 2),
-                    _ => (0, 1),
-                };
+                let (a, b) = face_axes(normal);
                 for (da, db) in [(0u32, 0u32), (1, 0), (0, 1), (1, 1)] {
                     // The face whose origin is g - da e_a - db e_b, if it lies in the box.
                     if g[a] < lo[a] + da
