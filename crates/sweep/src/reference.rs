@@ -32,20 +32,24 @@ use rayon::prelude::*;
 /// Transparency below which a ray is considered opaque and marching stops.
 const OPAQUE_T: f64 = 1e-15;
 
-/// The trilinear field of SPEC.md section 1 at grid coordinates `g` (vertex `(i,j,k)` at
-/// `g = (i,j,k)`), clamped to the grid's box.
-pub fn trilinear_at(volume: &InCoreVolume, g: DVec3) -> f64 {
-    let dims = volume.info().dims;
+/// The cell holding grid coordinates `g` (clamped to the grid's box): its lowest vertex, in
+/// `0..=n-2` per axis so that the upper vertex exists, and `g`'s offset from it.
+fn cell_at(dims: [usize; 3], g: DVec3) -> ([usize; 3], [f64; 3]) {
     let mut base = [0usize; 3];
     let mut frac = [0.0f64; 3];
     for axis in 0..3 {
-        let hi = (dims[axis] - 1) as f64;
-        let x = g[axis].clamp(0.0, hi);
-        // Cell index in 0..=n-2, so that the upper vertex exists.
-        let i = (x.floor() as usize).min(dims[axis] - 2);
+        let x = g[axis].clamp(0.0, (dims[axis] - 1) as f64);
+        let i = (x.floor() as usize).min(dims[axis].saturating_sub(2));
         base[axis] = i;
         frac[axis] = x - i as f64;
     }
+    (base, frac)
+}
+
+/// The trilinear field of SPEC.md section 1 at grid coordinates `g` (vertex `(i,j,k)` at
+/// `g = (i,j,k)`), clamped to the grid's box.
+pub fn trilinear_at(volume: &InCoreVolume, g: DVec3) -> f64 {
+    let (base, frac) = cell_at(volume.info().dims, g);
     let [i, j, k] = base;
     let [fx, fy, fz] = frac;
     let s = |di: usize, dj: usize, dk: usize| volume.sample(i + di, j + dj, k + dk) as f64;
@@ -84,15 +88,7 @@ pub fn vertex_gradient(volume: &InCoreVolume, v: [usize; 3]) -> DVec3 {
 /// gradients ([`vertex_gradient`]) of the cell [`trilinear_at`] would use.
 pub fn gradient_at(volume: &InCoreVolume, g: DVec3) -> DVec3 {
     let dims = volume.info().dims;
-    let mut base = [0usize; 3];
-    let mut frac = [0.0f64; 3];
-    for axis in 0..3 {
-        let hi = (dims[axis] - 1) as f64;
-        let x = g[axis].clamp(0.0, hi);
-        let i = (x.floor() as usize).min(dims[axis].saturating_sub(2));
-        base[axis] = i;
-        frac[axis] = x - i as f64;
-    }
+    let (base, frac) = cell_at(dims, g);
     let mut out = DVec3::ZERO;
     for corner in 0..8usize {
         let bit = |a: usize| (corner >> a) & 1;
