@@ -25,4 +25,6 @@ pub mod segments;
 pub mod shading;
 pub mod stats;
 pub mod sweep;
+#[cfg(test)]
+mod test_fields;
 pub mod transfer;

@@ -4,28 +4,9 @@
 use super::*;
 use crate::camera::Camera;
 use crate::reference::render_reference;
-use crate::transfer::ControlPoint;
+use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume};
 use glam::DVec3;
 use przsweep_octree::bricks::InCoreVolume;
-
-fn volume(
-    dims: [usize; 3],
-    spacing: [f64; 3],
-    leaf: usize,
-    f: impl Fn(usize, usize, usize) -> f32,
-) -> InCoreVolume {
-    InCoreVolume::from_fn("test.raw", dims, spacing, leaf, f).unwrap()
-}
-
-fn tf(points: &[(f64, [f64; 3], f64)]) -> TransferFunction {
-    TransferFunction::new(
-        points
-            .iter()
-            .map(|&(v, rgb, tau)| ControlPoint { v, rgb, tau })
-            .collect(),
-    )
-    .unwrap()
-}
 
 /// Colour `c` and extinction `tau` around the constant value 5.
 fn constant_tf(c: [f64; 3], tau: f64) -> TransferFunction {
@@ -194,24 +175,6 @@ fn watertight_near_axis_aligned() {
     ] {
         check_watertight([7, 6, 9], [1.0; 3], 4, 30, 1.0, rotate, Schedule::Tiles);
     }
-}
-
-/// A smooth, non-trivial test field and a transfer function with several control points.
-fn smooth_field(dims: [usize; 3], leaf: usize) -> InCoreVolume {
-    volume(dims, [1.0, 0.9, 1.1], leaf, |i, j, k| {
-        let (x, y, z) = (i as f32, j as f32, k as f32);
-        50.0 + 20.0 * (0.7 * x).sin() * (0.5 * y + 0.3).cos() + 15.0 * (0.4 * z - 0.2 * x).sin()
-    })
-}
-
-fn ramp_tf() -> TransferFunction {
-    tf(&[
-        (30.0, [0.0, 0.0, 0.0], 0.0),
-        (45.0, [1.0, 0.5, 0.2], 0.15),
-        (60.0, [0.3, 0.9, 0.4], 0.05),
-        (75.0, [1.0, 1.0, 1.0], 0.4),
-        (85.0, [0.0, 0.0, 1.0], 0.0),
-    ])
 }
 
 /// The whole image rendered as one tile with the given sweep order.

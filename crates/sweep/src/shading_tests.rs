@@ -8,20 +8,10 @@ use crate::image_out::Image;
 use crate::integrate::{IntegratorKind, SegmentIntegrator};
 use crate::reference::render_reference_shaded;
 use crate::render::{plan_leaves, render, work_units, RenderOptions, Schedule};
-use crate::transfer::ControlPoint;
+use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume_at_vertices};
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
-
-/// A volume sampled from `f(i, j, k)` at the vertex indices.
-fn volume_at_vertices(
-    dims: [usize; 3],
-    spacing: [f64; 3],
-    leaf: usize,
-    f: impl Fn(usize, usize, usize) -> f32,
-) -> InCoreVolume {
-    InCoreVolume::from_fn("test.raw", dims, spacing, leaf, f).unwrap()
-}
 
 /// A volume sampled from `f(x, y, z)` at the vertices' world positions.
 fn volume(
@@ -37,16 +27,6 @@ fn volume(
             k as f64 * spacing[2],
         ) as f32
     })
-}
-
-fn tf(points: &[(f64, [f64; 3], f64)]) -> TransferFunction {
-    TransferFunction::new(
-        points
-            .iter()
-            .map(|&(v, rgb, tau)| ControlPoint { v, rgb, tau })
-            .collect(),
-    )
-    .unwrap()
 }
 
 fn view_of(vol: &InCoreVolume, size: u32, rotate: [f64; 3]) -> View {
@@ -231,24 +211,6 @@ fn linear_field_is_shaded_by_a_constant_known_factor() {
         let shaded = render_reference_shaded(&vol, &v, &t, Some(&sh), 0.05);
         check(&plain, &shaded, "reference");
     }
-}
-
-/// The smooth field and transfer function of render_tests.rs.
-fn smooth_field(dims: [usize; 3], leaf: usize) -> InCoreVolume {
-    volume_at_vertices(dims, [1.0, 0.9, 1.1], leaf, |i, j, k| {
-        let (x, y, z) = (i as f32, j as f32, k as f32);
-        50.0 + 20.0 * (0.7 * x).sin() * (0.5 * y + 0.3).cos() + 15.0 * (0.4 * z - 0.2 * x).sin()
-    })
-}
-
-fn ramp_tf() -> TransferFunction {
-    tf(&[
-        (30.0, [0.0, 0.0, 0.0], 0.0),
-        (45.0, [1.0, 0.5, 0.2], 0.15),
-        (60.0, [0.3, 0.9, 0.4], 0.05),
-        (75.0, [1.0, 1.0, 1.0], 0.4),
-        (85.0, [0.0, 0.0, 1.0], 0.0),
-    ])
 }
 
 #[test]
