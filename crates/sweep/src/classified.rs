@@ -59,8 +59,8 @@ struct Interval {
 /// width and differences, so that evaluating is one located lookup and four multiply-adds,
 /// and equal bins over `[first.v, last.v]` that locate a value without a search.
 #[derive(Debug, Clone)]
-pub struct TfTable<'a> {
-    tf: &'a TransferFunction,
+pub struct TfTable {
+    tf: TransferFunction,
     intervals: Vec<Interval>,
     /// Per bin, `(lo, n)`: every value that falls in the bin has `upper_index` in
     /// `lo..=lo + n`, decided by the `n` control points from `lo` on.
@@ -74,9 +74,9 @@ const BINS_PER_POINT: usize = 64;
 /// The largest bin table.
 const MAX_BINS: usize = 4096;
 
-impl<'a> TfTable<'a> {
+impl TfTable {
     /// Prepares `tf`.
-    pub fn new(tf: &'a TransferFunction) -> TfTable<'a> {
+    pub fn new(tf: &TransferFunction) -> TfTable {
         let pts = tf.points();
         let intervals = pts
             .windows(2)
@@ -120,7 +120,7 @@ impl<'a> TfTable<'a> {
             Vec::new()
         };
         TfTable {
-            tf,
+            tf: tf.clone(),
             intervals,
             bins,
             first,
@@ -146,8 +146,8 @@ impl<'a> TfTable<'a> {
     }
 
     /// The transfer function.
-    pub fn tf(&self) -> &'a TransferFunction {
-        self.tf
+    pub fn tf(&self) -> &TransferFunction {
+        &self.tf
     }
 
     /// The entry at `depth` with value `v`: colour and extinction as
@@ -189,7 +189,7 @@ impl<'a> TfTable<'a> {
     }
 }
 
-impl MakeEntry<TfEntry> for TfTable<'_> {
+impl MakeEntry<TfEntry> for &TfTable {
     #[inline]
     fn face(&mut self, _corners: &[[u32; 3]; 4]) {}
 

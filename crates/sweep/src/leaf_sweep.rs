@@ -153,18 +153,20 @@ pub(crate) fn sweep_leaf_trilinear(
 }
 
 /// [`sweep_leaf`] for an end-value integrator over classified crossings: the transfer
-/// function is evaluated once per crossing, when it enters a list.
+/// function (prepared once per render thread as `table`) is evaluated once per crossing, when
+/// it enters a list.
 pub(crate) fn sweep_leaf_classified(
     view: &View,
-    tf: &TransferFunction,
+    table: &TfTable,
     kind: EndValueKind,
     samples: &LeafSamples,
     clip: Rect,
     sweep: &mut SweepScratch,
     lists: &mut PixelLists<TfEntry>,
 ) -> u64 {
+    let tf = table.tf();
     let support = Support::of(tf);
-    let mut table = TfTable::new(tf);
+    let mut table = table;
     match kind {
         EndValueKind::Average => {
             let mut seg = ClassifiedSegments {

@@ -3,7 +3,7 @@
 //! images composited front to back ([`Schedule::Leaves`], what the cluster distributes).
 
 use crate::camera::View;
-use crate::classified::TfEntry;
+use crate::classified::{TfEntry, TfTable};
 use crate::image_out::Image;
 use crate::integrate::{over, IntegratorKind, Rgba};
 use crate::leaf_sweep::{
@@ -164,6 +164,8 @@ pub struct RenderScratch {
     sweep: SweepScratch,
     lists: PixelLists,
     classified_lists: PixelLists<TfEntry>,
+    /// The transfer function prepared for classified crossings, kept while it stays the same.
+    tf_table: Option<TfTable>,
     samples: Vec<f32>,
     values: Vec<f64>,
     shaded_lists: PixelLists<ShadedEntry>,
@@ -318,6 +320,7 @@ pub fn render_tile_shaded(
         sweep,
         lists,
         classified_lists,
+        tf_table,
         samples,
         values,
         shaded_lists,
@@ -326,15 +329,22 @@ pub fn render_tile_shaded(
     } = scratch;
     match shading {
         None => match PlainIntegrand::of(integrator) {
-            PlainIntegrand::EndValues(kind) => walk_tile(
-                source,
-                plans,
-                tile,
-                classified_lists,
-                samples,
-                stats,
-                |ls, clip, l, _| sweep_leaf_classified(view, tf, kind, ls, clip, sweep, l),
-            ),
+            PlainIntegrand::EndValues(kind) => {
+                // Prepared once per thread and transfer function, not per leaf or tile.
+                let table: &TfTable = match tf_table.take() {
+                    Some(t) if t.tf() == tf => tf_table.insert(t),
+                    _ => tf_table.insert(TfTable::new(tf)),
+                };
+                walk_tile(
+                    source,
+                    plans,
+                    tile,
+                    classified_lists,
+                    samples,
+                    stats,
+                    |ls, clip, l, _| sweep_leaf_classified(view, table, kind, ls, clip, sweep, l),
+                )
+            }
             PlainIntegrand::Trilinear(pieces) => walk_tile(
                 source,
                 plans,
