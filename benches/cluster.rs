@@ -62,7 +62,7 @@ impl Case {
             rotate: [20.0, 35.0, 10.0],
             zoom: 1.0,
         };
-        let view = View::new(&camera, info.dims, info.spacing);
+        let view = View::new(&camera, info.dims, info.axes);
         let (lo, hi) = copies[0].node_range(0);
         let tf = default_transfer_for_range(lo as f64, hi as f64);
         let (plans, _) = plan_leaves(&copies[0], &view, &tf);

@@ -132,7 +132,9 @@ fn control_points_a_millionth_apart_stay_finite_and_accurate() {
             &vol,
             &tf,
             rotate,
-            IntegratorKind::Trilinear { subdivide: 16 },
+            // 32 pieces: at (45, 45, 0) some rays cross the step where 16 pieces leave 5.4e-3
+            // of their own (it halves with each doubling; the reference is not the limit).
+            IntegratorKind::Trilinear { subdivide: 32 },
         );
         assert!(img
             .pixels

@@ -288,7 +288,7 @@ fn real_volume(
         .join(relative);
     let (values, info) = stream_all(&path);
     assert_eq!(
-        (info.dims, info.dtype, info.spacing),
+        (info.dims, info.dtype, info.axes.spacing()),
         (dims, dtype, spacing)
     );
     let (lo, hi) = values

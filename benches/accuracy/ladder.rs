@@ -135,7 +135,7 @@ fn scale_extinction(
     let base = transfer_from_rows(rows)?;
     let info = przsweep_octree::bricks::BrickSource::info(volume);
     let [nx, ny, nz] = info.dims;
-    let sz = info.spacing[2];
+    let sz = info.axes.spacing()[2];
     let samples = volume.samples();
     let mut depths: Vec<f64> = (0..nx * ny)
         .map(|col| {
@@ -302,7 +302,7 @@ pub fn measure(
         rotate,
         zoom: 1.0,
     };
-    let view = View::new(&camera, info.dims, info.spacing);
+    let view = View::new(&camera, info.dims, info.axes);
     let reference_kind = IntegratorKind::Trilinear {
         subdivide: super::REFERENCE_SUBDIVIDE,
     };
@@ -335,7 +335,12 @@ pub fn measure(
     });
     let mut checks = Vec::new();
     if cross_check {
-        let cell = info.spacing.iter().cloned().fold(f64::INFINITY, f64::min);
+        let cell = info
+            .axes
+            .spacing()
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
         let steps: &[f64] = if cfg.quick {
             &[MARCH_STEPS_PER_CELL]
         } else {

@@ -168,7 +168,7 @@ pub fn json(
                 "name": c.name,
                 "source": c.source,
                 "dims": info.dims,
-                "spacing": info.spacing,
+                "spacing": info.axes.spacing(),
                 "tau_scale": c.tau_scale,
                 "transfer": c.tf.points().iter()
                     .map(|p| [p.v, p.rgb[0], p.rgb[1], p.rgb[2], p.tau]).collect::<Vec<_>>(),

@@ -26,7 +26,7 @@ fn setup(vol: &InCoreVolume) -> (View, TransferFunction) {
         rotate: [25.0, 40.0, 10.0],
         zoom: 1.1,
     };
-    let view = View::new(&camera, vol.info().dims, vol.info().spacing);
+    let view = View::new(&camera, vol.info().dims, vol.info().axes);
     let (lo, hi) = vol.node_range(0);
     (view, default_transfer_for_range(lo as f64, hi as f64))
 }

@@ -9,7 +9,7 @@ use crate::{Error, Result};
 /// Implementations: [`crate::store::Store`] (memory-mapped, out-of-core) and
 /// [`InCoreVolume`] (the whole volume in RAM, for small inputs the user renders directly).
 pub trait BrickSource: Sync {
-    /// Dims, dtype and spacing.
+    /// Dims, dtype and axis matrix.
     fn info(&self) -> &VolumeInfo;
 
     /// The split into leaves and the octree.
@@ -88,7 +88,7 @@ impl InCoreVolume {
             path: path.into(),
             dims,
             dtype: crate::DType::F32,
-            spacing,
+            axes: crate::Axes::diagonal(spacing),
         };
         InCoreVolume::from_f32(info, data, leaf_size)
     }

@@ -84,7 +84,7 @@ impl Generator {
             path: PathBuf::from(format!("synthetic:{}", kind.name())),
             dims,
             dtype,
-            spacing: [1.0; 3],
+            axes: crate::Axes::default(),
         };
         info.check_dims()?;
         let [nx, ny, _] = dims;

@@ -7,6 +7,7 @@
 //! leaves through the [`bricks::BrickSource`] trait, which the store and the in-core
 //! [`bricks::InCoreVolume`] both implement.
 
+pub mod axes;
 pub mod bricks;
 pub mod dtype;
 pub mod error;
@@ -16,6 +17,7 @@ pub mod layout;
 pub mod progress;
 pub mod store;
 
+pub use axes::Axes;
 pub use dtype::{DType, Endian};
 pub use error::{Error, Result};
 pub use layout::Layout;

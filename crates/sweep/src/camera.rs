@@ -1,7 +1,15 @@
-//! The orthographic camera of SPEC.md section 2: rotation, scale, and the affine map from
-//! grid coordinates to screen pixels and depth.
+//! The orthographic camera: rotation, scale, the affine map from grid coordinates to screen
+//! pixels and depth, and every pixel's ray in grid coordinates (docs/model.md, "Camera").
+//!
+//! The frame is right-handed and is VTK's: view space is `q = R (p - c)` with `p = A g` the
+//! world position of grid point `g`; the viewer sits at `q.z = +inf` and looks along `-z`,
+//! `+x` is right and `+y` up on screen. Depth is `-q.z` (world units, growing away from the
+//! viewer). Entries of `R` below [`SNAP`] are set to exactly zero, so that an axis-aligned
+//! view (angles that are multiples of 90 degrees) is exactly axis-aligned: its rays lie
+//! exactly in grid planes, which the boundary rule of [`crate::lattice`] then decides.
 
 use glam::{DMat3, DVec3};
+use przsweep_octree::Axes;
 
 /// What the scene or command line says about the camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -10,7 +18,7 @@ pub struct Camera {
     pub size: [u32; 2],
     /// Rotation angles (ax, ay, az) in degrees; `R = Rz(az) * Ry(ay) * Rx(ax)`.
     pub rotate: [f64; 3],
-    /// Zoom factor (1 fits the volume's box diagonal in min(W, H)).
+    /// Zoom factor (1 fits the grid's longest body diagonal in min(W, H)).
     pub zoom: f64,
 }
 
@@ -24,77 +32,145 @@ impl Default for Camera {
     }
 }
 
+/// Rotation-matrix entries and ray-direction components smaller than this (relative) are
+/// taken as exactly zero: `cos(90 deg)` is 6e-17 in floating point, not 0.
+pub const SNAP: f64 = 1e-12;
+
 /// The camera applied to a volume: everything needed to map grid coordinates to the screen.
 ///
 /// Screen coordinates are continuous pixel units: pixel `(px, py)` has its centre at
-/// `(px + 0.5, py + 0.5)`. Depth is view-space z in world units, growing away from the viewer.
+/// `(px + 0.5, py + 0.5)`. Depth is `-q.z` in world units, growing away from the viewer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct View {
     /// Image width in pixels.
     pub width: u32,
     /// Image height in pixels.
     pub height: u32,
-    /// `R = Rz(az) * Ry(ay) * Rx(ax)`.
+    /// `R = Rz(az) * Ry(ay) * Rx(ax)`, entries below [`SNAP`] set to zero.
     pub rotation: DMat3,
-    /// Centre of the grid's box in world units.
+    /// Centre of the grid in world units, `c = A (n - 1) / 2`.
     pub center: DVec3,
-    /// Sample spacing (world units per grid step) per axis.
-    pub spacing: DVec3,
+    /// The centre in grid coordinates, `(n - 1) / 2`.
+    pub grid_center: DVec3,
+    /// The axis matrix `A` (grid to world).
+    pub axes: DMat3,
+    /// `A^-1` (world to grid).
+    pub world_to_grid: DMat3,
     /// Pixels per world unit, `s = zoom * min(W, H) / D`.
     pub scale: f64,
     /// Grid coordinates to screen: `screen = grid_to_screen * g + screen_offset`, rows are
-    /// (X pixels, Y pixels, depth world units).
+    /// (X pixels, Y pixels, depth world units): `diag(s, -s, -1) R A`.
     pub grid_to_screen: DMat3,
     /// The constant part of the grid-to-screen map.
     pub screen_offset: DVec3,
+    /// The ray direction in grid coordinates per world unit of depth, `A^-1 R^T (0, 0, -1)`,
+    /// components below [`SNAP`] (relative) set to zero.
+    pub ray_dir_grid: DVec3,
+    /// Grid coordinates per unit of view x and view y on the plane of depth 0:
+    /// the first two columns of `A^-1 R^T`.
+    grid_per_view: [DVec3; 2],
 }
 
 /// Rotation about x by `a` radians (right-handed, column vectors).
 fn rot_x(a: f64) -> DMat3 {
-    let (s, c) = a.sin_cos();
+    let (s, c) = snapped_sin_cos(a);
     DMat3::from_cols(DVec3::X, DVec3::new(0.0, c, s), DVec3::new(0.0, -s, c))
 }
 
 /// Rotation about y by `a` radians.
 fn rot_y(a: f64) -> DMat3 {
-    let (s, c) = a.sin_cos();
+    let (s, c) = snapped_sin_cos(a);
     DMat3::from_cols(DVec3::new(c, 0.0, -s), DVec3::Y, DVec3::new(s, 0.0, c))
 }
 
 /// Rotation about z by `a` radians.
 fn rot_z(a: f64) -> DMat3 {
-    let (s, c) = a.sin_cos();
+    let (s, c) = snapped_sin_cos(a);
     DMat3::from_cols(DVec3::new(c, s, 0.0), DVec3::new(-s, c, 0.0), DVec3::Z)
 }
 
+/// `(sin a, cos a)` with values below [`SNAP`] set to zero (and the other to exactly +-1).
+fn snapped_sin_cos(a: f64) -> (f64, f64) {
+    let (s, c) = a.sin_cos();
+    if s.abs() < SNAP {
+        (0.0, c.signum())
+    } else if c.abs() < SNAP {
+        (s.signum(), 0.0)
+    } else {
+        (s, c)
+    }
+}
+
+/// `m` with every entry below `tol` in magnitude set to zero.
+fn snap_matrix(m: DMat3, tol: f64) -> DMat3 {
+    let s = |v: DVec3| DVec3::from_array(v.to_array().map(|x| if x.abs() < tol { 0.0 } else { x }));
+    DMat3::from_cols(s(m.x_axis), s(m.y_axis), s(m.z_axis))
+}
+
+/// The rotation `R = Rz(az) Ry(ay) Rx(ax)` of angles in degrees, snapped (see [`SNAP`]).
+pub fn rotation_of(rotate: [f64; 3]) -> DMat3 {
+    let [ax, ay, az] = rotate.map(f64::to_radians);
+    snap_matrix(rot_z(az) * rot_y(ay) * rot_x(ax), SNAP)
+}
+
 impl View {
-    /// Applies `camera` to a volume of `dims` vertices with `spacing` (SPEC.md section 2).
-    pub fn new(camera: &Camera, dims: [usize; 3], spacing: [f64; 3]) -> View {
-        let spacing = DVec3::from_array(spacing);
-        let extent = DVec3::new(
-            (dims[0] as f64 - 1.0) * spacing.x,
-            (dims[1] as f64 - 1.0) * spacing.y,
-            (dims[2] as f64 - 1.0) * spacing.z,
-        );
-        let center = extent * 0.5;
-        let diag = extent.length().max(f64::MIN_POSITIVE);
+    /// Applies `camera` to a grid of `dims` vertices with axis matrix `axes` (a spacing
+    /// `[sx, sy, sz]` converts to `diag(sx, sy, sz)`).
+    pub fn new(camera: &Camera, dims: [usize; 3], axes: impl Into<Axes>) -> View {
+        View::with_rotation(camera, dims, axes.into(), rotation_of(camera.rotate))
+    }
+
+    /// [`View::new`] with the rotation matrix given (a turntable frame, for one).
+    pub fn with_rotation(camera: &Camera, dims: [usize; 3], axes: Axes, rotation: DMat3) -> View {
+        let a = DMat3::from_cols_array_2d(&axes.cols);
+        let world_to_grid = a.inverse();
+        let grid_center = DVec3::from_array(dims.map(|n| (n as f64 - 1.0) * 0.5));
+        let center = a * grid_center;
+        // D: the longest of the four body diagonals E0 +- E1 +- E2, E_a = (n_a - 1) A e_a.
+        let e: [DVec3; 3] = std::array::from_fn(|k| a.col(k) * (dims[k] as f64 - 1.0));
+        let diag = [
+            e[0] + e[1] + e[2],
+            e[0] + e[1] - e[2],
+            e[0] - e[1] + e[2],
+            -e[0] + e[1] + e[2],
+        ]
+        .iter()
+        .map(|d| d.length())
+        .fold(0.0, f64::max)
+        .max(f64::MIN_POSITIVE);
         let [w, h] = camera.size;
         let scale = camera.zoom * (w.min(h) as f64) / diag;
-        let [ax, ay, az] = camera.rotate.map(f64::to_radians);
-        let rotation = rot_z(az) * rot_y(ay) * rot_x(ax);
-        // q = R (S g - c); X = s q.x + W/2; Y = -s q.y + H/2; depth = q.z.
-        let flip = DMat3::from_diagonal(DVec3::new(scale, -scale, 1.0));
-        let m = flip * rotation * DMat3::from_diagonal(spacing);
+        // q = R (A g - c); X = s q.x + W/2; Y = -s q.y + H/2; depth = -q.z.
+        let flip = DMat3::from_diagonal(DVec3::new(scale, -scale, -1.0));
+        let m = flip * rotation * a;
         let offset = -(flip * rotation * center) + DVec3::new(w as f64 * 0.5, h as f64 * 0.5, 0.0);
+        let rt = rotation.transpose();
+        let to_grid = world_to_grid * rt;
+        let dir = -to_grid.col(2);
+        let big = dir.abs().max_element();
+        let ray_dir_grid =
+            DVec3::from_array(
+                dir.to_array()
+                    .map(|x| if x.abs() < SNAP * big { 0.0 } else { x }),
+            );
         View {
             width: w,
             height: h,
             rotation,
             center,
-            spacing,
+            grid_center,
+            axes: a,
+            world_to_grid,
             scale,
             grid_to_screen: m,
             screen_offset: offset,
+            ray_dir_grid,
+            grid_per_view: [to_grid.col(0), to_grid.col(1)].map(|v| {
+                DVec3::from_array(
+                    v.to_array()
+                        .map(|x| if x.abs() < SNAP * big { 0.0 } else { x }),
+                )
+            }),
         }
     }
 
@@ -104,86 +180,62 @@ impl View {
         self.grid_to_screen * g + self.screen_offset
     }
 
-    /// The direction rays travel, in world (= grid axes) coordinates: `R^T (0, 0, 1)`.
+    /// The direction rays travel, in world coordinates: `R^T (0, 0, -1)`.
     pub fn ray_dir_world(&self) -> DVec3 {
-        self.rotation.transpose() * DVec3::Z
+        -(self.rotation.transpose() * DVec3::Z)
     }
 
-    /// The ray through the centre of pixel `(px, py)`: a world-space point at view depth 0
-    /// and the unit world-space direction. Points along it are `origin + t * dir`, `t` in
-    /// world units; the volume lies at `t` in roughly `[-D/2, D/2]`.
+    /// Whether rays run inside the grid planes perpendicular to axis `axis` (the planes'
+    /// faces are seen edge-on and cover nothing).
+    #[inline]
+    pub fn edge_on(&self, axis: usize) -> bool {
+        self.ray_dir_grid[axis] == 0.0
+    }
+
+    /// The ray through the centre of pixel `(px, py)` in world space: the point at depth 0
+    /// and the unit direction. Points along it are `origin + t * dir`, `t` the depth.
     pub fn pixel_ray(&self, px: u32, py: u32) -> (DVec3, DVec3) {
+        let (x, y) = self.view_xy(px, py);
+        let rt = self.rotation.transpose();
+        (
+            rt * DVec3::new(x, y, 0.0) + self.center,
+            self.ray_dir_world(),
+        )
+    }
+
+    /// View-space `(x, y)` of pixel `(px, py)`'s centre: `x = (px + 0.5 - W/2) / s`,
+    /// `y = -(py + 0.5 - H/2) / s`.
+    #[inline]
+    pub fn view_xy(&self, px: u32, py: u32) -> (f64, f64) {
         let x = (px as f64 + 0.5 - self.width as f64 * 0.5) / self.scale;
         let y = -(py as f64 + 0.5 - self.height as f64 * 0.5) / self.scale;
-        let rt = self.rotation.transpose();
-        (rt * DVec3::new(x, y, 0.0) + self.center, rt * DVec3::Z)
+        (x, y)
+    }
+
+    /// The ray of pixel `(px, py)` in grid coordinates: the grid point at depth 0 (computed
+    /// as `A^-1 R^T (x, y, 0) + (n - 1) / 2`, so a pixel centre on a grid plane of an
+    /// axis-aligned view gives that plane's coordinate exactly) and [`View::ray_dir_grid`].
+    /// Every engine and the boundary rule use this one computation.
+    #[inline]
+    pub fn grid_ray(&self, px: u32, py: u32) -> (DVec3, DVec3) {
+        let (x, y) = self.view_xy(px, py);
+        let [gx, gy] = self.grid_per_view;
+        let o = DVec3::new(
+            gx.x * x + gy.x * y + self.grid_center.x,
+            gx.y * x + gy.y * y + self.grid_center.y,
+            gx.z * x + gy.z * y + self.grid_center.z,
+        );
+        (o, self.ray_dir_grid)
+    }
+
+    /// The world gradient of a field whose gradient in grid coordinates (per index step) is
+    /// `g`: `A^-T g` (the chain rule through `p = A g`).
+    #[inline]
+    pub fn world_gradient(&self, g: DVec3) -> DVec3 {
+        self.world_to_grid.transpose() * g
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn centre_maps_to_image_centre() {
-        let cam = Camera {
-            size: [200, 100],
-            rotate: [30.0, 45.0, 10.0],
-            zoom: 1.0,
-        };
-        let v = View::new(&cam, [11, 21, 31], [1.0, 0.5, 2.0]);
-        let c = v.to_screen(DVec3::new(5.0, 10.0, 15.0));
-        assert!((c.x - 100.0).abs() < 1e-9 && (c.y - 50.0).abs() < 1e-9 && c.z.abs() < 1e-9);
-    }
-
-    #[test]
-    fn rotation_order_is_z_y_x() {
-        // Rx(90) takes +y to +z; then Rz(90) takes +x to +y.
-        let cam = Camera {
-            size: [100, 100],
-            rotate: [90.0, 0.0, 90.0],
-            zoom: 1.0,
-        };
-        let v = View::new(&cam, [3, 3, 3], [1.0; 3]);
-        let y = v.rotation * DVec3::Y;
-        assert!((y - DVec3::Z).length() < 1e-12);
-        let x = v.rotation * DVec3::X;
-        assert!((x - DVec3::Y).length() < 1e-12);
-    }
-
-    #[test]
-    fn pixel_ray_hits_its_pixel_centre() {
-        let cam = Camera {
-            size: [64, 48],
-            rotate: [12.0, -70.0, 33.0],
-            zoom: 1.3,
-        };
-        let v = View::new(&cam, [9, 17, 5], [1.0, 2.0, 0.7]);
-        let (o, d) = v.pixel_ray(10, 7);
-        for t in [-3.0, 0.0, 4.5] {
-            let p = o + d * t;
-            let s = v.to_screen(p / v.spacing);
-            assert!((s.x - 10.5).abs() < 1e-9 && (s.y - 7.5).abs() < 1e-9);
-            assert!((s.z - t).abs() < 1e-9);
-        }
-    }
-
-    #[test]
-    fn box_fits_in_every_rotation() {
-        let cam = Camera {
-            size: [100, 80],
-            rotate: [37.0, 11.0, 71.0],
-            zoom: 1.0,
-        };
-        let v = View::new(&cam, [30, 5, 60], [1.0; 3]);
-        for c in 0..8 {
-            let g = DVec3::new(
-                (c & 1) as f64 * 29.0,
-                ((c >> 1) & 1) as f64 * 4.0,
-                ((c >> 2) & 1) as f64 * 59.0,
-            );
-            let s = v.to_screen(g);
-            assert!(s.x >= 0.0 && s.x <= 100.0 && s.y >= 0.0 && s.y <= 80.0);
-        }
-    }
-}
+#[path = "camera_tests.rs"]
+mod tests;

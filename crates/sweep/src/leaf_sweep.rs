@@ -6,7 +6,7 @@ use crate::camera::View;
 use crate::classified::{ClassifiedSegments, TfEntry, TfTable};
 use crate::integrate::{Average, Exact, IntegratorKind, Linear};
 use crate::lists::{Entry, ListEntry, MakeEntry, PixelLists, PlainEntries, SegmentFn};
-use crate::raster::{family_det, family_edge_on, raster_face_uv, Rect};
+use crate::raster::{raster_face_uv, Rect};
 use crate::segments::{LeafSamples, Support, TrilinearCuts};
 use crate::shading::{
     LeafGradients, Shade, ShadedEndValuesOf, ShadedEntries, ShadedEntry, ShadedTrilinearCuts,
@@ -30,8 +30,8 @@ pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
 ) -> u64 {
     let m = view.grid_to_screen;
     let o = view.screen_offset;
-    let visible: [bool; 3] = std::array::from_fn(|f| !family_edge_on(&m, view.scale, f));
-    let positive: [bool; 3] = std::array::from_fn(|f| family_det(&m, f) > 0.0);
+    let visible: [bool; 3] = std::array::from_fn(|f| !view.edge_on(f));
+    let inv: [f64; 3] = std::array::from_fn(|f| 1.0 / view.ray_dir_grid[f]);
     let leaf = *samples.leaf();
     // Only the part of the leaf whose faces can reach the clip's pixel centres: widen the
     // centres' box by the largest screen extent of a face (sum over axes of |M_a|) plus 1.
@@ -72,9 +72,11 @@ pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
             let s = samples.face(face.origin, a, b);
             make.face(&cs);
             raster_face_uv(
+                view,
+                &face,
                 &p,
                 &s,
-                positive[face.normal],
+                inv[face.normal],
                 &clip,
                 |px, py, depth, value, u, v| {
                     lists.insert(px, py, make.entry(depth, value, u, v), z, seg)
@@ -215,7 +217,7 @@ pub(crate) fn sweep_leaf_shaded(
         gradients,
         cuts,
     } = scratch;
-    stats.gradient_evaluations += gradients.compute(samples, dims, view.spacing);
+    stats.gradient_evaluations += gradients.compute(samples, dims, view.world_to_grid.transpose());
     let gradients: &LeafGradients = gradients;
     let mut make = ShadedEntries::new(gradients, model);
     let support = Support::of(tf);

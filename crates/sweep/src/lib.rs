@@ -15,6 +15,7 @@ pub mod camera;
 pub mod classified;
 pub mod image_out;
 pub mod integrate;
+pub mod lattice;
 pub mod leaf_sweep;
 pub mod lists;
 pub mod raster;

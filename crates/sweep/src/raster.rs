@@ -1,25 +1,22 @@
-//! Rasterization of one projected grid face (a parallelogram under the orthographic view) with
-//! a fill rule under which every pixel centre is covered by exactly one face of any tiling.
+//! Rasterization of one grid face: the pixels whose rays cross the face, with the depth and
+//! the bilinear face value of each crossing.
 //!
-//! Fill rule. Each face edge joins two grid vertices that differ along one axis; its edge
-//! function `E(P) = (B.x - A.x)(P.y - A.y) - (B.y - A.y)(P.x - A.x)` is always evaluated with
-//! `A` the endpoint of lower grid coordinate (canonical order), from vertex positions computed
-//! by [`crate::sweep::vertex_screen`], so the two faces sharing an edge get bit-identical
-//! values. A face owns the points with `w E > 0` strictly on its side `w = ±1` of the edge,
-//! and the points with `E == 0` exactly when `w = +1` (its interior lies on the edge's positive
-//! side). Two faces on opposite sides of a shared edge therefore split it without overlap or
-//! gap; at a shared vertex every incident edge function is exactly 0, and exactly one face of
-//! a tiling lies on the positive side of both lines through it. The side `w` of each edge is
-//! fixed per face family by the sign of the family's screen determinant, so it is the same for
-//! every face of a family.
+//! Under the orthographic view a face projects to a parallelogram; its corners' screen
+//! positions ([`crate::sweep::vertex_screen`]) only bound the candidate pixels. Which pixel a
+//! face owns is decided by the boundary rule of [`crate::lattice`]: the pixel's ray
+//! ([`View::grid_ray`]) crosses the face's plane at in-plane grid coordinates `(g_a, g_b)`
+//! ([`plane_crossing`]), and the face owns the crossing when they fall in its half-open square
+//! ([`face_owns`]). Every face of a plane computes the same crossing for the same pixel, so
+//! the faces of a plane cover each pixel at most once, and exactly once where its ray meets
+//! the plane's half-open extent, whatever the leaf or tile the face is swept in.
 //!
-//! Inside the face the map from screen to face coordinates (u, v) is affine; u and v are read
-//! off the edge functions as `u = E_u0 / (E_u0 - E_u1)` (the two parallel edges), which stays
-//! in [0, 1] for every covered pixel. Depth is affine and the face value bilinear in (u, v)
-//! (ALGORITHM.md: exact for orthographic projection).
+//! The face's own coordinates are `u = g_a - o_a`, `v = g_b - o_b` in `[0, 1)`; the depth is
+//! the crossing's `t` and the face value bilinear in `(u, v)` (exact for an orthographic view).
 
-use crate::sweep::face_axes;
-use glam::{DMat3, DVec3};
+use crate::camera::View;
+use crate::lattice::{face_owns, plane_crossing};
+use crate::sweep::Face;
+use glam::DVec3;
 
 /// A half-open rectangle of pixels: columns `x0..x1`, rows `y0..y1`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -92,108 +89,44 @@ impl Rect {
     }
 }
 
-/// The screen determinant of face family `normal` (faces spanned by axes `a < b`):
-/// `det = M_a.x M_b.y - M_a.y M_b.x` from the columns of the grid-to-screen map.
-pub fn family_det(m: &DMat3, normal: usize) -> f64 {
-    let (a, b) = face_axes(normal);
-    let (ca, cb) = (m.col(a), m.col(b));
-    ca.x * cb.y - ca.y * cb.x
-}
+/// Candidate pixels are taken from the corners' screen box widened by this many pixels,
+/// so that rounding of the corners never hides a pixel the boundary rule gives the face.
+const BOX_MARGIN: f64 = 1e-6;
 
-/// Faces of a family whose normal makes an angle with the image plane's normal whose cosine is
-/// below this are edge-on and cover nothing (rays run inside their planes).
-pub const EDGE_ON: f64 = 1e-12;
-
-/// Whether face family `normal` is seen edge-on under the map `m` with `scale` pixels per
-/// world unit. With `M_a = (s Rx, -s Ry, Rz) h_a` (camera.rs, spacing `h_a`),
-/// `det = ±s^2 h_a h_b (R e_normal)_z`, so `|det| / (s^2 h_a h_b)` is the cosine between the
-/// face normal and the view direction; `h_a = |(M_a.x / s, M_a.y / s, M_a.z)|`.
-pub fn family_edge_on(m: &DMat3, scale: f64, normal: usize) -> bool {
-    let (a, b) = face_axes(normal);
-    let world_len = |c: DVec3| ((c.x / scale).powi(2) + (c.y / scale).powi(2) + c.z * c.z).sqrt();
-    let (ha, hb) = (world_len(m.col(a)), world_len(m.col(b)));
-    let cos = family_det(m, normal).abs() / (scale * scale * ha * hb);
-    cos.is_nan() || cos <= EDGE_ON
-}
-
-/// One edge in canonical order: start point and direction, `E(P) = d.x (P.y - a.y) - d.y (P.x - a.x)`.
-#[derive(Clone, Copy)]
-struct Edge {
-    ax: f64,
-    ay: f64,
-    dx: f64,
-    dy: f64,
-}
-
-impl Edge {
-    #[inline]
-    fn new(a: DVec3, b: DVec3) -> Edge {
-        Edge {
-            ax: a.x,
-            ay: a.y,
-            dx: b.x - a.x,
-            dy: b.y - a.y,
-        }
-    }
-
-    #[inline]
-    fn eval(&self, x: f64, y: f64) -> f64 {
-        self.dx * (y - self.ay) - self.dy * (x - self.ax)
-    }
-}
-
-/// Calls `emit(px, py, depth, value)` for every pixel of `clip` whose centre the face covers.
+/// The crossings of `face` that the boundary rule gives it, among the pixels of `clip`:
+/// calls `emit(px, py, depth, value, u, v)` for each, `(u, v)` in `[0, 1)` along the face's
+/// first and second spanning axes.
 ///
 /// `p` are the corners' screen positions in the order (00, 10, 01, 11) of
-/// [`crate::sweep::Face::corners`] (computed with [`crate::sweep::vertex_screen`]), `s` their
-/// samples, `positive` whether the family determinant ([`family_det`]) is positive. The caller
-/// skips edge-on families ([`family_edge_on`]).
+/// [`Face::corners`] (they bound the candidates), `s` their samples, `inv` the reciprocal of
+/// the ray direction's component along the face normal (the caller skips edge-on families,
+/// [`View::edge_on`]).
 #[inline]
-pub fn raster_face(
-    p: &[DVec3; 4],
-    s: &[f64; 4],
-    positive: bool,
-    clip: &Rect,
-    mut emit: impl FnMut(u32, u32, f64, f64),
-) {
-    raster_face_uv(p, s, positive, clip, |px, py, depth, value, _, _| {
-        emit(px, py, depth, value)
-    })
-}
-
-/// [`raster_face`] that also hands `emit` the face parameters `(u, v)` in `[0, 1]` of the
-/// covered point (along the face's first and second spanning axes), for attributes
-/// interpolated bilinearly over the face like its value: `emit(px, py, depth, value, u, v)`.
-#[inline]
+#[allow(clippy::too_many_arguments)]
 pub fn raster_face_uv(
+    view: &View,
+    face: &Face,
     p: &[DVec3; 4],
     s: &[f64; 4],
-    positive: bool,
+    inv: f64,
     clip: &Rect,
     mut emit: impl FnMut(u32, u32, f64, f64, f64, f64),
 ) {
-    // Plain comparisons, cheaper than f64::min / max with their NaN rules (a NaN corner,
-    // impossible for a finite view, fails every edge test below and emits nothing).
+    // Plain comparisons, cheaper than f64::min / max with their NaN rules.
     let lo = |a: f64, b: f64| if b < a { b } else { a };
     let hi = |a: f64, b: f64| if b > a { b } else { a };
-    let xmin = lo(lo(p[0].x, p[1].x), lo(p[2].x, p[3].x));
-    let xmax = hi(hi(p[0].x, p[1].x), hi(p[2].x, p[3].x));
-    let ymin = lo(lo(p[0].y, p[1].y), lo(p[2].y, p[3].y));
-    let ymax = hi(hi(p[0].y, p[1].y), hi(p[2].y, p[3].y));
+    let xmin = lo(lo(p[0].x, p[1].x), lo(p[2].x, p[3].x)) - BOX_MARGIN;
+    let xmax = hi(hi(p[0].x, p[1].x), hi(p[2].x, p[3].x)) + BOX_MARGIN;
+    let ymin = lo(lo(p[0].y, p[1].y), lo(p[2].y, p[3].y)) - BOX_MARGIN;
+    let ymax = hi(hi(p[0].y, p[1].y), hi(p[2].y, p[3].y)) + BOX_MARGIN;
     let r = Rect::covering(xmin, xmax, ymin, ymax, clip);
     if r.is_empty() {
         return;
     }
-    // Edges in canonical order (lower grid corner first): v = 0 and v = 1 run along a,
-    // u = 0 and u = 1 run along b.
-    let ev0 = Edge::new(p[0], p[1]);
-    let ev1 = Edge::new(p[2], p[3]);
-    let eu0 = Edge::new(p[0], p[2]);
-    let eu1 = Edge::new(p[1], p[3]);
-    // Sides: the interior is where E_v0 has the family sign (sigma), E_v1 the opposite;
-    // E_u0 has -sigma (det(b, a) = -det(a, b)), E_u1 sigma. Owned: w E > 0, or E == 0 and w = +1,
-    // i.e. `E >= 0` for w = +1 and `E < 0` for w = -1.
-    let on = |e: f64, w_pos: bool| if w_pos { e >= 0.0 } else { e < 0.0 };
+    let normal = face.normal;
+    let (a, b) = face.axes();
+    let (oa, ob) = (face.origin[a] as f64, face.origin[b] as f64);
+    let c = face.origin[normal] as f64;
     let (s00, s10, s01, s11) = (s[0], s[1], s[2], s[3]);
     // A bilinear value is a convex combination of the corners; rounding can push it a few ulps
     // outside their range, which matters where a corner sits exactly on the transfer
@@ -202,38 +135,18 @@ pub fn raster_face_uv(
         s00.min(s10).min(s01.min(s11)),
         s00.max(s10).max(s01.max(s11)),
     );
-    let (d00, dd_u, dd_v) = (p[0].z, p[1].z - p[0].z, p[2].z - p[0].z);
     for py in r.y0..r.y1 {
-        let y = py as f64 + 0.5;
         for px in r.x0..r.x1 {
-            let x = px as f64 + 0.5;
-            let v0 = ev0.eval(x, y);
-            let v1 = ev1.eval(x, y);
-            if !(on(v0, positive) && on(v1, !positive)) {
+            let (origin, dir) = view.grid_ray(px, py);
+            let (t, ga, gb) = plane_crossing(origin, dir, inv, normal, c);
+            if !face_owns(oa, ob, ga, gb) {
                 continue;
             }
-            let u0 = eu0.eval(x, y);
-            let u1 = eu1.eval(x, y);
-            if !(on(u0, !positive) && on(u1, positive)) {
-                continue;
-            }
-            let du = u0 - u1;
-            let dv = v0 - v1;
-            let u = if du != 0.0 {
-                (u0 / du).clamp(0.0, 1.0)
-            } else {
-                0.5
-            };
-            let v = if dv != 0.0 {
-                (v0 / dv).clamp(0.0, 1.0)
-            } else {
-                0.5
-            };
-            let depth = d00 + u * dd_u + v * dd_v;
+            let (u, v) = (ga - oa, gb - ob);
             // Bilinear face value: (1-u)(1-v) s00 + u(1-v) s10 + (1-u) v s01 + u v s11.
             let value = ((1.0 - v) * (s00 + u * (s10 - s00)) + v * (s01 + u * (s11 - s01)))
                 .clamp(s_lo, s_hi);
-            emit(px, py, depth, value, u, v);
+            emit(px, py, t, value, u, v);
         }
     }
 }
@@ -242,7 +155,7 @@ pub fn raster_face_uv(
 mod tests {
     use super::*;
     use crate::camera::{Camera, View};
-    use crate::sweep::{vertex_screen, Face};
+    use crate::sweep::vertex_screen;
 
     /// Counts, per pixel, the faces of one grid plane that cover it, and checks the depth and
     /// value at each hit against the plane's own affine map.
@@ -255,7 +168,7 @@ mod tests {
             y1: h,
         };
         let mut count = vec![0u32; (w * h) as usize];
-        let positive = family_det(&view.grid_to_screen, normal) > 0.0;
+        let inv = 1.0 / view.ray_dir_grid[normal];
         let (a, b) = Face {
             origin: [0; 3],
             normal,
@@ -272,18 +185,26 @@ mod tests {
                 let p = cs.map(|c| vertex_screen(&view.grid_to_screen, view.screen_offset, c));
                 // A linear test field g_a + 2 g_b: the bilinear value must reproduce it.
                 let s = cs.map(|c| c[a] as f64 + 2.0 * c[b] as f64);
-                raster_face(&p, &s, positive, &clip, |px, py, depth, value| {
-                    count[(py * w + px) as usize] += 1;
-                    // Recover the grid point from the screen point and check depth and value.
-                    let g = view.grid_to_screen.inverse()
-                        * (DVec3::new(px as f64 + 0.5, py as f64 + 0.5, depth)
-                            - view.screen_offset);
-                    assert!((g[normal] - at as f64).abs() < 1e-6, "depth off the plane");
-                    assert!(
-                        (value - (g[a] + 2.0 * g[b])).abs() < 1e-6,
-                        "value {value} at {g:?}"
-                    );
-                });
+                raster_face_uv(
+                    view,
+                    &face,
+                    &p,
+                    &s,
+                    inv,
+                    &clip,
+                    |px, py, depth, value, _, _| {
+                        count[(py * w + px) as usize] += 1;
+                        // Recover the grid point from the screen point and check depth and value.
+                        let g = view.grid_to_screen.inverse()
+                            * (DVec3::new(px as f64 + 0.5, py as f64 + 0.5, depth)
+                                - view.screen_offset);
+                        assert!((g[normal] - at as f64).abs() < 1e-6, "depth off the plane");
+                        assert!(
+                            (value - (g[a] + 2.0 * g[b])).abs() < 1e-6,
+                            "value {value} at {g:?}"
+                        );
+                    },
+                );
             }
         }
         count
@@ -326,7 +247,7 @@ mod tests {
         let dims = [n as usize + 1; 3];
         let view = View::new(&cam, dims, [1.0; 3]);
         for normal in 0..3 {
-            if family_edge_on(&view.grid_to_screen, view.scale, normal) {
+            if view.edge_on(normal) {
                 continue;
             }
             for at in [0, n / 2] {
@@ -382,56 +303,6 @@ mod tests {
     }
 
     #[test]
-    fn random_parallelograms_split_by_a_shared_edge() {
-        // Two parallelograms sharing an edge (as two faces of one plane do) never both cover
-        // a pixel, and cover every pixel strictly inside their union.
-        let mut seed = 12345u64;
-        let mut rnd = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64) / ((1u64 << 53) as f64)
-        };
-        for _ in 0..300 {
-            let a = DVec3::new(rnd() * 12.0 - 6.0, rnd() * 12.0 - 6.0, 0.0);
-            let b = DVec3::new(rnd() * 12.0 - 6.0, rnd() * 12.0 - 6.0, 0.0);
-            let o = DVec3::new(16.0 + rnd() * 4.0, 16.0 + rnd() * 4.0, 0.0);
-            let det = a.x * b.y - a.y * b.x;
-            if det.abs() < 1e-3 {
-                continue;
-            }
-            let clip = Rect {
-                x0: 0,
-                y0: 0,
-                x1: 40,
-                y1: 40,
-            };
-            let mut count = vec![0u32; 1600];
-            // The 2 x 3 shared vertices, each computed once, so the shared edge is bit-identical.
-            let vert = |i: usize, j: usize| o + a * i as f64 + b * j as f64;
-            for k in 0..2 {
-                let p = [vert(0, k), vert(1, k), vert(0, k + 1), vert(1, k + 1)];
-                raster_face(&p, &[0.0; 4], det > 0.0, &clip, |x, y, _, _| {
-                    count[(y * 40 + x) as usize] += 1
-                });
-            }
-            for py in 0..40u32 {
-                for px in 0..40u32 {
-                    let (x, y) = (px as f64 + 0.5 - o.x, py as f64 + 0.5 - o.y);
-                    let u = (x * b.y - y * b.x) / det;
-                    let v = (a.x * y - a.y * x) / det;
-                    let c = count[(py * 40 + px) as usize];
-                    assert!(c <= 1);
-                    let m = 1e-9;
-                    if u > m && u < 1.0 - m && v > m && v < 2.0 - m {
-                        assert_eq!(c, 1, "crack at {px},{py} u {u} v {v}");
-                    }
-                }
-            }
-        }
-    }
-
-    #[test]
     fn covering_rounds_like_ceil_and_floor() {
         // The integer rounding in `covering` against f64::ceil / floor, at and around
         // half-integers, far outside the clip, and for huge or infinite bounds.
@@ -480,8 +351,8 @@ mod tests {
             zoom: 1.0,
         };
         let view = View::new(&cam, [5, 5, 5], [1.0; 3]);
-        assert!(family_edge_on(&view.grid_to_screen, view.scale, 0));
-        assert!(family_edge_on(&view.grid_to_screen, view.scale, 1));
-        assert!(!family_edge_on(&view.grid_to_screen, view.scale, 2));
+        assert!(view.edge_on(0));
+        assert!(view.edge_on(1));
+        assert!(!view.edge_on(2));
     }
 }

@@ -1,8 +1,9 @@
 //! The slow, independent reference renderer: a fine fixed-step ray marcher through the
 //! trilinear field that integrates SPEC.md section 3 directly, for tests and accuracy runs.
 //!
-//! Each pixel's ray ([`View::pixel_ray`]) is clipped to the grid's box `[0, (n-1) s]` by the
-//! slab method and cut into `m = ceil(chord / step)` equal steps of `h = chord / m <= step`.
+//! Each pixel's ray, in grid coordinates ([`View::grid_ray`]), is clipped to the grid's box
+//! `[0, n - 1]` by the slab method (a ray inside a boundary plane is inside under the
+//! half-open rule of [`crate::lattice`]: `0 <= g < n - 1`) and cut into `m = ceil(chord / step)` equal steps of `h = chord / m <= step`.
 //! On each step the transfer function is taken at the midpoint value `s_mid` of the
 //! trilinear field (interpolated here from [`InCoreVolume::sample`], not shared with the
 //! sweep) and the step integrated exactly for that constant colour and extinction:
@@ -62,10 +63,13 @@ pub fn trilinear_at(volume: &InCoreVolume, g: DVec3) -> f64 {
 }
 
 /// The vertex gradient of `volume` at vertex `(i, j, k)` in world units: central
-/// differences `(f[i+1] - f[i-1]) / (2 sx)` inside, one-sided `(f[1] - f[0]) / sx`,
-/// `(f[n-1] - f[n-2]) / sx` on the border (docs/shading.md).
+/// differences `(f[i+1] - f[i-1]) / 2` per grid step inside, one-sided `f[1] - f[0]`,
+/// `f[n-1] - f[n-2]` on the border, taken to world units by `A^-T` (docs/shading.md).
 pub fn vertex_gradient(volume: &InCoreVolume, v: [usize; 3]) -> DVec3 {
     let info = volume.info();
+    let a_inv_t = glam::DMat3::from_cols_array_2d(&info.axes.cols)
+        .inverse()
+        .transpose();
     let mut g = DVec3::ZERO;
     for axis in 0..3 {
         let n = info.dims[axis];
@@ -79,9 +83,9 @@ pub fn vertex_gradient(volume: &InCoreVolume, v: [usize; 3]) -> DVec3 {
         };
         let (lo, hi) = (v[axis].saturating_sub(1), (v[axis] + 1).min(n - 1));
         // One-sided at the border (hi - lo = 1), central inside (hi - lo = 2).
-        g[axis] = (at(hi) - at(lo)) / ((hi - lo) as f64 * info.spacing[axis]);
+        g[axis] = (at(hi) - at(lo)) / (hi - lo) as f64;
     }
-    g
+    a_inv_t * g
 }
 
 /// The gradient at grid coordinates `g`: the trilinear interpolation of the 8 vertex
@@ -115,13 +119,15 @@ fn shaded_colour(c: [f64; 3], grad: DVec3, s: &Shading, l: DVec3, h: DVec3) -> [
 }
 
 /// The ray parameters `(t_in, t_out)` where `origin + t dir` is inside the box
-/// `[0, extent]` (slab method), or `None` if it misses the box.
+/// `[0, extent]` (slab method), or `None` if it misses the box. A ray parallel to a slab
+/// (`dir[a] == 0`) is inside it when `0 <= origin[a] < extent[a]` (half-open, the rule of
+/// [`crate::lattice`]).
 pub fn clip_to_box(origin: DVec3, dir: DVec3, extent: DVec3) -> Option<(f64, f64)> {
     let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
     for axis in 0..3 {
         let (o, d, e) = (origin[axis], dir[axis], extent[axis]);
         if d == 0.0 {
-            if o < 0.0 || o > e {
+            if !(0.0..e).contains(&o) {
                 return None;
             }
         } else {
@@ -156,11 +162,12 @@ pub fn reference_ray_shaded(
     py: u32,
     step: f64,
 ) -> Rgba {
-    // Light and half vector in world space: l = R^T normalize(light), v = -R^T z.
+    // Light and half vector in world space: l = R^T normalize(light), towards the viewer
+    // R^T z (rays travel along -z of view space).
     let rt = view.rotation.transpose();
     let lights = shading.map(|s| {
         let l = rt * DVec3::from_array(s.light).normalize();
-        let sum = l - rt * DVec3::Z;
+        let sum = l + rt * DVec3::Z;
         let h = if sum.length() < 1e-12 {
             DVec3::ZERO
         } else {
@@ -169,13 +176,13 @@ pub fn reference_ray_shaded(
         (s, l, h)
     });
     let info = volume.info();
-    let spacing = DVec3::from_array(info.spacing);
     let extent = DVec3::new(
         (info.dims[0] - 1) as f64,
         (info.dims[1] - 1) as f64,
         (info.dims[2] - 1) as f64,
-    ) * spacing;
-    let (origin, dir) = view.pixel_ray(px, py);
+    );
+    // In grid coordinates: g(t) = origin + t dir, t the depth in world units.
+    let (origin, dir) = view.grid_ray(px, py);
     let Some((t_in, t_out)) = clip_to_box(origin, dir, extent) else {
         return [0.0; 4];
     };
@@ -191,7 +198,7 @@ pub fn reference_ray_shaded(
     let mut transparency = 1.0;
     for n in 0..steps as u64 {
         let t = t_in + (n as f64 + 0.5) * h;
-        let g = (origin + t * dir) / spacing;
+        let g = origin + t * dir;
         let (c, tau) = tf.eval(trilinear_at(volume, g));
         if tau == 0.0 {
             continue;
@@ -276,7 +283,7 @@ mod tests {
             path: "test".into(),
             dims,
             dtype: DType::F32,
-            spacing,
+            axes: spacing.into(),
         };
         InCoreVolume::from_f32(info, data, 8).unwrap()
     }
@@ -340,10 +347,10 @@ mod tests {
         let vol = volume(dims, spacing, |x, _, _| 10.0 + 3.0 * x);
         let (c0, c1) = ([1.0, 0.0, 0.2], [0.0, 1.0, 0.6]);
         let tf = TransferFunction::new(vec![cp(0.0, c0, 0.0), cp(40.0, c1, 0.8)]).unwrap();
-        // ay = -90 turns the view direction R^T z to +x.
+        // ay = 90 turns the ray direction R^T (0, 0, -1) to +x.
         let cam = Camera {
             size: [21, 21],
-            rotate: [0.0, -90.0, 0.0],
+            rotate: [0.0, 90.0, 0.0],
             zoom: 1.0,
         };
         let view = View::new(&cam, dims, spacing);

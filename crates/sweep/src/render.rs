@@ -218,7 +218,7 @@ pub fn plan_leaves(
     let layout = source.layout();
     let mut skipped = 0;
     let mut plans = Vec::new();
-    for id in layout.leaves_front_to_back(view.ray_dir_world().to_array()) {
+    for id in layout.leaves_front_to_back(view.ray_dir_grid.to_array()) {
         let (lo, hi) = source.leaf_range(id);
         if tf.is_zero_on(lo as f64, hi as f64) {
             skipped += 1;

@@ -15,7 +15,7 @@ fn constant_tf(c: [f64; 3], tau: f64) -> TransferFunction {
 
 fn view(size: [u32; 2], rotate: [f64; 3], zoom: f64, vol: &InCoreVolume) -> View {
     let cam = Camera { size, rotate, zoom };
-    View::new(&cam, vol.info().dims, vol.info().spacing)
+    View::new(&cam, vol.info().dims, vol.info().axes)
 }
 
 fn opts(integrator: IntegratorKind, schedule: Schedule, tile_size: u32) -> RenderOptions {
@@ -28,17 +28,19 @@ fn opts(integrator: IntegratorKind, schedule: Schedule, tile_size: u32) -> Rende
     }
 }
 
-/// The analytic chord of pixel (px, py)'s ray through the box [0, (n-1) h] (slab method),
+/// The analytic chord (world units) of pixel (px, py)'s ray through the grid box [0, n-1]
+/// (slab method in grid coordinates, half-open where the ray runs inside a boundary plane),
 /// with the ray moved by (dx, dy) pixels.
 fn chord(view: &View, dims: [usize; 3], px: u32, py: u32, dx: f64, dy: f64) -> f64 {
-    let (origin, dir) = view.pixel_ray(px, py);
+    let (origin, dir) = view.grid_ray(px, py);
     let rt = view.rotation.transpose();
-    let origin = origin + rt * DVec3::new(dx / view.scale, -dy / view.scale, 0.0);
+    let origin =
+        origin + view.world_to_grid * (rt * DVec3::new(dx / view.scale, -dy / view.scale, 0.0));
     let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
     for a in 0..3 {
-        let e = (dims[a] - 1) as f64 * view.spacing[a];
-        if dir[a].abs() < 1e-300 {
-            if origin[a] < 0.0 || origin[a] > e {
+        let e = (dims[a] - 1) as f64;
+        if dir[a] == 0.0 {
+            if !(0.0..e).contains(&origin[a]) {
                 return 0.0;
             }
             continue;

@@ -237,10 +237,9 @@ pub fn fill_cuts<V>(
         return None;
     }
     let n = pieces.max(1);
-    let (origin, dir) = view.pixel_ray(px, py);
-    let spacing = view.spacing;
-    // The point at view depth t is origin + t dir (camera.rs); grid = world / spacing.
-    let grid_at = |t: f64| -> DVec3 { (origin + dir * t) / spacing };
+    // The grid point at depth t is origin + t dir (camera.rs).
+    let (origin, dir) = view.grid_ray(px, py);
+    let grid_at = |t: f64| -> DVec3 { origin + dir * t };
     let cell = samples.cell_of(grid_at(0.5 * (front_depth + back_depth)));
     cuts.clear();
     cuts.push(front);

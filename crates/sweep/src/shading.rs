@@ -43,7 +43,7 @@ use crate::lists::{Entry, ListEntry, MakeEntry, SegmentFn};
 use crate::scene::Shading;
 use crate::segments::{fill_cuts, EndValuesOf, LeafSamples};
 use crate::transfer::TransferFunction;
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 
 /// Gradients shorter than this are flat: `c_shaded = c (ka + kd)` (module doc).
 pub const FLAT_GRADIENT: f64 = 1e-12;
@@ -234,9 +234,10 @@ impl LeafGradients {
         LeafGradients::default()
     }
 
-    /// Computes the gradient at every owned vertex of `samples`' leaf in a volume of `dims`
-    /// vertices and `spacing`; returns the number of gradients evaluated.
-    pub fn compute(&mut self, samples: &LeafSamples, dims: [usize; 3], spacing: DVec3) -> u64 {
+    /// Computes the world gradient at every owned vertex of `samples`' leaf in a volume of
+    /// `dims` vertices: grid differences taken to world units by `a_inv_t = A^-T`
+    /// ([`View::world_gradient`]); returns the number of gradients evaluated.
+    pub fn compute(&mut self, samples: &LeafSamples, dims: [usize; 3], a_inv_t: DMat3) -> u64 {
         let leaf = *samples.leaf();
         self.lo = leaf.cell_lo;
         self.n = std::array::from_fn(|a| (leaf.cell_hi[a] - leaf.cell_lo[a]) as usize + 1);
@@ -246,10 +247,10 @@ impl LeafGradients {
             for j in leaf.cell_lo[1]..=leaf.cell_hi[1] {
                 for i in leaf.cell_lo[0]..=leaf.cell_hi[0] {
                     let g = [i, j, k];
-                    let d = std::array::from_fn(|a| {
-                        vertex_derivative(samples, g, a, dims[a], spacing[a]) as f32
-                    });
-                    self.grad.push(d);
+                    let d = DVec3::from_array(std::array::from_fn(|a| {
+                        vertex_derivative(samples, g, a, dims[a], 1.0)
+                    }));
+                    self.grad.push((a_inv_t * d).as_vec3().to_array());
                 }
             }
         }

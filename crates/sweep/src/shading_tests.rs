@@ -35,7 +35,7 @@ fn view_of(vol: &InCoreVolume, size: u32, rotate: [f64; 3]) -> View {
         rotate,
         zoom: 1.0,
     };
-    View::new(&cam, vol.info().dims, vol.info().spacing)
+    View::new(&cam, vol.info().dims, vol.info().axes)
 }
 
 fn opts(integrator: IntegratorKind, schedule: Schedule, shading: Option<Shading>) -> RenderOptions {
@@ -122,7 +122,7 @@ fn vertex_gradients_are_central_inside_and_one_sided_on_the_border() {
         vol.read_leaf(id, &mut buf).unwrap();
         let leaf = *vol.layout().leaf(id);
         let s = LeafSamples::new(&buf, &leaf).unwrap();
-        let n = grads.compute(&s, dims, DVec3::from_array(h));
+        let n = grads.compute(&s, dims, DMat3::from_diagonal(DVec3::from_array(h).recip()));
         assert_eq!(n as usize, leaf.cells().iter().map(|c| c + 1).product());
         for k in leaf.cell_lo[2]..=leaf.cell_hi[2] {
             for j in leaf.cell_lo[1]..=leaf.cell_hi[1] {
@@ -151,7 +151,7 @@ fn closed_form_shade(s: &Shading, view: &View, g: DVec3) -> (f64, f64) {
     let rt = view.rotation.transpose();
     let n = g.normalize();
     let l = rt * DVec3::from_array(s.light).normalize();
-    let v = -(rt * DVec3::Z);
+    let v = rt * DVec3::Z;
     let h = (l + v).normalize();
     (
         s.ambient + s.diffuse * n.dot(l).abs(),
@@ -340,25 +340,26 @@ fn image_hash(img: &Image) -> u64 {
 
 #[test]
 fn unshaded_images_are_bit_identical_to_before_shading() {
-    // Hashes of the same renders made by git HEAD 675ecc4 (before shading existed), release
-    // and debug builds alike: a scene without [shading] renders exactly as it did.
+    // Hashes of the same renders made before the shading code paths were touched last (the
+    // right-handed camera and the lattice boundary rule, release and debug builds alike): a
+    // scene without [shading] renders exactly as it did.
     let want: [u64; 16] = [
-        0x142071791ace0a93,
-        0x622041c3bf822d5e,
-        0x3efb772cd1b5b244,
-        0x946bb7d6f81d1f5f,
-        0xb4a58a9b71b70b16,
-        0x47ea9f06508959fd,
-        0x8797681a3119a3b6,
-        0xad652c68ad024f9b,
-        0xfed0453aa468ee2b,
-        0xf1c1266c402bb8a8,
-        0x2df893539d8ea693,
-        0xcd6ae817c27e46b2,
-        0xb71f8d60334d3d18,
-        0x3a8d94ae0b76974f,
-        0xbb86bd03f90fde81,
-        0xe17c6cfef60b0006,
+        0x36ec7f671e279c3d,
+        0x79c9c460cfb5af37,
+        0x3c6f27acb38d12a8,
+        0xff3802b1079be316,
+        0xb984ad11e2fa437d,
+        0x12c07a5b17e0798c,
+        0x65aaf26d39a87169,
+        0x790e6fd1065a3822,
+        0x989256a0dff5b01f,
+        0x306d30a68e759fd1,
+        0x54e95427a1fc4e41,
+        0xc9cccb26ba0f6d9c,
+        0x599d1665f56b175c,
+        0xc935cba02326abfc,
+        0xb22177be51948b6f,
+        0x93d66cd4a711ddee,
     ];
     let vol = smooth_field([13, 11, 9], 5);
     let t = ramp_tf();
@@ -369,7 +370,7 @@ fn unshaded_images_are_bit_identical_to_before_shading() {
             rotate,
             zoom: 1.1,
         };
-        let v = View::new(&cam, vol.info().dims, vol.info().spacing);
+        let v = View::new(&cam, vol.info().dims, vol.info().axes);
         for kind in [
             IntegratorKind::Average,
             IntegratorKind::Linear,

@@ -27,6 +27,15 @@ pub fn info(a: &InfoArgs) -> Result<()> {
         "spacing      {} {} {}",
         s.spacing[0], s.spacing[1], s.spacing[2]
     );
+    println!("orientation  {}", s.orientation);
+    println!(
+        "origin       {} {} {}",
+        s.origin[0], s.origin[1], s.origin[2]
+    );
+    for (r, row) in s.axes.iter().enumerate() {
+        let label = if r == 0 { "axes (A)" } else { "" };
+        println!("{label:<12} [{} {} {}]", row[0], row[1], row[2]);
+    }
     println!("value range  {} .. {}", s.value_range[0], s.value_range[1]);
     println!("leaf size    {}", s.leaf_size);
     println!("depth        {}", s.depth);

@@ -150,7 +150,7 @@ pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
         (None, None) => default_transfer_for_range(lo as f64, hi as f64),
     };
     let info = source.info().clone();
-    let view = View::new(&scene.camera, info.dims, info.spacing);
+    let view = View::new(&scene.camera, info.dims, info.axes);
     Ok(Prepared {
         scene,
         source,

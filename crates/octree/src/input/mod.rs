@@ -15,7 +15,7 @@ pub use nrrd::{open_nrrd, read_nrrd_header_bytes};
 pub use nrrd_header::{parse_nrrd_header, NrrdDataFiles, NrrdHeader};
 pub use raw::open_raw;
 
-use crate::{DType, Endian, Error, Result};
+use crate::{Axes, DType, Endian, Error, Result};
 use std::path::{Path, PathBuf};
 
 /// What a reader knows about a volume before reading a sample.
@@ -27,8 +27,8 @@ pub struct VolumeInfo {
     pub dims: [usize; 3],
     /// Sample type.
     pub dtype: DType,
-    /// World distance between neighbouring vertices per axis.
-    pub spacing: [f64; 3],
+    /// The axis matrix `A`: vertex `(i, j, k)` sits at world position `A (i, j, k)` (RAS).
+    pub axes: Axes,
 }
 
 impl VolumeInfo {
@@ -51,13 +51,10 @@ impl VolumeInfo {
                 format!("dims {x}x{y}x{z}: sample count overflows"),
             ));
         }
-        if self.spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+        if let Err(e) = self.axes.check() {
             return Err(Error::new(
                 &self.path,
-                format!(
-                    "spacing {:?}: every spacing must be finite and positive",
-                    self.spacing
-                ),
+                format!("axis matrix {:?} {e}", self.axes.rows()),
             ));
         }
         Ok(())
@@ -88,7 +85,7 @@ pub struct InputOptions {
     pub dtype: Option<DType>,
     /// `--endian` (raw only; default little).
     pub endian: Endian,
-    /// `--spacing SX,SY,SZ` (overrides a header's spacing).
+    /// `--spacing SX,SY,SZ`: replaces a header's axis matrix by `diag(spacing)`.
     pub spacing: Option<[f64; 3]>,
 }
 
@@ -121,7 +118,7 @@ impl InputFormat {
 }
 
 /// Opens `path` by its extension: `.nrrd`/`.nhdr`, `.nii`/`.nii.gz`, else headerless raw
-/// (which needs `--dims` and `--dtype`). `opts.spacing` overrides a header's spacing; for a
+/// (which needs `--dims` and `--dtype`). `opts.spacing` replaces a header's axis matrix; for a
 /// header format, `opts.dims` and `opts.dtype`, when given, must agree with the header.
 pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
     let source = match InputFormat::of(path) {

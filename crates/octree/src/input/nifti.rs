@@ -142,7 +142,7 @@ pub fn open_nifti(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSourc
         path: path.to_path_buf(),
         dims: header.dims,
         dtype: header.dtype,
-        spacing: opts.spacing.unwrap_or(header.spacing),
+        axes: crate::Axes::diagonal(opts.spacing.unwrap_or(header.spacing)),
     };
     check_header_agrees(opts, &info)?;
     info.check_dims()?;
@@ -181,7 +181,7 @@ mod tests {
                         let mut src = open_nifti(&path, &InputOptions::default()).unwrap();
                         assert_eq!(src.info().dims, dims);
                         assert_eq!(src.info().dtype, dtype);
-                        assert_eq!(src.info().spacing, [0.5, 2.0, 3.0]);
+                        assert_eq!(src.info().axes, crate::Axes::diagonal([0.5, 2.0, 3.0]));
                         assert_eq!(
                             read_all(src.as_mut()).unwrap(),
                             values,

@@ -55,7 +55,7 @@ pub fn open_nrrd(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource
         path: path.to_path_buf(),
         dims: header.dims,
         dtype: header.dtype,
-        spacing: opts.spacing.or(header.spacing).unwrap_or([1.0; 3]),
+        axes: crate::Axes::diagonal(opts.spacing.or(header.spacing).unwrap_or([1.0; 3])),
     };
     check_header_agrees(opts, &info)?;
     info.check_dims()?;
@@ -156,7 +156,7 @@ mod tests {
                         for path in [attached, detached] {
                             let mut src = open_nrrd(&path, &InputOptions::default()).unwrap();
                             assert_eq!(src.info().dims, dims);
-                            assert_eq!(src.info().spacing, [0.5, 1.0, 2.0]);
+                            assert_eq!(src.info().axes, crate::Axes::diagonal([0.5, 1.0, 2.0]));
                             assert_eq!(
                                 read_all(src.as_mut()).unwrap(),
                                 values,
@@ -204,7 +204,7 @@ mod tests {
         .unwrap();
         for path in [pattern, list] {
             let mut src = open_nrrd(&path, &InputOptions::default()).unwrap();
-            assert_eq!(src.info().spacing, [2.0, 5.0, 1.0]);
+            assert_eq!(src.info().axes, crate::Axes::diagonal([2.0, 5.0, 1.0]));
             assert_eq!(
                 read_all(src.as_mut()).unwrap(),
                 values,
@@ -224,7 +224,7 @@ mod tests {
         let mut src = open_nrrd(&path, &InputOptions::default()).unwrap();
         assert_eq!(src.info().dims, [64, 64, 93]);
         assert_eq!(src.info().dtype, DType::I16);
-        assert_eq!(src.info().spacing, [3.2, 3.2, 1.5]);
+        assert_eq!(src.info().axes, crate::Axes::diagonal([3.2, 3.2, 1.5]));
         let streamed = read_all(src.as_mut()).unwrap();
         // The same samples read directly, one file per slice, without the reader.
         let mut direct = Vec::new();
@@ -253,7 +253,7 @@ mod tests {
             ..InputOptions::default()
         };
         let src = open_nrrd(&headsq(), &opts).unwrap();
-        assert_eq!(src.info().spacing, [1.0, 2.0, 3.0]);
+        assert_eq!(src.info().axes, crate::Axes::diagonal([1.0, 2.0, 3.0]));
         let opts = InputOptions {
             dims: Some([64, 64, 92]),
             ..InputOptions::default()

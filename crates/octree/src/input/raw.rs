@@ -18,7 +18,7 @@ pub fn open_raw(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>
         path: path.to_path_buf(),
         dims,
         dtype,
-        spacing: opts.spacing.unwrap_or([1.0; 3]),
+        axes: crate::Axes::diagonal(opts.spacing.unwrap_or([1.0; 3])),
     };
     info.check_dims()?;
     // check_dims proved that this product fits.
@@ -71,7 +71,7 @@ mod tests {
                         spacing: Some([0.5, 1.0, 2.0]),
                     };
                     let mut src = open_raw(&path, &opts).unwrap();
-                    assert_eq!(src.info().spacing, [0.5, 1.0, 2.0]);
+                    assert_eq!(src.info().axes, crate::Axes::diagonal([0.5, 1.0, 2.0]));
                     assert_eq!(
                         read_all(src.as_mut()).unwrap(),
                         values,

@@ -392,6 +392,6 @@ fn open_dispatches_by_extension() {
         ..InputOptions::default()
     };
     let mut src = open(&path, &opts).unwrap();
-    assert_eq!(src.info().spacing, [4.0, 5.0, 6.0]);
+    assert_eq!(src.info().axes, crate::Axes::diagonal([4.0, 5.0, 6.0]));
     assert_eq!(read_all(src.as_mut()).unwrap(), values);
 }

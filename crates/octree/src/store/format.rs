@@ -1,33 +1,35 @@
-//! The byte layout of a store file (version 1): encoding and bounds-checked decoding.
+//! The byte layout of a store file (version 2): encoding and bounds-checked decoding.
 //!
 //! All integers and floats are little-endian. A store file is:
 //!
 //! ```text
 //! offset            size          field
 //! 0                 8             magic b"PRZSWEEP"
-//! 8                 4   u32       format version (1)
+//! 8                 4   u32       format version (2; version 1 had a spacing, no axes)
 //! 12                1   u8        dtype code (DType::code: 1 u8, 2 u16, 3 i16, 4 f32)
 //! 13                3             reserved, zero
 //! 16                24  u64 x 3   dims (vertices per axis, x fastest)
-//! 40                24  f64 x 3   spacing
-//! 64                8   u64       leaf size (cells per leaf per axis)
-//! 72                4   u32       octree depth
-//! 76                4             reserved, zero
-//! 80                8   u64       leaf count M
-//! 88                8   u64       node count N
-//! 96                4   f32       volume min (over all samples)
-//! 100               4   f32       volume max
-//! 104               8   u64       data start (offset of leaf 0)
-//! 112               52 x N        node table, per node in node-id order (node 0 is the root):
+//! 40                72  f64 x 9   axis matrix A, column by column (RAS world vectors of
+//!                                 one step along i, then j, then k)
+//! 112               24  f64 x 3   origin (RAS world position of vertex (0, 0, 0))
+//! 136               8   u64       leaf size (cells per leaf per axis)
+//! 144               4   u32       octree depth
+//! 148               4             reserved, zero
+//! 152               8   u64       leaf count M
+//! 160               8   u64       node count N
+//! 168               4   f32       volume min (over all samples)
+//! 172               4   f32       volume max
+//! 176               8   u64       data start (offset of leaf 0)
+//! 184               52 x N        node table, per node in node-id order (node 0 is the root):
 //!                                   u32 level, u32 leaf_start, u32 leaf_end,
 //!                                   u32 first_child (u32::MAX for a leaf node),
 //!                                   u8 child_mask, 3 reserved zero bytes,
 //!                                   u32 x 3 cell_lo, u32 x 3 cell_hi, f32 min, f32 max
-//! 112 + 52 N        40 x M        leaf table, per leaf in leaf-id (octree) order:
+//! 184 + 52 N        40 x M        leaf table, per leaf in leaf-id (octree) order:
 //!                                   u64 data offset, u64 data length, u64 xxh3_64 of the data,
 //!                                   f32 min, f32 max (owned vertices only, no ghosts),
 //!                                   u32 flags (bit 0: constant, min == max), u32 reserved zero
-//! 112 + 52 N + 40 M 8   u64       xxh3_64 of every byte above (header and both tables)
+//! 184 + 52 N + 40 M 8   u64       xxh3_64 of every byte above (header and both tables)
 //! ...                             zero padding up to data start (a multiple of 4096)
 //! data start                      leaf 0's padded samples (Leaf::padded_dims, x fastest,
 //!                                 ghost layer included, native dtype), then each next leaf at
@@ -40,11 +42,11 @@ use crate::DType;
 /// The 8 bytes every store starts with.
 pub const MAGIC: [u8; 8] = *b"PRZSWEEP";
 /// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 /// Every leaf starts at a multiple of this (a page, for madvise and typed views).
 pub const ALIGN: u64 = 4096;
 /// Bytes of the fixed part of the header, before the node table.
-pub const FIXED_LEN: usize = 112;
+pub const FIXED_LEN: usize = 184;
 /// Bytes of one node-table entry.
 pub const NODE_ENTRY_LEN: usize = 52;
 /// Bytes of one leaf-table entry.
@@ -61,8 +63,10 @@ pub struct Header {
     pub dims: [u64; 3],
     /// Raw dtype code (checked by the reader).
     pub dtype_code: u8,
-    /// World spacing per axis.
-    pub spacing: [f64; 3],
+    /// The axis matrix, as columns.
+    pub axes: [[f64; 3]; 3],
+    /// The world origin of vertex (0, 0, 0).
+    pub origin: [f64; 3],
     /// Cells per leaf per axis.
     pub leaf_size: u64,
     /// Octree depth.
@@ -183,8 +187,10 @@ pub fn encode(h: &Header, nodes: &[NodeEntry], leaves: &[LeafEntry]) -> Vec<u8> 
     h.dims
         .iter()
         .for_each(|d| b.extend_from_slice(&d.to_le_bytes()));
-    h.spacing
+    h.axes
         .iter()
+        .flatten()
+        .chain(&h.origin)
         .for_each(|s| b.extend_from_slice(&s.to_le_bytes()));
     b.extend_from_slice(&h.leaf_size.to_le_bytes());
     b.extend_from_slice(&h.depth.to_le_bytes());
@@ -277,14 +283,19 @@ pub fn decode_header(bytes: &[u8]) -> Option<Header> {
     let dtype_code = c.u8()?;
     c.take(3)?;
     let dims = [c.u64()?, c.u64()?, c.u64()?];
-    let spacing = [c.f64()?, c.f64()?, c.f64()?];
+    let mut axes = [[0.0; 3]; 3];
+    for v in axes.iter_mut().flatten() {
+        *v = c.f64()?;
+    }
+    let origin = [c.f64()?, c.f64()?, c.f64()?];
     let leaf_size = c.u64()?;
     let depth = c.u32()?;
     c.u32()?;
     Some(Header {
         dims,
         dtype_code,
-        spacing,
+        axes,
+        origin,
         leaf_size,
         depth,
         leaf_count: c.u64()?,
@@ -355,7 +366,8 @@ mod tests {
         let h = Header {
             dims: [5, 6, 7],
             dtype_code: 2,
-            spacing: [1.0, 0.5, 2.0],
+            axes: [[1.0, 0.0, 0.0], [0.0, -0.5, 0.0], [0.0, 0.25, 2.0]],
+            origin: [-10.0, 3.5, 0.25],
             leaf_size: 4,
             depth: 1,
             leaf_count: 1,
@@ -388,7 +400,7 @@ mod tests {
         let b = encode(&h, &[node], &[leaf]);
         assert_eq!(b.len() as u64, header_len(1, 1).unwrap());
         assert_eq!(&b[..8], b"PRZSWEEP");
-        assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 1);
+        assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), VERSION);
         assert_eq!(decode_header(&b), Some(h));
         assert_eq!(decode_nodes(&b, 1), Some(vec![node]));
         assert_eq!(decode_leaves(&b, 1, 1), Some(vec![leaf]));

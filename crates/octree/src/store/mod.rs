@@ -1,7 +1,7 @@
 //! The store: one file of leaf bricks in octree order, written by [`write`] and read by [`Store`].
 //!
 //! A store file (byte layout in [`format`]) starts with a header (magic `PRZSWEEP`, version 1,
-//! dims, dtype, spacing, leaf size, depth, value range), the node table and the leaf table
+//! dims, dtype, axis matrix, leaf size, depth, value range), the node table and the leaf table
 //! (offset, length, xxh3_64 checksum, min/max and a constant flag per leaf), closed by a
 //! checksum of all those bytes; then each leaf's padded samples (ghost layer included,
 //! native dtype, little-endian), leaves contiguous in leaf-id (octree) order, each at a
@@ -35,8 +35,14 @@ pub struct StoreSummary {
     pub dims: [usize; 3],
     /// Sample type name (`u8`, `u16`, `i16`, `f32`).
     pub dtype: String,
-    /// World spacing per axis.
+    /// World distance between neighbouring vertices per axis (the column lengths of `A`).
     pub spacing: [f64; 3],
+    /// The axis matrix `A` by rows (vertex `(i, j, k)` sits at `A (i, j, k)`, RAS).
+    pub axes: [[f64; 3]; 3],
+    /// Its orientation code (`RAS`, `LPS`, ..., or `oblique`).
+    pub orientation: String,
+    /// World position (RAS) of vertex (0, 0, 0), from the input's header.
+    pub origin: [f64; 3],
     /// Min and max over the volume.
     pub value_range: [f32; 2],
     /// Cells per leaf per axis.

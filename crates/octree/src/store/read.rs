@@ -79,6 +79,12 @@ impl Store {
                     "truncated: {len} bytes, expected at least {expected_min}"
                 ))
             })?;
+        if version == 1 {
+            return Err(bad(format!(
+                "store version 1 has no axis matrix (this build reads version {VERSION}): \
+                 preprocess the volume again"
+            )));
+        }
         if version != VERSION {
             return Err(bad(format!(
                 "unsupported store version {version} (this build reads {VERSION})"
@@ -114,7 +120,7 @@ impl Store {
             path: path.to_path_buf(),
             dims,
             dtype,
-            spacing: h.spacing,
+            axes: crate::Axes::from_cols(h.axes).with_origin(h.origin),
         };
         info.check_dims()?;
         let leaf_size = usize::try_from(h.leaf_size)
@@ -387,7 +393,10 @@ impl Store {
             path: self.path.display().to_string(),
             dims: self.info.dims,
             dtype: self.info.dtype.name().to_string(),
-            spacing: self.info.spacing,
+            spacing: self.info.axes.spacing(),
+            axes: self.info.axes.rows(),
+            orientation: self.info.axes.orientation_code(),
+            origin: self.info.axes.origin,
             value_range: [self.value_range.0, self.value_range.1],
             leaf_size: self.layout.leaf_size(),
             depth: self.layout.depth(),

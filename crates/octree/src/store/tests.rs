@@ -67,7 +67,7 @@ pub(super) fn mem_source(dims: [usize; 3], dtype: DType) -> MemSource {
             path: PathBuf::from("mem.raw"),
             dims,
             dtype,
-            spacing: [1.0, 0.5, 2.0],
+            axes: crate::Axes::diagonal([1.0, 0.5, 2.0]),
         },
         data,
         z: 0,
@@ -94,7 +94,7 @@ fn check_round_trip(path: &Path, src: &MemSource, leaf_size: usize) {
     let s = dtype.size();
     assert_eq!(store.info().dims, dims);
     assert_eq!(store.info().dtype, dtype);
-    assert_eq!(store.info().spacing, [1.0, 0.5, 2.0]);
+    assert_eq!(store.info().axes, crate::Axes::diagonal([1.0, 0.5, 2.0]));
     assert_eq!(store.info().path, path);
     assert_eq!(store.layout().leaf_size(), leaf_size);
     let at = |i: usize, j: usize, k: usize| {
@@ -294,7 +294,7 @@ fn write_throughput() {
             path: PathBuf::from("repeat"),
             dims: [n; 3],
             dtype,
-            spacing: [1.0; 3],
+            axes: crate::Axes::diagonal([1.0; 3]),
         },
         slice,
     };

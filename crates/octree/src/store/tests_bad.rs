@@ -78,11 +78,20 @@ fn damaged_stores_give_one_line_errors() {
         (
             "unknown version",
             Box::new(|b| {
-                b[8..12].copy_from_slice(&2u32.to_le_bytes());
+                b[8..12].copy_from_slice(&3u32.to_le_bytes());
                 fix_header_checksum(b);
             }),
             true,
-            "unsupported store version 2 (this build reads 1)",
+            "unsupported store version 3 (this build reads 2)",
+        ),
+        (
+            "version 1 (before the axis matrix)",
+            Box::new(|b| {
+                b[8..12].copy_from_slice(&1u32.to_le_bytes());
+                fix_header_checksum(b);
+            }),
+            true,
+            "store version 1 has no axis matrix (this build reads version 2): preprocess the volume again",
         ),
         (
             "wrong magic",

@@ -1,0 +1,175 @@
+use super::*;
+
+fn cam(size: [u32; 2], rotate: [f64; 3], zoom: f64) -> Camera {
+    Camera { size, rotate, zoom }
+}
+
+#[test]
+fn centre_maps_to_image_centre() {
+    let v = View::new(
+        &cam([200, 100], [30.0, 45.0, 10.0], 1.0),
+        [11, 21, 31],
+        [1.0, 0.5, 2.0],
+    );
+    let c = v.to_screen(DVec3::new(5.0, 10.0, 15.0));
+    assert!((c.x - 100.0).abs() < 1e-9 && (c.y - 50.0).abs() < 1e-9 && c.z.abs() < 1e-9);
+}
+
+#[test]
+fn rotation_order_is_z_y_x() {
+    // Rx(90) takes +y to +z; then Rz(90) takes +x to +y.
+    let v = View::new(
+        &cam([100, 100], [90.0, 0.0, 90.0], 1.0),
+        [3, 3, 3],
+        [1.0; 3],
+    );
+    assert_eq!(v.rotation * DVec3::Y, DVec3::Z);
+    assert_eq!(v.rotation * DVec3::X, DVec3::Y);
+}
+
+/// The grid corner nearest to the viewer among the 8 (smallest depth), as (i, j, k) in {0, 1}.
+fn nearest_face_normal(rotate: [f64; 3]) -> (usize, bool) {
+    let v = View::new(&cam([64, 64], rotate, 1.0), [9, 9, 9], [1.0; 3]);
+    // The face centre with the smallest depth: axis a, side hi or lo.
+    let mut best = (0, false, f64::INFINITY);
+    for a in 0..3 {
+        for hi in [false, true] {
+            let mut g = DVec3::splat(4.0);
+            g[a] = if hi { 8.0 } else { 0.0 };
+            let d = v.to_screen(g).z;
+            if d < best.2 {
+                best = (a, hi, d);
+            }
+        }
+    }
+    (best.0, best.1)
+}
+
+#[test]
+fn right_handed_frame_viewer_at_plus_z() {
+    // No rotation: the viewer looks down -z onto the x-y plane, x right, y up.
+    assert_eq!(nearest_face_normal([0.0; 3]), (2, true));
+    let v = View::new(&cam([64, 64], [0.0; 3], 1.0), [9, 9, 9], [1.0; 3]);
+    let o = v.to_screen(DVec3::ZERO);
+    let x = v.to_screen(DVec3::X * 8.0);
+    let y = v.to_screen(DVec3::Y * 8.0);
+    assert!(x.x > o.x && x.y == o.y, "+x points right");
+    assert!(
+        y.y < o.y && y.x == o.x,
+        "+y points up (row 0 is the top row)"
+    );
+    assert_eq!(v.ray_dir_world(), -DVec3::Z);
+    // A quarter turn about x brings +y to the viewer; about y, -x; about z the front stays.
+    assert_eq!(nearest_face_normal([90.0, 0.0, 0.0]), (1, true));
+    assert_eq!(nearest_face_normal([-90.0, 0.0, 0.0]), (1, false));
+    assert_eq!(nearest_face_normal([0.0, 90.0, 0.0]), (0, false));
+    assert_eq!(nearest_face_normal([0.0, -90.0, 0.0]), (0, true));
+    assert_eq!(nearest_face_normal([0.0, 0.0, 90.0]), (2, true));
+    // ... and after the turn about z, +x points up on screen.
+    let v = View::new(&cam([64, 64], [0.0, 0.0, 90.0], 1.0), [9, 9, 9], [1.0; 3]);
+    let (o, x) = (v.to_screen(DVec3::ZERO), v.to_screen(DVec3::X * 8.0));
+    assert!(x.y < o.y && x.x == o.x);
+}
+
+#[test]
+fn quarter_turns_are_exact() {
+    let v = View::new(&cam([64, 64], [90.0, 30.0, 0.0], 1.0), [9, 9, 9], [1.0; 3]);
+    // Rays lie exactly in the k planes: the k component of the direction is exactly zero.
+    assert_eq!(v.ray_dir_grid.z, 0.0);
+    assert!(v.edge_on(2) && !v.edge_on(0) && !v.edge_on(1));
+    let v = View::new(&cam([64, 64], [0.0, 90.0, 0.0], 1.0), [9, 9, 9], [1.0; 3]);
+    assert_eq!(v.ray_dir_grid, DVec3::new(1.0, 0.0, 0.0));
+    // 1e-9 degrees off is a real tilt, not snapped.
+    let v = View::new(
+        &cam([64, 64], [90.0 + 1e-9, 30.0, 0.0], 1.0),
+        [9, 9, 9],
+        [1.0; 3],
+    );
+    assert!(v.ray_dir_grid.z != 0.0);
+}
+
+#[test]
+fn pixel_ray_hits_its_pixel_centre() {
+    let axes = Axes::from_cols([[1.0, 0.0, 0.2], [0.0, -2.0, 0.0], [0.3, 0.0, 0.7]]);
+    let v = View::new(&cam([64, 48], [12.0, -70.0, 33.0], 1.3), [9, 17, 5], axes);
+    let (o, d) = v.pixel_ray(10, 7);
+    let (go, gd) = v.grid_ray(10, 7);
+    for t in [-3.0, 0.0, 4.5] {
+        let p = o + d * t;
+        let g = v.world_to_grid * p;
+        assert!((g - (go + gd * t)).length() < 1e-9);
+        let s = v.to_screen(g);
+        assert!((s.x - 10.5).abs() < 1e-9 && (s.y - 7.5).abs() < 1e-9);
+        assert!((s.z - t).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn pixel_centre_on_a_grid_plane_is_exact() {
+    // 65 vertices, odd width: the centre column's ray lies in the plane i = 32 exactly.
+    let v = View::new(
+        &cam([97, 97], [30.0, 0.0, 0.0], 1.0),
+        [65, 65, 65],
+        [1.0; 3],
+    );
+    let (o, d) = v.grid_ray(48, 10);
+    assert_eq!(o.x, 32.0);
+    assert_eq!(d.x, 0.0);
+    let v = View::new(
+        &cam([97, 97], [0.0, 90.0, 0.0], 1.0),
+        [65, 65, 65],
+        [0.5, 0.5, 0.5],
+    );
+    let (o, _) = v.grid_ray(48, 48);
+    assert_eq!((o.y, o.z), (32.0, 32.0));
+}
+
+#[test]
+fn box_fits_in_every_rotation() {
+    let v = View::new(
+        &cam([100, 80], [37.0, 11.0, 71.0], 1.0),
+        [30, 5, 60],
+        [1.0; 3],
+    );
+    for c in 0..8 {
+        let g = DVec3::new(
+            (c & 1) as f64 * 29.0,
+            ((c >> 1) & 1) as f64 * 4.0,
+            ((c >> 2) & 1) as f64 * 59.0,
+        );
+        let s = v.to_screen(g);
+        assert!(s.x >= 0.0 && s.x <= 100.0 && s.y >= 0.0 && s.y <= 80.0);
+    }
+}
+
+#[test]
+fn sheared_grid_fits_by_its_longest_diagonal() {
+    let axes = Axes::from_cols([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.8, 1.0]]);
+    for rotate in [
+        [0.0; 3],
+        [30.0, 45.0, 0.0],
+        [90.0, 0.0, 0.0],
+        [10.0, 200.0, -40.0],
+    ] {
+        let v = View::new(&cam([100, 100], rotate, 1.0), [20, 20, 20], axes);
+        for c in 0..8 {
+            let g = DVec3::new(
+                (c & 1) as f64 * 19.0,
+                ((c >> 1) & 1) as f64 * 19.0,
+                ((c >> 2) & 1) as f64 * 19.0,
+            );
+            let s = v.to_screen(g);
+            assert!(s.x >= -1e-9 && s.x <= 100.0 + 1e-9 && s.y >= -1e-9 && s.y <= 100.0 + 1e-9);
+        }
+    }
+}
+
+#[test]
+fn world_gradient_is_a_inverse_transpose() {
+    // f(p) = w . p has grid gradient A^T w; the world gradient must come back as w.
+    let axes = Axes::from_cols([[0.0, 2.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.5, 3.0]]);
+    let v = View::new(&Camera::default(), [4, 4, 4], axes);
+    let w = DVec3::new(0.3, -1.2, 2.0);
+    let grid = v.axes.transpose() * w;
+    assert!((v.world_gradient(grid) - w).length() < 1e-12);
+}
