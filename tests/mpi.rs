@@ -272,3 +272,69 @@ fn a_corrupt_leaf_ends_the_job_with_one_error_naming_a_rank() {
         );
     }
 }
+
+#[test]
+fn rays_in_a_leaf_boundary_plane_count_once_on_every_rank_count() {
+    // A constant 65^3 volume with leaves of 16, at an odd width: the centre column's rays lie
+    // in the plane i = 32, a leaf boundary (crates/sweep/src/lattice.rs). Seen about x, every
+    // column inside the grid has the same chord, so column 48 must equal its neighbours.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir, "ml.przs");
+    if !mpi_usable(dir) {
+        return;
+    }
+    std::fs::write(dir.join("c.raw"), vec![5u8; 65 * 65 * 65]).unwrap();
+    run_ok(
+        dir,
+        &[
+            "preprocess",
+            "c.raw",
+            "--dims",
+            "65,65,65",
+            "--dtype",
+            "u8",
+            "--leaf-size",
+            "16",
+            "--output",
+            "c.przs",
+        ],
+    );
+    let view = [
+        "--size",
+        "97x97",
+        "--rotate",
+        "30,0,0",
+        "--tf",
+        "0:0.8,0.5,0.2,0.01;10:0.8,0.5,0.2,0.01",
+        "--tile-size",
+        "24",
+    ];
+    let mut args = vec!["render", "c.przs", "-o", "single.exr"];
+    args.extend(view);
+    run_ok(dir, &args);
+    let (w, _, want) = read_exr(&dir.join("single.exr"));
+    let at = |img: &[f32], x: usize, y: usize| img[(y * w as usize + x) * 4 + 3];
+    for y in 30..67 {
+        let (l, c, r) = (at(&want, 47, y), at(&want, 48, y), at(&want, 49, y));
+        assert!(c > 0.3, "row {y}: centre alpha {c}");
+        assert!(
+            (c - l).abs() <= 1e-5 && (c - r).abs() <= 1e-5,
+            "row {y}: {l} {c} {r}"
+        );
+    }
+    for schedule in ["tiles", "leaves"] {
+        let image = format!("c3-{schedule}.exr");
+        let mut args = vec!["render", "c.przs", "-o", &image, "--schedule", schedule];
+        args.extend(view);
+        let run = mpirun(dir, 3, &args);
+        assert!(run.status.success(), "{schedule}: {}", run.stderr);
+        let (_, _, got) = read_exr(&dir.join(&image));
+        let diff = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(diff <= 1e-5, "mpirun -n 3 {schedule}: {diff}");
+    }
+}

@@ -10,15 +10,24 @@
 //!
 //! A pixel's ray is computed once, in grid coordinates, by [`crate::camera::View::grid_ray`]
 //! (`g(t) = o + t d`, `t` the depth). Its crossing with the grid plane `g_f = c` is at
-//! `t = (c - o_f) / d_f` ([`plane_crossing`]) and lies on the face `(floor(g_a), floor(g_b))` of
-//! that plane, `a, b` the other two axes: the face owns a crossing when the crossing's
-//! in-plane coordinates fall in the face's half-open square `[o_a, o_a + 1) x [o_b, o_b + 1)`
-//! ([`face_owns`]). The same arithmetic for the same pixel and plane gives the same numbers in
-//! every face, leaf, schedule, rank and engine, so each crossing is owned exactly once, and
-//! where a view makes rays run exactly inside grid planes (a direction component exactly 0,
-//! see [`crate::camera::SNAP`]) the ray's coordinate across those planes is the same number
-//! at every crossing, so all its crossings go to the same side. Planes with `d_f = 0` are
-//! edge-on and have no crossings.
+//! `t = (c - o_f) / d_f` ([`plane_crossing`]), with in-plane coordinates `(g_a, g_b)`, `a, b`
+//! the other two axes; planes with `d_f = 0` are edge-on and have no crossings. The ray's
+//! segments are the pieces between consecutive crossings, and a segment belongs to the cell
+//! (and leaf) that owns its interior points under the half-open rule above. So a leaf must see
+//! every crossing that bounds one of its segments, and only those:
+//!
+//! - along an axis `a` the ray runs inside (`d_a = 0`) its coordinate `o_a` is the same at
+//!   every crossing, and the half-open rule decides: the ray is in the slab
+//!   `[lo, hi)` ([`in_slab`]) or not, for all its crossings at once;
+//! - along an axis the ray moves along (`d_a != 0`) a crossing on a face's edge bounds segments
+//!   on both sides of that edge, so it is given to the faces on both sides: the face square is
+//!   closed there, `[o_a, o_a + 1]` ([`face_owns`]).
+//!
+//! A crossing given to two faces of one plane in one leaf is two crossings at one depth: a
+//! segment of zero length between them, which adds nothing. The same arithmetic for the same
+//! pixel and plane gives the same numbers in every face, leaf, schedule, rank and engine, so
+//! the decisions agree everywhere; where a view makes rays run exactly inside grid planes (a
+//! direction component exactly 0, see [`crate::camera::SNAP`]) nothing depends on rounding.
 //!
 //! Consequence: a constant field with extinction `tau` gives `1 - exp(-tau chord)` at every
 //! pixel whose ray meets the grid's half-open box, and nothing elsewhere; a pixel centre on
@@ -46,10 +55,23 @@ pub fn plane_crossing(
 }
 
 /// Whether the face with lowest corner `(oa, ob)` in its plane owns the crossing at in-plane
-/// coordinates `(ga, gb)`: `oa <= ga < oa + 1` and `ob <= gb < ob + 1`.
+/// coordinates `(ga, gb)`: `oa <= ga <= oa + 1` where `closed[0]` (the ray moves along `a`),
+/// `oa <= ga < oa + 1` where not (it runs inside the planes of `a`), and the same along `b`.
 #[inline(always)]
-pub fn face_owns(oa: f64, ob: f64, ga: f64, gb: f64) -> bool {
-    oa <= ga && ga < oa + 1.0 && ob <= gb && gb < ob + 1.0
+pub fn face_owns(oa: f64, ob: f64, ga: f64, gb: f64, closed: [bool; 2]) -> bool {
+    covers(oa, ga, closed[0]) && covers(ob, gb, closed[1])
+}
+
+/// `o <= g <= o + 1` if `closed`, else `o <= g < o + 1`.
+#[inline(always)]
+pub fn covers(o: f64, g: f64, closed: bool) -> bool {
+    o <= g && (g < o + 1.0 || (closed && g == o + 1.0))
+}
+
+/// Per axis, whether face squares are closed along it: the ray moves along it (`d != 0`).
+#[inline]
+pub fn closed_axes(dir: DVec3) -> [bool; 3] {
+    [dir.x != 0.0, dir.y != 0.0, dir.z != 0.0]
 }
 
 /// Whether a ray that runs inside the planes `g_a = const` at coordinate `o` (its direction
@@ -64,30 +86,38 @@ mod tests {
     use super::*;
 
     #[test]
-    fn neighbouring_faces_split_a_plane_once() {
+    fn half_open_along_still_axes_closed_along_moving_ones() {
         // Crossings on the shared edges and corners of a 3x3 block of faces of one plane.
-        for (ga, gb) in [
+        let owners = |ga: f64, gb: f64, closed: [bool; 2]| -> Vec<(u32, u32)> {
+            (0..3)
+                .flat_map(|i| (0..3).map(move |j| (i, j)))
+                .filter(|&(i, j)| face_owns(i as f64, j as f64, ga, gb, closed))
+                .collect()
+        };
+        // A ray inside the planes of both axes: exactly one owner, the upper cell.
+        let still = [
             (1.0, 1.0),
             (1.0, 1.5),
             (1.5, 2.0),
             (2.0, 2.0),
             (0.0, 0.0),
             (3.0, 1.0),
-        ] {
-            let owners: Vec<(u32, u32)> = (0..3)
-                .flat_map(|i| (0..3).map(move |j| (i, j)))
-                .filter(|&(i, j)| face_owns(i as f64, j as f64, ga, gb))
-                .collect();
+        ];
+        for (ga, gb) in still {
+            let o = owners(ga, gb, [false, false]);
             let inside = (0.0..3.0).contains(&ga) && (0.0..3.0).contains(&gb);
-            assert_eq!(
-                owners.len(),
-                usize::from(inside),
-                "({ga}, {gb}): {owners:?}"
-            );
+            assert_eq!(o.len(), usize::from(inside), "({ga}, {gb}): {o:?}");
             if inside {
-                assert_eq!(owners[0], (ga.floor() as u32, gb.floor() as u32));
+                assert_eq!(o[0], (ga.floor() as u32, gb.floor() as u32));
             }
         }
+        // Moving along a: both faces beside an edge of a, one beside an edge of b.
+        assert_eq!(owners(1.0, 1.5, [true, false]), vec![(0, 1), (1, 1)]);
+        assert_eq!(owners(1.5, 1.0, [true, false]), vec![(1, 1)]);
+        assert_eq!(owners(3.0, 0.5, [true, false]), vec![(2, 0)]);
+        // Moving along both: the four faces at a corner.
+        assert_eq!(owners(1.0, 2.0, [true, true]).len(), 4);
+        assert!(owners(3.5, 1.0, [true, true]).is_empty());
     }
 
     #[test]

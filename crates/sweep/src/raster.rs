@@ -5,12 +5,12 @@
 //! positions ([`crate::sweep::vertex_screen`]) only bound the candidate pixels. Which pixel a
 //! face owns is decided by the boundary rule of [`crate::lattice`]: the pixel's ray
 //! ([`View::grid_ray`]) crosses the face's plane at in-plane grid coordinates `(g_a, g_b)`
-//! ([`plane_crossing`]), and the face owns the crossing when they fall in its half-open square
-//! ([`face_owns`]). Every face of a plane computes the same crossing for the same pixel, so
-//! the faces of a plane cover each pixel at most once, and exactly once where its ray meets
-//! the plane's half-open extent, whatever the leaf or tile the face is swept in.
+//! ([`plane_crossing`]), and the face owns the crossing when they fall in its square, closed
+//! along axes the ray moves along and half-open along axes it runs inside ([`face_owns`]).
+//! Every face of a plane computes the same crossing for the same pixel, whatever the leaf or
+//! tile the face is swept in, so the decisions agree everywhere.
 //!
-//! The face's own coordinates are `u = g_a - o_a`, `v = g_b - o_b` in `[0, 1)`; the depth is
+//! The face's own coordinates are `u = g_a - o_a`, `v = g_b - o_b` in `[0, 1]`; the depth is
 //! the crossing's `t` and the face value bilinear in `(u, v)` (exact for an orthographic view).
 
 use crate::camera::View;
@@ -91,10 +91,10 @@ impl Rect {
 
 /// Candidate pixels are taken from the corners' screen box widened by this many pixels,
 /// so that rounding of the corners never hides a pixel the boundary rule gives the face.
-const BOX_MARGIN: f64 = 1e-6;
+pub const BOX_MARGIN: f64 = 1e-6;
 
 /// The crossings of `face` that the boundary rule gives it, among the pixels of `clip`:
-/// calls `emit(px, py, depth, value, u, v)` for each, `(u, v)` in `[0, 1)` along the face's
+/// calls `emit(px, py, depth, value, u, v)` for each, `(u, v)` in `[0, 1]` along the face's
 /// first and second spanning axes.
 ///
 /// `p` are the corners' screen positions in the order (00, 10, 01, 11) of
@@ -125,6 +125,7 @@ pub fn raster_face_uv(
     }
     let normal = face.normal;
     let (a, b) = face.axes();
+    let closed = [view.ray_dir_grid[a] != 0.0, view.ray_dir_grid[b] != 0.0];
     let (oa, ob) = (face.origin[a] as f64, face.origin[b] as f64);
     let c = face.origin[normal] as f64;
     let (s00, s10, s01, s11) = (s[0], s[1], s[2], s[3]);
@@ -139,7 +140,7 @@ pub fn raster_face_uv(
         for px in r.x0..r.x1 {
             let (origin, dir) = view.grid_ray(px, py);
             let (t, ga, gb) = plane_crossing(origin, dir, inv, normal, c);
-            if !face_owns(oa, ob, ga, gb) {
+            if !face_owns(oa, ob, ga, gb, closed) {
                 continue;
             }
             let (u, v) = (ga - oa, gb - ob);
@@ -157,9 +158,9 @@ mod tests {
     use crate::camera::{Camera, View};
     use crate::sweep::vertex_screen;
 
-    /// Counts, per pixel, the faces of one grid plane that cover it, and checks the depth and
-    /// value at each hit against the plane's own affine map.
-    fn plane_counts(view: &View, normal: usize, at: u32, n: u32) -> Vec<u32> {
+    /// Per pixel, the depths of the hits of the faces of one grid plane that cover it, checking
+    /// the depth and value at each hit against the plane's own affine map.
+    fn plane_hits(view: &View, normal: usize, at: u32, n: u32) -> Vec<Vec<f64>> {
         let (w, h) = (view.width, view.height);
         let clip = Rect {
             x0: 0,
@@ -167,7 +168,7 @@ mod tests {
             x1: w,
             y1: h,
         };
-        let mut count = vec![0u32; (w * h) as usize];
+        let mut hits = vec![Vec::new(); (w * h) as usize];
         let inv = 1.0 / view.ray_dir_grid[normal];
         let (a, b) = Face {
             origin: [0; 3],
@@ -193,7 +194,7 @@ mod tests {
                     inv,
                     &clip,
                     |px, py, depth, value, _, _| {
-                        count[(py * w + px) as usize] += 1;
+                        hits[(py * w + px) as usize].push(depth);
                         // Recover the grid point from the screen point and check depth and value.
                         let g = view.grid_to_screen.inverse()
                             * (DVec3::new(px as f64 + 0.5, py as f64 + 0.5, depth)
@@ -207,7 +208,7 @@ mod tests {
                 );
             }
         }
-        count
+        hits
     }
 
     /// Whether pixel centre (px, py) lies strictly inside the projection of the plane's
@@ -251,16 +252,22 @@ mod tests {
                 continue;
             }
             for at in [0, n / 2] {
-                let count = plane_counts(&view, normal, at, n);
+                let hits = plane_hits(&view, normal, at, n);
                 for py in 0..size {
                     for px in 0..size {
-                        let c = count[(py * size + px) as usize];
+                        // Two or four faces may share a crossing on their common edge or
+                        // corner (lattice.rs): always one depth, a segment of zero length.
+                        let h = &hits[(py * size + px) as usize];
+                        let spread = h.iter().fold(0.0f64, |m, &d| m.max((d - h[0]).abs()));
                         assert!(
-                            c <= 1,
-                            "double hit at ({px},{py}) rot {rotate:?} family {normal}"
+                            h.len() <= 4 && spread <= 1e-9,
+                            "double hit at ({px},{py}) rot {rotate:?} family {normal}: {h:?}"
                         );
                         if strictly_inside(&view, normal, at, n, px, py, 1e-9) {
-                            assert_eq!(c, 1, "crack at ({px},{py}) rot {rotate:?} family {normal}");
+                            assert!(
+                                !h.is_empty(),
+                                "crack at ({px},{py}) rot {rotate:?} family {normal}"
+                            );
                         }
                     }
                 }

@@ -10,7 +10,7 @@ use crate::leaf_sweep::{
     sweep_leaf_classified, sweep_leaf_shaded, sweep_leaf_trilinear, PlainIntegrand, ShadedScratch,
 };
 use crate::lists::{ListEntry, PixelLists};
-use crate::raster::Rect;
+use crate::raster::{Rect, BOX_MARGIN};
 use crate::scene::Shading;
 use crate::segments::LeafSamples;
 use crate::shading::{LeafGradients, Shade, ShadedEntry, ShadingModel};
@@ -180,7 +180,8 @@ impl RenderScratch {
     }
 }
 
-/// The pixels whose centres may lie in the projection of `leaf` (the 8 corners' bounding box).
+/// The pixels whose centres may lie in the projection of `leaf` (the 8 corners' bounding box,
+/// widened by [`BOX_MARGIN`]).
 pub fn leaf_screen_rect(view: &View, leaf: &Leaf) -> Rect {
     let (mut xmin, mut xmax, mut ymin, mut ymax) = (
         f64::INFINITY,
@@ -205,7 +206,10 @@ pub fn leaf_screen_rect(view: &View, leaf: &Leaf) -> Rect {
         x1: view.width,
         y1: view.height,
     };
-    Rect::covering(xmin, xmax, ymin, ymax, &image)
+    // Widened like a face's box (raster.rs): a pixel centre on the leaf's outline may belong
+    // to it by the boundary rule even where rounding puts the corner a hair beyond it.
+    let m = BOX_MARGIN;
+    Rect::covering(xmin - m, xmax + m, ymin - m, ymax + m, &image)
 }
 
 /// The non-empty leaves in front-to-back order with their screen rectangles, and the number
