@@ -69,6 +69,8 @@ pub struct View {
     /// Grid coordinates per unit of view x and view y on the plane of depth 0:
     /// the first two columns of `A^-1 R^T`.
     grid_per_view: [DVec3; 2],
+    /// View-space `(x, y)` at the image centre: `R (focus - c)`, zero without a focus.
+    pan: [f64; 2],
 }
 
 /// Rotation about x by `a` radians (right-handed, column vectors).
@@ -171,6 +173,23 @@ impl View {
                         .map(|x| if x.abs() < SNAP * big { 0.0 } else { x }),
                 )
             }),
+            pan: [0.0; 2],
+        }
+    }
+
+    /// The view panned so that the world point `focus` (same frame as `A (i, j, k)`) is at the
+    /// image centre; the rotation still turns the volume about the grid centre `c`. Depth is
+    /// unchanged: `-q.z` with `q = R (p - c)`.
+    pub fn with_focus(self, focus: [f64; 3]) -> View {
+        let f = self.rotation * (DVec3::from_array(focus) - self.center);
+        let pan = [f.x, f.y];
+        let d = [pan[0] - self.pan[0], pan[1] - self.pan[1]];
+        // X = s (q.x - pan.x) + W/2, Y = -s (q.y - pan.y) + H/2.
+        let offset = self.screen_offset + DVec3::new(-self.scale * d[0], self.scale * d[1], 0.0);
+        View {
+            pan,
+            screen_offset: offset,
+            ..self
         }
     }
 
@@ -204,11 +223,11 @@ impl View {
     }
 
     /// View-space `(x, y)` of pixel `(px, py)`'s centre: `x = (px + 0.5 - W/2) / s`,
-    /// `y = -(py + 0.5 - H/2) / s`.
+    /// `y = -(py + 0.5 - H/2) / s`, plus the pan of [`View::with_focus`].
     #[inline]
     pub fn view_xy(&self, px: u32, py: u32) -> (f64, f64) {
-        let x = (px as f64 + 0.5 - self.width as f64 * 0.5) / self.scale;
-        let y = -(py as f64 + 0.5 - self.height as f64 * 0.5) / self.scale;
+        let x = (px as f64 + 0.5 - self.width as f64 * 0.5) / self.scale + self.pan[0];
+        let y = -(py as f64 + 0.5 - self.height as f64 * 0.5) / self.scale + self.pan[1];
         (x, y)
     }
 

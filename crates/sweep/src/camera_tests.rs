@@ -173,3 +173,23 @@ fn world_gradient_is_a_inverse_transpose() {
     let grid = v.axes.transpose() * w;
     assert!((v.world_gradient(grid) - w).length() < 1e-12);
 }
+
+#[test]
+fn focus_pans_without_turning() {
+    let axes = Axes::from_cols([[1.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.2, 2.0]]);
+    let plain = View::new(&cam([90, 70], [25.0, -40.0, 10.0], 1.5), [11, 21, 9], axes);
+    let focus = plain.axes * DVec3::new(2.0, 15.0, 7.0);
+    let v = plain.with_focus(focus.to_array());
+    // The focus lands on the image centre, at the depth it had.
+    let s = v.to_screen(DVec3::new(2.0, 15.0, 7.0));
+    assert!((s.x - 45.0).abs() < 1e-9 && (s.y - 35.0).abs() < 1e-9);
+    assert!((s.z - plain.to_screen(DVec3::new(2.0, 15.0, 7.0)).z).abs() < 1e-12);
+    // Rays still hit their pixel centres, and the centre pixel's ray meets the focus.
+    let (o, d) = v.grid_ray(12, 50);
+    let g = o + d * 1.7;
+    let p = v.to_screen(g);
+    assert!((p.x - 12.5).abs() < 1e-9 && (p.y - 50.5).abs() < 1e-9);
+    // Focusing on the grid centre changes nothing.
+    let same = plain.with_focus(plain.center.to_array());
+    assert!((same.screen_offset - plain.screen_offset).length() < 1e-9);
+}

@@ -26,7 +26,8 @@ pub struct Shading {
     pub specular: f64,
     /// Specular exponent (default 20).
     pub shininess: f64,
-    /// Direction towards the light in view space (default `[0, 0, -1]`, a headlight).
+    /// Direction towards the light in view space (default `[0, 0, 1]`, towards the viewer: a
+    /// headlight).
     pub light: [f64; 3],
 }
 
@@ -37,7 +38,7 @@ impl Default for Shading {
             diffuse: 0.7,
             specular: 0.2,
             shininess: 20.0,
-            light: [0.0, 0.0, -1.0],
+            light: [0.0, 0.0, 1.0],
         }
     }
 }
@@ -57,6 +58,8 @@ pub struct Scene {
     pub background: [f64; 3],
     /// Gradient shading, present only when the scene has a `[shading]` table.
     pub shading: Option<Shading>,
+    /// `[camera] focus`: the world point at the image centre (default: the grid centre).
+    pub focus: Option<[f64; 3]>,
 }
 
 impl Default for Scene {
@@ -69,6 +72,7 @@ impl Default for Scene {
             subdivide: None,
             background: [0.0; 3],
             shading: None,
+            focus: None,
         }
     }
 }
@@ -88,6 +92,7 @@ struct CameraTable {
     size: Option<Vec<u32>>,
     rotate: Option<Vec<f64>>,
     zoom: Option<f64>,
+    focus: Option<Vec<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -155,6 +160,13 @@ impl Scene {
                     )));
                 }
                 scene.camera.zoom = z;
+            }
+            if let Some(f) = c.focus {
+                let f: [f64; 3] = fixed(f, "[camera] focus").map_err(bad)?;
+                if f.iter().any(|a| !a.is_finite()) {
+                    return Err(bad(format!("[camera] focus: {f:?} must be finite")));
+                }
+                scene.focus = Some(f);
             }
         }
         if let Some(t) = file.transfer {
@@ -377,6 +389,14 @@ background = [0.0, 0.1, 0.2]
         assert_eq!(s.integrator, IntegratorKind::Exact);
         assert_eq!(s.background, [0.0, 0.1, 0.2]);
         assert_eq!(s.shading, None);
+    }
+
+    #[test]
+    fn focus_is_three_finite_numbers() {
+        let s = parse("[camera]\nfocus = [1.0, -2.5, 30.0]\n").unwrap();
+        assert_eq!(s.focus, Some([1.0, -2.5, 30.0]));
+        assert!(parse("[camera]\nfocus = [1.0, 2.0]\n").is_err());
+        assert!(parse("[camera]\nfocus = [1.0, 2.0, nan]\n").is_err());
     }
 
     #[test]

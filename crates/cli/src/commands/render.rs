@@ -150,7 +150,10 @@ pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
         (None, None) => default_transfer_for_range(lo as f64, hi as f64),
     };
     let info = source.info().clone();
-    let view = View::new(&scene.camera, info.dims, info.axes);
+    let mut view = View::new(&scene.camera, info.dims, info.axes);
+    if let Some(focus) = scene.focus {
+        view = view.with_focus(focus);
+    }
     Ok(Prepared {
         scene,
         source,
