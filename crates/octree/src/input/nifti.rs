@@ -3,10 +3,14 @@
 //!
 //! Samples are the raw stored values: `scl_slope` and `scl_inter` are not applied (a
 //! transfer function can be written for the stored values directly).
+//!
+//! The axis matrix `A` follows the three methods of the NIfTI-1 standard (`nifti1.h`): the
+//! sform's 3x3 part when `sform_code > 0`, else the qform (quaternion, `pixdim` and `qfac`)
+//! when `qform_code > 0`, else `diag(|pixdim[1..=3]|)`. NIfTI's world frame is already RAS.
 
 use super::stream::{SegmentLayout, SegmentStream};
 use super::{check_header_agrees, InputOptions, SliceSource, VolumeInfo};
-use crate::{DType, Endian, Error, Result};
+use crate::{Axes, DType, Endian, Error, Result};
 use flate2::read::MultiGzDecoder;
 use nifti::{NiftiError, NiftiHeader};
 use std::fs::File;
@@ -23,8 +27,10 @@ pub struct NiftiVolumeHeader {
     pub dims: [usize; 3],
     /// Sample type from `datatype`.
     pub dtype: DType,
-    /// `|pixdim[1..=3]|`.
-    pub spacing: [f64; 3],
+    /// The axis matrix `A` and the origin (RAS), from the sform, the qform or pixdim.
+    pub axes: Axes,
+    /// Where `A` came from: `"sform"`, `"qform"` or `"pixdim"`.
+    pub axes_from: &'static str,
     /// Byte order of the header, and so of the samples.
     pub endian: Endian,
     /// Offset of the first sample in the (decompressed) file.
@@ -75,28 +81,8 @@ pub fn parse_nifti_header(bytes: &[u8], path: &Path) -> Result<NiftiVolumeHeader
             .filter(|&d| d > 0)
             .ok_or_else(|| bad(format!("dim[{}] is {d}: must be positive", axis + 1)))?;
     }
-    let dtype = match header.datatype {
-        2 => DType::U8,
-        512 => DType::U16,
-        4 => DType::I16,
-        16 => DType::F32,
-        code => {
-            return Err(bad(format!(
-                "datatype {code} is not supported (supported: 2 uint8, 512 uint16, 4 int16, 16 float32)"
-            )))
-        }
-    };
-    let mut spacing = [0.0; 3];
-    for (axis, slot) in spacing.iter_mut().enumerate() {
-        let p = header.pixdim[axis + 1];
-        if !p.is_finite() || p == 0.0 {
-            return Err(bad(format!(
-                "pixdim[{}] is {p}: must be finite and non-zero",
-                axis + 1
-            )));
-        }
-        *slot = p.abs() as f64;
-    }
+    let dtype = nifti_dtype(header.datatype).map_err(bad)?;
+    let (axes, axes_from) = nifti_axes(&header).map_err(bad)?;
     let offset = header.vox_offset;
     if !offset.is_finite()
         || offset < NIFTI1_HEADER_BYTES as f32
@@ -114,14 +100,128 @@ pub fn parse_nifti_header(bytes: &[u8], path: &Path) -> Result<NiftiVolumeHeader
     Ok(NiftiVolumeHeader {
         dims,
         dtype,
-        spacing,
+        axes,
+        axes_from,
         endian,
         vox_offset: offset as u64,
     })
 }
 
+/// The sample type of NIfTI-1 datatype `code` (`DT_*` in nifti1.h), refusing the types
+/// przsweep cannot store.
+fn nifti_dtype(code: i16) -> std::result::Result<DType, String> {
+    let name = match code {
+        2 => "u8",
+        4 => "i16",
+        8 => "i32",
+        16 => "f32",
+        64 => "f64",
+        256 => "i8",
+        512 => "u16",
+        768 => "u32",
+        1024 => "i64",
+        1280 => "u64",
+        1 => "binary",
+        32 => "complex64",
+        128 => "rgb24",
+        1536 => "float128",
+        1792 => "complex128",
+        2048 => "complex256",
+        2304 => "rgba32",
+        _ => return Err(format!("datatype {code} is not a NIfTI-1 type")),
+    };
+    let supported: Vec<String> = DType::ALL.iter().map(|d| d.name().to_string()).collect();
+    DType::parse(name).ok_or_else(|| {
+        format!(
+            "datatype {code} ({name}) is not supported (supported: {})",
+            supported.join(", ")
+        )
+    })
+}
+
+/// `|pixdim[1 + axis]|`, refusing zero and non-finite values.
+fn pixdim(header: &NiftiHeader, axis: usize) -> std::result::Result<f64, String> {
+    let p = header.pixdim[axis + 1];
+    if !p.is_finite() || p == 0.0 {
+        return Err(format!(
+            "pixdim[{}] is {p}: must be finite and non-zero",
+            axis + 1
+        ));
+    }
+    Ok(p.abs() as f64)
+}
+
+/// The rotation matrix of the unit quaternion `(a, b, c, d)` whose `b, c, d` the qform
+/// stores, as columns: the formula of nifti1.h ("METHOD 2") and `nifti_quatern_to_mat44`,
+/// `a = sqrt(1 - b^2 - c^2 - d^2)`, or, when that is below 1e-7, `(b, c, d)` normalised
+/// and `a = 0` (a 180 degree rotation).
+pub fn quaternion_rotation(b: f64, c: f64, d: f64) -> [[f64; 3]; 3] {
+    let rest = 1.0 - (b * b + c * c + d * d);
+    let (a, b, c, d) = if rest < 1e-7 {
+        let n = (b * b + c * c + d * d).sqrt();
+        (0.0, b / n, c / n, d / n)
+    } else {
+        (rest.sqrt(), b, c, d)
+    };
+    // Rows of R (nifti1.h):
+    //   [ a*a+b*b-c*c-d*d   2*b*c-2*a*d       2*b*d+2*a*c     ]
+    //   [ 2*b*c+2*a*d       a*a+c*c-b*b-d*d   2*c*d-2*a*b     ]
+    //   [ 2*b*d-2*a*c       2*c*d+2*a*b       a*a+d*d-c*c-b*b ]
+    let rows = [
+        [
+            a * a + b * b - c * c - d * d,
+            2.0 * (b * c - a * d),
+            2.0 * (b * d + a * c),
+        ],
+        [
+            2.0 * (b * c + a * d),
+            a * a + c * c - b * b - d * d,
+            2.0 * (c * d - a * b),
+        ],
+        [
+            2.0 * (b * d - a * c),
+            2.0 * (c * d + a * b),
+            a * a + d * d - c * c - b * b,
+        ],
+    ];
+    std::array::from_fn(|col| std::array::from_fn(|row| rows[row][col]))
+}
+
+/// The axis matrix and origin of a header (the three methods of nifti1.h), checked with
+/// [`Axes::check`], and which method gave it.
+fn nifti_axes(header: &NiftiHeader) -> std::result::Result<(Axes, &'static str), String> {
+    let (axes, from) = if header.sform_code > 0 {
+        // METHOD 3: x = srow_x . (i, j, k, 1), and so on: column a of A is entry a of each row.
+        let rows = [header.srow_x, header.srow_y, header.srow_z].map(|r| r.map(f64::from));
+        let cols = std::array::from_fn(|a| [rows[0][a], rows[1][a], rows[2][a]]);
+        let origin = [rows[0][3], rows[1][3], rows[2][3]];
+        (Axes::from_cols(cols).with_origin(origin), "sform")
+    } else if header.qform_code > 0 {
+        // METHOD 2: (x, y, z) = R (pixdim[1] i, pixdim[2] j, qfac pixdim[3] k) + qoffset,
+        // qfac = pixdim[0] (-1 or 1; 0 is taken as 1).
+        let [b, c, d] = [header.quatern_b, header.quatern_c, header.quatern_d].map(f64::from);
+        let rotation = quaternion_rotation(b, c, d);
+        let qfac = if header.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
+        let scale = [
+            pixdim(header, 0)?,
+            pixdim(header, 1)?,
+            qfac * pixdim(header, 2)?,
+        ];
+        let cols = std::array::from_fn(|a| rotation[a].map(|v| v * scale[a]));
+        let origin = [header.quatern_x, header.quatern_y, header.quatern_z].map(f64::from);
+        (Axes::from_cols(cols).with_origin(origin), "qform")
+    } else {
+        // METHOD 1 (ANALYZE 7.5): x = pixdim[1] i, and so on.
+        let spacing = [pixdim(header, 0)?, pixdim(header, 1)?, pixdim(header, 2)?];
+        (Axes::diagonal(spacing), "pixdim")
+    };
+    axes.check()
+        .map_err(|e| format!("the {from} axis matrix {:?} {e}", axes.rows()))?;
+    Ok((axes, from))
+}
+
 /// Opens a `.nii` or `.nii.gz` file (gzip when the name ends in `.gz`).
-/// `opts.spacing` overrides the header's spacing; dims and dtype, if given, must agree.
+/// `opts.spacing` replaces the header's axis matrix; dims and dtype, if given, must agree.
 pub fn open_nifti(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
     let gzip = path
         .extension()
@@ -142,7 +242,11 @@ pub fn open_nifti(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSourc
         path: path.to_path_buf(),
         dims: header.dims,
         dtype: header.dtype,
-        axes: crate::Axes::diagonal(opts.spacing.unwrap_or(header.spacing)),
+        // `--spacing` replaces A (the origin stays the header's).
+        axes: match opts.spacing {
+            Some(s) => Axes::diagonal(s).with_origin(header.axes.origin),
+            None => header.axes,
+        },
     };
     check_header_agrees(opts, &info)?;
     info.check_dims()?;
@@ -200,6 +304,9 @@ mod tests {
         let mut src = open_nifti(&path, &InputOptions::default()).unwrap();
         assert_eq!(src.info().dims, [64, 33, 32]);
         assert_eq!(src.info().dtype, DType::U8);
+        // Its sform (code 1) is the identity with the origin at (-31, -16, -16).
+        let want = Axes::diagonal([1.0; 3]).with_origin([-31.0, -16.0, -16.0]);
+        assert_eq!(src.info().axes, want);
         let streamed = read_all(src.as_mut()).unwrap();
         // Decompress the whole file and take the samples at vox_offset (header byte 108).
         let mut whole = Vec::new();
@@ -261,6 +368,165 @@ mod tests {
             .contains("100 bytes"));
     }
 
+    /// A little-endian u8 header of dims 2x2x2 with pixdim (qfac, 0.5, 2, 3) and the given
+    /// qform and sform; `srow` are the sform's three rows.
+    fn oriented(
+        qfac: f32,
+        qform: Option<([f32; 3], [f32; 3])>,
+        srow: Option<[[f32; 4]; 3]>,
+    ) -> Vec<u8> {
+        let mut h = nifti_file([2, 2, 2], DType::U8, Endian::Little, &[]);
+        let mut put = |at: usize, v: f32| h[at..at + 4].copy_from_slice(&v.to_le_bytes());
+        put(76, qfac);
+        put(80, 0.5);
+        if let Some((bcd, offset)) = qform {
+            for (n, v) in bcd.into_iter().chain(offset).enumerate() {
+                put(256 + 4 * n, v); // quatern_b, c, d, qoffset_x, y, z
+            }
+        }
+        if let Some(rows) = srow {
+            for (n, v) in rows.into_iter().flatten().enumerate() {
+                put(280 + 4 * n, v); // srow_x, srow_y, srow_z
+            }
+        }
+        let codes = [qform.is_some() as i16, srow.is_some() as i16];
+        h[252..254].copy_from_slice(&codes[0].to_le_bytes());
+        h[254..256].copy_from_slice(&codes[1].to_le_bytes());
+        h
+    }
+
+    fn axes_of(bytes: &[u8]) -> (Axes, &'static str) {
+        let h = parse_nifti_header(&bytes[..348], Path::new("o.nii")).unwrap();
+        (h.axes, h.axes_from)
+    }
+
+    fn close(a: &Axes, b: &Axes) -> bool {
+        let d = a.cols.iter().chain([&a.origin]).flatten();
+        let e = b.cols.iter().chain([&b.origin]).flatten();
+        d.zip(e).all(|(x, y)| (x - y).abs() < 1e-6)
+    }
+
+    #[test]
+    fn sform_then_qform_then_pixdim() {
+        // No codes: diag(|pixdim|) (nifti1.h method 1).
+        let (a, from) = axes_of(&oriented(1.0, None, None));
+        assert_eq!((a, from), (Axes::diagonal([0.5, 2.0, 3.0]), "pixdim"));
+        // sform (method 3): A is its 3x3 part, the origin its 4th column; it wins over a qform.
+        let rows = [
+            [0.0, -2.0, 0.0, 10.0],
+            [0.5, 0.0, 0.3, -20.0],
+            [0.0, 0.0, 3.0, 5.5],
+        ];
+        let q = Some(([0.0, 0.0, 1.0], [1.0, 2.0, 3.0]));
+        for qform in [None, q] {
+            let (a, from) = axes_of(&oriented(-1.0, qform, Some(rows)));
+            let cols = [[0.0, 0.5, 0.0], [-2.0, 0.0, 0.0], [0.0, 0.3, 3.0]];
+            let want = Axes::from_cols(cols).with_origin([10.0, -20.0, 5.5]);
+            assert!(close(&a, &want) && from == "sform", "{a:?}");
+        }
+    }
+
+    #[test]
+    fn qform_quaternions() {
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        // (b, c, d, qfac, expected columns before pixdim scaling).
+        let cases = [
+            // Identity: b = c = d = 0, a = 1.
+            (
+                [0.0, 0.0, 0.0],
+                1.0,
+                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            ),
+            // qfac = -1 negates the third column (the k axis).
+            (
+                [0.0, 0.0, 0.0],
+                -1.0,
+                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]],
+            ),
+            // qfac = 0 is taken as 1.
+            (
+                [0.0, 0.0, 0.0],
+                0.0,
+                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            ),
+            // 90 degrees about z: a = cos 45, d = sin 45; i goes to +y, j to -x.
+            (
+                [0.0, 0.0, h],
+                1.0,
+                [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            ),
+            (
+                [0.0, 0.0, h],
+                -1.0,
+                [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]],
+            ),
+            // 90 degrees about x: j goes to +z, k to -y.
+            (
+                [h, 0.0, 0.0],
+                1.0,
+                [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]],
+            ),
+            // 180 degrees about y (a = 0, the special case): i to -x, k to -z.
+            (
+                [0.0, 1.0, 0.0],
+                1.0,
+                [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]],
+            ),
+        ];
+        for (bcd, qfac, rotation) in cases {
+            let (a, from) = axes_of(&oriented(qfac, Some((bcd, [7.0, -8.0, 9.5])), None));
+            let scale = [0.5, 2.0, 3.0];
+            let cols = std::array::from_fn(|c| rotation[c].map(|v: f64| v * scale[c]));
+            let want = Axes::from_cols(cols).with_origin([7.0, -8.0, 9.5]);
+            assert!(close(&a, &want) && from == "qform", "{bcd:?} {qfac}: {a:?}");
+        }
+        // A rotation keeps lengths and orthogonality for any unit quaternion.
+        let r = quaternion_rotation(0.3, -0.5, 0.1);
+        let dot = |u: [f64; 3], v: [f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        for i in 0..3 {
+            for j in 0..3 {
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((dot(r[i], r[j]) - want).abs() < 1e-12);
+            }
+        }
+        assert!((Axes::from_cols(r).determinant() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn singular_or_non_finite_axes_are_refused() {
+        let p = Path::new("s.nii");
+        let flat = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0, 0.0],
+        ];
+        let msg = parse_nifti_header(&oriented(1.0, None, Some(flat))[..348], p).unwrap_err();
+        assert!(
+            msg.message.contains("the sform axis matrix") && msg.message.contains("singular"),
+            "{msg}"
+        );
+        let nan = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, f32::NAN, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+        ];
+        let msg = parse_nifti_header(&oriented(1.0, None, Some(nan))[..348], p).unwrap_err();
+        assert!(msg.message.contains("non-finite"), "{msg}");
+        let msg = parse_nifti_header(
+            &oriented(1.0, Some(([f32::NAN, 0.0, 0.0], [0.0; 3])), None)[..348],
+            p,
+        )
+        .unwrap_err();
+        assert!(msg.message.contains("the qform axis matrix"), "{msg}");
+        let huge = [
+            [1e35, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+        ];
+        let msg = parse_nifti_header(&oriented(1.0, None, Some(huge))[..348], p).unwrap_err();
+        assert!(msg.message.contains("outside [1e-30, 1e30]"), "{msg}");
+    }
+
     proptest::proptest! {
         #[test]
         fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..400)) {
@@ -275,7 +541,7 @@ mod tests {
             }
             if let Ok(h) = parse_nifti_header(&bytes[..348], Path::new("p.nii")) {
                 proptest::prop_assert!(h.dims.iter().all(|&d| d > 0));
-                proptest::prop_assert!(h.spacing.iter().all(|s| s.is_finite() && *s > 0.0));
+                proptest::prop_assert_eq!(h.axes.check(), Ok(()));
             }
         }
     }

@@ -47,7 +47,7 @@ pub fn read_nrrd_header_bytes(path: &Path) -> Result<Vec<u8>> {
 }
 
 /// Opens an NRRD file (`.nrrd` with attached or detached data, `.nhdr` with detached data).
-/// `opts.spacing` overrides the header's spacing; dims and dtype, if given, must agree.
+/// `opts.spacing` replaces the header's axis matrix; dims and dtype, if given, must agree.
 pub fn open_nrrd(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
     let bytes = read_nrrd_header_bytes(path)?;
     let header = parse_nrrd_header(&bytes, path)?;
@@ -55,7 +55,11 @@ pub fn open_nrrd(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource
         path: path.to_path_buf(),
         dims: header.dims,
         dtype: header.dtype,
-        axes: crate::Axes::diagonal(opts.spacing.or(header.spacing).unwrap_or([1.0; 3])),
+        // `--spacing` replaces A (the origin stays the header's).
+        axes: match opts.spacing {
+            Some(s) => crate::Axes::diagonal(s).with_origin(header.axes.origin),
+            None => header.axes,
+        },
     };
     check_header_agrees(opts, &info)?;
     info.check_dims()?;
@@ -204,7 +208,9 @@ mod tests {
         .unwrap();
         for path in [pattern, list] {
             let mut src = open_nrrd(&path, &InputOptions::default()).unwrap();
-            assert_eq!(src.info().axes, crate::Axes::diagonal([2.0, 5.0, 1.0]));
+            // No `space`: the direction vectors are the columns of A unchanged.
+            let cols = [[0.0, 2.0, 0.0], [3.0, 0.0, 4.0], [0.0, 0.0, -1.0]];
+            assert_eq!(src.info().axes, crate::Axes::from_cols(cols));
             assert_eq!(
                 read_all(src.as_mut()).unwrap(),
                 values,

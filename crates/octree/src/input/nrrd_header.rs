@@ -1,12 +1,18 @@
 //! The strict NRRD header parser: a pure function from header bytes to an [`NrrdHeader`].
 //!
-//! Follows the NRRD file format spec (teem.sourceforge.net/nrrd/format.html), restricted to
-//! what przsweep reads: 3-D volumes of u8/u16/i16/f32 samples, raw or gzip encoding, attached
-//! or detached data (one file, a `printf` pattern, or a `LIST`). Unknown fields and malformed
-//! values are errors naming the line.
+//! Follows the NRRD file format spec (teem.sourceforge.net/nrrd/format.html) and accepts what
+//! teem's reader accepts for a 3-D volume: field names, types, endians, encodings and spaces in
+//! any of teem's spellings and in any case, raw or gzip encoding, attached or detached data
+//! (one file, a `printf` pattern, or a `LIST`). The geometry fields become the axis matrix
+//! (see `nrrd_space.rs`). Sample types that przsweep cannot store, unknown fields and
+//! malformed values are errors naming the line.
 
-use crate::{DType, Endian, Error, Result};
+use crate::{Axes, DType, Endian, Error, Result};
+use space::{header_axes, GeometryLines};
 use std::path::Path;
+
+#[path = "nrrd_space.rs"]
+mod space;
 
 /// The largest header accepted, in bytes (a `LIST` of many file names still fits).
 pub const MAX_NRRD_HEADER_BYTES: u64 = 64 << 20;
@@ -93,9 +99,9 @@ pub struct NrrdHeader {
     pub endian: Endian,
     /// Whether the data is gzip-compressed (`encoding: gzip`), else raw.
     pub gzip: bool,
-    /// `spacings`, or the lengths of the `space directions` vectors (their orientation is
-    /// ignored: przsweep volumes are axis-aligned).
-    pub spacing: Option<[f64; 3]>,
+    /// The axis matrix `A` and origin in the RAS world frame, from `space directions` (or
+    /// `spacings`), `space` and `space origin`; checked with [`Axes::check`].
+    pub axes: Axes,
     /// `line skip`: lines skipped at the start of each data file.
     pub line_skip: usize,
     /// `byte skip`: bytes skipped after line skip (after decompression for gzip).
@@ -107,9 +113,11 @@ pub struct NrrdHeader {
 }
 
 /// One `field: value` line, with its 1-based number for messages.
-struct Line<'a> {
-    number: usize,
-    value: &'a str,
+pub(super) struct Line<'a> {
+    /// 1-based line number.
+    pub number: usize,
+    /// The value after the colon, trimmed.
+    pub value: &'a str,
 }
 
 /// Parses an NRRD header from `bytes` (the start of the file, at least through the blank line
@@ -123,7 +131,7 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
     let magic = std::str::from_utf8(first).unwrap_or("");
     if !matches!(
         magic.trim_end(),
-        "NRRD0001" | "NRRD0002" | "NRRD0003" | "NRRD0004" | "NRRD0005"
+        "NRRD00.01" | "NRRD0001" | "NRRD0002" | "NRRD0003" | "NRRD0004" | "NRRD0005"
     ) {
         return Err(err(
             1,
@@ -158,7 +166,7 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
             continue; // a key:=value pair: free-form, ignored
         }
         let (name, value) = (text[..colon].trim(), text[colon + 1..].trim());
-        let Some(canonical) = canonical_field(name) else {
+        let Some(canonical) = canonical_field(&name.to_ascii_lowercase()) else {
             return Err(err(number, format!("unknown field {name:?}")));
         };
         if fields.iter().any(|(n, _)| *n == canonical) {
@@ -206,7 +214,7 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
         }
     };
     let endian = match get("endian") {
-        Some(l) => match l.value {
+        Some(l) => match l.value.to_ascii_lowercase().as_str() {
             "little" => Endian::Little,
             "big" => Endian::Big,
             v => {
@@ -224,7 +232,16 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
             ))
         }
     };
-    let spacing = parse_spacing(get("spacings"), get("space directions"), &err)?;
+    let axes = header_axes(
+        &GeometryLines {
+            space: get("space"),
+            space_dimension: get("space dimension"),
+            directions: get("space directions"),
+            origin: get("space origin"),
+            spacings: get("spacings"),
+        },
+        &err,
+    )?;
     let skip = |name: &str| -> Result<u64> {
         match get(name) {
             None => Ok(0),
@@ -243,11 +260,6 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
     let byte_skip = skip("byte skip")?;
     let line_skip = usize::try_from(skip("line skip")?)
         .map_err(|_| Error::new(path, "line skip is too large"))?;
-    for name in ["space", "space dimension"] {
-        if let Some(l) = get(name).filter(|l| l.value.is_empty()) {
-            return Err(err(l.number, format!("{name}: empty value")));
-        }
-    }
     let data_files = match get("data file") {
         None => NrrdDataFiles::Attached,
         Some(l) => parse_data_file(l, list_names.unwrap_or_default(), dims, &err)?,
@@ -257,7 +269,7 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
         dtype,
         endian,
         gzip,
-        spacing,
+        axes,
         line_skip,
         byte_skip,
         data_files,
@@ -282,7 +294,8 @@ fn split_lines(bytes: &[u8]) -> impl Iterator<Item = (&[u8], usize)> {
     })
 }
 
-/// Maps a field name (with its old spellings) to its canonical name, or None if unknown.
+/// Maps a lower-case field name (with teem's other spellings) to its canonical name, or None
+/// if unknown (teem compares field names ignoring case).
 fn canonical_field(name: &str) -> Option<&'static str> {
     Some(match name {
         "dimension" => "dimension",
@@ -291,9 +304,10 @@ fn canonical_field(name: &str) -> Option<&'static str> {
         "endian" => "endian",
         "encoding" => "encoding",
         "spacings" => "spacings",
-        "space directions" => "space directions",
+        "space directions" | "spacedirections" => "space directions",
         "space" => "space",
-        "space dimension" => "space dimension",
+        "space dimension" | "spacedimension" => "space dimension",
+        "space origin" | "spaceorigin" => "space origin",
         "byte skip" | "byteskip" => "byte skip",
         "line skip" | "lineskip" => "line skip",
         "data file" | "datafile" => "data file",
@@ -310,54 +324,91 @@ fn canonical_field(name: &str) -> Option<&'static str> {
         "labels" => "labels",
         "units" => "units",
         "kinds" => "kinds",
-        "space units" => "space units",
-        "space origin" => "space origin",
-        "measurement frame" => "measurement frame",
-        "sample units" => "sample units",
+        "space units" | "spaceunits" => "space units",
+        "measurement frame" | "measurementframe" => "measurement frame",
+        "sample units" | "sampleunits" => "sample units",
+        "block size" | "blocksize" => "block size",
         "number" => "number",
         _ => return None,
     })
 }
 
-/// Maps an NRRD `type` spelling to a sample type, refusing the ones przsweep cannot store.
+/// teem's spellings of each NRRD type (`_nrrdTypeStrEqv` in teem's `enumsNrrd.c`) with the
+/// name przsweep gives that type (`None` for `block`, which has no fixed size).
+const NRRD_TYPES: [(&[&str], Option<&str>); 11] = [
+    (&["signed char", "int8", "int8_t"], Some("i8")),
+    (&["uchar", "unsigned char", "uint8", "uint8_t"], Some("u8")),
+    (
+        &[
+            "short",
+            "short int",
+            "signed short",
+            "signed short int",
+            "int16",
+            "int16_t",
+        ],
+        Some("i16"),
+    ),
+    (
+        &[
+            "ushort",
+            "unsigned short",
+            "unsigned short int",
+            "uint16",
+            "uint16_t",
+        ],
+        Some("u16"),
+    ),
+    (&["int", "signed int", "int32", "int32_t"], Some("i32")),
+    (&["uint", "unsigned int", "uint32", "uint32_t"], Some("u32")),
+    (
+        &[
+            "longlong",
+            "long long",
+            "long long int",
+            "signed long long",
+            "signed long long int",
+            "int64",
+            "int64_t",
+        ],
+        Some("i64"),
+    ),
+    (
+        &[
+            "ulonglong",
+            "unsigned long long",
+            "unsigned long long int",
+            "uint64",
+            "uint64_t",
+        ],
+        Some("u64"),
+    ),
+    (&["float"], Some("f32")),
+    (&["double"], Some("f64")),
+    (&["block"], None),
+];
+
+/// Maps an NRRD `type` (any of teem's spellings, ignoring case and repeated spaces) to a
+/// sample type, refusing the types przsweep cannot store.
 fn parse_type(value: &str) -> std::result::Result<DType, String> {
-    Ok(match value {
-        "uchar" | "unsigned char" | "uint8" | "uint8_t" => DType::U8,
-        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
-            DType::I16
-        }
-        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => DType::U16,
-        "float" => DType::F32,
-        "signed char"
-        | "int8"
-        | "int8_t"
-        | "int"
-        | "signed int"
-        | "int32"
-        | "int32_t"
-        | "uint"
-        | "unsigned int"
-        | "uint32"
-        | "uint32_t"
-        | "longlong"
-        | "long long"
-        | "long long int"
-        | "signed long long"
-        | "signed long long int"
-        | "int64"
-        | "int64_t"
-        | "ulonglong"
-        | "unsigned long long"
-        | "unsigned long long int"
-        | "uint64"
-        | "uint64_t"
-        | "double"
-        | "block" => {
-            return Err(format!(
-                "type {value:?} is not supported (supported: uchar, ushort, short, float)"
-            ))
-        }
-        _ => return Err(format!("unknown type {value:?}")),
+    let want = value
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+        .to_ascii_lowercase();
+    let Some((_, name)) = NRRD_TYPES
+        .iter()
+        .find(|(names, _)| names.contains(&want.as_str()))
+    else {
+        return Err(format!("unknown type {value:?}"));
+    };
+    let supported: Vec<&str> = DType::ALL.iter().map(|d| d.name()).collect();
+    name.and_then(DType::parse).ok_or_else(|| {
+        format!(
+            "type {value:?} ({}) is not supported (supported: {})",
+            name.unwrap_or("block"),
+            supported.join(", ")
+        )
     })
 }
 
@@ -372,66 +423,6 @@ fn parse_three<T: Copy + Default>(
         *slot = parse(words.next()?)?;
     }
     words.next().is_none().then_some(out)
-}
-
-/// Spacing from `spacings` or from the lengths of the `space directions` vectors.
-fn parse_spacing(
-    spacings: Option<&Line>,
-    directions: Option<&Line>,
-    err: &impl Fn(usize, String) -> Error,
-) -> Result<Option<[f64; 3]>> {
-    let positive = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0);
-    match (spacings, directions) {
-        (Some(_), Some(d)) => Err(err(
-            d.number,
-            "both \"spacings\" and \"space directions\" given".into(),
-        )),
-        (Some(s), None) => parse_three(s.value, positive).map(Some).ok_or_else(|| {
-            err(
-                s.number,
-                format!("spacings {:?}: expected 3 finite positive numbers", s.value),
-            )
-        }),
-        (None, Some(d)) => {
-            let bad = || {
-                err(
-                    d.number,
-                    format!(
-                        "space directions {:?}: expected 3 vectors like (1,0,0) of non-zero length",
-                        d.value
-                    ),
-                )
-            };
-            let vectors: Vec<&str> = d.value.split_whitespace().collect();
-            let mut lengths = [0.0; 3];
-            let mut components = None;
-            if vectors.len() != 3 {
-                return Err(bad());
-            }
-            for (slot, vector) in lengths.iter_mut().zip(vectors) {
-                let inner = vector
-                    .strip_prefix('(')
-                    .and_then(|v| v.strip_suffix(')'))
-                    .ok_or_else(bad)?;
-                let parts: Option<Vec<f64>> = inner
-                    .split(',')
-                    .map(|c| c.trim().parse::<f64>().ok())
-                    .collect();
-                let parts = parts.ok_or_else(bad)?;
-                if *components.get_or_insert(parts.len()) != parts.len() {
-                    return Err(bad());
-                }
-                // Euclidean length of the step between neighbouring samples on this axis.
-                let length = parts.iter().map(|c| c * c).sum::<f64>().sqrt();
-                if !length.is_finite() || length <= 0.0 {
-                    return Err(bad());
-                }
-                *slot = length;
-            }
-            Ok(Some(lengths))
-        }
-        (None, None) => Ok(None),
-    }
 }
 
 /// Parses `data file: NAME`, `data file: PATTERN MIN MAX STEP [SUBDIM]` or `LIST [SUBDIM]`.

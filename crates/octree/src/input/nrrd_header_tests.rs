@@ -22,7 +22,8 @@ fn real_headsq_header() {
     assert_eq!(h.dims, [64, 64, 93]);
     assert_eq!(h.dtype, DType::I16);
     assert_eq!(h.endian, Endian::Little);
-    assert_eq!(h.spacing, Some([3.2, 3.2, 1.5]));
+    // 3D-left-handed with spacings only: spacings carry no orientation, A = diag(spacings).
+    assert_eq!(h.axes, Axes::diagonal([3.2, 3.2, 1.5]));
     assert!(!h.gzip);
     assert_eq!(h.data_files.count(), 93);
     assert_eq!(h.data_files.name(0), "quarter.1");
@@ -31,31 +32,112 @@ fn real_headsq_header() {
 
 #[test]
 fn type_spellings() {
-    let cases = [
-        ("uchar", DType::U8),
-        ("unsigned char", DType::U8),
-        ("uint8", DType::U8),
-        ("uint8_t", DType::U8),
-        ("short", DType::I16),
-        ("signed short int", DType::I16),
-        ("int16_t", DType::I16),
-        ("ushort", DType::U16),
-        ("unsigned short int", DType::U16),
-        ("uint16", DType::U16),
-        ("float", DType::F32),
+    // Every spelling of teem's `_nrrdTypeStrEqv`, with the przsweep name of its type.
+    let cases: [(&[&str], &str); 10] = [
+        (&["signed char", "int8", "int8_t"], "i8"),
+        (&["uchar", "unsigned char", "uint8", "uint8_t"], "u8"),
+        (
+            &[
+                "short",
+                "short int",
+                "signed short",
+                "signed short int",
+                "int16",
+                "int16_t",
+            ],
+            "i16",
+        ),
+        (
+            &[
+                "ushort",
+                "unsigned short",
+                "unsigned short int",
+                "uint16",
+                "uint16_t",
+            ],
+            "u16",
+        ),
+        (&["int", "signed int", "int32", "int32_t"], "i32"),
+        (&["uint", "unsigned int", "uint32", "uint32_t"], "u32"),
+        (
+            &[
+                "longlong",
+                "long long",
+                "long long int",
+                "signed long long",
+                "signed long long int",
+                "int64",
+                "int64_t",
+            ],
+            "i64",
+        ),
+        (
+            &[
+                "ulonglong",
+                "unsigned long long",
+                "unsigned long long int",
+                "uint64",
+                "uint64_t",
+            ],
+            "u64",
+        ),
+        (&["float"], "f32"),
+        (&["double"], "f64"),
     ];
-    for (name, dtype) in cases {
-        let text = BASE.replace("type: short", &format!("type: {name}"));
-        assert_eq!(parse(&text).unwrap().dtype, dtype, "{name}");
+    let mut accepted = 0;
+    for (names, ours) in cases {
+        for name in names {
+            // teem compares type names ignoring case; repeated spaces are tolerated here.
+            let shouting = name.to_ascii_uppercase().replace(' ', "  ");
+            for spelling in [name.to_string(), shouting] {
+                let text = BASE.replace("type: short", &format!("type: {spelling}"));
+                match DType::parse(ours) {
+                    Some(dtype) => {
+                        assert_eq!(parse(&text).unwrap().dtype, dtype, "{spelling}");
+                        accepted += 1;
+                    }
+                    None => {
+                        let msg = message(&text);
+                        assert!(
+                            msg.contains(&format!(
+                                "line 4: type {spelling:?} ({ours}) is not supported"
+                            )),
+                            "{spelling}: {msg}"
+                        );
+                    }
+                }
+            }
+        }
     }
-    for name in ["double", "int32", "int", "signed char", "uint64_t"] {
-        let text = BASE.replace("type: short", &format!("type: {name}"));
-        assert!(
-            message(&text).contains("line 4: type") && message(&text).contains("not supported"),
-            "{name}"
-        );
-    }
+    // At least u8 (4 spellings), i16 (6), u16 (5) and f32 (1), twice each.
+    assert!(accepted >= 32, "{accepted}");
+    assert!(
+        message(&BASE.replace("type: short", "type: block")).contains("(block) is not supported")
+    );
+    assert!(message(&BASE.replace("type: short", "type: char")).contains("unknown type \"char\""));
     assert!(message(&BASE.replace("type: short", "type: quux")).contains("unknown type"));
+}
+
+#[test]
+fn endian_and_field_names_ignore_case() {
+    let h = parse(&BASE.replace("endian: little", "endian: BIG")).unwrap();
+    assert_eq!(h.endian, Endian::Big);
+    let h = parse(&BASE.replace("endian: little", "endian: Little")).unwrap();
+    assert_eq!(h.endian, Endian::Little);
+    let text = BASE
+        .replace("sizes:", "SIZES:")
+        .replace("type:", "Type:")
+        .replace("encoding: raw", "Encoding: RAW");
+    let h = parse(&format!(
+        "{text}Space: LPS\nSpaceDirections: (2,0,0) (0,3,0) (0,0,4)\nspaceorigin: (1,2,3)\n"
+    ))
+    .unwrap();
+    assert_eq!(h.dims, [64, 64, 93]);
+    assert_eq!(
+        h.axes,
+        Axes::diagonal([-2.0, -3.0, 4.0]).with_origin([-1.0, -2.0, 3.0])
+    );
+    assert!(parse(&BASE.replace("NRRD0004", "NRRD00.01")).is_ok());
 }
 
 #[test]
@@ -144,7 +226,11 @@ fn refused_headers_name_the_line() {
         ),
         (
             format!("{BASE}Sizes: 1 2 3\n"),
-            "line 7: unknown field \"Sizes\"",
+            "line 7: field \"sizes\" given twice",
+        ),
+        (
+            format!("{BASE}Flavour: 1 2 3\n"),
+            "line 7: unknown field \"Flavour\"",
         ),
     ];
     for (text, says) in cases {
@@ -161,7 +247,9 @@ fn accepted_optional_fields() {
         (1..=93).map(|k| format!("slice{k}.raw\n")).collect::<String>()
     );
     let h = parse(&text).unwrap();
-    assert_eq!(h.spacing, Some([3.0, 4.0, 1.5]));
+    // LPS to RAS negates x and y of every direction.
+    let cols = [[0.0, 0.0, 3.0], [0.0, -4.0, 0.0], [-1.5, 0.0, 0.0]];
+    assert_eq!(h.axes, Axes::from_cols(cols));
     assert_eq!((h.byte_skip, h.line_skip), (12, 2));
     assert_eq!(h.data_files.count(), 93);
     assert_eq!(h.data_files.name(4), "slice5.raw");
@@ -180,6 +268,9 @@ fn patterns_with_width_and_subdim() {
     let h = parse(&format!("{BASE}data file: my data.raw\n")).unwrap();
     assert_eq!(h.data_files, NrrdDataFiles::Single("my data.raw".into()));
 }
+
+#[path = "nrrd_space_tests.rs"]
+mod space;
 
 proptest! {
     #[test]
