@@ -105,6 +105,37 @@ fn make_inputs(dir: &Path) {
         "negative.toml",
         b"[transfer]\npoints = [[0, 1, 1, 1, -1], [40, 1, 1, 1, 0.1]]\n",
     );
+    make_axis_inputs(dir, &good);
+}
+
+/// Inputs whose header gives an unusable axis matrix: NRRD space directions that are
+/// singular or hold a NaN, a NIfTI sform that is singular.
+fn make_axis_inputs(dir: &Path, good: &[u8]) {
+    let nhdr = |directions: &str| {
+        format!(
+            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 6 5 4\nencoding: raw\n\
+             space: RAS\nspace directions: {directions}\ndata file: good.raw\n"
+        )
+    };
+    let singular = nhdr("(1,0,0) (0,1,0) (1,1,0)");
+    write(dir, "singular-dirs.nhdr", singular.as_bytes());
+    write(
+        dir,
+        "nan-dirs.nhdr",
+        nhdr("(1,0,0) (0,nan,0) (0,0,1)").as_bytes(),
+    );
+    let mut nii = nifti_header([6, 5, 4]);
+    nii[254..256].copy_from_slice(&1i16.to_le_bytes()); // sform_code
+    let rows = [
+        [1f32, 0.0, 0.0, 0.0],
+        [0.0, 2.0, 0.0, 0.0],
+        [1.0, 2.0, 0.0, 0.0],
+    ];
+    for (n, v) in rows.iter().flatten().enumerate() {
+        nii[280 + 4 * n..284 + 4 * n].copy_from_slice(&v.to_le_bytes()); // srow_x, y, z
+    }
+    nii.extend_from_slice(good);
+    write(dir, "singular-sform.nii", &nii);
 }
 
 /// Makes a good store `ml.przs` and its damaged copies.
@@ -221,6 +252,15 @@ fn bad_input_gives_one_error_line_and_no_output() {
         (
             vec!["render", "ml.przs", "--integrator", "magic"],
             "ml.przs",
+        ),
+        (
+            vec!["preprocess", "singular-dirs.nhdr"],
+            "singular-dirs.nhdr",
+        ),
+        (vec!["preprocess", "nan-dirs.nhdr"], "nan-dirs.nhdr"),
+        (
+            vec!["preprocess", "singular-sform.nii"],
+            "singular-sform.nii",
         ),
     ];
     // Every case writes to its own output; preprocess cases to a store, render cases to an image.

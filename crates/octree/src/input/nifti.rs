@@ -207,7 +207,8 @@ fn nifti_axes(header: &NiftiHeader) -> std::result::Result<(Axes, &'static str),
             pixdim(header, 1)?,
             qfac * pixdim(header, 2)?,
         ];
-        let cols = std::array::from_fn(|a| rotation[a].map(|v| v * scale[a]));
+        // Adding 0 turns the -0 of a zero entry times qfac = -1 into +0 (printed as 0).
+        let cols = std::array::from_fn(|a| rotation[a].map(|v| v * scale[a] + 0.0));
         let origin = [header.quatern_x, header.quatern_y, header.quatern_z].map(f64::from);
         (Axes::from_cols(cols).with_origin(origin), "qform")
     } else {

@@ -258,9 +258,10 @@ fn spatial(
     Ok([v[0], v[1], v[2]])
 }
 
-/// Negates the entries of `v` where `negate` says (a vector of the header's space into RAS).
+/// Negates the entries of `v` where `negate` says (a vector of the header's space into RAS);
+/// adding 0 turns a negated zero into +0, so that `info` prints `0`, not `-0`.
 fn to_ras(v: [f64; 3], negate: [bool; 3]) -> [f64; 3] {
-    std::array::from_fn(|r| if negate[r] { -v[r] } else { v[r] })
+    std::array::from_fn(|r| if negate[r] { -v[r] + 0.0 } else { v[r] })
 }
 
 /// The axis matrix and origin (RAS) that the geometry lines say; errors name the line.
