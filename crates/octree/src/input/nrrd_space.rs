@@ -12,6 +12,8 @@
 //!   as world coordinates unchanged. `3D-left-handed` is mirrored into a right-handed world by
 //!   negating x, the same conversion as LAS (any single negation keeps the object's shape;
 //!   x makes a left-handed volume look like the same data written in LAS).
+//! - teem wants `space` or `space dimension` before `space directions`; without either,
+//!   przsweep takes 3-component vectors as world coordinates unchanged.
 //! - A direction `none` (or all `nan`) marks a non-spatial axis: przsweep's three axes are all
 //!   spatial, so it is refused.
 //! - Without `space directions`, `A = diag(spacings)`, an unknown (`nan`) or absent spacing
