@@ -32,31 +32,18 @@ fn typed_leaf(store: &Store, id: usize) -> Vec<f64> {
         store.leaf_u8(id).is_err()
     };
     assert!(wrong, "a {dtype} store handed out a view of another dtype");
+    fn widen<T: Copy + Into<f64>>(v: &[T]) -> Vec<f64> {
+        v.iter().map(|&x| x.into()).collect()
+    }
     match dtype {
-        DType::U8 => store
-            .leaf_u8(id)
-            .unwrap()
-            .iter()
-            .map(|&v| v as f64)
-            .collect(),
-        DType::U16 => store
-            .leaf_u16(id)
-            .unwrap()
-            .iter()
-            .map(|&v| v as f64)
-            .collect(),
-        DType::I16 => store
-            .leaf_i16(id)
-            .unwrap()
-            .iter()
-            .map(|&v| v as f64)
-            .collect(),
-        DType::F32 => store
-            .leaf_f32(id)
-            .unwrap()
-            .iter()
-            .map(|&v| v as f64)
-            .collect(),
+        DType::U8 => widen(store.leaf_u8(id).unwrap()),
+        DType::U16 => widen(store.leaf_u16(id).unwrap()),
+        DType::I16 => widen(store.leaf_i16(id).unwrap()),
+        DType::F32 => widen(store.leaf_f32(id).unwrap()),
+        DType::I8 => widen(store.leaf_i8(id).unwrap()),
+        DType::U32 => widen(store.leaf_u32(id).unwrap()),
+        DType::I32 => widen(store.leaf_i32(id).unwrap()),
+        DType::F64 => widen(store.leaf_f64(id).unwrap()),
     }
 }
 

@@ -41,6 +41,11 @@ pub fn known_value(dtype: DType, dims: [usize; 3], i: usize, j: usize, k: usize)
         DType::U16 => (0.0, 65535.0),
         DType::I16 => (-32768.0, 32767.0),
         DType::F32 => (-3.0e38f32 as f64, 2.5e38f32 as f64),
+        DType::I8 => (-128.0, 127.0),
+        DType::U32 => (0.0, u32::MAX as f64),
+        DType::I32 => (i32::MIN as f64, i32::MAX as f64),
+        // Beyond f32 precision, within its range.
+        DType::F64 => (-3.0e38 - 1e22, 2.5e38 + 1e22),
     };
     if [i, j, k] == [dims[0] / 2, dims[1] / 3, dims[2] - 1] {
         return lo;
@@ -49,12 +54,18 @@ pub fn known_value(dtype: DType, dims: [usize; 3], i: usize, j: usize, k: usize)
         return hi;
     }
     let v = common::field(i, j, k);
-    match dtype {
+    // `+ 0.0` turns a rounded -0.0 into the integer 0 the store hands back.
+    0.0 + match dtype {
         DType::U8 => (v * 255.0).round(),
         DType::U16 => (v * 65535.0).round(),
         DType::I16 => (v * 65535.0 - 32768.0).round(),
         // Non-integer values around zero, rounded to f32 so that they are exact.
         DType::F32 => ((v - 0.5) * 20000.0 + 0.1) as f32 as f64,
+        DType::I8 => (v * 255.0 - 128.0).round(),
+        // Above 2^24, where f32 rounds: the store keeps them exact.
+        DType::U32 => (v * 4_294_967_295.0).round(),
+        DType::I32 => (v * 4_294_967_295.0 - 2_147_483_648.0).round(),
+        DType::F64 => (v - 0.5) * 20000.0 + 1e-9,
     }
 }
 
@@ -72,20 +83,14 @@ pub fn known_volume(dtype: DType, dims: [usize; 3]) -> Vec<f64> {
 }
 
 /// Encodes samples as `dtype` in byte order `endian`.
-fn encode(dtype: DType, endian: Endian, values: &[f64]) -> Vec<u8> {
-    let big = endian == Endian::Big;
-    let mut out = Vec::with_capacity(values.len() * dtype.size());
-    for &v in values {
-        let bytes: Vec<u8> = match (dtype, big) {
-            (DType::U8, _) => vec![v as u8],
-            (DType::U16, false) => (v as u16).to_le_bytes().to_vec(),
-            (DType::U16, true) => (v as u16).to_be_bytes().to_vec(),
-            (DType::I16, false) => (v as i16).to_le_bytes().to_vec(),
-            (DType::I16, true) => (v as i16).to_be_bytes().to_vec(),
-            (DType::F32, false) => (v as f32).to_le_bytes().to_vec(),
-            (DType::F32, true) => (v as f32).to_be_bytes().to_vec(),
-        };
-        out.extend(bytes);
+pub fn encode(dtype: DType, endian: Endian, values: &[f64]) -> Vec<u8> {
+    let n = dtype.size();
+    let mut out = vec![0u8; values.len() * n];
+    for (c, &v) in out.chunks_exact_mut(n).zip(values) {
+        dtype.encode_le(v, c);
+        if endian == Endian::Big {
+            c.reverse();
+        }
     }
     out
 }
@@ -105,6 +110,10 @@ fn nrrd_header(dims: [usize; 3], dtype: DType, endian: Endian, extra: &str) -> S
         DType::U16 => "ushort",
         DType::I16 => "short",
         DType::F32 => "float",
+        DType::I8 => "signed char",
+        DType::U32 => "unsigned int",
+        DType::I32 => "int",
+        DType::F64 => "double",
     };
     let endian = if endian == Endian::Big {
         "big"
@@ -161,6 +170,10 @@ fn nifti_file(dims: [usize; 3], dtype: DType, endian: Endian, samples: &[u8]) ->
         DType::U16 => (512, 16),
         DType::I16 => (4, 16),
         DType::F32 => (16, 32),
+        DType::I8 => (256, 8),
+        DType::U32 => (768, 32),
+        DType::I32 => (8, 32),
+        DType::F64 => (64, 64),
     };
     h[70..72].copy_from_slice(&i16b(code));
     h[72..74].copy_from_slice(&i16b(bitpix));

@@ -31,7 +31,7 @@ pub struct InputArgs {
     /// Dims X,Y,Z (required for a raw file).
     #[arg(long, value_parser = parse_dims)]
     pub dims: Option<[usize; 3]>,
-    /// Sample type of a raw file: u8, u16, i16, f32.
+    /// Sample type of a raw file: u8, i8, u16, i16, u32, i32, f32, f64.
     #[arg(long)]
     pub dtype: Option<String>,
     /// Byte order of a raw file: little or big.
@@ -91,7 +91,7 @@ pub struct GenerateArgs {
     /// Dims X,Y,Z.
     #[arg(long, value_parser = parse_dims, default_value = "64,64,64")]
     pub dims: [usize; 3],
-    /// Sample type: u8, u16, i16, f32.
+    /// Sample type: u8, i8, u16, i16, u32, i32, f32, f64.
     #[arg(long, default_value = "u8")]
     pub dtype: String,
     /// Output: a `.raw` file, or else a store.

@@ -12,7 +12,7 @@ pub fn input_options(path: &Path, a: &InputArgs) -> Result<InputOptions> {
     let dtype = match &a.dtype {
         None => None,
         Some(s) => Some(DType::parse(s).ok_or_else(|| {
-            Error::new(path, format!("unknown --dtype {s:?} (u8, u16, i16, f32)"))
+            Error::new(path, format!("unknown --dtype {s:?} ({})", DType::NAMES))
         })?),
     };
     let endian = Endian::parse(&a.endian).ok_or_else(|| {

@@ -3,7 +3,8 @@
 //! A [`Generator`] computes each z-slice on demand, for any dims and dtype, so volumes of
 //! 1024^3 or 2048^3 are produced without holding them in memory. Values are in `[0, 1]` and
 //! are quantised as: u8 `round(255 v)`, u16 `round(65535 v)`, i16 `round(65535 v) - 32768`
-//! (the full signed range -32768..32767), f32 `v` unchanged; rounding is to nearest, ties to
+//! (the full signed range -32768..32767), i8 `round(255 v) - 128`, u32 `round(2^32-1 v)`,
+//! i32 `round((2^32-1) v) - 2^31`, f32 and f64 `v` unchanged; rounding is to nearest, ties to
 //! even (as numpy's `rint`, so the u8 Marschner–Lobb volume matches the peer harness's
 //! `gen_volumes.py` byte for byte).
 
@@ -292,6 +293,30 @@ fn quantise(dtype: DType, values: &[f64], buf: &mut [u8]) {
                 b.copy_from_slice(&(v as f32).to_le_bytes());
             }
         }
+        DType::I8 => {
+            for (b, &v) in buf.iter_mut().zip(values) {
+                *b = ((255.0 * v).round_ties_even().clamp(0.0, 255.0) - 128.0) as i8 as u8;
+            }
+        }
+        DType::U32 => {
+            let top = u32::MAX as f64;
+            for (b, &v) in buf.chunks_exact_mut(4).zip(values) {
+                let q = (top * v).round_ties_even().clamp(0.0, top) as u32;
+                b.copy_from_slice(&q.to_le_bytes());
+            }
+        }
+        DType::I32 => {
+            let top = u32::MAX as f64;
+            for (b, &v) in buf.chunks_exact_mut(4).zip(values) {
+                let q = ((top * v).round_ties_even().clamp(0.0, top) - 2_147_483_648.0) as i32;
+                b.copy_from_slice(&q.to_le_bytes());
+            }
+        }
+        DType::F64 => {
+            for (b, &v) in buf.chunks_exact_mut(8).zip(values) {
+                b.copy_from_slice(&v.to_le_bytes());
+            }
+        }
     }
 }
 
@@ -407,6 +432,23 @@ mod tests {
         assert!(d
             .chunks_exact(2)
             .any(|c| u16::from_le_bytes([c[0], c[1]]) == 65535));
+        // The shell is 0 outside and 1 on the shell: the wider types reach both ends.
+        for (dtype, lo, hi) in [
+            (DType::I8, -128.0, 127.0),
+            (DType::U32, 0.0, u32::MAX as f64),
+            (DType::I32, i32::MIN as f64, i32::MAX as f64),
+            (DType::F64, 0.0, 1.0),
+        ] {
+            let mut g = Generator::new(Synthetic::Shell, [33, 33, 33], dtype).unwrap();
+            let d = volume(&mut g);
+            let vals: Vec<f64> = d
+                .chunks_exact(dtype.size())
+                .map(|c| dtype.decode_le_f64(c))
+                .collect();
+            let min = vals.iter().cloned().fold(f64::INFINITY, f64::min);
+            let max = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            assert_eq!((min, max), (lo, hi), "{dtype}");
+        }
     }
 
     #[test]

@@ -10,7 +10,7 @@ pub fn generate(a: &GenerateArgs) -> Result<()> {
     let dtype = DType::parse(&a.dtype).ok_or_else(|| {
         Error::new(
             &a.output,
-            format!("unknown dtype {:?} (u8, u16, i16, f32)", a.dtype),
+            format!("unknown dtype {:?} ({})", a.dtype, DType::NAMES),
         )
     })?;
     let kind = match a.kind {

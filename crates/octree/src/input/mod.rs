@@ -169,5 +169,43 @@ pub fn check_finite_f32(path: &Path, dims: [usize; 3], z: usize, buf: &[u8]) -> 
     Ok(())
 }
 
+/// Checks a slice of little-endian samples of `dtype` for bad floats: f32 NaN or infinity,
+/// f64 NaN, infinity or a magnitude beyond f32 (the renderer reads samples as f32). Integer
+/// types always pass. `z` and the dims place the first bad sample in the error.
+pub fn check_samples(
+    path: &Path,
+    dtype: DType,
+    dims: [usize; 3],
+    z: usize,
+    buf: &[u8],
+) -> Result<()> {
+    match dtype {
+        DType::F32 => check_finite_f32(path, dims, z, buf),
+        DType::F64 => {
+            for (n, c) in buf.chunks_exact(8).enumerate() {
+                let v = f64::from_le_bytes(c.try_into().expect("8 bytes"));
+                if v.is_nan() || v.abs() > f32::MAX as f64 {
+                    let (i, j) = (n % dims[0], n / dims[0]);
+                    let shown = if v.is_finite() {
+                        format!("{v:e}")
+                    } else {
+                        v.to_string()
+                    };
+                    return Err(Error::new(
+                        path,
+                        format!(
+                            "sample ({i}, {j}, {z}) is {shown}: f64 data must be finite and within \
+                             the f32 range (|v| <= {:e})",
+                            f32::MAX
+                        ),
+                    ));
+                }
+            }
+            Ok(())
+        }
+        _ => Ok(()),
+    }
+}
+
 #[cfg(test)]
 mod tests;

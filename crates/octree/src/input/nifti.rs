@@ -80,9 +80,14 @@ pub fn parse_nifti_header(bytes: &[u8], path: &Path) -> Result<NiftiVolumeHeader
         512 => DType::U16,
         4 => DType::I16,
         16 => DType::F32,
+        256 => DType::I8,
+        768 => DType::U32,
+        8 => DType::I32,
+        64 => DType::F64,
         code => {
             return Err(bad(format!(
-                "datatype {code} is not supported (supported: 2 uint8, 512 uint16, 4 int16, 16 float32)"
+                "datatype {code} is not supported (supported: 2 uint8, 256 int8, 512 uint16, \
+                 4 int16, 768 uint32, 8 int32, 16 float32, 64 float64)"
             )))
         }
     };
@@ -226,11 +231,11 @@ mod tests {
             .message
             .contains("sizeof_hdr is 540"));
         let mut bad = good.clone();
-        bad[70..72].copy_from_slice(&64i16.to_le_bytes());
+        bad[70..72].copy_from_slice(&1024i16.to_le_bytes());
         assert!(parse_nifti_header(&bad, p)
             .unwrap_err()
             .message
-            .contains("datatype 64"));
+            .contains("datatype 1024"));
         let mut bad = good.clone();
         bad[80..84].copy_from_slice(&0f32.to_le_bytes());
         assert!(parse_nifti_header(&bad, p)

@@ -107,6 +107,10 @@ mod tests {
             DType::U16 => "unsigned short",
             DType::I16 => "int16",
             DType::F32 => "float",
+            DType::I8 => "int8",
+            DType::U32 => "uint",
+            DType::I32 => "int32_t",
+            DType::F64 => "double",
         };
         let e = if endian == Endian::Big {
             "big"

@@ -328,18 +328,11 @@ fn parse_type(value: &str) -> std::result::Result<DType, String> {
         }
         "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => DType::U16,
         "float" => DType::F32,
-        "signed char"
-        | "int8"
-        | "int8_t"
-        | "int"
-        | "signed int"
-        | "int32"
-        | "int32_t"
-        | "uint"
-        | "unsigned int"
-        | "uint32"
-        | "uint32_t"
-        | "longlong"
+        "signed char" | "int8" | "int8_t" => DType::I8,
+        "int" | "signed int" | "int32" | "int32_t" => DType::I32,
+        "uint" | "unsigned int" | "uint32" | "uint32_t" => DType::U32,
+        "double" => DType::F64,
+        "longlong"
         | "long long"
         | "long long int"
         | "signed long long"
@@ -351,11 +344,10 @@ fn parse_type(value: &str) -> std::result::Result<DType, String> {
         | "unsigned long long int"
         | "uint64"
         | "uint64_t"
-        | "double"
         | "block" => {
             return Err(format!(
-                "type {value:?} is not supported (supported: uchar, ushort, short, float)"
-            ))
+            "type {value:?} is not supported (supported: 8, 16 and 32-bit integers, float, double)"
+        ))
         }
         _ => return Err(format!("unknown type {value:?}")),
     })

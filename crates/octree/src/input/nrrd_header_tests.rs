@@ -43,12 +43,17 @@ fn type_spellings() {
         ("unsigned short int", DType::U16),
         ("uint16", DType::U16),
         ("float", DType::F32),
+        ("signed char", DType::I8),
+        ("int8_t", DType::I8),
+        ("int", DType::I32),
+        ("uint32", DType::U32),
+        ("double", DType::F64),
     ];
     for (name, dtype) in cases {
         let text = BASE.replace("type: short", &format!("type: {name}"));
         assert_eq!(parse(&text).unwrap().dtype, dtype, "{name}");
     }
-    for name in ["double", "int32", "int", "signed char", "uint64_t"] {
+    for name in ["int64", "unsigned long long", "uint64_t", "block"] {
         let text = BASE.replace("type: short", &format!("type: {name}"));
         assert!(
             message(&text).contains("line 4: type") && message(&text).contains("not supported"),

@@ -1,8 +1,8 @@
 //! The one streaming engine behind every reader: a volume's samples stored as a run of
 //! equally sized data files ("segments"), each raw or gzip-compressed, read slice by slice.
 
-use super::{check_finite_f32, SliceSource, VolumeInfo};
-use crate::{DType, Endian, Error, Result};
+use super::{check_samples, SliceSource, VolumeInfo};
+use crate::{Endian, Error, Result};
 use flate2::read::MultiGzDecoder;
 use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read, Seek, SeekFrom};
@@ -250,9 +250,7 @@ impl SliceSource for SegmentStream {
             }
         }
         self.endian.to_little_in_place(self.info.dtype, buf);
-        if self.info.dtype == DType::F32 {
-            check_finite_f32(&self.info.path, self.info.dims, z, buf)?;
-        }
+        check_samples(&self.info.path, self.info.dtype, self.info.dims, z, buf)?;
         Ok(())
     }
 }

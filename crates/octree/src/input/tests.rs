@@ -16,6 +16,11 @@ pub(crate) fn expected_samples(dtype: DType, dims: [usize; 3]) -> Vec<f32> {
                 DType::U16 => (h % 65_536) as f32,
                 DType::I16 => (h % 65_536) as f32 - 32_768.0,
                 DType::F32 => (h % 100_000) as f32 * 0.25 - 12_345.5,
+                DType::I8 => (h % 256) as f32 - 128.0,
+                // Multiples of 256 reach beyond 2^24 and stay exact in f32.
+                DType::U32 => ((h % 16_777_216) * 256) as f32,
+                DType::I32 => ((h % 16_777_216) * 256) as f32 - 2_147_483_648.0,
+                DType::F64 => (h % 100_000) as f32 * 0.125 - 6_000.25,
             }
         })
         .collect()
@@ -23,26 +28,12 @@ pub(crate) fn expected_samples(dtype: DType, dims: [usize; 3]) -> Vec<f32> {
 
 /// Encodes samples as `dtype` in byte order `endian`.
 pub(crate) fn sample_bytes(dtype: DType, endian: Endian, values: &[f32]) -> Vec<u8> {
-    let big = endian == Endian::Big;
-    let mut out = Vec::with_capacity(values.len() * dtype.size());
-    for &v in values {
-        match dtype {
-            DType::U8 => out.push(v as u8),
-            DType::U16 => out.extend(if big {
-                (v as u16).to_be_bytes()
-            } else {
-                (v as u16).to_le_bytes()
-            }),
-            DType::I16 => out.extend(if big {
-                (v as i16).to_be_bytes()
-            } else {
-                (v as i16).to_le_bytes()
-            }),
-            DType::F32 => out.extend(if big {
-                v.to_be_bytes()
-            } else {
-                v.to_le_bytes()
-            }),
+    let n = dtype.size();
+    let mut out = vec![0u8; values.len() * n];
+    for (c, &v) in out.chunks_exact_mut(n).zip(values) {
+        dtype.encode_le(v as f64, c);
+        if endian == Endian::Big {
+            c.reverse();
         }
     }
     out
@@ -111,6 +102,10 @@ pub(crate) fn nifti_file(
         DType::U16 => 512,
         DType::I16 => 4,
         DType::F32 => 16,
+        DType::I8 => 256,
+        DType::U32 => 768,
+        DType::I32 => 8,
+        DType::F64 => 64,
     };
     put(70, &i16b(code));
     put(72, &i16b(8 * dtype.size() as i16));
@@ -352,6 +347,29 @@ fn bad_inputs_give_one_line_errors_naming_the_file() {
         none.clone(),
         at("inf.nrrd"),
         "sample (4, 0, 2) is -inf",
+    );
+
+    let mut doubles = vec![0.25f32; 5 * 4 * 3];
+    doubles[index_5x4x3(1, 2, 2)] = 0.0;
+    let mut bytes = sample_bytes(DType::F64, Endian::Little, &doubles);
+    let at_bad = 8 * index_5x4x3(1, 2, 2);
+    bytes[at_bad..at_bad + 8].copy_from_slice(&1e300f64.to_le_bytes());
+    write("huge.raw", &bytes);
+    case(
+        "f64 beyond the f32 range",
+        at("huge.raw"),
+        raw_opts([5, 4, 3], DType::F64),
+        at("huge.raw"),
+        "sample (1, 2, 2) is 1e300: f64 data must be finite",
+    );
+    bytes[at_bad..at_bad + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    write("nan64.raw", &bytes);
+    case(
+        "f64 NaN",
+        at("nan64.raw"),
+        raw_opts([5, 4, 3], DType::F64),
+        at("nan64.raw"),
+        "sample (1, 2, 2) is NaN",
     );
 
     for c in cases {

@@ -6,7 +6,8 @@
 //! offset            size          field
 //! 0                 8             magic b"PRZSWEEP"
 //! 8                 4   u32       format version (2; version 1 had a spacing, no axes)
-//! 12                1   u8        dtype code (DType::code: 1 u8, 2 u16, 3 i16, 4 f32)
+//! 12                1   u8        dtype code (DType::code: 1 u8, 2 u16, 3 i16, 4 f32,
+//!                                 5 i8, 6 u32, 7 i32, 8 f64)
 //! 13                3             reserved, zero
 //! 16                24  u64 x 3   dims (vertices per axis, x fastest)
 //! 40                72  f64 x 9   axis matrix A, column by column (RAS world vectors of

@@ -343,6 +343,26 @@ impl Store {
         self.typed(id, DType::F32)
     }
 
+    /// Leaf `id` as i8 samples (zero-copy).
+    pub fn leaf_i8(&self, id: usize) -> Result<&[i8]> {
+        self.typed(id, DType::I8)
+    }
+
+    /// Leaf `id` as u32 samples (zero-copy).
+    pub fn leaf_u32(&self, id: usize) -> Result<&[u32]> {
+        self.typed(id, DType::U32)
+    }
+
+    /// Leaf `id` as i32 samples (zero-copy).
+    pub fn leaf_i32(&self, id: usize) -> Result<&[i32]> {
+        self.typed(id, DType::I32)
+    }
+
+    /// Leaf `id` as f64 samples (zero-copy).
+    pub fn leaf_f64(&self, id: usize) -> Result<&[f64]> {
+        self.typed(id, DType::F64)
+    }
+
     /// Asks the kernel to read leaf `id`'s pages ahead (a hint; errors are ignored).
     pub fn will_need(&self, id: usize) {
         if let Some(&(offset, length)) = self.spans.get(id) {
@@ -436,6 +456,11 @@ impl BrickSource for Store {
             DType::U16 => out.extend(self.leaf_u16(leaf)?.iter().map(|&v| v as f32)),
             DType::I16 => out.extend(self.leaf_i16(leaf)?.iter().map(|&v| v as f32)),
             DType::F32 => out.extend_from_slice(self.leaf_f32(leaf)?),
+            // The renderer works in f32: u32, i32 above 2^24 and f64 round to nearest.
+            DType::I8 => out.extend(self.leaf_i8(leaf)?.iter().map(|&v| v as f32)),
+            DType::U32 => out.extend(self.leaf_u32(leaf)?.iter().map(|&v| v as f32)),
+            DType::I32 => out.extend(self.leaf_i32(leaf)?.iter().map(|&v| v as f32)),
+            DType::F64 => out.extend(self.leaf_f64(leaf)?.iter().map(|&v| v as f32)),
         }
         Ok(())
     }

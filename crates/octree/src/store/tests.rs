@@ -47,6 +47,11 @@ fn sample_value(n: usize, k: usize, dtype: DType) -> f64 {
         DType::U16 => (u * 65_535.0).round(),
         DType::I16 => (u * 65_535.0).round() - 32_768.0,
         DType::F32 => u * 10.0 - 5.0,
+        DType::I8 => (u * 255.0).round() - 128.0,
+        DType::U32 => (u * 4_294_967_295.0).round(),
+        DType::I32 => (u * 4_294_967_295.0).round() - 2_147_483_648.0,
+        // Not representable in f32: the store keeps the f64 exactly.
+        DType::F64 => u * 10.0 - 5.0 + 1e-12,
     }
 }
 
@@ -55,12 +60,9 @@ pub(super) fn mem_source(dims: [usize; 3], dtype: DType) -> MemSource {
     let mut data = Vec::new();
     for n in 0..dims.iter().product::<usize>() {
         let v = sample_value(n, n / (dims[0] * dims[1]), dtype);
-        match dtype {
-            DType::U8 => data.push(v as u8),
-            DType::U16 => data.extend_from_slice(&(v as u16).to_le_bytes()),
-            DType::I16 => data.extend_from_slice(&(v as i16).to_le_bytes()),
-            DType::F32 => data.extend_from_slice(&(v as f32).to_le_bytes()),
-        }
+        let mut bytes = [0u8; 8];
+        dtype.encode_le(v, &mut bytes);
+        data.extend_from_slice(&bytes[..dtype.size()]);
     }
     MemSource {
         info: VolumeInfo {

@@ -215,6 +215,29 @@ enum MinMax {
     U16(u16, u16),
     I16(i16, i16),
     F32(f32, f32),
+    I8(i8, i8),
+    U32(u32, u32),
+    I32(i32, i32),
+    F64(f64, f64),
+}
+
+/// Folds little-endian samples of `N` bytes, decoded by `from`, into `lo` and `hi`.
+#[inline]
+fn fold<T: PartialOrd + Copy, const N: usize>(
+    bytes: &[u8],
+    lo: &mut T,
+    hi: &mut T,
+    from: fn([u8; N]) -> T,
+) {
+    for c in bytes.chunks_exact(N) {
+        let v = from(c.try_into().expect("N bytes"));
+        if v < *lo {
+            *lo = v;
+        }
+        if v > *hi {
+            *hi = v;
+        }
+    }
 }
 
 impl MinMax {
@@ -224,6 +247,10 @@ impl MinMax {
             DType::U16 => MinMax::U16(u16::MAX, u16::MIN),
             DType::I16 => MinMax::I16(i16::MAX, i16::MIN),
             DType::F32 => MinMax::F32(f32::INFINITY, f32::NEG_INFINITY),
+            DType::I8 => MinMax::I8(i8::MAX, i8::MIN),
+            DType::U32 => MinMax::U32(u32::MAX, u32::MIN),
+            DType::I32 => MinMax::I32(i32::MAX, i32::MIN),
+            DType::F64 => MinMax::F64(f64::INFINITY, f64::NEG_INFINITY),
         }
     }
 
@@ -257,6 +284,10 @@ impl MinMax {
                     *hi = hi.max(v);
                 }
             }
+            MinMax::I8(lo, hi) => fold(bytes, lo, hi, i8::from_le_bytes),
+            MinMax::U32(lo, hi) => fold(bytes, lo, hi, u32::from_le_bytes),
+            MinMax::I32(lo, hi) => fold(bytes, lo, hi, i32::from_le_bytes),
+            MinMax::F64(lo, hi) => fold(bytes, lo, hi, f64::from_le_bytes),
         }
     }
 
@@ -266,6 +297,11 @@ impl MinMax {
             MinMax::U16(lo, hi) => (lo as f32, hi as f32),
             MinMax::I16(lo, hi) => (lo as f32, hi as f32),
             MinMax::F32(lo, hi) => (lo, hi),
+            // As the renderer sees the samples (rounded to f32).
+            MinMax::I8(lo, hi) => (lo as f32, hi as f32),
+            MinMax::U32(lo, hi) => (lo as f32, hi as f32),
+            MinMax::I32(lo, hi) => (lo as f32, hi as f32),
+            MinMax::F64(lo, hi) => (lo as f32, hi as f32),
         }
     }
 }
