@@ -1,15 +1,19 @@
-//! Input readers: headerless raw, NRRD and NIfTI-1, each a stream of z-slices.
+//! Input readers: headerless raw, NRRD, NIfTI-1, MetaImage, VTK image data, TIFF stacks and
+//! DICOM, each a stream of z-slices.
 //!
 //! Every reader streams: it holds at most one slice (plus decoder state) in memory, so
 //! inputs far larger than RAM can be preprocessed. Samples come out as little-endian bytes
 //! of the input's own dtype; f32 inputs are checked for NaN and infinity as they stream.
 
+pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
 pub mod nrrd_header;
 pub mod raw;
+mod read_stream;
 mod stream;
 
+pub use metaimage::{open_metaimage, parse_metaimage_header, MetaImageHeader};
 pub use nifti::{open_nifti, parse_nifti_header, NiftiVolumeHeader};
 pub use nrrd::{open_nrrd, read_nrrd_header_bytes};
 pub use nrrd_header::{parse_nrrd_header, NrrdDataFiles, NrrdHeader};
@@ -98,6 +102,8 @@ pub enum InputFormat {
     Nrrd,
     /// NIfTI-1, plain (`.nii`) or gzip (`.nii.gz`).
     Nifti,
+    /// MetaImage, attached (`.mha`) or detached (`.mhd`).
+    MetaImage,
 }
 
 impl InputFormat {
@@ -111,6 +117,8 @@ impl InputFormat {
             InputFormat::Nrrd
         } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
             InputFormat::Nifti
+        } else if name.ends_with(".mha") || name.ends_with(".mhd") {
+            InputFormat::MetaImage
         } else {
             InputFormat::Raw
         }
@@ -124,6 +132,7 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
     let source = match InputFormat::of(path) {
         InputFormat::Nrrd => open_nrrd(path, opts)?,
         InputFormat::Nifti => open_nifti(path, opts)?,
+        InputFormat::MetaImage => open_metaimage(path, opts)?,
         InputFormat::Raw => open_raw(path, opts)?,
     };
     source.info().check_dims()?;
