@@ -210,6 +210,7 @@ pub fn write_input(
                 dtype: Some(dtype),
                 endian,
                 spacing,
+                ..InputOptions::default()
             };
             (path, opts, spacing.unwrap_or([1.0; 3]))
         }

@@ -40,6 +40,12 @@ pub struct InputArgs {
     /// Spacing SX,SY,SZ (overrides a header's).
     #[arg(long, value_parser = parse_f64x3)]
     pub spacing: Option<[f64; 3]>,
+    /// The point-data array of a .vti file that has several.
+    #[arg(long)]
+    pub array: Option<String>,
+    /// The DICOM series (SeriesInstanceUID) of a directory that holds several.
+    #[arg(long)]
+    pub series: Option<String>,
 }
 
 /// `przsweep preprocess`.

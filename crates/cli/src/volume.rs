@@ -26,6 +26,8 @@ pub fn input_options(path: &Path, a: &InputArgs) -> Result<InputOptions> {
         dtype,
         endian,
         spacing: a.spacing,
+        array: a.array.clone(),
+        series: a.series.clone(),
     })
 }
 

@@ -425,4 +425,4 @@ pub fn open_metaimage(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceS
 
 #[cfg(test)]
 #[path = "metaimage_tests.rs"]
-mod tests;
+pub(crate) mod tests;

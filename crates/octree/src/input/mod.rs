@@ -12,12 +12,15 @@ pub mod nrrd_header;
 pub mod raw;
 mod read_stream;
 mod stream;
+pub mod vti;
+mod vti_decode;
 
 pub use metaimage::{open_metaimage, parse_metaimage_header, MetaImageHeader};
 pub use nifti::{open_nifti, parse_nifti_header, NiftiVolumeHeader};
 pub use nrrd::{open_nrrd, read_nrrd_header_bytes};
 pub use nrrd_header::{parse_nrrd_header, NrrdDataFiles, NrrdHeader};
 pub use raw::open_raw;
+pub use vti::{open_vti, read_vti_header, VtiHeader};
 
 use crate::{Axes, DType, Endian, Error, Result};
 use std::path::{Path, PathBuf};
@@ -91,6 +94,10 @@ pub struct InputOptions {
     pub endian: Endian,
     /// `--spacing SX,SY,SZ`: replaces a header's axis matrix by `diag(spacing)`.
     pub spacing: Option<[f64; 3]>,
+    /// `--array NAME`: the point-data array of a `.vti` file with several.
+    pub array: Option<String>,
+    /// `--series UID`: the DICOM series of a directory with several.
+    pub series: Option<String>,
 }
 
 /// The input formats [`open`] tells apart by file name.
@@ -104,6 +111,8 @@ pub enum InputFormat {
     Nifti,
     /// MetaImage, attached (`.mha`) or detached (`.mhd`).
     MetaImage,
+    /// VTK XML image data (`.vti`).
+    Vti,
 }
 
 impl InputFormat {
@@ -119,6 +128,8 @@ impl InputFormat {
             InputFormat::Nifti
         } else if name.ends_with(".mha") || name.ends_with(".mhd") {
             InputFormat::MetaImage
+        } else if name.ends_with(".vti") {
+            InputFormat::Vti
         } else {
             InputFormat::Raw
         }
@@ -133,6 +144,7 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
         InputFormat::Nrrd => open_nrrd(path, opts)?,
         InputFormat::Nifti => open_nifti(path, opts)?,
         InputFormat::MetaImage => open_metaimage(path, opts)?,
+        InputFormat::Vti => open_vti(path, opts)?,
         InputFormat::Raw => open_raw(path, opts)?,
     };
     source.info().check_dims()?;

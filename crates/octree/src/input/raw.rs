@@ -69,6 +69,7 @@ mod tests {
                         dtype: Some(dtype),
                         endian,
                         spacing: Some([0.5, 1.0, 2.0]),
+                        ..InputOptions::default()
                     };
                     let mut src = open_raw(&path, &opts).unwrap();
                     assert_eq!(src.info().axes, crate::Axes::diagonal([0.5, 1.0, 2.0]));
