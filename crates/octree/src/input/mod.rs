@@ -12,6 +12,7 @@ pub mod nrrd_header;
 pub mod raw;
 mod read_stream;
 mod stream;
+pub mod tiff_stack;
 pub mod vti;
 mod vti_decode;
 
@@ -20,6 +21,7 @@ pub use nifti::{open_nifti, parse_nifti_header, NiftiVolumeHeader};
 pub use nrrd::{open_nrrd, read_nrrd_header_bytes};
 pub use nrrd_header::{parse_nrrd_header, NrrdDataFiles, NrrdHeader};
 pub use raw::open_raw;
+pub use tiff_stack::open_tiff;
 pub use vti::{open_vti, read_vti_header, VtiHeader};
 
 use crate::{Axes, DType, Endian, Error, Result};
@@ -113,6 +115,8 @@ pub enum InputFormat {
     MetaImage,
     /// VTK XML image data (`.vti`).
     Vti,
+    /// A multi-page TIFF (`.tif`, `.tiff`).
+    Tiff,
 }
 
 impl InputFormat {
@@ -130,6 +134,8 @@ impl InputFormat {
             InputFormat::MetaImage
         } else if name.ends_with(".vti") {
             InputFormat::Vti
+        } else if name.ends_with(".tif") || name.ends_with(".tiff") {
+            InputFormat::Tiff
         } else {
             InputFormat::Raw
         }
@@ -145,6 +151,7 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
         InputFormat::Nifti => open_nifti(path, opts)?,
         InputFormat::MetaImage => open_metaimage(path, opts)?,
         InputFormat::Vti => open_vti(path, opts)?,
+        InputFormat::Tiff => open_tiff(path, opts)?,
         InputFormat::Raw => open_raw(path, opts)?,
     };
     source.info().check_dims()?;
