@@ -5,6 +5,8 @@
 //! inputs far larger than RAM can be preprocessed. Samples come out as little-endian bytes
 //! of the input's own dtype; f32 inputs are checked for NaN and infinity as they stream.
 
+pub mod dicom;
+pub mod dicom_header;
 pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
@@ -16,6 +18,7 @@ pub mod tiff_stack;
 pub mod vti;
 mod vti_decode;
 
+pub use dicom::open_dicom;
 pub use metaimage::{open_metaimage, parse_metaimage_header, MetaImageHeader};
 pub use nifti::{open_nifti, parse_nifti_header, NiftiVolumeHeader};
 pub use nrrd::{open_nrrd, read_nrrd_header_bytes};
@@ -117,11 +120,18 @@ pub enum InputFormat {
     Vti,
     /// A multi-page TIFF (`.tif`, `.tiff`).
     Tiff,
+    /// DICOM: a series directory, or one (multi-frame) file (`.dcm`, or the `DICM` magic).
+    Dicom,
 }
 
 impl InputFormat {
-    /// The format a file name's extension says (case-insensitive).
+    /// The format a path says: a directory is a DICOM series, else the extension decides
+    /// (case-insensitive), and a file with an unknown extension is DICOM when it has the
+    /// `DICM` magic, else raw.
     pub fn of(path: &Path) -> InputFormat {
+        if path.is_dir() {
+            return InputFormat::Dicom;
+        }
         let name = path
             .file_name()
             .map(|n| n.to_string_lossy().to_ascii_lowercase())
@@ -136,6 +146,9 @@ impl InputFormat {
             InputFormat::Vti
         } else if name.ends_with(".tif") || name.ends_with(".tiff") {
             InputFormat::Tiff
+        } else if name.ends_with(".dcm") || name.ends_with(".dicom") || dicom::has_dicom_magic(path)
+        {
+            InputFormat::Dicom
         } else {
             InputFormat::Raw
         }
@@ -152,6 +165,7 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
         InputFormat::MetaImage => open_metaimage(path, opts)?,
         InputFormat::Vti => open_vti(path, opts)?,
         InputFormat::Tiff => open_tiff(path, opts)?,
+        InputFormat::Dicom => open_dicom(path, opts)?,
         InputFormat::Raw => open_raw(path, opts)?,
     };
     source.info().check_dims()?;
