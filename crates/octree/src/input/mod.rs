@@ -1,19 +1,31 @@
-//! Input readers: headerless raw, NRRD and NIfTI-1, each a stream of z-slices.
+//! Input readers: headerless raw, NRRD, NIfTI-1, MetaImage, VTK image data, TIFF stacks and
+//! DICOM, each a stream of z-slices.
 //!
 //! Every reader streams: it holds at most one slice (plus decoder state) in memory, so
 //! inputs far larger than RAM can be preprocessed. Samples come out as little-endian bytes
 //! of the input's own dtype; f32 inputs are checked for NaN and infinity as they stream.
 
+pub mod dicom;
+pub mod dicom_header;
+pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
 pub mod nrrd_header;
 pub mod raw;
+mod read_stream;
 mod stream;
+pub mod tiff_stack;
+pub mod vti;
+mod vti_decode;
 
+pub use dicom::open_dicom;
+pub use metaimage::{open_metaimage, parse_metaimage_header, MetaImageHeader};
 pub use nifti::{open_nifti, parse_nifti_header, NiftiVolumeHeader};
 pub use nrrd::{open_nrrd, read_nrrd_header_bytes};
 pub use nrrd_header::{parse_nrrd_header, NrrdDataFiles, NrrdHeader};
 pub use raw::open_raw;
+pub use tiff_stack::open_tiff;
+pub use vti::{open_vti, read_vti_header, VtiHeader};
 
 use crate::{Axes, DType, Endian, Error, Result};
 use std::path::{Path, PathBuf};
@@ -87,6 +99,10 @@ pub struct InputOptions {
     pub endian: Endian,
     /// `--spacing SX,SY,SZ`: replaces a header's axis matrix by `diag(spacing)`.
     pub spacing: Option<[f64; 3]>,
+    /// `--array NAME`: the point-data array of a `.vti` file with several.
+    pub array: Option<String>,
+    /// `--series UID`: the DICOM series of a directory with several.
+    pub series: Option<String>,
 }
 
 /// The input formats [`open`] tells apart by file name.
@@ -98,11 +114,24 @@ pub enum InputFormat {
     Nrrd,
     /// NIfTI-1, plain (`.nii`) or gzip (`.nii.gz`).
     Nifti,
+    /// MetaImage, attached (`.mha`) or detached (`.mhd`).
+    MetaImage,
+    /// VTK XML image data (`.vti`).
+    Vti,
+    /// A multi-page TIFF (`.tif`, `.tiff`).
+    Tiff,
+    /// DICOM: a series directory, or one (multi-frame) file (`.dcm`, or the `DICM` magic).
+    Dicom,
 }
 
 impl InputFormat {
-    /// The format a file name's extension says (case-insensitive).
+    /// The format a path says: a directory is a DICOM series, else the extension decides
+    /// (case-insensitive), and a file with an unknown extension is DICOM when it has the
+    /// `DICM` magic, else raw.
     pub fn of(path: &Path) -> InputFormat {
+        if path.is_dir() {
+            return InputFormat::Dicom;
+        }
         let name = path
             .file_name()
             .map(|n| n.to_string_lossy().to_ascii_lowercase())
@@ -111,6 +140,15 @@ impl InputFormat {
             InputFormat::Nrrd
         } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
             InputFormat::Nifti
+        } else if name.ends_with(".mha") || name.ends_with(".mhd") {
+            InputFormat::MetaImage
+        } else if name.ends_with(".vti") {
+            InputFormat::Vti
+        } else if name.ends_with(".tif") || name.ends_with(".tiff") {
+            InputFormat::Tiff
+        } else if name.ends_with(".dcm") || name.ends_with(".dicom") || dicom::has_dicom_magic(path)
+        {
+            InputFormat::Dicom
         } else {
             InputFormat::Raw
         }
@@ -124,6 +162,10 @@ pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
     let source = match InputFormat::of(path) {
         InputFormat::Nrrd => open_nrrd(path, opts)?,
         InputFormat::Nifti => open_nifti(path, opts)?,
+        InputFormat::MetaImage => open_metaimage(path, opts)?,
+        InputFormat::Vti => open_vti(path, opts)?,
+        InputFormat::Tiff => open_tiff(path, opts)?,
+        InputFormat::Dicom => open_dicom(path, opts)?,
         InputFormat::Raw => open_raw(path, opts)?,
     };
     source.info().check_dims()?;
@@ -167,6 +209,44 @@ pub fn check_finite_f32(path: &Path, dims: [usize; 3], z: usize, buf: &[u8]) -> 
         }
     }
     Ok(())
+}
+
+/// Checks a slice of little-endian samples of `dtype` for bad floats: f32 NaN or infinity,
+/// f64 NaN, infinity or a magnitude beyond f32 (the renderer reads samples as f32). Integer
+/// types always pass. `z` and the dims place the first bad sample in the error.
+pub fn check_samples(
+    path: &Path,
+    dtype: DType,
+    dims: [usize; 3],
+    z: usize,
+    buf: &[u8],
+) -> Result<()> {
+    match dtype {
+        DType::F32 => check_finite_f32(path, dims, z, buf),
+        DType::F64 => {
+            for (n, c) in buf.chunks_exact(8).enumerate() {
+                let v = f64::from_le_bytes(c.try_into().expect("8 bytes"));
+                if v.is_nan() || v.abs() > f32::MAX as f64 {
+                    let (i, j) = (n % dims[0], n / dims[0]);
+                    let shown = if v.is_finite() {
+                        format!("{v:e}")
+                    } else {
+                        v.to_string()
+                    };
+                    return Err(Error::new(
+                        path,
+                        format!(
+                            "sample ({i}, {j}, {z}) is {shown}: f64 data must be finite and within \
+                             the f32 range (|v| <= {:e})",
+                            f32::MAX
+                        ),
+                    ));
+                }
+            }
+            Ok(())
+        }
+        _ => Ok(()),
+    }
 }
 
 #[cfg(test)]

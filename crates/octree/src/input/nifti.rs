@@ -334,11 +334,11 @@ mod tests {
             .message
             .contains("sizeof_hdr is 540"));
         let mut bad = good.clone();
-        bad[70..72].copy_from_slice(&64i16.to_le_bytes());
+        bad[70..72].copy_from_slice(&1024i16.to_le_bytes());
         assert!(parse_nifti_header(&bad, p)
             .unwrap_err()
             .message
-            .contains("datatype 64"));
+            .contains("datatype 1024"));
         let mut bad = good.clone();
         bad[80..84].copy_from_slice(&0f32.to_le_bytes());
         assert!(parse_nifti_header(&bad, p)
