@@ -87,7 +87,20 @@ impl Generator {
             axes: crate::Axes::default(),
         };
         info.check_dims()?;
-        let [nx, ny, _] = dims;
+        let [nx, ny, nz] = dims;
+        // The coordinate tables, the radial table (Marschner-Lobb) and one slice of values,
+        // all f64, plus the slice bytes its reader fills: refused up front if too large.
+        let plane = nx as u64 * ny as u64;
+        let tables = (nx as u64 + ny as u64 + nz as u64)
+            .saturating_add(if kind == Synthetic::MarschnerLobb {
+                plane
+            } else {
+                0
+            })
+            .saturating_add(plane)
+            .saturating_mul(8)
+            .saturating_add(plane.saturating_mul(dtype.size() as u64));
+        crate::memory::check_fits(&info.path, "the generator", tables)?;
         // Vertex i sits at x = -1 + i * 2/(n-1), the last one at exactly 1: numpy's
         // linspace(-1, 1, n), which gen_volumes.py uses.
         let coords: [Vec<f64>; 3] = dims.map(|n| {
@@ -301,7 +314,7 @@ pub fn write_raw(source: &mut dyn SliceSource, path: &Path) -> Result<u64> {
     let info = source.info().clone();
     let out = AtomicOutput::create(path)?;
     let mut w = std::io::BufWriter::with_capacity(1 << 20, out.file());
-    let mut slice = vec![0u8; info.slice_bytes()];
+    let mut slice = crate::memory::zeroed(&info.path, "one z-slice", info.slice_bytes())?;
     for _ in 0..info.dims[2] {
         source.read_slice(&mut slice)?;
         w.write_all(&slice)

@@ -9,11 +9,13 @@
 
 pub mod axes;
 pub mod bricks;
+pub mod cleanup;
 pub mod dtype;
 pub mod error;
 pub mod generate;
 pub mod input;
 pub mod layout;
+pub mod memory;
 pub mod progress;
 pub mod store;
 

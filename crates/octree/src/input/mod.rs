@@ -74,6 +74,33 @@ pub trait SliceSource: Send {
     /// Reads the next z-slice into `buf` (exactly [`VolumeInfo::slice_bytes`] bytes) as
     /// little-endian samples. Errors name the file and, for bad f32 data, the first bad sample.
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<()>;
+
+    /// Every file the samples are read from (the header file first), so that a command can
+    /// refuse to write its output over one of them.
+    fn files(&self) -> Vec<PathBuf> {
+        vec![self.info().path.clone()]
+    }
+}
+
+/// Refuses `path` unless it is a regular file (following symlinks), looking with `stat`
+/// before anything opens it: a FIFO would block the open forever, a device never ends.
+/// `what` names the file's role in the message ("input", "store", "scene").
+pub fn check_regular_file(path: &Path, what: &str) -> Result<std::fs::Metadata> {
+    let meta =
+        std::fs::metadata(path).map_err(|e| Error::io(path, &format!("opening {what}"), e))?;
+    if meta.is_dir() {
+        return Err(Error::new(
+            path,
+            format!("{what} is a directory, not a file"),
+        ));
+    }
+    if !meta.is_file() {
+        return Err(Error::new(
+            path,
+            format!("{what} is not a regular file (a FIFO, device or socket)"),
+        ));
+    }
+    Ok(meta)
 }
 
 /// Options for inputs whose file does not say everything (raw) or to override a header.
@@ -121,6 +148,7 @@ impl InputFormat {
 /// (which needs `--dims` and `--dtype`). `opts.spacing` replaces a header's axis matrix; for a
 /// header format, `opts.dims` and `opts.dtype`, when given, must agree with the header.
 pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
+    check_regular_file(path, "input")?;
     let source = match InputFormat::of(path) {
         InputFormat::Nrrd => open_nrrd(path, opts)?,
         InputFormat::Nifti => open_nifti(path, opts)?,

@@ -43,6 +43,22 @@ pub fn parse_nifti_header(bytes: &[u8], path: &Path) -> Result<NiftiVolumeHeader
         other => bad(other.to_string()),
     })?;
     if header.sizeof_hdr != NIFTI1_HEADER_BYTES as i32 {
+        // The crate takes the byte order from dim[0] (1..=7 in the right order): a bad dim[0]
+        // makes it read a good sizeof_hdr byte-swapped, so name dim[0] in that case.
+        let raw =
+            |order: fn([u8; 4]) -> i32| bytes.get(..4).map(|b| order([b[0], b[1], b[2], b[3]]));
+        let little = raw(i32::from_le_bytes) == Some(NIFTI1_HEADER_BYTES as i32);
+        let big = raw(i32::from_be_bytes) == Some(NIFTI1_HEADER_BYTES as i32);
+        if let (true, Some(d)) = (little || big, bytes.get(40..42)) {
+            let dim0 = if little {
+                i16::from_le_bytes([d[0], d[1]])
+            } else {
+                i16::from_be_bytes([d[0], d[1]])
+            };
+            return Err(bad(format!(
+                "dim[0] is {dim0}: expected 3 (a volume) or 4 (with one time point)"
+            )));
+        }
         let note = if header.sizeof_hdr == 540 {
             " (NIfTI-2 is not supported)"
         } else {
@@ -225,6 +241,14 @@ mod tests {
             .unwrap_err()
             .message
             .contains("sizeof_hdr is 540"));
+        for dim0 in [0i16, 9, -3, 5000] {
+            let mut bad = good.clone();
+            bad[40..42].copy_from_slice(&dim0.to_le_bytes());
+            let msg = parse_nifti_header(&bad, p).unwrap_err().message;
+            let named = msg.contains(&format!("dim[0] is {dim0}"))
+                || msg.contains(&format!("dim is [{dim0}]"));
+            assert!(named && !msg.contains("sizeof_hdr"), "{msg}");
+        }
         let mut bad = good.clone();
         bad[70..72].copy_from_slice(&64i16.to_le_bytes());
         assert!(parse_nifti_header(&bad, p)

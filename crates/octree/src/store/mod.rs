@@ -15,6 +15,7 @@
 mod atomic;
 pub mod format;
 mod read;
+mod verify;
 mod write;
 
 #[cfg(test)]
@@ -22,9 +23,12 @@ mod tests;
 #[cfg(test)]
 mod tests_bad;
 
-pub(crate) use atomic::AtomicOutput;
+pub use atomic::{
+    check_target, commit_all, remove_stale_temps, temp_path, AtomicOutput, TEMP_MARK,
+};
 pub use read::{OpenOptions, Store};
-pub use write::{write, WriteOptions, DEFAULT_LEAF_SIZE};
+pub use verify::{verify, VerifyReport};
+pub use write::{estimated_store_bytes, write, WriteOptions, DEFAULT_LEAF_SIZE};
 
 /// What `przsweep info` reports about a store (also returned by [`write`]).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]

@@ -34,6 +34,8 @@ impl Default for OpenOptions {
 /// An open, validated, memory-mapped store.
 pub struct Store {
     path: PathBuf,
+    /// The open file, kept to check its length before each leaf is read.
+    file: File,
     map: Mmap,
     info: VolumeInfo,
     layout: Layout,
@@ -44,7 +46,8 @@ pub struct Store {
     node_ranges: Vec<(f32, f32)>,
     value_range: (f32, f32),
     verify: bool,
-    /// Bit `id` set once leaf `id`'s checksum has been verified.
+    /// Bit `id` set once leaf `id` has been checked: its checksum when verifying, and for
+    /// f32 stores that every sample is finite (NaN would poison the renderer).
     verified: Vec<AtomicU64>,
     leaves_loaded: AtomicU64,
     bytes_touched: AtomicU64,
@@ -54,6 +57,8 @@ impl Store {
     /// Opens and validates the store at `path`; every problem is an error naming `path`.
     pub fn open(path: &Path, opts: &OpenOptions) -> Result<Store> {
         let bad = |msg: String| Error::new(path, msg);
+        // A FIFO or device would block or never end: look before opening.
+        crate::input::check_regular_file(path, "store")?;
         let file = File::open(path).map_err(|e| Error::io(path, "opening store", e))?;
         let len = file
             .metadata()
@@ -217,8 +222,10 @@ impl Store {
                 unsafe { map.unchecked_advise_range(UncheckedAdvice::DontNeed, 0, header_pages) };
         }
         let words = leaves.len().div_ceil(64);
+        crate::cleanup::set_mapped_store(path);
         Ok(Store {
             path: path.to_path_buf(),
+            file,
             map,
             info,
             layout,
@@ -283,14 +290,20 @@ impl Store {
                 format!("leaf {id} out of range ({} leaves)", self.spans.len()),
             )
         })?;
+        self.check_still_whole(id, offset + length)?;
         let bytes = &self.map[offset..offset + length];
         let (word, bit) = (id / 64, 1u64 << (id % 64));
-        if self.verify && self.verified[word].load(Ordering::Acquire) & bit == 0 {
-            if xxhash_rust::xxh3::xxh3_64(bytes) != self.leaves[id].checksum {
+        let checked = || self.verified[word].load(Ordering::Acquire) & bit != 0;
+        let is_f32 = self.info.dtype == DType::F32;
+        if (self.verify || is_f32) && !checked() {
+            if self.verify && xxhash_rust::xxh3::xxh3_64(bytes) != self.leaves[id].checksum {
                 return Err(Error::new(
                     &self.path,
                     format!("leaf {id} is corrupted (checksum mismatch)"),
                 ));
+            }
+            if is_f32 {
+                check_finite_leaf(&self.path, id, bytes)?;
             }
             self.verified[word].fetch_or(bit, Ordering::AcqRel);
         }
@@ -298,6 +311,28 @@ impl Store {
         self.bytes_touched
             .fetch_add(length as u64, Ordering::Relaxed);
         Ok(bytes)
+    }
+
+    /// Refuses to touch the mapping when the file has been cut shorter than `end` since it
+    /// was opened (reading a mapped page past the end of a file raises SIGBUS). The check and
+    /// the read are not atomic: a truncation in between still raises SIGBUS, which
+    /// [`crate::cleanup`] turns into an error line naming the store.
+    fn check_still_whole(&self, id: usize, end: usize) -> Result<()> {
+        let len = self
+            .file
+            .metadata()
+            .map_err(|e| Error::io(&self.path, "checking the store's length", e))?
+            .len();
+        if len < end as u64 {
+            return Err(Error::new(
+                &self.path,
+                format!(
+                    "the store was truncated to {len} bytes while in use (leaf {id} ends at \
+                     byte {end})"
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// A zero-copy typed view of leaf `id` (the dtype must be `want`).
@@ -410,6 +445,21 @@ impl Store {
             file_bytes: self.map.len() as u64,
         }
     }
+}
+
+/// Refuses a leaf of f32 samples holding NaN or infinity (a store written by `preprocess`
+/// never does: its input was checked; this one was damaged or crafted).
+fn check_finite_leaf(path: &Path, id: usize, bytes: &[u8]) -> Result<()> {
+    for (n, c) in bytes.chunks_exact(4).enumerate() {
+        let v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        if !v.is_finite() {
+            return Err(Error::new(
+                path,
+                format!("leaf {id} is corrupted: its sample {n} is {v} (f32 data must be finite)"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 impl BrickSource for Store {

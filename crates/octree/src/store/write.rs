@@ -65,16 +65,25 @@ pub fn write(
     } = format::plan(&layout, dtype)
         .ok_or_else(|| Error::new(&info.path, "store size overflows"))?;
 
+    // The buffers come first: a volume too large for memory fails before any file exists.
+    let slice_bytes = info.slice_bytes();
+    let ring = opts.leaf_size.saturating_add(3).min(dims[2]);
+    let slab_bytes = ring
+        .checked_mul(slice_bytes)
+        .ok_or_else(|| Error::new(&info.path, "slab size overflows"))?;
+    let mut slab = crate::memory::zeroed(
+        &info.path,
+        &format!("preprocessing (a slab of {ring} z-slices)"),
+        slab_bytes,
+    )?;
+    let max_leaf = places.iter().map(|p| p.1).max().unwrap_or(0) as usize;
+    let mut leaf_buf = crate::memory::zeroed(&info.path, "one padded leaf", max_leaf)?;
+
+    super::atomic::remove_stale_temps(output);
     let out = AtomicOutput::create(output)?;
     let file = out.file();
     let werr = |e| Error::io(output, "writing store", e);
     file.set_len(file_len).map_err(werr)?;
-
-    let slice_bytes = info.slice_bytes();
-    let ring = opts.leaf_size.saturating_add(3).min(dims[2]);
-    let mut slab = vec![0u8; ring * slice_bytes];
-    let max_leaf = places.iter().map(|p| p.1).max().unwrap_or(0) as usize;
-    let mut leaf_buf = vec![0u8; max_leaf];
     let mut entries = vec![
         LeafEntry {
             offset: 0,
@@ -147,9 +156,13 @@ pub fn write(
         max: node_ranges[0].1,
         data_start,
     };
-    // The header goes last: a file cut short before this point has no magic.
-    file.write_all_at(&format::encode(&header, &nodes, &entries), 0)
+    // The header goes last, and its magic after the rest of it: a temp file cut short
+    // before this point is never a valid store.
+    let encoded = format::encode(&header, &nodes, &entries);
+    let magic = format::MAGIC.len();
+    file.write_all_at(&encoded[magic..], magic as u64)
         .map_err(werr)?;
+    file.write_all_at(&encoded[..magic], 0).map_err(werr)?;
     out.commit()?;
     Ok(StoreSummary {
         path: output.display().to_string(),
@@ -170,6 +183,30 @@ pub fn write(
         nodes: nodes.len(),
         file_bytes: file_len,
     })
+}
+
+/// An estimate (from above for the samples) of the size of the store of a `dims` volume of `dtype` cut into leaves of
+/// `leaf_size` cells (each leaf's padded samples rounded up to a page, plus the tables),
+/// computed without building the layout; `None` when it overflows.
+pub fn estimated_store_bytes(dims: [usize; 3], leaf_size: usize, dtype: DType) -> Option<u64> {
+    let l = leaf_size.max(1) as u64;
+    let leaves = dims.iter().try_fold(1u64, |acc, &d| {
+        acc.checked_mul((d as u64).saturating_sub(1).div_ceil(l).max(1))
+    })?;
+    // A leaf has at most `leaf_size` cells per axis, and no more than the axis has, plus its
+    // closing vertex and a ghost vertex on each side.
+    let padded = dims.iter().try_fold(1u64, |acc, &d| {
+        acc.checked_mul(l.min((d as u64).saturating_sub(1)).checked_add(3)?)
+    })?;
+    let leaf_bytes = format::align_up(padded.checked_mul(dtype.size() as u64)?)?;
+    // Every leaf has a table entry, and at most two nodes per leaf exist.
+    let tables =
+        leaves.checked_mul((format::LEAF_ENTRY_LEN + 2 * format::NODE_ENTRY_LEN) as u64)?;
+    leaves
+        .checked_mul(leaf_bytes)?
+        .checked_add(format::align_up(
+            tables.checked_add(format::FIXED_LEN as u64 + 8)?,
+        )?)
 }
 
 /// Copies leaf `leaf`'s padded samples out of the slab into `buf` and returns the min and max
