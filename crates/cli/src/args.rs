@@ -23,6 +23,18 @@ pub enum Command {
     Generate(GenerateArgs),
     /// Render a store or an input volume to an image (.png or .exr).
     Render(Box<RenderArgs>),
+    /// Check every leaf of a store against its checksum and the tables (exit 0 only if all hold).
+    Verify(VerifyArgs),
+}
+
+/// `przsweep verify`.
+#[derive(Debug, Args)]
+pub struct VerifyArgs {
+    /// The store.
+    pub store: PathBuf,
+    /// No progress bar even on a terminal.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// How to read an input volume whose file does not say everything.

@@ -5,6 +5,7 @@
 
 mod args;
 mod commands;
+mod outputs;
 mod volume;
 
 use args::{Cli, Command};
@@ -26,6 +27,8 @@ fn main() -> ExitCode {
             .unwrap_or_default();
         eprintln!("error: internal error (please report): {msg}{loc}");
     }));
+    // Temp outputs go on SIGINT/SIGTERM; a SIGBUS on a mapped store is one error line.
+    przsweep_octree::cleanup::install_signal_handlers();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return usage_error(e),
@@ -35,6 +38,7 @@ fn main() -> ExitCode {
         Command::Info(a) => commands::info(&a),
         Command::Generate(a) => commands::generate(&a),
         Command::Render(a) => commands::render(&a),
+        Command::Verify(a) => commands::verify(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

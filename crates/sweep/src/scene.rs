@@ -14,6 +14,9 @@ pub const MAX_IMAGE_SIDE: u32 = 32_768;
 pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
 /// Largest `subdivide` accepted.
 pub const MAX_SUBDIVIDE: u32 = 1024;
+/// Largest scene file read, in bytes (a scene is a few hundred bytes; a transfer function of
+/// thousands of points still fits).
+pub const MAX_SCENE_BYTES: u64 = 1 << 20;
 
 /// Parameters of gradient shading (the optional `[shading]` table; used by a later stage).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -124,8 +127,20 @@ fn fixed<T: Copy + Default, const N: usize>(row: Vec<T>, what: &str) -> Result<[
 impl Scene {
     /// Reads and checks the scene file at `path`.
     pub fn load(path: &Path) -> Result<Scene, Error> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| Error::io(path, "reading scene", e))?;
+        use std::io::Read;
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, "reading scene", e))?;
+        let mut bytes = Vec::new();
+        file.take(MAX_SCENE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| Error::io(path, "reading scene", e))?;
+        if bytes.len() as u64 > MAX_SCENE_BYTES {
+            return Err(Error::new(
+                path,
+                format!("scene file is larger than {MAX_SCENE_BYTES} bytes"),
+            ));
+        }
+        let text = String::from_utf8(bytes)
+            .map_err(|_| Error::new(path, "reading scene: the file is not UTF-8 text"))?;
         Scene::from_toml_str(&text, path)
     }
 

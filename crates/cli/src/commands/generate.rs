@@ -1,7 +1,10 @@
 //! `przsweep generate`: a synthetic volume, streamed to a raw file or straight into a store.
 
 use crate::args::{GenerateArgs, SyntheticKind};
+use crate::outputs::check_outputs;
+use crate::volume::check_leaf_size;
 use przsweep_octree::generate::{write_raw, Generator, Synthetic};
+use przsweep_octree::input::SliceSource;
 use przsweep_octree::store::{self, WriteOptions, DEFAULT_LEAF_SIZE};
 use przsweep_octree::{DType, Error, Result};
 
@@ -18,7 +21,11 @@ pub fn generate(a: &GenerateArgs) -> Result<()> {
         SyntheticKind::Shell => Synthetic::Shell,
         SyntheticKind::Noise => Synthetic::Noise,
     };
-    let mut gen = Generator::new(kind, a.dims, dtype)?.with_seed(a.seed);
+    check_outputs(&[("--output", &a.output)], &[])?;
+    // The generator has no file of its own: its errors name the output.
+    let mut gen = Generator::new(kind, a.dims, dtype)
+        .map_err(|e| Error::new(&a.output, e.message))?
+        .with_seed(a.seed);
     let is_raw = a
         .output
         .extension()
@@ -26,8 +33,10 @@ pub fn generate(a: &GenerateArgs) -> Result<()> {
     if is_raw {
         write_raw(&mut gen, &a.output)?;
     } else {
+        let leaf_size = a.leaf_size.unwrap_or(DEFAULT_LEAF_SIZE);
+        check_leaf_size(gen.info(), leaf_size).map_err(|e| Error::new(&a.output, e.message))?;
         let opts = WriteOptions {
-            leaf_size: a.leaf_size.unwrap_or(DEFAULT_LEAF_SIZE),
+            leaf_size,
             progress: !a.quiet,
         };
         store::write(&mut gen, &a.output, &opts)?;

@@ -6,8 +6,10 @@ mod preprocess;
 mod render;
 #[cfg(feature = "mpi")]
 mod render_mpi;
+mod verify;
 
 pub use generate::generate;
 pub use info::info;
 pub use preprocess::preprocess;
 pub use render::render;
+pub use verify::verify;

@@ -1,9 +1,13 @@
 //! `przsweep render`: a store (out of core) or an input volume (read into memory) to an image.
 
 use crate::args::RenderArgs;
+use crate::outputs::check_outputs;
 use crate::volume::{is_store, open_input};
 use przsweep_cluster::{Assignment, Compositing};
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
+use przsweep_octree::input::check_regular_file;
+use przsweep_octree::memory::check_fits;
+use przsweep_octree::store::{commit_all, AtomicOutput};
 use przsweep_octree::store::{OpenOptions, Store, DEFAULT_LEAF_SIZE};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
@@ -13,9 +17,10 @@ use przsweep_sweep::render::{
     render as render_volume, work_units, RenderOptions, RenderOutput, Schedule,
 };
 use przsweep_sweep::scene::{
-    check_image_size, default_transfer_for_range, transfer_from_rows, Scene,
+    check_image_size, default_transfer_for_range, transfer_from_rows, Scene, MAX_SUBDIVIDE,
 };
 use przsweep_sweep::transfer::TransferFunction;
+use std::io::Write as _;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -75,8 +80,8 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     let seconds = p.opened.elapsed().as_secs_f64();
     // Read at the end of the render, before the image writer's buffers (docs/out-of-core.md).
     let peak_rss = peak_rss_bytes();
-    write_image(&a.output, &out.image, background(&p.scene))?;
-    if let Some(stats_path) = &a.stats {
+    let mut stats = None;
+    if a.stats.is_some() {
         let threads = if opts.threads == 0 {
             rayon_threads()
         } else {
@@ -101,9 +106,90 @@ pub fn render(a: &RenderArgs) -> Result<()> {
             .unwrap_or_default(),
         );
         insert_peak_rss(&mut json, peak_rss);
-        write_stats(stats_path, json)?;
+        stats = Some(json);
     }
-    Ok(())
+    commit_outputs(a, &out.image, background(&p.scene), stats)
+}
+
+/// Writes the image and, when asked, the --stats JSON, each to a temp file, and renames them
+/// into place together: a failure to write either leaves neither (and no temp file).
+pub(super) fn commit_outputs(
+    a: &RenderArgs,
+    image: &przsweep_sweep::image_out::Image,
+    background: [f32; 3],
+    stats: Option<serde_json::Map<String, serde_json::Value>>,
+) -> Result<()> {
+    let image_out = AtomicOutput::reserve(&a.output)?;
+    write_image(image_out.temp(), image, background)
+        .map_err(|e| Error::new(&a.output, e.message))?;
+    let mut outputs = vec![image_out];
+    if let (Some(path), Some(json)) = (&a.stats, stats) {
+        let text = format!("{:#}\n", serde_json::Value::Object(json));
+        let stats_out = AtomicOutput::create(path)?;
+        stats_out
+            .file()
+            .write_all(text.as_bytes())
+            .map_err(|e| Error::io(path, "writing stats", e))?;
+        outputs.push(stats_out);
+    }
+    commit_all(outputs)
+}
+
+/// Largest `--threads` accepted: far more threads than cores only costs start-up time
+/// (10000 threads took 81 s to start and stop) and memory for their stacks.
+const MAX_THREADS: usize = 256;
+
+/// Refuses a `--threads` of 0 or above [`MAX_THREADS`].
+fn check_threads(a: &RenderArgs) -> Result<()> {
+    match a.threads {
+        Some(0) => Err(Error::new(&a.volume, "--threads must be at least 1")),
+        Some(n) if n > MAX_THREADS => Err(Error::new(
+            &a.volume,
+            format!(
+                "--threads {n}: at most {MAX_THREADS} (this machine has {} cores)",
+                rayon_threads()
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Bytes per image pixel a render holds at its peak: the f64 RGBA accumulation image (32),
+/// the finished tiles or partial images waiting to be composited (32) and the f32 output
+/// image (16).
+const RENDER_BYTES_PER_PIXEL: u64 = 80;
+
+/// Refuses an image size whose render needs more memory than is available.
+fn check_image_memory(a: &RenderArgs, size: [u32; 2]) -> Result<()> {
+    let pixels = size[0] as u64 * size[1] as u64;
+    check_fits(
+        &a.output,
+        &format!("rendering a {}x{} image", size[0], size[1]),
+        pixels.saturating_mul(RENDER_BYTES_PER_PIXEL),
+    )
+}
+
+/// Checks the output paths before any work: a known image type, existing directories, no
+/// device or FIFO, and neither the volume, the scene nor each other.
+fn check_render_outputs(a: &RenderArgs) -> Result<()> {
+    let ext = a
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    if !matches!(ext.as_deref(), Some("png" | "exr")) {
+        return Err(Error::new(
+            &a.output,
+            "unknown image type (the output name must end in .exr or .png)",
+        ));
+    }
+    let mut outputs: Vec<(&str, &Path)> = vec![("--output", &a.output)];
+    if let Some(s) = &a.stats {
+        outputs.push(("--stats", s));
+    }
+    let mut inputs = vec![a.volume.clone()];
+    inputs.extend(a.scene.clone());
+    check_outputs(&outputs, &inputs)
 }
 
 /// Renders while a thread draws a bar from `opts.progress` (tiles or leaves done); no bar
@@ -137,7 +223,10 @@ fn render_with_bar(p: &Prepared, opts: &RenderOptions, show: bool) -> Result<Ren
 
 /// Checks the flags, opens the volume and sets up the view and transfer function.
 pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
+    check_render_outputs(a)?;
+    check_threads(a)?;
     let scene = resolve_scene(a)?;
+    check_image_memory(a, scene.camera.size)?;
     let strategy = resolve_strategy(a)?;
     let opened = Instant::now();
     let source = open_volume(a)?;
@@ -222,19 +311,13 @@ pub(super) fn common_stats(
     json.as_object().cloned().unwrap_or_default()
 }
 
-/// Writes the --stats JSON object to `path` (atomically).
-pub(super) fn write_stats(
-    path: &Path,
-    json: serde_json::Map<String, serde_json::Value>,
-) -> Result<()> {
-    let text = serde_json::Value::Object(json);
-    write_text_atomic(path, &format!("{text:#}\n"))
-}
-
 /// The scene file (if any) with the command-line flags applied over it.
 fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
     let mut scene = match &a.scene {
-        Some(p) => Scene::load(p)?,
+        Some(p) => {
+            check_regular_file(p, "scene")?;
+            Scene::load(p)?
+        }
         None => Scene::default(),
     };
     if let Some(size) = a.size {
@@ -261,8 +344,11 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
         };
     }
     if let Some(n) = a.subdivide {
-        if n == 0 {
-            return Err(Error::new(&a.volume, "--subdivide must be at least 1"));
+        if !(1..=MAX_SUBDIVIDE).contains(&n) {
+            return Err(Error::new(
+                &a.volume,
+                format!("--subdivide {n} is not in 1..={MAX_SUBDIVIDE}"),
+            ));
         }
         scene.integrator = scene.integrator.with_subdivide(n);
     }
@@ -281,6 +367,24 @@ fn open_volume(a: &RenderArgs) -> Result<Box<dyn BrickSource>> {
         return Ok(Box::new(store));
     }
     let mut src = open_input(&a.volume, &a.input_args)?;
+    let mut outputs: Vec<(&str, &Path)> = vec![("--output", &a.output)];
+    if let Some(s) = &a.stats {
+        outputs.push(("--stats", s));
+    }
+    check_outputs(&outputs, &src.files())?;
+    // In core: every sample as f32, plus one slice of the input's bytes.
+    let info = src.info();
+    let samples = info
+        .dims
+        .iter()
+        .fold(1u64, |n, &d| n.saturating_mul(d as u64));
+    check_fits(
+        &a.volume,
+        "reading the volume into memory (in core; preprocess it for out-of-core rendering)",
+        samples
+            .saturating_mul(4)
+            .saturating_add(info.slice_bytes() as u64),
+    )?;
     let vol = InCoreVolume::from_source(src.as_mut(), a.leaf_size.unwrap_or(DEFAULT_LEAF_SIZE))?;
     Ok(Box::new(vol))
 }
@@ -346,24 +450,6 @@ pub(super) fn rayon_threads() -> usize {
     std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
-}
-
-/// Writes `text` to `path` through a temporary file renamed into place.
-fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, text).map_err(|e| Error::io(path, "writing stats", e))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, "writing stats", e)
-    })
 }
 
 #[cfg(test)]

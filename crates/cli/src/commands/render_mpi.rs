@@ -3,8 +3,8 @@
 //! the image and --stats, and is the only rank that prints an `error:` line.
 
 use super::render::{
-    background, common_stats, insert_peak_rss, peak_rss_bytes, prepare, rayon_threads, write_stats,
-    Prepared, Strategy,
+    background, commit_outputs, common_stats, insert_peak_rss, peak_rss_bytes, prepare,
+    rayon_threads, Prepared, Strategy,
 };
 use crate::args::RenderArgs;
 use przsweep_cluster::{
@@ -12,7 +12,7 @@ use przsweep_cluster::{
     Schedule as JobSchedule, SweepRenderer, Transport,
 };
 use przsweep_octree::{Error, Result};
-use przsweep_sweep::image_out::{write_image, Image};
+use przsweep_sweep::image_out::Image;
 use przsweep_sweep::render::{plan_leaves, Schedule};
 use std::time::{Duration, Instant};
 
@@ -50,6 +50,8 @@ fn local_ranks() -> usize {
 pub fn render(a: &RenderArgs) -> Result<()> {
     let transport = MpiTransport::initialize()
         .map_err(|e| Error::new(&a.volume, format!("cannot start MPI: {e}")))?;
+    // MPI's transports may install their own SIGBUS and SIGTERM handlers: ours go back on top.
+    przsweep_octree::cleanup::install_signal_handlers();
     let rank = transport.rank();
     let p = match prepare(a) {
         Ok(p) => p,
@@ -181,10 +183,9 @@ fn write_outputs(
             .map(|c| c.map(|v| v.clamp(0.0, 1.0)))
             .collect(),
     };
-    write_image(&a.output, &image, background(&p.scene))?;
-    let Some(stats_path) = &a.stats else {
-        return Ok(());
-    };
+    if a.stats.is_none() {
+        return commit_outputs(a, &image, background(&p.scene), None);
+    }
     let s = &p.strategy;
     let mut json = common_stats(a, p, out.ranks.len(), threads);
     let per_rank: Vec<serde_json::Value> = out.ranks.iter().map(rank_json).collect();
@@ -214,7 +215,7 @@ fn write_outputs(
         .unwrap_or_default(),
     );
     insert_peak_rss(&mut json, peak_rss);
-    write_stats(stats_path, json)
+    commit_outputs(a, &image, background(&p.scene), Some(json))
 }
 
 /// One rank's line of the --stats `per_rank` list.
