@@ -312,6 +312,7 @@ fn quantise(dtype: DType, values: &[f64], buf: &mut [u8]) {
 /// little-endian), atomically: on error no file remains. Returns the bytes written.
 pub fn write_raw(source: &mut dyn SliceSource, path: &Path) -> Result<u64> {
     let info = source.info().clone();
+    crate::store::remove_stale_temps(path);
     let out = AtomicOutput::create(path)?;
     let mut w = std::io::BufWriter::with_capacity(1 << 20, out.file());
     let mut slice = crate::memory::zeroed(&info.path, "one z-slice", info.slice_bytes())?;

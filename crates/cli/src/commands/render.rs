@@ -7,7 +7,7 @@ use przsweep_cluster::{Assignment, Compositing};
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::input::check_regular_file;
 use przsweep_octree::memory::check_fits;
-use przsweep_octree::store::{commit_all, AtomicOutput};
+use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::store::{OpenOptions, Store, DEFAULT_LEAF_SIZE};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
@@ -119,6 +119,11 @@ pub(super) fn commit_outputs(
     background: [f32; 3],
     stats: Option<serde_json::Map<String, serde_json::Value>>,
 ) -> Result<()> {
+    // Temp files a killed render (SIGKILL) left for these targets go first.
+    remove_stale_temps(&a.output);
+    if let Some(path) = &a.stats {
+        remove_stale_temps(path);
+    }
     let image_out = AtomicOutput::reserve(&a.output)?;
     write_image(image_out.temp(), image, background)
         .map_err(|e| Error::new(&a.output, e.message))?;
