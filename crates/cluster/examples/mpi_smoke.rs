@@ -84,6 +84,7 @@ fn plan(schedule: Schedule, assignment: Assignment, compositing: Compositing) ->
         assignment,
         compositing,
         master_renders: true,
+        stall_limit: Some(przsweep_cluster::DEFAULT_STALL_LIMIT),
     }
 }
 

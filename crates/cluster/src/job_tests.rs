@@ -38,6 +38,8 @@ fn leaf_shape(leaf: u32) -> ((u32, u32, u32, u32), [f32; 4]) {
 #[derive(Default)]
 struct FakeRenderer {
     fail_on: Option<u32>,
+    /// An item that takes this long (a rank stuck inside it).
+    stall_on: Option<(u32, Duration)>,
     panic_on: Option<u32>,
     slow_front: bool,
 }
@@ -56,6 +58,10 @@ impl WorkRenderer for FakeRenderer {
         }
         if self.panic_on == Some(item.id()) {
             panic!("index out of range in item {}", item.id());
+        }
+        if let Some((id, pause)) = self.stall_on.filter(|s| s.0 == item.id()) {
+            let _ = id;
+            std::thread::sleep(pause);
         }
         let counters = |leaves: usize| Counters {
             leaves_loaded: leaves as u64,
@@ -145,6 +151,7 @@ fn tiles_plan(assignment: Assignment, compositing: Compositing) -> JobPlan {
         assignment,
         compositing,
         master_renders: true,
+        stall_limit: None,
     }
 }
 
@@ -175,6 +182,7 @@ fn leaves_plan(assignment: Assignment, compositing: Compositing) -> JobPlan {
         assignment,
         compositing,
         master_renders: true,
+        stall_limit: None,
     }
 }
 
@@ -355,6 +363,39 @@ fn a_failing_renderer_ends_the_job_with_the_rank_and_cause() {
                 assert!(others.iter().all(|r| matches!(r, Ok(None))), "{others:?}");
             }
         }
+    }
+}
+
+#[test]
+fn a_worker_stuck_inside_an_item_ends_the_job_naming_it() {
+    for (assignment, compositing) in [
+        (Assignment::Dynamic, Compositing::DirectSend),
+        (Assignment::Static, Compositing::Gather),
+    ] {
+        let mut plan = tiles_plan(assignment, compositing);
+        // Rank 0 renders nothing, so the stuck item is a worker's; the others take
+        // milliseconds, so the limit is the floor of 300 ms.
+        plan.master_renders = false;
+        plan.stall_limit = Some(Duration::from_millis(300));
+        let renderer = FakeRenderer {
+            stall_on: Some((plan.items[1].id(), Duration::from_secs(3))),
+            ..FakeRenderer::default()
+        };
+        let start = std::time::Instant::now();
+        let (out, _) = run_bounded(3, plan, renderer);
+        let err = out.unwrap_err();
+        assert!(
+            (err.starts_with("rank 1: ") || err.starts_with("rank 2: "))
+                && err.contains("sent nothing for"),
+            "{err}"
+        );
+        // Ended by the limit, well before the stuck item would have finished... plus the
+        // time the test harness waits for the stuck thread to return.
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{:?}",
+            start.elapsed()
+        );
     }
 }
 

@@ -5,7 +5,7 @@
 use crate::composite::{place, RegionCompositor};
 use crate::protocol::{Counters, Message, PixelRect};
 use crate::schedule::JobPlan;
-use crate::schedule::{clip_rows, static_share, Assignment, Compositing};
+use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
 use crate::transport::{Received, Transport};
 use crate::worker::{record, render_checked, render_item, REQUESTS_AHEAD};
 use crate::{JobOutput, RankContext, WorkRenderer, POLL};
@@ -139,7 +139,13 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
     let mut asked = vec![REQUESTS_AHEAD; size];
     asked[1..].fill(0);
     start_handshake(cx)?;
+    // When each worker was last heard from, and the longest wait between two of its messages.
+    let mut heard = vec![Instant::now(); size];
+    let mut longest_gap = Duration::ZERO;
     loop {
+        if let Some(cause) = stalled(cx.plan, &heard, longest_gap, &done) {
+            return Err(cause);
+        }
         let finished =
             compositor.is_complete() && (1..size).all(|r| done[r].is_some() && region_in[r]);
         if finished {
@@ -192,6 +198,10 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
             Some(Received::Message(envelope)) => envelope,
         };
         let from = envelope.from;
+        if let Some(at) = heard.get_mut(from) {
+            longest_gap = longest_gap.max(at.elapsed());
+            *at = Instant::now();
+        }
         let message = Message::decode(envelope.tag, &envelope.bytes)
             .map_err(|e| format!("rank {from}: {e}"))?;
         match message {
@@ -260,6 +270,37 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
     }
     ranks.extend(done.into_iter().skip(1).flatten());
     Ok(output(cx, rgba, ranks))
+}
+
+/// The worker silent the longest, if its silence exceeds the plan's stall limit (and
+/// [`STALL_FACTOR`] times the longest wait seen so far): the cause that ends the job.
+fn stalled(
+    plan: &JobPlan,
+    heard: &[Instant],
+    longest_gap: Duration,
+    done: &[Option<crate::protocol::RankStats>],
+) -> Option<String> {
+    let floor = plan.stall_limit?;
+    // Only where every finished item sends rank 0 a message can silence mean a stuck rank.
+    if plan.assignment != Assignment::Dynamic && plan.compositing != Compositing::Gather {
+        return None;
+    }
+    let limit = floor.max(longest_gap * STALL_FACTOR);
+    let (rank, silent) = (1..heard.len())
+        .filter(|&r| done.get(r).is_some_and(|d| d.is_none()))
+        .map(|r| (r, heard[r].elapsed()))
+        .max_by_key(|&(_, silent)| silent)?;
+    (silent > limit)
+        .then(|| {
+            format!(
+                "sent nothing for {:.1} s while it still had work (the longest wait between two \
+             messages of a worker so far was {:.1} s): stuck inside an item, or lost; \
+             ending the job",
+                silent.as_secs_f64(),
+                longest_gap.as_secs_f64()
+            )
+        })
+        .map(|cause| format!("rank {rank}: {cause}"))
 }
 
 /// Start handshake: every worker is in this job before anyone sends it job messages.
@@ -399,6 +440,7 @@ mod tests {
             assignment,
             compositing,
             master_renders,
+            stall_limit: None,
         }
     }
 

@@ -50,7 +50,21 @@ pub struct JobPlan {
     /// Whether rank 0 also renders items when there are workers (between serving messages);
     /// `plan_job` turns it on. With one rank, rank 0 always renders everything.
     pub master_renders: bool,
+    /// How long rank 0 lets a worker that still has work send it nothing before it ends the
+    /// job naming that rank (stuck inside an item, or lost): at least this, and at least
+    /// [`STALL_FACTOR`] times the longest wait between two messages of one worker seen so
+    /// far. `None`: never. It applies where every finished item sends rank 0 a message
+    /// (dynamic assignment, or gather compositing).
+    pub stall_limit: Option<std::time::Duration>,
 }
+
+/// How many times the longest wait seen between two messages of a worker a silence must last
+/// before rank 0 calls that worker stuck.
+pub const STALL_FACTOR: u32 = 20;
+
+/// The `stall_limit` of [`crate::plan_job`]: 30 minutes (an item is a tile or a few leaves,
+/// seconds of work even on large volumes).
+pub const DEFAULT_STALL_LIMIT: std::time::Duration = std::time::Duration::from_secs(30 * 60);
 
 /// What every rank derives from a validated plan for a given number of ranks.
 pub(crate) struct Layout {
@@ -207,6 +221,7 @@ mod tests {
             assignment: Assignment::Static,
             compositing: Compositing::Gather,
             master_renders: true,
+            stall_limit: None,
         }
     }
 

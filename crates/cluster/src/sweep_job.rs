@@ -348,6 +348,7 @@ pub fn plan_job(
         assignment,
         compositing,
         master_renders: true,
+        stall_limit: Some(crate::schedule::DEFAULT_STALL_LIMIT),
     }
 }
 
