@@ -303,6 +303,39 @@ fn outputs_never_replace_devices_fifos_or_inputs() {
         ),
     ];
     check_cases(dir, &cases, 30, None);
+    // A character device like /dev/null (made only where mknod is allowed, as root).
+    let dev = dir.join("null-device");
+    let c = std::ffi::CString::new(dev.to_str().unwrap()).unwrap();
+    // SAFETY: mknod reads a valid NUL-terminated path; device 1:3 is /dev/null's.
+    if unsafe { libc::mknod(c.as_ptr(), libc::S_IFCHR | 0o600, libc::makedev(1, 3)) } == 0 {
+        let cases: Vec<(Vec<&str>, &str, &str)> = vec![
+            (
+                vec!["generate", "ml", "-o", "null-device"],
+                "null-device",
+                "not a regular file",
+            ),
+            (
+                vec![
+                    "preprocess",
+                    "v.raw",
+                    "--dims",
+                    "6,5,4",
+                    "--dtype",
+                    "u8",
+                    "-o",
+                    "null-device",
+                ],
+                "null-device",
+                "not a regular file",
+            ),
+        ];
+        check_cases(dir, &cases, 30, None);
+        use std::os::unix::fs::FileTypeExt as _;
+        assert!(std::fs::symlink_metadata(&dev)
+            .unwrap()
+            .file_type()
+            .is_char_device());
+    }
     assert_eq!(std::fs::read(dir.join("ml.przs")).unwrap(), store);
     assert_eq!(std::fs::read(dir.join("v.raw")).unwrap(), raw);
     use std::os::unix::fs::FileTypeExt as _;
