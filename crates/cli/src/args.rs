@@ -140,6 +140,10 @@ pub struct RenderArgs {
     /// Work split: tiles (image space) or leaves (object space).
     #[arg(long)]
     pub schedule: Option<String>,
+    /// Per-leaf engine: traverse (per-pixel exact traversal, the default) or sweep (the
+    /// vertex sweep with per-pixel lists); overrides the scene's `[render] engine`.
+    #[arg(long)]
+    pub engine: Option<String>,
     /// Worker threads per process (default: all cores, shared among the ranks on a node).
     #[arg(long)]
     pub threads: Option<usize>,

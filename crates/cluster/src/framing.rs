@@ -62,6 +62,7 @@ impl Writer {
             c.leaves_loaded,
             c.bytes_read,
             c.faces_projected,
+            c.crossings,
             c.segments,
             c.gradient_evaluations,
         ] {
@@ -168,6 +169,7 @@ impl<'a> Reader<'a> {
             leaves_loaded: self.u64()?,
             bytes_read: self.u64()?,
             faces_projected: self.u64()?,
+            crossings: self.u64()?,
             segments: self.u64()?,
             gradient_evaluations: self.u64()?,
             busy_seconds: self.f64()?,

@@ -51,8 +51,10 @@ pub struct Counters {
     pub leaves_loaded: u64,
     /// Bytes read from the store.
     pub bytes_read: u64,
-    /// Cell faces projected onto the image.
+    /// Cell faces projected onto the image (the sweep engine).
     pub faces_projected: u64,
+    /// Ray-plane crossings found (the traversal engine).
+    pub crossings: u64,
     /// Ray segments integrated.
     pub segments: u64,
     /// Gradient evaluations (shading).
@@ -67,6 +69,7 @@ impl Counters {
         self.leaves_loaded += other.leaves_loaded;
         self.bytes_read += other.bytes_read;
         self.faces_projected += other.faces_projected;
+        self.crossings += other.crossings;
         self.segments += other.segments;
         self.gradient_evaluations += other.gradient_evaluations;
         self.busy_seconds += other.busy_seconds;
@@ -380,6 +383,7 @@ mod tests {
             leaves_loaded: 3,
             bytes_read: 1 << 40,
             faces_projected: 7,
+            crossings: 8,
             segments: 9,
             gradient_evaluations: 11,
             busy_seconds: 0.25,

@@ -10,7 +10,7 @@ use przsweep_sweep::camera::View;
 use przsweep_sweep::integrate::{over, IntegratorKind, Rgba};
 use przsweep_sweep::raster::Rect;
 use przsweep_sweep::render::{
-    render_leaf_partial_shaded, render_tile_shaded, LeafPlan, RenderScratch,
+    render_leaf_partial_shaded, render_tile_shaded, Engine, LeafPlan, RenderScratch,
 };
 use przsweep_sweep::scene::Shading;
 use przsweep_sweep::stats::RenderStats;
@@ -29,6 +29,8 @@ pub struct SweepRenderer<'a> {
     view: &'a View,
     tf: &'a TransferFunction,
     integrator: IntegratorKind,
+    /// The per-leaf engine.
+    engine: Engine,
     /// Gradient shading (None: no gradient is computed).
     shading: Option<Shading>,
     plans: Vec<LeafPlan>,
@@ -70,6 +72,7 @@ impl<'a> SweepRenderer<'a> {
             view,
             tf,
             integrator,
+            engine: Engine::default(),
             shading: None,
             plans,
             plan_of,
@@ -89,6 +92,12 @@ impl<'a> SweepRenderer<'a> {
     /// The same renderer with gradient `shading` (the scene's `[shading]` table).
     pub fn with_shading(mut self, shading: Option<Shading>) -> SweepRenderer<'a> {
         self.shading = shading;
+        self
+    }
+
+    /// The same renderer drawing leaves with `engine` (default [`Engine::Traverse`]).
+    pub fn with_engine(mut self, engine: Engine) -> SweepRenderer<'a> {
+        self.engine = engine;
         self
     }
 
@@ -121,6 +130,7 @@ impl<'a> SweepRenderer<'a> {
                 self.view,
                 self.tf,
                 self.integrator,
+                self.engine,
                 self.shading.as_ref(),
                 &self.plans,
                 *sub,
@@ -182,6 +192,7 @@ impl<'a> SweepRenderer<'a> {
                 self.view,
                 self.tf,
                 self.integrator,
+                self.engine,
                 self.shading.as_ref(),
                 plan,
                 scratch,
@@ -247,6 +258,7 @@ impl WorkRenderer for SweepRenderer<'_> {
             leaves_loaded: self.source.leaves_loaded().saturating_sub(loaded0),
             bytes_read: self.source.bytes_read().saturating_sub(bytes0),
             faces_projected: stats.faces_projected,
+            crossings: stats.crossings,
             segments: stats.segments,
             gradient_evaluations: stats.gradient_evaluations,
             busy_seconds: start.elapsed().as_secs_f64(),

@@ -1,6 +1,7 @@
-//! One leaf swept into per-pixel lists (RZSweep, ALGORITHM.md steps 2-5), plain or shaded:
-//! the segment function and the list entry type are chosen here by type, once per leaf, so
-//! the inner loops carry no per-sample branch and an unshaded sweep no shading payload.
+//! One leaf swept into per-pixel lists (RZSweep, ALGORITHM.md steps 2-5) or traversed per
+//! pixel ([`crate::traverse`]), plain or shaded: the segment function and the list entry type
+//! are chosen here by type, once per leaf, so the inner loops carry no per-sample branch and
+//! an unshaded render no shading payload.
 
 use crate::camera::View;
 use crate::classified::{ClassifiedSegments, TfEntry, TfTable};
@@ -15,6 +16,48 @@ use crate::shading::{
 use crate::stats::RenderStats;
 use crate::sweep::{clip_box, vertex_screen, SweepScratch};
 use crate::transfer::TransferFunction;
+use crate::traverse::scalar::traverse_leaf;
+use crate::traverse::simd::{traverse_leaf_lanes, LaneIntegrator, LaneLeaf};
+use crate::traverse::{Engine, LaneTf};
+
+/// What one leaf took: faces projected (sweep) and crossings found (traverse).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct LeafWork {
+    /// Faces handed to the rasterizer.
+    pub(crate) faces: u64,
+    /// Ray-plane crossings kept.
+    pub(crate) crossings: u64,
+}
+
+/// One leaf by `engine`: [`sweep_leaf`], or [`traverse_leaf`] compositing into the lists'
+/// colours (the lists themselves stay empty).
+#[allow(clippy::too_many_arguments)]
+fn run_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
+    engine: Engine,
+    view: &View,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists<E>,
+    seg: &mut S,
+    make: &mut M,
+) -> LeafWork {
+    match engine {
+        Engine::Sweep => LeafWork {
+            faces: sweep_leaf(view, samples, clip, sweep, lists, seg, make),
+            crossings: 0,
+        },
+        Engine::Traverse => {
+            let rect = lists.rect();
+            let c = traverse_leaf(view, samples, clip, rect, lists.colors_mut(), seg, make);
+            lists.segments += c.segments;
+            LeafWork {
+                faces: 0,
+                crossings: c.crossings,
+            }
+        }
+    }
+}
 
 /// Sweeps one leaf (RZSweep, ALGORITHM.md steps 2-5) restricted to the pixels of `clip`
 /// (inside `lists.rect()`), compositing its segments into `lists`, the entries made by
@@ -122,9 +165,10 @@ impl PlainIntegrand {
     }
 }
 
-/// [`sweep_leaf`] for `trilinear` with `pieces` pieces per segment.
+/// [`sweep_leaf`] (or the traversal) for `trilinear` with `pieces` pieces per segment.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_trilinear(
+    engine: Engine,
     view: &View,
     tf: &TransferFunction,
     pieces: u32,
@@ -133,7 +177,7 @@ pub(crate) fn sweep_leaf_trilinear(
     sweep: &mut SweepScratch,
     lists: &mut PixelLists<Entry>,
     values: &mut Vec<f64>,
-) -> u64 {
+) -> LeafWork {
     let mut seg = TrilinearCuts {
         tf,
         view,
@@ -141,7 +185,8 @@ pub(crate) fn sweep_leaf_trilinear(
         pieces,
         values: std::mem::take(values),
     };
-    let faces = sweep_leaf(
+    let work = run_leaf(
+        engine,
         view,
         samples,
         clip,
@@ -151,21 +196,46 @@ pub(crate) fn sweep_leaf_trilinear(
         &mut PlainEntries,
     );
     *values = seg.values;
-    faces
+    work
 }
 
 /// [`sweep_leaf`] for an end-value integrator over classified crossings: the transfer
 /// function (prepared once per render thread as `table`) is evaluated once per crossing, when
-/// it enters a list.
+/// it enters a list. Under [`Engine::Traverse`], `linear` and `exact` run in f32 lanes with
+/// the transfer function's tables `lane_tf` ([`crate::traverse::simd`]).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_classified(
+    engine: Engine,
     view: &View,
     table: &TfTable,
+    lane_tf: &LaneTf,
     kind: EndValueKind,
     samples: &LeafSamples,
     clip: Rect,
     sweep: &mut SweepScratch,
     lists: &mut PixelLists<TfEntry>,
-) -> u64 {
+) -> LeafWork {
+    let lane_kind = match kind {
+        EndValueKind::Linear => Some(LaneIntegrator::Linear),
+        EndValueKind::Exact => Some(LaneIntegrator::Exact),
+        EndValueKind::Average => None,
+    };
+    if let (Engine::Traverse, Some(kind)) = (engine, lane_kind) {
+        let leaf = LaneLeaf {
+            view,
+            samples,
+            tf: lane_tf,
+            kind,
+            clip,
+            rect: lists.rect(),
+        };
+        let c = traverse_leaf_lanes(&leaf, lists.colors_mut(), false);
+        lists.segments += c.segments;
+        return LeafWork {
+            faces: 0,
+            crossings: c.crossings,
+        };
+    }
     let tf = table.tf();
     let support = Support::of(tf);
     let mut table = table;
@@ -176,7 +246,9 @@ pub(crate) fn sweep_leaf_classified(
                 integrator: Average,
                 support,
             };
-            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut table)
+            run_leaf(
+                engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
+            )
         }
         EndValueKind::Linear => {
             let mut seg = ClassifiedSegments {
@@ -184,7 +256,9 @@ pub(crate) fn sweep_leaf_classified(
                 integrator: Linear,
                 support,
             };
-            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut table)
+            run_leaf(
+                engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
+            )
         }
         EndValueKind::Exact => {
             let mut seg = ClassifiedSegments {
@@ -192,7 +266,9 @@ pub(crate) fn sweep_leaf_classified(
                 integrator: Exact,
                 support,
             };
-            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut table)
+            run_leaf(
+                engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
+            )
         }
     }
 }
@@ -201,6 +277,7 @@ pub(crate) fn sweep_leaf_classified(
 /// `stats.gradient_evaluations`), then shaded entries and segment functions.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_shaded(
+    engine: Engine,
     view: &View,
     tf: &TransferFunction,
     integrator: IntegratorKind,
@@ -210,7 +287,7 @@ pub(crate) fn sweep_leaf_shaded(
     clip: Rect,
     scratch: ShadedScratch,
     stats: &mut RenderStats,
-) -> u64 {
+) -> LeafWork {
     let ShadedScratch {
         sweep,
         lists,
@@ -232,9 +309,11 @@ pub(crate) fn sweep_leaf_shaded(
                 pieces: subdivide,
                 cuts: std::mem::take(cuts),
             };
-            let faces = sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut make);
+            let work = run_leaf(
+                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+            );
             *cuts = seg.cuts;
-            faces
+            work
         }
         IntegratorKind::Average => {
             let mut seg = ShadedEndValuesOf {
@@ -242,7 +321,9 @@ pub(crate) fn sweep_leaf_shaded(
                 integrator: Average,
                 support,
             };
-            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut make)
+            run_leaf(
+                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+            )
         }
         IntegratorKind::Linear => {
             let mut seg = ShadedEndValuesOf {
@@ -250,7 +331,9 @@ pub(crate) fn sweep_leaf_shaded(
                 integrator: Linear,
                 support,
             };
-            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut make)
+            run_leaf(
+                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+            )
         }
         IntegratorKind::Exact => {
             let mut seg = ShadedEndValuesOf {
@@ -258,7 +341,9 @@ pub(crate) fn sweep_leaf_shaded(
                 integrator: Exact,
                 support,
             };
-            sweep_leaf(view, samples, clip, sweep, lists, &mut seg, &mut make)
+            run_leaf(
+                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+            )
         }
     }
 }

@@ -9,7 +9,8 @@
 //! [`camera`], [`transfer`] and [`scene`] fix what an image means (SPEC.md sections 2, 3, 6);
 //! [`reference`](mod@reference) is the slow, independent ray marcher the renderer is measured against.
 //! [`shading`] is the optional gradient shading of a scene's `[shading]` table, swept by
-//! [`leaf_sweep`] only when asked for.
+//! [`leaf_sweep`] only when asked for. [`traverse`] is the second engine (the default): the
+//! same crossings found per pixel by a 3-axis DDA inside each leaf, in SIMD lanes.
 
 pub mod camera;
 pub mod classified;
@@ -29,3 +30,4 @@ pub mod sweep;
 #[cfg(test)]
 mod test_fields;
 pub mod transfer;
+pub mod traverse;

@@ -7,7 +7,8 @@ use crate::classified::{TfEntry, TfTable};
 use crate::image_out::Image;
 use crate::integrate::{over, IntegratorKind, Rgba};
 use crate::leaf_sweep::{
-    sweep_leaf_classified, sweep_leaf_shaded, sweep_leaf_trilinear, PlainIntegrand, ShadedScratch,
+    sweep_leaf_classified, sweep_leaf_shaded, sweep_leaf_trilinear, LeafWork, PlainIntegrand,
+    ShadedScratch,
 };
 use crate::lists::{ListEntry, PixelLists};
 use crate::raster::Rect;
@@ -17,6 +18,8 @@ use crate::shading::{LeafGradients, Shade, ShadedEntry, ShadingModel};
 use crate::stats::RenderStats;
 use crate::sweep::{vertex_screen, SweepScratch};
 use crate::transfer::TransferFunction;
+pub use crate::traverse::Engine;
+use crate::traverse::LaneTf;
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::layout::Leaf;
 use przsweep_octree::Error;
@@ -73,6 +76,8 @@ impl FromStr for Schedule {
 pub struct RenderOptions {
     /// The segment integrator.
     pub integrator: IntegratorKind,
+    /// The per-leaf engine: the exact traversal (default) or the vertex sweep.
+    pub engine: Engine,
     /// Tile edge in pixels for [`Schedule::Tiles`].
     pub tile_size: u32,
     /// Worker threads (0: rayon's default).
@@ -90,6 +95,7 @@ impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
             integrator: IntegratorKind::default(),
+            engine: Engine::default(),
             tile_size: DEFAULT_TILE_SIZE,
             threads: 0,
             schedule: Schedule::Tiles,
@@ -166,6 +172,8 @@ pub struct RenderScratch {
     classified_lists: PixelLists<TfEntry>,
     /// The transfer function prepared for classified crossings, kept while it stays the same.
     tf_table: Option<TfTable>,
+    /// The same as f32 tables for the traversal's lanes.
+    lane_tf: Option<LaneTf>,
     samples: Vec<f32>,
     values: Vec<f64>,
     shaded_lists: PixelLists<ShadedEntry>,
@@ -252,7 +260,7 @@ fn load_leaf<'a>(
 
 /// Walks `plans` (front to back) over `tile` with lists of entry type `E`, sweeping every
 /// leaf whose rectangle meets the tile with `sweep_one(leaf, clip, lists, stats)` (which
-/// returns the faces projected), until the tile is opaque.
+/// returns the faces projected or crossings found), until the tile is opaque.
 fn walk_tile<E: ListEntry>(
     source: &dyn BrickSource,
     plans: &[LeafPlan],
@@ -260,7 +268,7 @@ fn walk_tile<E: ListEntry>(
     lists: &mut PixelLists<E>,
     samples: &mut Vec<f32>,
     stats: &mut RenderStats,
-    mut sweep_one: impl FnMut(&LeafSamples, Rect, &mut PixelLists<E>, &mut RenderStats) -> u64,
+    mut sweep_one: impl FnMut(&LeafSamples, Rect, &mut PixelLists<E>, &mut RenderStats) -> LeafWork,
 ) -> Result<Vec<Rgba>, Error> {
     lists.reset(tile);
     let mut opaque = false;
@@ -275,7 +283,9 @@ fn walk_tile<E: ListEntry>(
         }
         let leaf_samples = load_leaf(source, plan.id, samples)?;
         stats.leaves_rendered += 1;
-        stats.faces_projected += sweep_one(&leaf_samples, clip, lists, stats);
+        let work = sweep_one(&leaf_samples, clip, lists, stats);
+        stats.faces_projected += work.faces;
+        stats.crossings += work.crossings;
         source.release(plan.id);
         opaque = lists.min_alpha() >= OPAQUE_ALPHA;
     }
@@ -299,17 +309,28 @@ pub fn render_tile(
     stats: &mut RenderStats,
 ) -> Result<Vec<Rgba>, Error> {
     render_tile_shaded(
-        source, view, tf, integrator, None, plans, tile, scratch, stats,
+        source,
+        view,
+        tf,
+        integrator,
+        Engine::default(),
+        None,
+        plans,
+        tile,
+        scratch,
+        stats,
     )
 }
 
-/// [`render_tile`] with optional gradient `shading` (chosen here, once for the tile).
+/// [`render_tile`] by `engine` with optional gradient `shading` (chosen here, once for the
+/// tile).
 #[allow(clippy::too_many_arguments)]
 pub fn render_tile_shaded(
     source: &dyn BrickSource,
     view: &View,
     tf: &TransferFunction,
     integrator: IntegratorKind,
+    engine: Engine,
     shading: Option<&Shading>,
     plans: &[LeafPlan],
     tile: Rect,
@@ -321,6 +342,7 @@ pub fn render_tile_shaded(
         lists,
         classified_lists,
         tf_table,
+        lane_tf,
         samples,
         values,
         shaded_lists,
@@ -335,6 +357,10 @@ pub fn render_tile_shaded(
                     Some(t) if t.tf() == tf => tf_table.insert(t),
                     _ => tf_table.insert(TfTable::new(tf)),
                 };
+                let lanes: &LaneTf = match lane_tf.take() {
+                    Some(t) if t.tf() == tf => lane_tf.insert(t),
+                    _ => lane_tf.insert(LaneTf::new(tf)),
+                };
                 walk_tile(
                     source,
                     plans,
@@ -342,7 +368,9 @@ pub fn render_tile_shaded(
                     classified_lists,
                     samples,
                     stats,
-                    |ls, clip, l, _| sweep_leaf_classified(view, table, kind, ls, clip, sweep, l),
+                    |ls, clip, l, _| {
+                        sweep_leaf_classified(engine, view, table, lanes, kind, ls, clip, sweep, l)
+                    },
                 )
             }
             PlainIntegrand::Trilinear(pieces) => walk_tile(
@@ -352,7 +380,9 @@ pub fn render_tile_shaded(
                 lists,
                 samples,
                 stats,
-                |ls, clip, l, _| sweep_leaf_trilinear(view, tf, pieces, ls, clip, sweep, l, values),
+                |ls, clip, l, _| {
+                    sweep_leaf_trilinear(engine, view, tf, pieces, ls, clip, sweep, l, values)
+                },
             ),
         },
         Some(shading) => {
@@ -372,7 +402,9 @@ pub fn render_tile_shaded(
                         gradients,
                         cuts,
                     };
-                    sweep_leaf_shaded(view, tf, integrator, &model, dims, ls, clip, scratch, st)
+                    sweep_leaf_shaded(
+                        engine, view, tf, integrator, &model, dims, ls, clip, scratch, st,
+                    )
                 },
             )
         }
@@ -389,16 +421,28 @@ pub fn render_leaf_partial(
     scratch: &mut RenderScratch,
     stats: &mut RenderStats,
 ) -> Result<PartialImage, Error> {
-    render_leaf_partial_shaded(source, view, tf, integrator, None, plan, scratch, stats)
+    render_leaf_partial_shaded(
+        source,
+        view,
+        tf,
+        integrator,
+        Engine::default(),
+        None,
+        plan,
+        scratch,
+        stats,
+    )
 }
 
-/// [`render_leaf_partial`] with optional gradient `shading` (chosen here, once for the leaf).
+/// [`render_leaf_partial`] by `engine` with optional gradient `shading` (chosen here, once
+/// for the leaf).
 #[allow(clippy::too_many_arguments)]
 pub fn render_leaf_partial_shaded(
     source: &dyn BrickSource,
     view: &View,
     tf: &TransferFunction,
     integrator: IntegratorKind,
+    engine: Engine,
     shading: Option<&Shading>,
     plan: &LeafPlan,
     scratch: &mut RenderScratch,
@@ -410,6 +454,7 @@ pub fn render_leaf_partial_shaded(
         view,
         tf,
         integrator,
+        engine,
         shading,
         std::slice::from_ref(plan),
         plan.rect,
@@ -492,6 +537,7 @@ pub fn render(
                             view,
                             tf,
                             opts.integrator,
+                            opts.engine,
                             opts.shading.as_ref(),
                             &plans,
                             tile,
@@ -526,6 +572,7 @@ pub fn render(
                                 view,
                                 tf,
                                 opts.integrator,
+                                opts.engine,
                                 opts.shading.as_ref(),
                                 plan,
                                 scratch,

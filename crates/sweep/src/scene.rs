@@ -4,6 +4,7 @@
 use crate::camera::Camera;
 use crate::integrate::IntegratorKind;
 use crate::transfer::{ControlPoint, TransferFunction};
+use crate::traverse::Engine;
 use przsweep_octree::Error;
 use serde::Deserialize;
 use std::path::Path;
@@ -55,6 +56,8 @@ pub struct Scene {
     pub subdivide: Option<u32>,
     /// PNG background colour (default black).
     pub background: [f64; 3],
+    /// `[render] engine` (default `traverse`).
+    pub engine: Engine,
     /// Gradient shading, present only when the scene has a `[shading]` table.
     pub shading: Option<Shading>,
 }
@@ -68,6 +71,7 @@ impl Default for Scene {
             integrator: IntegratorKind::default(),
             subdivide: None,
             background: [0.0; 3],
+            engine: Engine::default(),
             shading: None,
         }
     }
@@ -102,6 +106,7 @@ struct RenderTable {
     integrator: Option<String>,
     subdivide: Option<u32>,
     background: Option<Vec<f64>>,
+    engine: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -180,6 +185,11 @@ impl Scene {
                         .subdivide
                         .unwrap_or(crate::integrate::DEFAULT_SUBDIVIDE),
                 );
+            }
+            if let Some(name) = r.engine {
+                scene.engine = name
+                    .parse()
+                    .map_err(|m| bad(format!("[render] engine: {m}")))?;
             }
             if let Some(bg) = r.background {
                 let bg: [f64; 3] = fixed(bg, "[render] background").map_err(bad)?;
@@ -377,6 +387,20 @@ background = [0.0, 0.1, 0.2]
         assert_eq!(s.integrator, IntegratorKind::Exact);
         assert_eq!(s.background, [0.0, 0.1, 0.2]);
         assert_eq!(s.shading, None);
+    }
+
+    #[test]
+    fn engine_key_parses_and_rejects_unknown_names() {
+        assert_eq!(parse("").unwrap().engine, Engine::Traverse);
+        let s = parse("[render]\nengine = \"sweep\"\n").unwrap();
+        assert_eq!(s.engine, Engine::Sweep);
+        let s = parse("[render]\nengine = \"traverse\"\n").unwrap();
+        assert_eq!(s.engine, Engine::Traverse);
+        let e = err("[render]\nengine = \"raycast\"\n");
+        assert!(
+            e.contains("[render] engine") && e.contains("unknown engine"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -31,6 +31,16 @@ impl<'a> LeafSamples<'a> {
         &self.leaf
     }
 
+    /// The padded samples, x fastest.
+    pub fn data(&self) -> &'a [f32] {
+        self.data
+    }
+
+    /// The padded block's dimensions (owned vertices plus the ghost layer on each side).
+    pub fn padded_dims(&self) -> [usize; 3] {
+        self.pdims
+    }
+
     /// The sample at owned vertex `g` (volume coordinates, `cell_lo <= g <= cell_hi`):
     /// padded index `g - cell_lo + GHOST` per axis.
     #[inline]

@@ -7,6 +7,8 @@ use serde::Serialize;
 pub struct RenderStats {
     /// Faces handed to the rasterizer (per tile in the tile schedule).
     pub faces_projected: u64,
+    /// Ray-plane crossings found by the traversal engine (0 for the sweep).
+    pub crossings: u64,
     /// Ray segments integrated and composited.
     pub segments: u64,
     /// The longest per-pixel intersection list seen.
@@ -29,6 +31,7 @@ impl RenderStats {
     /// Adds the counters of `other` (the longest list is the larger one; seconds are kept).
     pub fn merge(&mut self, other: &RenderStats) {
         self.faces_projected += other.faces_projected;
+        self.crossings += other.crossings;
         self.segments += other.segments;
         self.longest_list = self.longest_list.max(other.longest_list);
         self.leaves_total += other.leaves_total;

@@ -62,6 +62,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     let p = prepare(a)?;
     let opts = RenderOptions {
         integrator: p.scene.integrator,
+        engine: p.scene.engine,
         threads: a.threads.unwrap_or(0),
         schedule: p.strategy.schedule,
         tile_size: p
@@ -89,6 +90,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
                 "leaves_loaded": p.source.leaves_loaded(),
                 "bytes_read": p.source.bytes_read(),
                 "faces_projected": out.stats.faces_projected,
+                "crossings": out.stats.crossings,
                 "segments": out.stats.segments,
                 "longest_list": out.stats.longest_list,
                 "leaves_skipped_empty": out.stats.leaves_skipped_empty,
@@ -214,6 +216,7 @@ pub(super) fn common_stats(
         "threads": threads,
         "schedule": p.strategy.schedule.name(),
         "integrator": p.scene.integrator.name(),
+        "engine": p.scene.engine.name(),
         "subdivide": match p.scene.integrator { IntegratorKind::Trilinear { subdivide } => subdivide, _ => 0 },
         "size": p.scene.camera.size,
         "rotate": p.scene.camera.rotate,
@@ -259,6 +262,11 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
             (IntegratorKind::Trilinear { .. }, Some(n)) => kind.with_subdivide(n),
             _ => kind,
         };
+    }
+    if let Some(name) = &a.engine {
+        scene.engine = name
+            .parse()
+            .map_err(|m: String| Error::new(&a.volume, format!("--engine: {m}")))?;
     }
     if let Some(n) = a.subdivide {
         if n == 0 {

@@ -68,7 +68,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         plans,
         threads,
     ) {
-        Ok(r) => r.with_shading(p.scene.shading),
+        Ok(r) => r.with_shading(p.scene.shading).with_engine(p.scene.engine),
         Err(e) => fail_setup(&transport, &e),
     };
     let out = match run_job(&transport, &renderer, &job) {
@@ -194,6 +194,7 @@ fn write_outputs(
             "leaves_loaded": out.counters.leaves_loaded,
             "bytes_read": out.counters.bytes_read,
             "faces_projected": out.counters.faces_projected,
+            "crossings": out.counters.crossings,
             "segments": out.counters.segments,
             "gradient_evaluations": out.counters.gradient_evaluations,
             "leaves_skipped_empty": skipped_empty,

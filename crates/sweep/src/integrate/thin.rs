@@ -28,7 +28,7 @@
 pub const THIN_MAX_DEPTH: f64 = 1.0 / 16.0;
 
 /// Total degree of the polynomial in `(a, c)`.
-const THIN_DEGREE: usize = 9;
+pub(crate) const THIN_DEGREE: usize = 9;
 
 /// Below this optical depth [`THINNER_DEGREE`] suffices.
 const THINNER_MAX_DEPTH: f64 = 1.0 / 64.0;
@@ -41,7 +41,7 @@ const ALPHA_DEGREE: usize = 11;
 
 /// `COEF[j][i]` is the coefficient of `a^i c^j` in `w_f` (zero for `i + j = 0` and for
 /// `i + j > THIN_DEGREE`), from the module doc's sum, evaluated at compile time.
-const COEF: [[f64; THIN_DEGREE + 1]; THIN_DEGREE + 1] = coefficients();
+pub(crate) const COEF: [[f64; THIN_DEGREE + 1]; THIN_DEGREE + 1] = coefficients();
 
 const fn factorial(n: usize) -> f64 {
     let mut f = 1.0;

@@ -1,0 +1,672 @@
+//! The traversal of [`super::scalar`] for the unshaded `exact` and `linear` integrators,
+//! eight pixels at a time in f32 lanes ([`Lanes`]: AVX2+FMA when the CPU has it, plain
+//! arrays otherwise, the same bits either way).
+//!
+//! # What is f64 and why
+//!
+//! Decided per ray in f64, exactly as the sweep's rasterizer decides them
+//! ([`super::rays`]): which planes of each family the ray crosses inside the leaf (the
+//! half-open boundary rule, whose outcome must not depend on the engine, or a crossing could
+//! be counted in two leaves or none), the first crossing's depth per family, and the ray's
+//! position at a reference depth. An f32 grid coordinate of a 1024^3 volume carries only
+//! 2^-14 of a cell, so none of this can be f32.
+//!
+//! In f32, relative to the leaf (coordinates minus `cell_lo`, depths minus the depth
+//! `t_ref` of the leaf's centre, so every magnitude is at most a leaf's diagonal): the
+//! stepping `t_k = t_0 + k / |d_f|`, the crossing's position, its face and bilinear value,
+//! the transfer function and the integral. An error of `e` in a depth changes a segment's
+//! optical depth by `tau e`; with leaf-relative depths `e` is about 1e-6 of a cell, and the
+//! image agrees with the f64 sweep to about 2e-6 (tests).
+//!
+//! # The integral in f32
+//!
+//! Per segment, as [`crate::classified`] does in f64: split at every control point between
+//! the end values (`exact`; masked, lanes with fewer pieces idle), and on each piece the
+//! linear closed form. Its weights come from the thin-segment polynomial of
+//! [`crate::integrate::thin`], truncated for f32: degree 5 when every lane's optical depth
+//! `D <= 1/16` (relative error `3 D^5 / 6! < 5e-9`), degree 7 otherwise, where a thick
+//! piece (`D > 1/4`) is first cut into `m = ceil(4 l tau_max)` equal sub-pieces, each with
+//! `D <= 1/4` (error `3 D^7 / 8! < 5e-9`), composited front to back: the emission-absorption
+//! integral of a piece is the composite of its sub-pieces' integrals, and `tau` and the colour
+//! stay linear on each. `alpha = 1 - exp(-D)` is its Taylor polynomial of degree 8 (relative
+//! error `D^8 / 9! < 5e-11`). A lane stops once its pixel is opaque (alpha within 1e-6 of 1).
+
+use super::lanes::{Lanes, Portable};
+use super::rays::LeafPlanes;
+use super::scalar::TraverseCounts;
+use crate::camera::View;
+use crate::integrate::thin::COEF;
+use crate::integrate::Rgba;
+use crate::lattice::plane_crossing;
+use crate::raster::Rect;
+use crate::segments::LeafSamples;
+use crate::transfer::TransferFunction;
+use glam::DVec3;
+use przsweep_octree::layout::GHOST;
+
+/// The end-value integrators the lanes run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum LaneIntegrator {
+    /// `linear`: the closed form between the end values.
+    Linear,
+    /// `exact`: split at the control points crossed.
+    Exact,
+}
+
+/// A transfer function as f32 tables for the lanes: per control point and per interval
+/// (start, inverse width, differences, as [`crate::classified::TfTable`]).
+#[derive(Debug, Clone)]
+pub struct LaneTf {
+    tf: TransferFunction,
+    n: usize,
+    first: f32,
+    last: f32,
+    /// Per point: v, r, g, b, tau (padded to at least 8 entries).
+    points: [Vec<f32>; 5],
+    /// Per interval: v0, 1 / width, r0, dr, g0, dg, b0, db, tau0, dtau (at least 8).
+    intervals: [Vec<f32>; 10],
+}
+
+impl LaneTf {
+    /// The tables of `tf`.
+    pub fn new(tf: &TransferFunction) -> LaneTf {
+        let pts = tf.points();
+        let pad = |mut v: Vec<f32>| {
+            let len = v.len().max(8);
+            v.resize(len, 0.0);
+            v
+        };
+        let points = [
+            pad(pts.iter().map(|p| p.v as f32).collect()),
+            pad(pts.iter().map(|p| p.rgb[0] as f32).collect()),
+            pad(pts.iter().map(|p| p.rgb[1] as f32).collect()),
+            pad(pts.iter().map(|p| p.rgb[2] as f32).collect()),
+            pad(pts.iter().map(|p| p.tau as f32).collect()),
+        ];
+        let iv = |f: &dyn Fn(usize) -> f64| -> Vec<f32> {
+            pad((0..pts.len().saturating_sub(1))
+                .map(|i| f(i) as f32)
+                .collect())
+        };
+        let intervals = [
+            iv(&|i| pts[i].v),
+            iv(&|i| 1.0 / (pts[i + 1].v - pts[i].v)),
+            iv(&|i| pts[i].rgb[0]),
+            iv(&|i| pts[i + 1].rgb[0] - pts[i].rgb[0]),
+            iv(&|i| pts[i].rgb[1]),
+            iv(&|i| pts[i + 1].rgb[1] - pts[i].rgb[1]),
+            iv(&|i| pts[i].rgb[2]),
+            iv(&|i| pts[i + 1].rgb[2] - pts[i].rgb[2]),
+            iv(&|i| pts[i].tau),
+            iv(&|i| pts[i + 1].tau - pts[i].tau),
+        ];
+        LaneTf {
+            tf: tf.clone(),
+            n: pts.len(),
+            first: pts[0].v as f32,
+            last: pts[pts.len() - 1].v as f32,
+            points,
+            intervals,
+        }
+    }
+
+    /// The transfer function these tables are of.
+    pub fn tf(&self) -> &TransferFunction {
+        &self.tf
+    }
+}
+
+/// One crossing in the lanes: depth, value, colour, extinction, upper index (as f32).
+#[derive(Clone, Copy)]
+struct Ends<V> {
+    t: V,
+    s: V,
+    rgb: [V; 3],
+    tau: V,
+    hi: V,
+}
+
+impl<V: Lanes> Ends<V> {
+    #[inline(always)]
+    fn select(m: V, a: Self, b: Self) -> Self {
+        Ends {
+            t: m.select(a.t, b.t),
+            s: m.select(a.s, b.s),
+            rgb: [0, 1, 2].map(|i| m.select(a.rgb[i], b.rgb[i])),
+            tau: m.select(a.tau, b.tau),
+            hi: m.select(a.hi, b.hi),
+        }
+    }
+}
+
+/// The transfer-function tables in registers (8 entries) or, for longer functions, gathered.
+struct TfLanes<'a, V> {
+    tf: &'a LaneTf,
+    small: bool,
+    point_regs: [V; 5],
+    interval_regs: [V; 10],
+}
+
+impl<'a, V: Lanes> TfLanes<'a, V> {
+    #[inline(always)]
+    fn new(tf: &'a LaneTf) -> Self {
+        let reg = |v: &Vec<f32>| V::from_array(std::array::from_fn(|i| v[i]));
+        TfLanes {
+            tf,
+            small: tf.n <= 8,
+            point_regs: std::array::from_fn(|k| reg(&tf.points[k])),
+            interval_regs: std::array::from_fn(|k| reg(&tf.intervals[k])),
+        }
+    }
+
+    /// Table `k` of the points at `idx` (whole numbers in `0..n`).
+    #[inline(always)]
+    fn point(&self, k: usize, idx: V) -> V {
+        if self.small {
+            V::permute8(self.point_regs[k], idx)
+        } else {
+            // SAFETY: idx in 0..n and the table holds at least n entries.
+            unsafe { V::gather(&self.tf.points[k], idx) }
+        }
+    }
+
+    /// Table `k` of the intervals at `idx` (whole numbers in `0..max(n - 1, 1)`).
+    #[inline(always)]
+    fn interval(&self, k: usize, idx: V) -> V {
+        if self.small {
+            V::permute8(self.interval_regs[k], idx)
+        } else {
+            // SAFETY: idx in 0..max(n - 1, 1) and the table holds at least 8 >= 1 entries
+            // and n - 1 entries.
+            unsafe { V::gather(&self.tf.intervals[k], idx) }
+        }
+    }
+
+    /// Colour, extinction and upper index at `s` as [`crate::classified::TfTable::entry`]:
+    /// linear between points, the last point's values at it, zero outside.
+    #[inline(always)]
+    fn classify(&self, t: V, s: V) -> Ends<V> {
+        let one = V::splat(1.0);
+        let zero = V::splat(0.0);
+        let mut hi = zero;
+        for &v in &self.tf.points[0][..self.tf.n] {
+            hi = V::splat(v).le(s).select(hi.add(one), hi);
+        }
+        let n = V::splat(self.tf.n as f32);
+        let inside = V::splat(self.tf.first)
+            .le(s)
+            .and(s.le(V::splat(self.tf.last)));
+        let n_int = (self.tf.n.max(2) - 1) as f32;
+        let idx = hi.sub(one).clamp(zero, V::splat(n_int - 1.0));
+        let w = s.sub(self.interval(0, idx)).mul(self.interval(1, idx));
+        let lin = |k: usize| self.interval(k + 1, idx).fma(w, self.interval(k, idx));
+        let at_end = n.le(hi);
+        let last = self.tf.n - 1;
+        let end_val = |k: usize| V::splat(self.tf.points[k][last]);
+        let pick = |k_int: usize, k_pt: usize| {
+            inside.select(at_end.select(end_val(k_pt), lin(k_int)), zero)
+        };
+        let rgb = [pick(2, 1), pick(4, 2), pick(6, 3)];
+        let tau = pick(8, 4);
+        Ends { t, s, rgb, tau, hi }
+    }
+}
+
+/// `(w_f, w_b, alpha)` of the linear closed form for `a = tau_f l`, `c = tau_b l` with
+/// `(a + c) / 2 <= 1/4` (`DEG` 7) or `<= 1/16` (`DEG` 5): module doc.
+#[inline(always)]
+fn thin_weights<V: Lanes, const DEG: usize>(a: V, c: V) -> (V, V, V) {
+    let mut w_f = V::splat(0.0);
+    let mut j = DEG + 1;
+    while j > 0 {
+        j -= 1;
+        let row = &COEF[j];
+        let mut p = V::splat(0.0);
+        let mut i = DEG - j + 1;
+        while i > 0 {
+            i -= 1;
+            p = p.fma(a, V::splat(row[i] as f32));
+        }
+        w_f = w_f.fma(c, p);
+    }
+    // alpha = sum_{k>=1} (-1)^(k+1) D^k / k!, Horner, degree 8.
+    let d = a.add(c).mul(V::splat(0.5));
+    let mut alpha = V::splat(0.0);
+    let mut fact = [1.0f64; 9];
+    for k in 1..9 {
+        fact[k] = fact[k - 1] * k as f64;
+    }
+    for k in (1..9).rev() {
+        let sign = if k % 2 == 1 { 1.0 } else { -1.0 };
+        alpha = alpha.fma(d, V::splat((sign / fact[k]) as f32));
+    }
+    alpha = alpha.mul(d);
+    let w_f = w_f.clamp(V::splat(0.0), alpha);
+    (w_f, alpha.sub(w_f), alpha)
+}
+
+/// The leaf's accumulators of the eight lanes (premultiplied, the leaf alone) and the alpha
+/// in front of the leaf.
+struct Acc<V> {
+    c: [V; 4],
+    front_alpha: V,
+}
+
+/// A pixel stops once its alpha is this close to 1 (module doc).
+const LANE_OPAQUE: f32 = 1.0 - 1e-6;
+
+impl<V: Lanes> Acc<V> {
+    /// Lanes whose pixel is not yet opaque.
+    #[inline(always)]
+    fn alive(&self) -> V {
+        let one = V::splat(1.0);
+        let total = one.sub(self.front_alpha).fma(self.c[3], self.front_alpha);
+        total.lt(V::splat(LANE_OPAQUE))
+    }
+
+    /// Composites the linear piece of length `l` from `(rgb0, tau0)` to `(rgb1, tau1)` in the
+    /// lanes of `mask`, cut into sub-pieces of optical depth at most 1/4.
+    #[inline(always)]
+    fn piece(&mut self, mask: V, l: V, e0: ([V; 3], V), e1: ([V; 3], V)) {
+        let one = V::splat(1.0);
+        let zero = V::splat(0.0);
+        let tau_max = e0.1.max(e1.1);
+        let depth = l.mul(tau_max);
+        let m = mask.select(depth.mul(V::splat(4.0)).ceil().max(one), one);
+        let m_max = m.to_array().iter().fold(1.0f32, |x, &y| x.max(y));
+        let inv_m = one.div(m);
+        // Degree 5 serves when every sub-piece has D <= 1/16 (D <= l tau_max / m).
+        let thin = mask.and(V::splat(1.0 / 16.0).lt(depth.mul(inv_m))).bits() == 0;
+        let ls = l.mul(inv_m);
+        let mut j = 0.0f32;
+        while j < m_max {
+            let jv = V::splat(j);
+            let sub = mask.and(jv.lt(m)).and(self.alive());
+            if !sub.any() {
+                break;
+            }
+            let (w0, w1) = if m_max == 1.0 {
+                (zero, one)
+            } else {
+                let j1 = jv.add(one);
+                (jv.mul(inv_m), j1.eq(m).select(one, j1.mul(inv_m)))
+            };
+            let lerp = |x0: V, x1: V, w: V| x1.sub(x0).fma(w, x0);
+            let (ta, tb) = (lerp(e0.1, e1.1, w0), lerp(e0.1, e1.1, w1));
+            let (a, c) = (ta.mul(ls), tb.mul(ls));
+            let (w_f, w_b, alpha) = if thin {
+                thin_weights::<V, 5>(a, c)
+            } else {
+                thin_weights::<V, 7>(a, c)
+            };
+            let t = one.sub(self.c[3]);
+            for i in 0..3 {
+                let (ca, cb) = (lerp(e0.0[i], e1.0[i], w0), lerp(e0.0[i], e1.0[i], w1));
+                let li = w_f.fma(ca, w_b.mul(cb)).clamp(zero, alpha);
+                self.c[i] = sub.select(t.fma(li, self.c[i]), self.c[i]);
+            }
+            self.c[3] = sub.select(t.fma(alpha, self.c[3]), self.c[3]);
+            j += 1.0;
+        }
+    }
+}
+
+/// The segment from `f` to `b` in the lanes of `mask` (classified ends), as
+/// [`crate::classified::ClassifiedSegments`] with [`crate::integrate::Exact`] or
+/// [`crate::integrate::Linear`].
+#[inline(always)]
+fn segment<V: Lanes>(
+    tfl: &TfLanes<V>,
+    kind: LaneIntegrator,
+    mask: V,
+    f: &Ends<V>,
+    b: &Ends<V>,
+    acc: &mut Acc<V>,
+) {
+    let zero = V::splat(0.0);
+    let one = V::splat(1.0);
+    let length = b.t.sub(f.t);
+    let empty = f.tau.eq(zero).and(b.tau.eq(zero)).and(f.hi.eq(b.hi));
+    let need = mask.and(zero.lt(length)).and(empty.andnot(V::all_set()));
+    if !need.any() {
+        return;
+    }
+    if kind == LaneIntegrator::Linear {
+        acc.piece(need, length, (f.rgb, f.tau), (b.rgb, b.tau));
+        return;
+    }
+    // The control points strictly between the ends: start..end (integrate/exact.rs).
+    let n = tfl.tf.n;
+    let forward = f.s.le(b.s);
+    let top = forward.select(b.s, f.s);
+    let start = forward.select(f.hi, b.hi);
+    let h_top = forward.select(b.hi, f.hi);
+    let top_idx = h_top.sub(one).max(zero);
+    let on_top = zero.lt(h_top).and(tfl.point(0, top_idx).eq(top));
+    let end = h_top.sub(on_top.select(one, zero));
+    let splits = need.select(end.sub(start).max(zero), zero);
+    let max_splits = splits.to_array().iter().fold(0.0f32, |x, &y| x.max(y));
+    let ds = b.s.sub(f.s);
+    let (first, last) = (V::splat(tfl.tf.first), V::splat(tfl.tf.last));
+    let mut t0 = zero;
+    let mut e0 = (f.s, f.rgb, f.tau);
+    let mut i = 0.0f32;
+    while i <= max_splits {
+        let iv = V::splat(i);
+        let active = need.and(iv.le(splits));
+        let is_last = iv.eq(splits);
+        let k = forward
+            .select(start.add(iv), end.sub(one).sub(iv))
+            .clamp(zero, V::splat((n - 1) as f32));
+        let pv = tfl.point(0, k);
+        let tk = length.mul(pv.sub(f.s).div(ds)).clamp(t0, length);
+        let t1 = is_last.select(length, tk);
+        let s1 = is_last.select(b.s, pv);
+        let rgb1 = [0, 1, 2].map(|c| is_last.select(b.rgb[c], tfl.point(c + 1, k)));
+        let tau1 = is_last.select(b.tau, tfl.point(4, k));
+        let l = t1.sub(t0);
+        // A piece outside [first, last] (its end on the boundary carries the inside limit)
+        // is empty: the midpoint decides (classified.rs, piece).
+        let mid = e0.0.add(s1).mul(V::splat(0.5));
+        let outside = mid.lt(first).or(last.lt(mid)).and(e0.0.ne(s1));
+        let live = active.and(zero.lt(l)).and(outside.andnot(V::all_set()));
+        if live.any() {
+            acc.piece(live, l, (e0.1, e0.2), (rgb1, tau1));
+        }
+        t0 = active.select(t1, t0);
+        e0 = (
+            active.select(s1, e0.0),
+            [0, 1, 2].map(|c| active.select(rgb1[c], e0.1[c])),
+            active.select(tau1, e0.2),
+        );
+        i += 1.0;
+    }
+}
+
+/// Everything a leaf's lanes need.
+pub(crate) struct LaneLeaf<'a> {
+    /// The view.
+    pub view: &'a View,
+    /// The leaf's samples.
+    pub samples: &'a LeafSamples<'a>,
+    /// The transfer function's tables.
+    pub tf: &'a LaneTf,
+    /// The integrator.
+    pub kind: LaneIntegrator,
+    /// The pixels to traverse (inside `rect`).
+    pub clip: Rect,
+    /// The rectangle of `accum`.
+    pub rect: Rect,
+}
+
+/// The traversal of one leaf in lanes, compositing behind `accum`: AVX2+FMA when the CPU
+/// has them, else (or with `portable`) the same kernel on plain arrays.
+pub(crate) fn traverse_leaf_lanes(
+    leaf: &LaneLeaf,
+    accum: &mut [Rgba],
+    portable: bool,
+) -> TraverseCounts {
+    #[cfg(target_arch = "x86_64")]
+    if !portable && std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has AVX2 and FMA (just checked).
+        return unsafe { leaf_avx(leaf, accum) };
+    }
+    let _ = portable;
+    leaf_kernel::<Portable>(leaf, accum)
+}
+
+/// [`leaf_kernel`] compiled for AVX2+FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn leaf_avx(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts {
+    leaf_kernel::<super::lanes::Avx>(leaf, accum)
+}
+
+/// Per-lane f64 set-up of eight rays (module doc: what must be exact).
+struct RaySetup {
+    /// Ray position at `t_ref` minus `cell_lo`, per axis.
+    q: [[f32; 8]; 3],
+    /// Per axis family: depth of the first crossing minus `t_ref`.
+    t0: [[f32; 8]; 3],
+    /// Per axis family: the first crossing's plane minus `cell_lo`.
+    c0: [[f32; 8]; 3],
+    /// Per axis family: number of crossings.
+    n: [[f32; 8]; 3],
+    /// Alpha already in front (from `accum`).
+    front_alpha: [f32; 8],
+}
+
+#[inline(always)]
+fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts {
+    let LaneLeaf {
+        view,
+        samples,
+        tf,
+        kind,
+        clip,
+        rect,
+    } = *leaf;
+    let l = samples.leaf();
+    let planes = LeafPlanes::new(view, l);
+    let lo = DVec3::from_array(planes.lo);
+    let centre = (lo + DVec3::from_array(planes.hi)) * 0.5;
+    let t_ref = view.to_screen(centre).z;
+    let d = view.ray_dir_grid;
+    let pd = samples.padded_dims();
+    let data = samples.data();
+    let ncell: [f32; 3] = std::array::from_fn(|a| (l.cell_hi[a] - l.cell_lo[a]) as f32);
+    let tfl = TfLanes::<V>::new(tf);
+    let zero = V::splat(0.0);
+    let inf = V::splat(f32::INFINITY);
+    let g = V::splat(GHOST as f32);
+    let (sx, sy) = (V::splat(pd[0] as f32), V::splat((pd[0] * pd[1]) as f32));
+    let py_dim = V::splat(pd[1] as f32);
+    let dv: [V; 3] = std::array::from_fn(|a| V::splat(d[a] as f32));
+    // Per axis family: depth step and plane step (0 for edge-on axes).
+    let mut step = [zero; 3];
+    let mut sgn = [zero; 3];
+    for fam in &planes.families {
+        step[fam.f] = V::splat(fam.inv.abs() as f32);
+        sgn[fam.f] = V::splat(if fam.inv > 0.0 { 1.0 } else { -1.0 });
+    }
+    let hi_cell: [V; 3] = std::array::from_fn(|a| V::splat((ncell[a] - 1.0).max(0.0)));
+    let mut counts = TraverseCounts::default();
+    let w = rect.width() as usize;
+    for py in clip.y0..clip.y1 {
+        let mut x0 = clip.x0;
+        while x0 < clip.x1 {
+            let lanes = (clip.x1 - x0).min(8) as usize;
+            let row = (py - rect.y0) as usize * w + (x0 - rect.x0) as usize;
+            let mut setup = RaySetup {
+                q: [[0.0; 8]; 3],
+                t0: [[0.0; 8]; 3],
+                c0: [[0.0; 8]; 3],
+                n: [[0.0; 8]; 3],
+                front_alpha: [1.0; 8],
+            };
+            let mut any = false;
+            for j in 0..lanes {
+                let (o, dir) = view.grid_ray(x0 + j as u32, py);
+                setup.front_alpha[j] = accum[row + j][3] as f32;
+                if !planes.in_edge_on_slabs(o) {
+                    continue;
+                }
+                let q = (o - lo) + dir * t_ref;
+                for a in 0..3 {
+                    setup.q[a][j] = q[a] as f32;
+                }
+                for fam in &planes.families {
+                    let run = planes.run(fam, o, dir);
+                    if run.len() == 0 {
+                        continue;
+                    }
+                    let c = if fam.inv > 0.0 {
+                        run.first
+                    } else {
+                        run.end - 1
+                    };
+                    let t = plane_crossing(o, dir, fam.inv, fam.f, c as f64).0;
+                    setup.t0[fam.f][j] = (t - t_ref) as f32;
+                    setup.c0[fam.f][j] = (c - l.cell_lo[fam.f] as i64) as f32;
+                    setup.n[fam.f][j] = run.len() as f32;
+                    any = true;
+                }
+            }
+            if any {
+                counts += chunk::<V>(
+                    &setup,
+                    &tfl,
+                    kind,
+                    data,
+                    ChunkConsts {
+                        step,
+                        sgn,
+                        dv,
+                        hi_cell,
+                        g,
+                        sx,
+                        sy,
+                        py_dim,
+                        inf,
+                    },
+                    &mut accum[row..row + lanes],
+                );
+            }
+            x0 += lanes as u32;
+        }
+    }
+    counts
+}
+
+/// Per-leaf constants of [`chunk`].
+#[derive(Clone, Copy)]
+struct ChunkConsts<V> {
+    step: [V; 3],
+    sgn: [V; 3],
+    dv: [V; 3],
+    hi_cell: [V; 3],
+    g: V,
+    sx: V,
+    sy: V,
+    py_dim: V,
+    inf: V,
+}
+
+/// Eight rays through the leaf: the merged crossings (DDA over the three families), each
+/// face value, and the segments between consecutive crossings.
+#[inline(always)]
+fn chunk<V: Lanes>(
+    setup: &RaySetup,
+    tfl: &TfLanes<V>,
+    kind: LaneIntegrator,
+    data: &[f32],
+    k: ChunkConsts<V>,
+    out: &mut [Rgba],
+) -> TraverseCounts {
+    let zero = V::splat(0.0);
+    let one = V::splat(1.0);
+    let q: [V; 3] = setup.q.map(V::from_array);
+    let t0: [V; 3] = setup.t0.map(V::from_array);
+    let c0: [V; 3] = setup.c0.map(V::from_array);
+    let n: [V; 3] = setup.n.map(V::from_array);
+    let mut kk = [zero; 3];
+    let mut acc = Acc {
+        c: [zero; 4],
+        front_alpha: V::from_array(setup.front_alpha),
+    };
+    let mut prev = Ends {
+        t: zero,
+        s: zero,
+        rgb: [zero; 3],
+        tau: zero,
+        hi: zero,
+    };
+    let mut have_prev = V::none_set();
+    let mut counts = TraverseCounts::default();
+    loop {
+        let tn: [V; 3] =
+            std::array::from_fn(|f| kk[f].lt(n[f]).select(kk[f].fma(k.step[f], t0[f]), k.inf));
+        let t = tn[0].min(tn[1].min(tn[2]));
+        let live = t.lt(k.inf).and(acc.alive());
+        let bits = live.bits();
+        if bits == 0 {
+            break;
+        }
+        let m0 = live.and(tn[0].eq(t));
+        let m1 = live.and(tn[1].eq(t)).and(m0.andnot(V::all_set()));
+        let m2 = live.and(m0.or(m1).andnot(V::all_set()));
+        let m = [m0, m1, m2];
+        // The crossing's plane (leaf-relative, exact) and position.
+        let c_rel: [V; 3] = std::array::from_fn(|f| kk[f].fma(k.sgn[f], c0[f]));
+        for f in 0..3 {
+            kk[f] = m[f].select(kk[f].add(one), kk[f]);
+        }
+        let pos: [V; 3] = std::array::from_fn(|a| t.fma(k.dv[a], q[a]));
+        // The face's corner: the plane along the normal, the cell (clamped into the leaf)
+        // along the spanning axes.
+        let cell: [V; 3] = std::array::from_fn(|a| {
+            m[a].select(c_rel[a], pos[a].floor().clamp(zero, k.hi_cell[a]))
+        });
+        let frac: [V; 3] = std::array::from_fn(|a| pos[a].sub(cell[a]));
+        let u = m0.select(frac[1], frac[0]);
+        let v = m2.select(frac[1], frac[2]);
+        let base = cell[2]
+            .add(k.g)
+            .fma(k.py_dim, cell[1].add(k.g))
+            .fma(k.sx, cell[0].add(k.g));
+        let base = live.select(base, zero);
+        let sa = m0.select(k.sx, one);
+        let sb = m2.select(k.sx, k.sy);
+        // SAFETY: live lanes address owned vertices of the leaf (the corner in 0..=n - 1 along
+        // the spanning axes, the plane in 0..=n along the normal, plus the ghost layer), the
+        // others the first samples; all inside the padded block.
+        let (s00, s10, s01, s11) = unsafe {
+            (
+                V::gather(data, base),
+                V::gather(data, base.add(sa)),
+                V::gather(data, base.add(sb)),
+                V::gather(data, base.add(sa).add(sb)),
+            )
+        };
+        let lo_s = s00.min(s10).min(s01.min(s11));
+        let hi_s = s00.max(s10).max(s01.max(s11));
+        let a_edge = s10.sub(s00).fma(u, s00);
+        let b_edge = s11.sub(s01).fma(u, s01);
+        let value = b_edge.sub(a_edge).fma(v, a_edge).clamp(lo_s, hi_s);
+        let cur = tfl.classify(t, value);
+        counts.crossings += u64::from(bits.count_ones());
+        let seg_mask = live.and(have_prev);
+        if seg_mask.any() {
+            counts.segments += u64::from(seg_mask.bits().count_ones());
+            segment(tfl, kind, seg_mask, &prev, &cur, &mut acc);
+        }
+        prev = Ends::select(live, cur, prev);
+        have_prev = have_prev.or(live);
+    }
+    let c = acc.c.map(V::to_array);
+    for (j, px) in out.iter_mut().enumerate() {
+        let t = 1.0 - px[3];
+        for ch in 0..4 {
+            px[ch] += t * f64::from(c[ch][j]);
+        }
+    }
+    counts
+}
+
+/// One linear piece per lane through [`Acc::piece`] (front alpha 0): its RGBA per lane.
+#[cfg(test)]
+pub(crate) fn piece_for_tests(
+    l: Portable,
+    tau0: Portable,
+    tau1: Portable,
+    c0: [f32; 3],
+    c1: [f32; 3],
+) -> [[f32; 8]; 4] {
+    let mut acc = Acc {
+        c: [Portable::splat(0.0); 4],
+        front_alpha: Portable::splat(0.0),
+    };
+    let rgb = |c: [f32; 3]| c.map(Portable::splat);
+    acc.piece(Portable::all_set(), l, (rgb(c0), tau0), (rgb(c1), tau1));
+    acc.c.map(Portable::to_array)
+}

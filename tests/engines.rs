@@ -1,0 +1,198 @@
+//! The two render engines against each other: the per-leaf exact traversal (the default)
+//! and the vertex sweep find the same crossings with the same arithmetic, so their images
+//! agree to float rounding (the traversal's f32 lanes for `exact` and `linear`) on every
+//! integrator, with and without shading, both schedules, three leaf sizes and views that are
+//! axis-aligned, tilted about one axis, or general. Measured: at most 1.2e-6 per channel.
+//! And the constant-field chord, `alpha = 1 - exp(-tau chord)`, for both engines.
+
+use przsweep_octree::bricks::{BrickSource, InCoreVolume};
+use przsweep_octree::generate::{Generator, Synthetic};
+use przsweep_octree::DType;
+use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::integrate::IntegratorKind;
+use przsweep_sweep::render::{render, Engine, RenderOptions, Schedule};
+use przsweep_sweep::scene::{transfer_from_rows, Shading};
+use przsweep_sweep::transfer::TransferFunction;
+
+fn volume(dims: [usize; 3], leaf: usize) -> InCoreVolume {
+    let mut g = Generator::new(Synthetic::MarschnerLobb, dims, DType::F32)
+        .unwrap()
+        .with_seed(3);
+    InCoreVolume::from_source(&mut g, leaf).unwrap()
+}
+
+/// Interior control points (so `exact` splits) and optical depths of order 1 over the volume.
+fn tf() -> TransferFunction {
+    transfer_from_rows(&[
+        vec![0.05, 0.1, 0.2, 0.9, 0.0],
+        vec![0.3, 0.2, 0.8, 0.4, 0.15],
+        vec![0.55, 1.0, 0.9, 0.2, 0.05],
+        vec![0.8, 1.0, 0.3, 0.1, 0.3],
+        vec![1.0, 1.0, 1.0, 1.0, 0.1],
+    ])
+    .unwrap()
+}
+
+fn image(
+    vol: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    opts: &RenderOptions,
+) -> (Vec<[f32; 4]>, u64, u64) {
+    let out = render(vol, view, tf, opts).unwrap();
+    (
+        out.image.pixels,
+        out.stats.crossings,
+        out.stats.faces_projected,
+    )
+}
+
+fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn traverse_and_sweep_agree_on_every_integrator_schedule_leaf_size_and_view() {
+    let dims = [65, 65, 65];
+    let tf = tf();
+    let rotations = [
+        [0.0, 0.0, 0.0],
+        [90.0, 0.0, 0.0],
+        [0.0, 90.0, 0.0],
+        [30.0, 0.0, 0.0],
+        [0.0, 0.0, 30.0],
+        [90.0, 30.0, 0.0],
+        [30.0, 45.0, 0.0],
+        [-20.0, 130.0, 65.0],
+    ];
+    let integrators = [
+        IntegratorKind::Exact,
+        IntegratorKind::Linear,
+        IntegratorKind::Average,
+        IntegratorKind::Trilinear { subdivide: 3 },
+    ];
+    let mut worst = 0.0f64;
+    let mut case = 0usize;
+    for leaf in [8, 16, 32] {
+        let vol = volume(dims, leaf);
+        for rotate in rotations {
+            let cam = Camera {
+                size: [97, 97],
+                rotate,
+                zoom: 1.0,
+            };
+            let view = View::new(&cam, vol.info().dims, vol.info().axes);
+            for schedule in [Schedule::Tiles, Schedule::Leaves] {
+                // Every integrator unshaded; shaded, exact and one other in turn.
+                let mut runs: Vec<(IntegratorKind, Option<Shading>)> =
+                    integrators.iter().map(|&k| (k, None)).collect();
+                runs.push((IntegratorKind::Exact, Some(Shading::default())));
+                runs.push((integrators[1 + case % 3], Some(Shading::default())));
+                case += 1;
+                for (integrator, shading) in runs {
+                    let opts = |engine| RenderOptions {
+                        integrator,
+                        engine,
+                        schedule,
+                        tile_size: 40,
+                        threads: 2,
+                        shading,
+                        ..RenderOptions::default()
+                    };
+                    let (a, crossings, no_faces) = image(&vol, &view, &tf, &opts(Engine::Traverse));
+                    let (b, no_crossings, faces) = image(&vol, &view, &tf, &opts(Engine::Sweep));
+                    let d = max_diff(&a, &b);
+                    let what = format!(
+                        "leaf {leaf} {rotate:?} {schedule:?} {integrator:?} shaded {}",
+                        shading.is_some()
+                    );
+                    assert!(d < 1e-5, "{what}: engines differ by {d}");
+                    assert!(a.iter().any(|p| p[3] > 0.05), "{what}: empty image");
+                    assert!(crossings > 0 && faces > 0, "{what}: counters");
+                    assert_eq!((no_faces, no_crossings), (0, 0), "{what}: counters");
+                    worst = worst.max(d);
+                }
+            }
+        }
+    }
+    eprintln!("traverse vs sweep: max difference {worst:e} over {case} view/schedule cases");
+}
+
+/// The chord (world units) of pixel (px, py)'s ray through the grid box `[0, n - 1]`, and
+/// whether the ray is at least `margin` (grid units) inside the silhouette.
+fn chord(view: &View, dims: [usize; 3], px: u32, py: u32, margin: f64) -> Option<f64> {
+    let (o, d) = view.grid_ray(px, py);
+    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+    for a in 0..3 {
+        let e = (dims[a] - 1) as f64;
+        if d[a] == 0.0 {
+            if !(o[a] > margin && o[a] < e - margin) {
+                return None;
+            }
+            continue;
+        }
+        let (u, v) = ((0.0 - o[a]) / d[a], (e - o[a]) / d[a]);
+        t0 = t0.max(u.min(v));
+        t1 = t1.min(u.max(v));
+    }
+    // Strictly inside: the chord stays positive when the ray moves by `margin`.
+    let world_margin = margin * d.length();
+    (t1 - t0 > world_margin).then_some(t1 - t0)
+}
+
+#[test]
+fn a_constant_field_gives_the_chord_through_both_engines() {
+    let dims = [33, 29, 31];
+    let (c, tau) = ([0.8, 0.5, 0.2], 0.07);
+    let tf = transfer_from_rows(&[
+        vec![4.0, c[0], c[1], c[2], tau],
+        vec![6.0, c[0], c[1], c[2], tau],
+    ])
+    .unwrap();
+    let vol = InCoreVolume::from_fn("c.raw", dims, [1.0; 3], 8, |_, _, _| 5.0).unwrap();
+    let mut checked = 0;
+    for rotate in [
+        [0.0, 0.0, 0.0],
+        [30.0, 45.0, 0.0],
+        [0.0, 90.0, 0.0],
+        [90.0, 30.0, 0.0],
+    ] {
+        let cam = Camera {
+            size: [61, 61],
+            rotate,
+            zoom: 1.0,
+        };
+        let view = View::new(&cam, dims, [1.0; 3]);
+        for engine in [Engine::Traverse, Engine::Sweep] {
+            for integrator in [IntegratorKind::Exact, IntegratorKind::Average] {
+                let opts = RenderOptions {
+                    integrator,
+                    engine,
+                    threads: 2,
+                    ..RenderOptions::default()
+                };
+                let out = render(&vol, &view, &tf, &opts).unwrap();
+                for py in 0..61 {
+                    for px in 0..61 {
+                        let Some(l) = chord(&view, dims, px, py, 1e-3) else {
+                            continue;
+                        };
+                        let alpha = 1.0 - (-tau * l).exp();
+                        let got = out.image.pixels[(py * 61 + px) as usize];
+                        assert!(
+                            (got[3] as f64 - alpha).abs() < 1e-5,
+                            "{engine:?} {rotate:?} ({px},{py}): {} vs {alpha}",
+                            got[3]
+                        );
+                        assert!((got[0] as f64 - c[0] * alpha).abs() < 1e-5);
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(checked > 10_000, "{checked} pixels checked");
+}
