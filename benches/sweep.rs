@@ -1,7 +1,9 @@
-//! Speed of the RZSweep renderer on the peers' scene (criterion): Marschner–Lobb 256^3 u8 in
+//! Speed of both render engines on the peers' scene (criterion): Marschner–Lobb 256^3 u8 in
 //! memory, 800x800, rotation (30, 45, 0), the peers README transfer function, `exact`, all
-//! cores, both schedules. Throughput is in faces projected per second; segments per second
-//! are printed once per schedule from `RenderStats`.
+//! cores, both schedules. One group per engine (`sweep_*`: the vertex sweep, throughput in
+//! faces projected per second; `traverse_*`: the per-leaf traversal, the default, throughput
+//! in crossings per second); segments per second are printed once per case from
+//! `RenderStats`.
 //!
 //! `PRZSWEEP_BENCH_SIZE=128` switches to 128^3 at 400x400 for quick iteration.
 //! Run: `cargo bench --bench sweep` (about two minutes at 256).
@@ -13,7 +15,7 @@ use przsweep_octree::store::DEFAULT_LEAF_SIZE;
 use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::integrate::IntegratorKind;
-use przsweep_sweep::render::{render, RenderOptions, Schedule};
+use przsweep_sweep::render::{render, Engine, RenderOptions, Schedule};
 #[path = "common/peers_tf.rs"]
 mod peers_tf;
 use peers_tf::peers_tf;
@@ -40,37 +42,50 @@ fn bench_sweep(c: &mut Criterion) {
     };
     let view = View::new(&cam, dims, [1.0; 3]);
     let tf = peers_tf();
-    let mut group = c.benchmark_group(format!("sweep_ml{n}_{side}px_exact"));
-    group.sample_size(10);
-    group.sampling_mode(SamplingMode::Flat);
-    group.measurement_time(Duration::from_secs(if n >= 256 { 40 } else { 10 }));
-    group.warm_up_time(Duration::from_secs(1));
-    for schedule in [Schedule::Tiles, Schedule::Leaves] {
-        let opts = RenderOptions {
-            integrator: IntegratorKind::Exact,
-            schedule,
-            threads: 0,
-            ..RenderOptions::default()
-        };
-        // One render outside the timing for the counts (they do not depend on the run).
-        let probe = render(&vol, &view, &tf, &opts).expect("render");
-        let st = &probe.stats;
-        println!(
-            "{}: {:.3} s, {} faces ({:.1} M/s), {} segments ({:.1} M/s), tile {}",
-            schedule.name(),
-            st.seconds,
-            st.faces_projected,
-            st.faces_projected as f64 / st.seconds / 1e6,
-            st.segments,
-            st.segments as f64 / st.seconds / 1e6,
-            opts.tile_size
-        );
-        group.throughput(Throughput::Elements(st.faces_projected));
-        group.bench_function(schedule.name(), |b| {
-            b.iter(|| render(&vol, &view, &tf, &opts).expect("render"))
-        });
+    for engine in [Engine::Sweep, Engine::Traverse] {
+        let mut group = c.benchmark_group(format!("{}_ml{n}_{side}px_exact", engine.name()));
+        group.sample_size(10);
+        group.sampling_mode(SamplingMode::Flat);
+        group.measurement_time(Duration::from_secs(if n >= 256 { 40 } else { 10 }));
+        group.warm_up_time(Duration::from_secs(1));
+        for schedule in [Schedule::Tiles, Schedule::Leaves] {
+            let opts = RenderOptions {
+                integrator: IntegratorKind::Exact,
+                engine,
+                schedule,
+                threads: 0,
+                ..RenderOptions::default()
+            };
+            // One render outside the timing for the counts (they do not depend on the run).
+            let probe = render(&vol, &view, &tf, &opts).expect("render");
+            let st = &probe.stats;
+            let work = match engine {
+                Engine::Sweep => st.faces_projected,
+                Engine::Traverse => st.crossings,
+            };
+            println!(
+                "{} {}: {:.3} s, {} {} ({:.1} M/s), {} segments ({:.1} M/s), tile {}",
+                engine.name(),
+                schedule.name(),
+                st.seconds,
+                work,
+                if engine == Engine::Sweep {
+                    "faces"
+                } else {
+                    "crossings"
+                },
+                work as f64 / st.seconds / 1e6,
+                st.segments,
+                st.segments as f64 / st.seconds / 1e6,
+                opts.tile_size
+            );
+            group.throughput(Throughput::Elements(work));
+            group.bench_function(schedule.name(), |b| {
+                b.iter(|| render(&vol, &view, &tf, &opts).expect("render"))
+            });
+        }
+        group.finish();
     }
-    group.finish();
 }
 
 criterion_group!(benches, bench_sweep);

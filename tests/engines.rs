@@ -2,7 +2,7 @@
 //! and the vertex sweep find the same crossings with the same arithmetic, so their images
 //! agree to float rounding (the traversal's f32 lanes for `exact` and `linear`) on every
 //! integrator, with and without shading, both schedules, three leaf sizes and views that are
-//! axis-aligned, tilted about one axis, or general. Measured: at most 1.2e-6 per channel.
+//! axis-aligned, tilted about one axis, or general. Measured: at most 1.1e-6 per channel.
 //! And the constant-field chord, `alpha = 1 - exp(-tau chord)`, for both engines.
 
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};

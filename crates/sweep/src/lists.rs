@@ -125,6 +125,18 @@ impl<E: ListEntry> PixelLists<E> {
         self.accum.resize(n, [0.0; 4]);
     }
 
+    /// [`PixelLists::reset`] for a user of the colours alone (the traversal engine): the
+    /// lists get no room, so inserting into them is an error.
+    pub fn reset_colors(&mut self, rect: Rect) {
+        let n = (rect.width() as usize) * (rect.height() as usize);
+        self.rect = rect;
+        self.len.clear();
+        self.len.resize(n, 0);
+        self.entries.clear();
+        self.accum.clear();
+        self.accum.resize(n, [0.0; 4]);
+    }
+
     /// The rectangle these lists cover.
     pub fn rect(&self) -> Rect {
         self.rect

@@ -261,7 +261,9 @@ fn load_leaf<'a>(
 /// Walks `plans` (front to back) over `tile` with lists of entry type `E`, sweeping every
 /// leaf whose rectangle meets the tile with `sweep_one(leaf, clip, lists, stats)` (which
 /// returns the faces projected or crossings found), until the tile is opaque.
+#[allow(clippy::too_many_arguments)]
 fn walk_tile<E: ListEntry>(
+    engine: Engine,
     source: &dyn BrickSource,
     plans: &[LeafPlan],
     tile: Rect,
@@ -270,7 +272,11 @@ fn walk_tile<E: ListEntry>(
     stats: &mut RenderStats,
     mut sweep_one: impl FnMut(&LeafSamples, Rect, &mut PixelLists<E>, &mut RenderStats) -> LeafWork,
 ) -> Result<Vec<Rgba>, Error> {
-    lists.reset(tile);
+    match engine {
+        Engine::Sweep => lists.reset(tile),
+        // The traversal composites into the colours only.
+        Engine::Traverse => lists.reset_colors(tile),
+    }
     let mut opaque = false;
     for plan in plans {
         let clip = plan.rect.intersect(&tile);
@@ -362,6 +368,7 @@ pub fn render_tile_shaded(
                     _ => lane_tf.insert(LaneTf::new(tf)),
                 };
                 walk_tile(
+                    engine,
                     source,
                     plans,
                     tile,
@@ -374,6 +381,7 @@ pub fn render_tile_shaded(
                 )
             }
             PlainIntegrand::Trilinear(pieces) => walk_tile(
+                engine,
                 source,
                 plans,
                 tile,
@@ -389,6 +397,7 @@ pub fn render_tile_shaded(
             let model = ShadingModel::new(shading, view);
             let dims = source.info().dims;
             walk_tile(
+                engine,
                 source,
                 plans,
                 tile,

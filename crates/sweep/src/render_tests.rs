@@ -411,9 +411,19 @@ fn every_output_is_finite_and_in_range() {
         IntegratorKind::Trilinear { subdivide: 4 },
     ] {
         let v = view([30, 30], [15.0, 25.0, 35.0], 1.0, &vol);
-        let out = render(&vol, &v, &t, &opts(kind, Schedule::Leaves, 16)).unwrap();
-        assert_finite_unit(&out.image);
-        assert!(out.stats.segments > 0 && out.stats.faces_projected > 0);
+        for engine in [Engine::Traverse, Engine::Sweep] {
+            let o = RenderOptions {
+                engine,
+                ..opts(kind, Schedule::Leaves, 16)
+            };
+            let out = render(&vol, &v, &t, &o).unwrap();
+            assert_finite_unit(&out.image);
+            let work = match engine {
+                Engine::Traverse => out.stats.crossings,
+                Engine::Sweep => out.stats.faces_projected,
+            };
+            assert!(out.stats.segments > 0 && work > 0, "{engine:?}");
+        }
     }
 }
 
@@ -450,7 +460,10 @@ fn face_count_matches_the_closed_form() {
         &vol,
         &v,
         &constant_tf([1.0; 3], 0.5),
-        &opts(IntegratorKind::Exact, Schedule::Leaves, 16),
+        &RenderOptions {
+            engine: Engine::Sweep,
+            ..opts(IntegratorKind::Exact, Schedule::Leaves, 16)
+        },
     )
     .unwrap();
     let want: usize = vol

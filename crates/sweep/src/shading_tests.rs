@@ -7,7 +7,7 @@ use crate::camera::Camera;
 use crate::image_out::Image;
 use crate::integrate::{IntegratorKind, SegmentIntegrator};
 use crate::reference::render_reference_shaded;
-use crate::render::{plan_leaves, render, work_units, RenderOptions, Schedule};
+use crate::render::{plan_leaves, render, work_units, Engine, RenderOptions, Schedule};
 use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume_at_vertices};
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -189,7 +189,9 @@ fn linear_field_is_shaded_by_a_constant_known_factor() {
         let check = |plain: &[[f32; 4]], shaded: &[[f32; 4]], what: &str| {
             assert!(plain.iter().any(|p| p[3] > 0.2), "{what}: empty image");
             for (p, s) in plain.iter().zip(shaded) {
-                assert!((p[3] - s[3]).abs() <= 1e-6, "{what}: alpha {p:?} {s:?}");
+                // The plain `exact` and `linear` run in the traversal's f32 lanes, the shaded
+                // ones in f64 (measured 3.0e-6 apart here; bit-identical under the sweep).
+                assert!((p[3] - s[3]).abs() <= 5e-6, "{what}: alpha {p:?} {s:?}");
                 for ch in 0..3 {
                     let want = factor * p[ch] as f64 + specular * p[3] as f64;
                     assert!(
@@ -312,14 +314,35 @@ fn neutral_shading_gives_the_unshaded_image_exactly() {
         ..Shading::default()
     };
     let v = view_of(&vol, 40, [-20.0, 135.0, 70.0]);
-    for kind in KINDS {
-        for schedule in [Schedule::Tiles, Schedule::Leaves] {
-            let plain = render(&vol, &v, &t, &opts(kind, schedule, None)).unwrap();
-            let shaded = render(&vol, &v, &t, &opts(kind, schedule, Some(neutral))).unwrap();
-            assert_eq!(
-                plain.image.pixels, shaded.image.pixels,
-                "{kind} {schedule:?}"
-            );
+    for engine in [Engine::Sweep, Engine::Traverse] {
+        for kind in KINDS {
+            for schedule in [Schedule::Tiles, Schedule::Leaves] {
+                let o = |shading| RenderOptions {
+                    engine,
+                    ..opts(kind, schedule, shading)
+                };
+                let plain = render(&vol, &v, &t, &o(None)).unwrap();
+                let shaded = render(&vol, &v, &t, &o(Some(neutral))).unwrap();
+                let lanes = engine == Engine::Traverse
+                    && matches!(kind, IntegratorKind::Exact | IntegratorKind::Linear);
+                if lanes {
+                    // The traversal's unshaded exact and linear run in f32 lanes, its shaded
+                    // ones in f64: equal to rounding only.
+                    let d = plain
+                        .image
+                        .pixels
+                        .iter()
+                        .zip(&shaded.image.pixels)
+                        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] - q[c]).abs()))
+                        .fold(0.0f32, f32::max);
+                    assert!(d < 1e-5, "{engine:?} {kind} {schedule:?}: {d}");
+                } else {
+                    assert_eq!(
+                        plain.image.pixels, shaded.image.pixels,
+                        "{engine:?} {kind} {schedule:?}"
+                    );
+                }
+            }
         }
     }
 }
@@ -378,9 +401,12 @@ fn unshaded_images_are_bit_identical_to_before_shading() {
             IntegratorKind::Trilinear { subdivide: 3 },
         ] {
             for schedule in [Schedule::Tiles, Schedule::Leaves] {
-                let img = render(&vol, &v, &t, &opts(kind, schedule, None))
-                    .unwrap()
-                    .image;
+                // The hashes are the vertex sweep's images.
+                let o = RenderOptions {
+                    engine: Engine::Sweep,
+                    ..opts(kind, schedule, None)
+                };
+                let img = render(&vol, &v, &t, &o).unwrap().image;
                 got.push(image_hash(&img));
             }
         }

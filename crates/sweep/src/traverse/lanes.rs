@@ -66,11 +66,6 @@ pub(crate) trait Lanes: Copy {
     fn all_set() -> Self {
         Self::splat(0.0).eq(Self::splat(0.0))
     }
-    /// Mask of zeros.
-    #[inline(always)]
-    fn none_set() -> Self {
-        Self::splat(0.0)
-    }
     /// `clamp` as `min(max(x, lo), hi)`.
     #[inline(always)]
     fn clamp(self, lo: Self, hi: Self) -> Self {

@@ -30,6 +30,9 @@ pub(crate) struct Family {
     /// `1 / (inv d_a)` and `1 / (inv d_b)` (0 when the component is zero): turn an in-plane
     /// coordinate into an estimate of the plane index.
     est: [f64; 2],
+    /// How far (in planes) an estimate must be from a whole number for its rounding to be
+    /// the exact answer without evaluating `g` ([`Axis::estimate`]).
+    sure: [f64; 2],
 }
 
 /// A leaf's planes and cell ranges under a view.
@@ -66,6 +69,21 @@ impl LeafPlanes {
     /// The planes of `leaf` under `view`.
     pub fn new(view: &View, leaf: &Leaf) -> LeafPlanes {
         let d = view.ray_dir_grid;
+        // A bound on the magnitudes in g(c): the leaf's coordinates and the rays' origins
+        // (affine in the pixel, so largest at an image corner).
+        let mut scale = leaf
+            .cell_hi
+            .iter()
+            .fold(0.0f64, |m, &c| m.max(f64::from(c)));
+        for (px, py) in [
+            (0, 0),
+            (view.width, 0),
+            (0, view.height),
+            (view.width, view.height),
+        ] {
+            scale = scale.max(view.grid_ray(px, py).0.abs().max_element());
+        }
+        let scale = 4.0 * (2.0 + scale);
         let mut families = Vec::new();
         let mut edge_on = Vec::new();
         for f in 0..3 {
@@ -76,12 +94,14 @@ impl LeafPlanes {
             let (a, b) = face_axes(f);
             let inv = 1.0 / d[f];
             let e = |x: usize| if d[x] == 0.0 { 0.0 } else { 1.0 / (inv * d[x]) };
+            let (ea, eb) = (e(a), e(b));
             families.push(Family {
                 f,
                 a,
                 b,
                 inv,
-                est: [e(a), e(b)],
+                est: [ea, eb],
+                sure: [ea, eb].map(|e| SURE_REL * scale * (1.0 + e.abs())),
             });
         }
         LeafPlanes {
@@ -101,39 +121,57 @@ impl LeafPlanes {
             .all(|&a| crate::lattice::in_slab(self.lo[a], self.hi[a], o[a]))
     }
 
+    /// Whether the ray from `o` certainly misses the leaf's box widened by 1e-6 grid units
+    /// (slab test): then no crossing can be kept, whatever the rounding (far below 1e-6).
+    #[inline]
+    pub fn misses(&self, o: DVec3) -> bool {
+        const MARGIN: f64 = 1e-6;
+        let o = o.to_array();
+        let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+        for fam in &self.families {
+            let a = fam.f;
+            let u = (self.lo[a] - MARGIN - o[a]) * fam.inv;
+            let v = (self.hi[a] + MARGIN - o[a]) * fam.inv;
+            let (near, far) = if u < v { (u, v) } else { (v, u) };
+            t0 = t0.max(near);
+            t1 = t1.min(far);
+        }
+        t1 < t0
+    }
+
     /// The planes of `fam` whose crossings with the ray `o + t d` the leaf keeps.
     #[inline]
     pub fn run(&self, fam: &Family, o: DVec3, d: DVec3) -> Run {
+        let (o, d) = (o.to_array(), d.to_array());
         let (l, h1) = (self.lo[fam.f] as i64, self.hi[fam.f] as i64 + 1);
         let mut first = l;
         let mut end = h1;
-        for (k, &x) in [fam.a, fam.b].iter().enumerate() {
-            if d[x] == 0.0 {
+        let of = o[fam.f];
+        for (k, x) in [fam.a, fam.b].into_iter().enumerate() {
+            let (lo, hi, ox, dx) = (self.lo[x], self.hi[x], o[x], d[x]);
+            if dx == 0.0 {
                 // g_x = o_x at every crossing: all or nothing.
-                if !crate::lattice::in_slab(self.lo[x], self.hi[x], o[x]) {
+                if !crate::lattice::in_slab(lo, hi, ox) {
                     return Run { first: l, end: l };
                 }
                 continue;
             }
-            // g_x(c) exactly as plane_crossing computes it.
-            let g = |c: i64| o[x] + ((c as f64 - o[fam.f]) * fam.inv) * d[x];
-            let est = |v: f64| -> i64 {
-                let c = o[fam.f] + (v - o[x]) * fam.est[k];
-                c.clamp(l as f64 - 1.0, h1 as f64 + 1.0).ceil() as i64
+            let axis = Axis {
+                of,
+                ox,
+                dx,
+                inv: fam.inv,
+                est: fam.est[k],
+                sure: fam.sure[k],
+                l,
+                h1,
             };
-            let (lo, hi) = (self.lo[x], self.hi[x]);
-            let (s, e) = if (d[x] > 0.0) == (fam.inv > 0.0) {
+            let (s, e) = if (dx > 0.0) == (fam.inv > 0.0) {
                 // Increasing: lo <= g(c) from s on, g(c) >= hi from e on.
-                (
-                    first_true(l, h1, est(lo), |c| g(c) >= lo),
-                    first_true(l, h1, est(hi), |c| g(c) >= hi),
-                )
+                (axis.first_at_least(lo), axis.first_at_least(hi))
             } else {
                 // Decreasing: g(c) < hi from s on, g(c) < lo from e on.
-                (
-                    first_true(l, h1, est(hi), |c| g(c) < hi),
-                    first_true(l, h1, est(lo), |c| g(c) < lo),
-                )
+                (axis.first_below(hi), axis.first_below(lo))
             };
             first = first.max(s);
             end = end.min(e);
@@ -142,18 +180,85 @@ impl LeafPlanes {
     }
 }
 
-/// The smallest `c` in `[l, h1]` with `pred(c)`, for `pred` false then true on `[l, h1)`
-/// (`h1` when none), starting the search at the estimate `est`.
-#[inline]
-fn first_true(l: i64, h1: i64, est: i64, pred: impl Fn(i64) -> bool) -> i64 {
-    let mut c = est.clamp(l, h1);
-    while c > l && pred(c - 1) {
-        c -= 1;
+/// [`Family::sure`] relative to the magnitudes involved: rounding in `g(c)` and in the
+/// estimate is a few units of 1e-16 of them, so 1e-9 leaves a margin of a million.
+const SURE_REL: f64 = 1e-9;
+
+/// One in-plane axis `x` of a family along a ray: `g_x(c)` as a function of the plane `c`.
+struct Axis {
+    of: f64,
+    ox: f64,
+    dx: f64,
+    inv: f64,
+    est: f64,
+    sure: f64,
+    l: i64,
+    h1: i64,
+}
+
+impl Axis {
+    /// `g_x(c)` exactly as [`crate::lattice::plane_crossing`] computes it.
+    #[inline(always)]
+    fn g(&self, c: i64) -> f64 {
+        self.ox + ((c as f64 - self.of) * self.inv) * self.dx
     }
-    while c < h1 && !pred(c) {
-        c += 1;
+
+    /// The real-valued plane where `g_x = v`, rounded up and clamped near `[l, h1]`.
+    #[inline(always)]
+    fn estimate(&self, v: f64) -> i64 {
+        let c =
+            (self.of + (v - self.ox) * self.est).clamp(self.l as f64 - 1.0, self.h1 as f64 + 1.0);
+        // ceil without a libm call: truncate, then step up if below.
+        let t = c as i64;
+        t + i64::from((t as f64) < c)
     }
-    c
+
+    /// The real-valued plane `c*` where `g_x = v`, if it is more than [`Family::sure`] from
+    /// every whole number: then the computed `g(c) - v` has the sign of `c - c*` at every
+    /// whole `c` (its rounding is far below `|c - c*| |d g / d c|`), so `ceil(c*)` is the
+    /// partition point itself. None when it is close to a whole number or far outside.
+    #[inline(always)]
+    fn sure_ceil(&self, v: f64) -> Option<i64> {
+        let c = self.of + (v - self.ox) * self.est;
+        if !(c > self.l as f64 - 1.0 && c < self.h1 as f64 + 1.0) {
+            return None;
+        }
+        let t = c as i64 - i64::from(c < 0.0);
+        let r = c - t as f64;
+        (r > self.sure && r < 1.0 - self.sure).then_some(t + 1)
+    }
+
+    /// The smallest `c` in `[l, h1]` with `g(c) >= v` (`g` increasing; `h1` if none).
+    #[inline(always)]
+    fn first_at_least(&self, v: f64) -> i64 {
+        if let Some(c) = self.sure_ceil(v) {
+            return c.clamp(self.l, self.h1);
+        }
+        let mut c = self.estimate(v).clamp(self.l, self.h1);
+        while c > self.l && self.g(c - 1) >= v {
+            c -= 1;
+        }
+        while c < self.h1 && self.g(c) < v {
+            c += 1;
+        }
+        c
+    }
+
+    /// The smallest `c` in `[l, h1]` with `g(c) < v` (`g` decreasing; `h1` if none).
+    #[inline(always)]
+    fn first_below(&self, v: f64) -> i64 {
+        if let Some(c) = self.sure_ceil(v) {
+            return c.clamp(self.l, self.h1);
+        }
+        let mut c = self.estimate(v).clamp(self.l, self.h1);
+        while c > self.l && self.g(c - 1) < v {
+            c -= 1;
+        }
+        while c < self.h1 && self.g(c) >= v {
+            c += 1;
+        }
+        c
+    }
 }
 
 #[cfg(test)]

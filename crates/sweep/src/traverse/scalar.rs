@@ -46,7 +46,7 @@ pub(crate) fn traverse_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     for py in clip.y0..clip.y1 {
         for px in clip.x0..clip.x1 {
             let (o, d) = view.grid_ray(px, py);
-            if !planes.in_edge_on_slabs(o) {
+            if !planes.in_edge_on_slabs(o) || planes.misses(o) {
                 continue;
             }
             let p = (py - rect.y0) as usize * w + (px - rect.x0) as usize;

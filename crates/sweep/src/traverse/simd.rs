@@ -29,7 +29,10 @@
 //! `D <= 1/4` (error `3 D^7 / 8! < 5e-9`), composited front to back: the emission-absorption
 //! integral of a piece is the composite of its sub-pieces' integrals, and `tau` and the colour
 //! stay linear on each. `alpha = 1 - exp(-D)` is its Taylor polynomial of degree 8 (relative
-//! error `D^8 / 9! < 5e-11`). A lane stops once its pixel is opaque (alpha within 1e-6 of 1).
+//! error `D^8 / 9! < 5e-11`); thinner lanes use lower degrees with the same bounds
+//! ([`thin_weights`]). A lane stops once its pixel's f32 alpha is 1. Extinctions are capped
+//! at 1e30 per world unit in the f32 tables (opaque within 1e-30 of a unit either way), so
+//! that no optical depth overflows f32.
 
 use super::lanes::{Lanes, Portable};
 use super::rays::LeafPlanes;
@@ -81,7 +84,7 @@ impl LaneTf {
             pad(pts.iter().map(|p| p.rgb[0] as f32).collect()),
             pad(pts.iter().map(|p| p.rgb[1] as f32).collect()),
             pad(pts.iter().map(|p| p.rgb[2] as f32).collect()),
-            pad(pts.iter().map(|p| p.tau as f32).collect()),
+            pad(pts.iter().map(|p| p.tau.min(TAU_CAP) as f32).collect()),
         ];
         let iv = |f: &dyn Fn(usize) -> f64| -> Vec<f32> {
             pad((0..pts.len().saturating_sub(1))
@@ -97,8 +100,8 @@ impl LaneTf {
             iv(&|i| pts[i + 1].rgb[1] - pts[i].rgb[1]),
             iv(&|i| pts[i].rgb[2]),
             iv(&|i| pts[i + 1].rgb[2] - pts[i].rgb[2]),
-            iv(&|i| pts[i].tau),
-            iv(&|i| pts[i + 1].tau - pts[i].tau),
+            iv(&|i| pts[i].tau.min(TAU_CAP)),
+            iv(&|i| pts[i + 1].tau.min(TAU_CAP) - pts[i].tau.min(TAU_CAP)),
         ];
         LaneTf {
             tf: tf.clone(),
@@ -116,6 +119,9 @@ impl LaneTf {
     }
 }
 
+/// The largest extinction the f32 tables hold (module doc).
+const TAU_CAP: f64 = 1e30;
+
 /// One crossing in the lanes: depth, value, colour, extinction, upper index (as f32).
 #[derive(Clone, Copy)]
 struct Ends<V> {
@@ -124,19 +130,6 @@ struct Ends<V> {
     rgb: [V; 3],
     tau: V,
     hi: V,
-}
-
-impl<V: Lanes> Ends<V> {
-    #[inline(always)]
-    fn select(m: V, a: Self, b: Self) -> Self {
-        Ends {
-            t: m.select(a.t, b.t),
-            s: m.select(a.s, b.s),
-            rgb: [0, 1, 2].map(|i| m.select(a.rgb[i], b.rgb[i])),
-            tau: m.select(a.tau, b.tau),
-            hi: m.select(a.hi, b.hi),
-        }
-    }
 }
 
 /// The transfer-function tables in registers (8 entries) or, for longer functions, gathered.
@@ -150,12 +143,22 @@ struct TfLanes<'a, V> {
 impl<'a, V: Lanes> TfLanes<'a, V> {
     #[inline(always)]
     fn new(tf: &'a LaneTf) -> Self {
-        let reg = |v: &Vec<f32>| V::from_array(std::array::from_fn(|i| v[i]));
+        let mut point_regs = [V::splat(0.0); 5];
+        let mut interval_regs = [V::splat(0.0); 10];
+        let mut first8 = [0.0f32; 8];
+        for (reg, table) in point_regs.iter_mut().zip(&tf.points) {
+            first8.copy_from_slice(&table[..8]);
+            *reg = V::from_array(first8);
+        }
+        for (reg, table) in interval_regs.iter_mut().zip(&tf.intervals) {
+            first8.copy_from_slice(&table[..8]);
+            *reg = V::from_array(first8);
+        }
         TfLanes {
             tf,
             small: tf.n <= 8,
-            point_regs: std::array::from_fn(|k| reg(&tf.points[k])),
-            interval_regs: std::array::from_fn(|k| reg(&tf.intervals[k])),
+            point_regs,
+            interval_regs,
         }
     }
 
@@ -199,23 +202,32 @@ impl<'a, V: Lanes> TfLanes<'a, V> {
         let n_int = (self.tf.n.max(2) - 1) as f32;
         let idx = hi.sub(one).clamp(zero, V::splat(n_int - 1.0));
         let w = s.sub(self.interval(0, idx)).mul(self.interval(1, idx));
-        let lin = |k: usize| self.interval(k + 1, idx).fma(w, self.interval(k, idx));
         let at_end = n.le(hi);
         let last = self.tf.n - 1;
-        let end_val = |k: usize| V::splat(self.tf.points[k][last]);
-        let pick = |k_int: usize, k_pt: usize| {
-            inside.select(at_end.select(end_val(k_pt), lin(k_int)), zero)
-        };
-        let rgb = [pick(2, 1), pick(4, 2), pick(6, 3)];
-        let tau = pick(8, 4);
+        // (No closures here: they would not inherit the caller's target features.)
+        let mut out = [zero; 4];
+        let mut k = 0;
+        while k < 4 {
+            let lin = self
+                .interval(2 * k + 3, idx)
+                .fma(w, self.interval(2 * k + 2, idx));
+            let end_val = V::splat(self.tf.points[k + 1][last]);
+            out[k] = inside.select(at_end.select(end_val, lin), zero);
+            k += 1;
+        }
+        let rgb = [out[0], out[1], out[2]];
+        let tau = out[3];
         Ends { t, s, rgb, tau, hi }
     }
 }
 
 /// `(w_f, w_b, alpha)` of the linear closed form for `a = tau_f l`, `c = tau_b l` with
-/// `(a + c) / 2 <= 1/4` (`DEG` 7) or `<= 1/16` (`DEG` 5): module doc.
+/// optical depth `D = (a + c) / 2` at most 1/4, 1/16, 1/64 or 1/256 for `DEG` 7, 5, 4, 3
+/// (`w_f` truncated after total degree `DEG`, relative error below `3 D^DEG / (DEG + 1)!`,
+/// at most 8e-9) and `alpha` of degree `ADEG` 8, 6, 4, 3 (error `D^ADEG / (ADEG + 1)!`
+/// relative, at most 4e-10): module doc.
 #[inline(always)]
-fn thin_weights<V: Lanes, const DEG: usize>(a: V, c: V) -> (V, V, V) {
+fn thin_weights<V: Lanes, const DEG: usize, const ADEG: usize>(a: V, c: V) -> (V, V, V) {
     let mut w_f = V::splat(0.0);
     let mut j = DEG + 1;
     while j > 0 {
@@ -229,20 +241,84 @@ fn thin_weights<V: Lanes, const DEG: usize>(a: V, c: V) -> (V, V, V) {
         }
         w_f = w_f.fma(c, p);
     }
-    // alpha = sum_{k>=1} (-1)^(k+1) D^k / k!, Horner, degree 8.
+    // alpha = sum_{k>=1} (-1)^(k+1) D^k / k!, Horner, degree ADEG.
     let d = a.add(c).mul(V::splat(0.5));
     let mut alpha = V::splat(0.0);
-    let mut fact = [1.0f64; 9];
-    for k in 1..9 {
-        fact[k] = fact[k - 1] * k as f64;
-    }
-    for k in (1..9).rev() {
+    let mut k = ADEG;
+    while k >= 1 {
         let sign = if k % 2 == 1 { 1.0 } else { -1.0 };
-        alpha = alpha.fma(d, V::splat((sign / fact[k]) as f32));
+        alpha = alpha.fma(d, V::splat((sign * RECIP_FACT[k]) as f32));
+        k -= 1;
     }
     alpha = alpha.mul(d);
     let w_f = w_f.clamp(V::splat(0.0), alpha);
     (w_f, alpha.sub(w_f), alpha)
+}
+
+/// `x0 + (x1 - x0) w`.
+#[inline(always)]
+fn lerp<V: Lanes>(x0: V, x1: V, w: V) -> V {
+    x1.sub(x0).fma(w, x0)
+}
+
+/// The largest of eight lanes.
+#[inline(always)]
+fn hmax(a: [f32; 8]) -> f32 {
+    let mut m = a[0];
+    for &x in &a[1..] {
+        m = if x > m { x } else { m };
+    }
+    m
+}
+
+/// Zero lanes.
+#[inline(always)]
+fn zero_v<V: Lanes>() -> V {
+    V::splat(0.0)
+}
+
+/// `1 / k!` (the Taylor coefficients of `1 - exp(-D)`).
+const RECIP_FACT: [f64; 9] = {
+    let mut r = [1.0; 9];
+    let mut k = 1;
+    while k < 9 {
+        r[k] = r[k - 1] / k as f64;
+        k += 1;
+    }
+    r
+};
+
+/// Which truncation of [`thin_weights`] serves every lane: a bound on the optical depth.
+#[derive(Clone, Copy)]
+enum Tier {
+    /// `D <= 1/256`.
+    D256,
+    /// `D <= 1/64`.
+    D64,
+    /// `D <= 1/16`.
+    D16,
+    /// `D <= 1/4`.
+    D4,
+}
+
+impl Tier {
+    /// The tier of the largest `bound` (at least the optical depth) among the lanes of
+    /// `mask` (all at most 1/4).
+    #[inline(always)]
+    fn of<V: Lanes>(mask: V, bound: V) -> Tier {
+        // (No closure: it would not inherit the caller's target features.)
+        let m = mask.select(bound, V::splat(0.0));
+        let biggest = hmax(m.to_array());
+        if biggest > 1.0 / 16.0 {
+            Tier::D4
+        } else if biggest > 1.0 / 64.0 {
+            Tier::D16
+        } else if biggest > 1.0 / 256.0 {
+            Tier::D64
+        } else {
+            Tier::D256
+        }
+    }
 }
 
 /// The leaf's accumulators of the eight lanes (premultiplied, the leaf alone) and the alpha
@@ -252,8 +328,9 @@ struct Acc<V> {
     front_alpha: V,
 }
 
-/// A pixel stops once its alpha is this close to 1 (module doc).
-const LANE_OPAQUE: f32 = 1.0 - 1e-6;
+/// A pixel stops once its alpha reaches this (in f32: exactly opaque, as the sweep's lists
+/// stop compositing at alpha 1).
+const LANE_OPAQUE: f32 = 1.0;
 
 impl<V: Lanes> Acc<V> {
     /// Lanes whose pixel is not yet opaque.
@@ -272,11 +349,20 @@ impl<V: Lanes> Acc<V> {
         let zero = V::splat(0.0);
         let tau_max = e0.1.max(e1.1);
         let depth = l.mul(tau_max);
+        if mask.and(V::splat(0.25).lt(depth)).bits() == 0 {
+            // The common case: every lane's piece is thin enough to be one sub-piece.
+            let sub = mask.and(self.alive());
+            if sub.any() {
+                let tier = Tier::of(mask, depth);
+                self.composite(sub, tier, (e0.1.mul(l), e1.1.mul(l)), &e0.0, &e1.0);
+            }
+            return;
+        }
         let m = mask.select(depth.mul(V::splat(4.0)).ceil().max(one), one);
-        let m_max = m.to_array().iter().fold(1.0f32, |x, &y| x.max(y));
+        let m_max = hmax(m.to_array());
         let inv_m = one.div(m);
-        // Degree 5 serves when every sub-piece has D <= 1/16 (D <= l tau_max / m).
-        let thin = mask.and(V::splat(1.0 / 16.0).lt(depth.mul(inv_m))).bits() == 0;
+        // Every sub-piece has D <= l tau_max / m.
+        let tier = Tier::of(mask, depth.mul(inv_m));
         let ls = l.mul(inv_m);
         let mut j = 0.0f32;
         while j < m_max {
@@ -285,29 +371,38 @@ impl<V: Lanes> Acc<V> {
             if !sub.any() {
                 break;
             }
-            let (w0, w1) = if m_max == 1.0 {
-                (zero, one)
-            } else {
-                let j1 = jv.add(one);
-                (jv.mul(inv_m), j1.eq(m).select(one, j1.mul(inv_m)))
-            };
-            let lerp = |x0: V, x1: V, w: V| x1.sub(x0).fma(w, x0);
-            let (ta, tb) = (lerp(e0.1, e1.1, w0), lerp(e0.1, e1.1, w1));
-            let (a, c) = (ta.mul(ls), tb.mul(ls));
-            let (w_f, w_b, alpha) = if thin {
-                thin_weights::<V, 5>(a, c)
-            } else {
-                thin_weights::<V, 7>(a, c)
-            };
-            let t = one.sub(self.c[3]);
+            let j1 = jv.add(one);
+            let (w0, w1) = (jv.mul(inv_m), j1.eq(m).select(one, j1.mul(inv_m)));
+            let (ta, tb) = (lerp::<V>(e0.1, e1.1, w0), lerp::<V>(e0.1, e1.1, w1));
+            let mut ca = [zero; 3];
+            let mut cb = [zero; 3];
             for i in 0..3 {
-                let (ca, cb) = (lerp(e0.0[i], e1.0[i], w0), lerp(e0.0[i], e1.0[i], w1));
-                let li = w_f.fma(ca, w_b.mul(cb)).clamp(zero, alpha);
-                self.c[i] = sub.select(t.fma(li, self.c[i]), self.c[i]);
+                ca[i] = lerp::<V>(e0.0[i], e1.0[i], w0);
+                cb[i] = lerp::<V>(e0.0[i], e1.0[i], w1);
             }
-            self.c[3] = sub.select(t.fma(alpha, self.c[3]), self.c[3]);
+            self.composite(sub, tier, (ta.mul(ls), tb.mul(ls)), &ca, &cb);
             j += 1.0;
         }
+    }
+
+    /// Composites, in the lanes of `sub`, the linear piece with optical sizes
+    /// `(a, c) = (tau_f l, tau_b l)` and end colours `ca`, `cb` (`tier`: a bound on `D`).
+    #[inline(always)]
+    fn composite(&mut self, sub: V, tier: Tier, (a, c): (V, V), ca: &[V; 3], cb: &[V; 3]) {
+        let one = V::splat(1.0);
+        let zero = V::splat(0.0);
+        let (w_f, w_b, alpha) = match tier {
+            Tier::D256 => thin_weights::<V, 3, 3>(a, c),
+            Tier::D64 => thin_weights::<V, 4, 4>(a, c),
+            Tier::D16 => thin_weights::<V, 5, 6>(a, c),
+            Tier::D4 => thin_weights::<V, 7, 8>(a, c),
+        };
+        let t = one.sub(self.c[3]);
+        for i in 0..3 {
+            let li = w_f.fma(ca[i], w_b.mul(cb[i])).clamp(zero, alpha);
+            self.c[i] = sub.select(t.fma(li, self.c[i]), self.c[i]);
+        }
+        self.c[3] = sub.select(t.fma(alpha, self.c[3]), self.c[3]);
     }
 }
 
@@ -345,9 +440,20 @@ fn segment<V: Lanes>(
     let on_top = zero.lt(h_top).and(tfl.point(0, top_idx).eq(top));
     let end = h_top.sub(on_top.select(one, zero));
     let splits = need.select(end.sub(start).max(zero), zero);
-    let max_splits = splits.to_array().iter().fold(0.0f32, |x, &y| x.max(y));
-    let ds = b.s.sub(f.s);
     let (first, last) = (V::splat(tfl.tf.first), V::splat(tfl.tf.last));
+    if zero.lt(splits).bits() == 0 {
+        // No control point between the ends in any lane: one piece (empty if it lies
+        // outside the function's range).
+        let mid = f.s.add(b.s).mul(V::splat(0.5));
+        let outside = mid.lt(first).or(last.lt(mid)).and(f.s.ne(b.s));
+        let live = need.and(outside.andnot(V::all_set()));
+        if live.any() {
+            acc.piece(live, length, (f.rgb, f.tau), (b.rgb, b.tau));
+        }
+        return;
+    }
+    let max_splits = hmax(splits.to_array());
+    let ds = b.s.sub(f.s);
     let mut t0 = zero;
     let mut e0 = (f.s, f.rgb, f.tau);
     let mut i = 0.0f32;
@@ -362,7 +468,11 @@ fn segment<V: Lanes>(
         let tk = length.mul(pv.sub(f.s).div(ds)).clamp(t0, length);
         let t1 = is_last.select(length, tk);
         let s1 = is_last.select(b.s, pv);
-        let rgb1 = [0, 1, 2].map(|c| is_last.select(b.rgb[c], tfl.point(c + 1, k)));
+        let rgb1 = [
+            is_last.select(b.rgb[0], tfl.point(1, k)),
+            is_last.select(b.rgb[1], tfl.point(2, k)),
+            is_last.select(b.rgb[2], tfl.point(3, k)),
+        ];
         let tau1 = is_last.select(b.tau, tfl.point(4, k));
         let l = t1.sub(t0);
         // A piece outside [first, last] (its end on the boundary carries the inside limit)
@@ -376,7 +486,11 @@ fn segment<V: Lanes>(
         t0 = active.select(t1, t0);
         e0 = (
             active.select(s1, e0.0),
-            [0, 1, 2].map(|c| active.select(rgb1[c], e0.1[c])),
+            [
+                active.select(rgb1[0], e0.1[0]),
+                active.select(rgb1[1], e0.1[1]),
+                active.select(rgb1[2], e0.1[2]),
+            ],
             active.select(tau1, e0.2),
         );
         i += 1.0;
@@ -454,14 +568,20 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
     let d = view.ray_dir_grid;
     let pd = samples.padded_dims();
     let data = samples.data();
-    let ncell: [f32; 3] = std::array::from_fn(|a| (l.cell_hi[a] - l.cell_lo[a]) as f32);
+    let mut ncell = [0.0f32; 3];
+    let mut dv = [zero_v::<V>(); 3];
+    let mut hi_cell = [zero_v::<V>(); 3];
+    for a in 0..3 {
+        ncell[a] = (l.cell_hi[a] - l.cell_lo[a]) as f32;
+        dv[a] = V::splat(d[a] as f32);
+        hi_cell[a] = V::splat((ncell[a] - 1.0).max(0.0));
+    }
     let tfl = TfLanes::<V>::new(tf);
     let zero = V::splat(0.0);
     let inf = V::splat(f32::INFINITY);
     let g = V::splat(GHOST as f32);
     let (sx, sy) = (V::splat(pd[0] as f32), V::splat((pd[0] * pd[1]) as f32));
     let py_dim = V::splat(pd[1] as f32);
-    let dv: [V; 3] = std::array::from_fn(|a| V::splat(d[a] as f32));
     // Per axis family: depth step and plane step (0 for edge-on axes).
     let mut step = [zero; 3];
     let mut sgn = [zero; 3];
@@ -469,7 +589,6 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
         step[fam.f] = V::splat(fam.inv.abs() as f32);
         sgn[fam.f] = V::splat(if fam.inv > 0.0 { 1.0 } else { -1.0 });
     }
-    let hi_cell: [V; 3] = std::array::from_fn(|a| V::splat((ncell[a] - 1.0).max(0.0)));
     let mut counts = TraverseCounts::default();
     let w = rect.width() as usize;
     for py in clip.y0..clip.y1 {
@@ -488,7 +607,7 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
             for j in 0..lanes {
                 let (o, dir) = view.grid_ray(x0 + j as u32, py);
                 setup.front_alpha[j] = accum[row + j][3] as f32;
-                if !planes.in_edge_on_slabs(o) {
+                if !planes.in_edge_on_slabs(o) || planes.misses(o) {
                     continue;
                 }
                 let q = (o - lo) + dir * t_ref;
@@ -565,10 +684,13 @@ fn chunk<V: Lanes>(
 ) -> TraverseCounts {
     let zero = V::splat(0.0);
     let one = V::splat(1.0);
-    let q: [V; 3] = setup.q.map(V::from_array);
-    let t0: [V; 3] = setup.t0.map(V::from_array);
-    let c0: [V; 3] = setup.c0.map(V::from_array);
-    let n: [V; 3] = setup.n.map(V::from_array);
+    let (mut q, mut t0, mut c0, mut n) = ([zero; 3], [zero; 3], [zero; 3], [zero; 3]);
+    for a in 0..3 {
+        q[a] = V::from_array(setup.q[a]);
+        t0[a] = V::from_array(setup.t0[a]);
+        c0[a] = V::from_array(setup.c0[a]);
+        n[a] = V::from_array(setup.n[a]);
+    }
     let mut kk = [zero; 3];
     let mut acc = Acc {
         c: [zero; 4],
@@ -581,11 +703,15 @@ fn chunk<V: Lanes>(
         tau: zero,
         hi: zero,
     };
-    let mut have_prev = V::none_set();
+    // A lane that is not live at a step (done or opaque) never is again, so every live lane
+    // after the first step has a previous crossing.
+    let mut first_step = true;
     let mut counts = TraverseCounts::default();
     loop {
-        let tn: [V; 3] =
-            std::array::from_fn(|f| kk[f].lt(n[f]).select(kk[f].fma(k.step[f], t0[f]), k.inf));
+        let mut tn = [zero; 3];
+        for f in 0..3 {
+            tn[f] = kk[f].lt(n[f]).select(kk[f].fma(k.step[f], t0[f]), k.inf);
+        }
         let t = tn[0].min(tn[1].min(tn[2]));
         let live = t.lt(k.inf).and(acc.alive());
         let bits = live.bits();
@@ -597,17 +723,16 @@ fn chunk<V: Lanes>(
         let m2 = live.and(m0.or(m1).andnot(V::all_set()));
         let m = [m0, m1, m2];
         // The crossing's plane (leaf-relative, exact) and position.
-        let c_rel: [V; 3] = std::array::from_fn(|f| kk[f].fma(k.sgn[f], c0[f]));
-        for f in 0..3 {
-            kk[f] = m[f].select(kk[f].add(one), kk[f]);
-        }
-        let pos: [V; 3] = std::array::from_fn(|a| t.fma(k.dv[a], q[a]));
         // The face's corner: the plane along the normal, the cell (clamped into the leaf)
-        // along the spanning axes.
-        let cell: [V; 3] = std::array::from_fn(|a| {
-            m[a].select(c_rel[a], pos[a].floor().clamp(zero, k.hi_cell[a]))
-        });
-        let frac: [V; 3] = std::array::from_fn(|a| pos[a].sub(cell[a]));
+        // along the spanning axes; the crossing's offsets in that cell.
+        let (mut cell, mut frac) = ([zero; 3], [zero; 3]);
+        for a in 0..3 {
+            let c_rel = kk[a].fma(k.sgn[a], c0[a]);
+            kk[a] = m[a].select(kk[a].add(one), kk[a]);
+            let pos = t.fma(k.dv[a], q[a]);
+            cell[a] = m[a].select(c_rel, pos.floor().clamp(zero, k.hi_cell[a]));
+            frac[a] = pos.sub(cell[a]);
+        }
         let u = m0.select(frac[1], frac[0]);
         let v = m2.select(frac[1], frac[2]);
         let base = cell[2]
@@ -635,15 +760,17 @@ fn chunk<V: Lanes>(
         let value = b_edge.sub(a_edge).fma(v, a_edge).clamp(lo_s, hi_s);
         let cur = tfl.classify(t, value);
         counts.crossings += u64::from(bits.count_ones());
-        let seg_mask = live.and(have_prev);
-        if seg_mask.any() {
-            counts.segments += u64::from(seg_mask.bits().count_ones());
-            segment(tfl, kind, seg_mask, &prev, &cur, &mut acc);
+        if !first_step {
+            counts.segments += u64::from(bits.count_ones());
+            segment(tfl, kind, live, &prev, &cur, &mut acc);
         }
-        prev = Ends::select(live, cur, prev);
-        have_prev = have_prev.or(live);
+        prev = cur;
+        first_step = false;
     }
-    let c = acc.c.map(V::to_array);
+    let mut c = [[0.0f32; 8]; 4];
+    for (dst, lanes) in c.iter_mut().zip(&acc.c) {
+        *dst = lanes.to_array();
+    }
     for (j, px) in out.iter_mut().enumerate() {
         let t = 1.0 - px[3];
         for ch in 0..4 {

@@ -212,3 +212,26 @@ fn f32_weights_match_the_f64_closed_form() {
         }
     }
 }
+
+#[test]
+fn lanes_agree_on_a_linear_field_whose_vertices_sit_on_control_points() {
+    // f = 10 + 2x + 3y - z on an anisotropic grid with leaves of 4 cells: every vertex value
+    // is a whole number, so crossings land exactly on the control points 8, 20 and 40.
+    let vol = crate::test_fields::vertex_volume([9, 8, 7], [1.0, 0.9, 1.1], 4, |x, y, z| {
+        10.0 + 2.0 * x as f32 + 3.0 * y as f32 - z as f32
+    });
+    let t = tf(&[
+        (8.0, [0.1, 0.6, 0.3], 0.05),
+        (20.0, [0.5, 0.2, 0.6], 0.3),
+        (40.0, [0.3, 0.3, 0.0], 0.1),
+    ]);
+    for rotate in [[30.0, 60.0, 10.0], [-20.0, 135.0, 70.0], [0.0, 0.0, 0.0]] {
+        let view = view_of(&vol, 36, rotate);
+        for kind in [LaneIntegrator::Exact, LaneIntegrator::Linear] {
+            let scalar = image_by(&vol, &view, &t, kind, Path::Scalar);
+            let lanes = image_by(&vol, &view, &t, kind, Path::Simd);
+            let d = max_diff(&scalar, &lanes);
+            assert!(d < 1e-6, "{rotate:?} {kind:?}: {d}");
+        }
+    }
+}
