@@ -16,6 +16,7 @@ use przsweep_sweep::image_out::Image;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{render, RenderOptions, Schedule};
 use przsweep_sweep::transfer::{ControlPoint, TransferFunction};
+use przsweep_sweep::traverse::Engine;
 
 /// The views of the rule: rotations about one axis and a quarter turn, and each of them a
 /// billionth of a degree off (rays then cross the planes they lay in).
@@ -63,8 +64,13 @@ fn one_cell_per_pixel(dims: [usize; 3], size: u32) -> f64 {
 }
 
 fn opts(schedule: Schedule, threads: usize) -> RenderOptions {
+    opts_with(Engine::default(), schedule, threads)
+}
+
+fn opts_with(engine: Engine, schedule: Schedule, threads: usize) -> RenderOptions {
     RenderOptions {
         integrator: IntegratorKind::Exact,
+        engine,
         schedule,
         threads,
         tile_size: 40,
@@ -147,7 +153,7 @@ fn max_diff(a: &Image, b: &Image) -> f64 {
 }
 
 /// 65^3 with leaves of 16, 32 and 64, widths 97 and 129, zoom 1 and one cell per pixel, both
-/// schedules: right at every pixel, and the same image for every leaf size.
+/// schedules and both engines: right at every pixel, and the same image for every leaf size.
 #[test]
 fn constant_field_is_watertight_on_grid_lines_65() {
     let dims = [65; 3];
@@ -168,12 +174,19 @@ fn constant_field_is_watertight_on_grid_lines_65() {
                 let v = view(dims, size, zoom, rotate);
                 let mut first: Option<Image> = None;
                 for (leaf, vol) in &vols {
-                    for schedule in [Schedule::Tiles, Schedule::Leaves] {
+                    for (engine, schedule) in [
+                        (Engine::Traverse, Schedule::Tiles),
+                        (Engine::Traverse, Schedule::Leaves),
+                        (Engine::Sweep, Schedule::Tiles),
+                        (Engine::Sweep, Schedule::Leaves),
+                    ] {
                         let what = format!(
-                            "65^3 leaf {leaf} size {size} zoom {zoom} rot {rotate:?} {}",
+                            "65^3 leaf {leaf} size {size} zoom {zoom} rot {rotate:?} {} {}",
+                            engine.name(),
                             schedule.name()
                         );
-                        let img = render(vol, &v, &tf, &opts(schedule, 2)).unwrap().image;
+                        let opts = opts_with(engine, schedule, 2);
+                        let img = render(vol, &v, &tf, &opts).unwrap().image;
                         let (i, e) = check_constant(&img, &v, dims, &what);
                         checked = (checked.0 + i, checked.1 + e);
                         match &first {
