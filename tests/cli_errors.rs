@@ -105,6 +105,51 @@ fn make_inputs(dir: &Path) {
         "negative.toml",
         b"[transfer]\npoints = [[0, 1, 1, 1, -1], [40, 1, 1, 1, 0.1]]\n",
     );
+    make_format_inputs(dir, &good);
+}
+
+/// The bad inputs of the MetaImage, VTK image data, TIFF and DICOM readers, and f64 data.
+fn make_format_inputs(dir: &Path, good: &[u8]) {
+    let mha = "NDims = 3\nDimSize = 6 5 4\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n";
+    let mut cut = mha.as_bytes().to_vec();
+    cut.extend_from_slice(&good[..good.len() / 2]);
+    write(dir, "truncated.mha", &cut);
+    write(
+        dir,
+        "badline.mhd",
+        b"NDims = 3\nDimSize 6 5 4\nElementType = MET_UCHAR\nElementDataFile = good.raw\n",
+    );
+    write(
+        dir,
+        "type.mha",
+        mha.replace("MET_UCHAR", "MET_LONG_LONG").as_bytes(),
+    );
+    let mut vti = b"<VTKFile type=\"ImageData\" byte_order=\"LittleEndian\">\n<ImageData WholeExtent=\"0 5 0 4 0 3\">\n<Piece Extent=\"0 5 0 4 0 3\"><PointData>\n<DataArray type=\"UInt8\" Name=\"v\" format=\"appended\" offset=\"0\"/>\n</PointData></Piece></ImageData>\n<AppendedData encoding=\"raw\">\n_".to_vec();
+    vti.extend_from_slice(&120u32.to_le_bytes());
+    vti.extend_from_slice(&good[..60]);
+    write(dir, "truncated.vti", &vti);
+    let mut rgb = std::io::Cursor::new(Vec::new());
+    let mut enc = tiff::encoder::TiffEncoder::new(&mut rgb).unwrap();
+    for _ in 0..3 {
+        enc.write_image::<tiff::encoder::colortype::RGB8>(4, 3, &[9u8; 36])
+            .unwrap();
+    }
+    write(dir, "rgb.tif", rgb.get_ref());
+    let mut huge = vec![0u8; 8 * 4 * 4 * 4];
+    huge[8 * 9..8 * 10].copy_from_slice(&1e300f64.to_le_bytes());
+    write(dir, "huge.raw", &huge);
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/octree/testdata/dicom");
+    let two = dir.join("twoseries");
+    std::fs::create_dir(&two).unwrap();
+    for e in std::fs::read_dir(data.join("headsq-series")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, two.join(p.file_name().unwrap())).unwrap();
+    }
+    std::fs::copy(
+        data.join("pydicom-test-files/MR_small.dcm"),
+        two.join("mr.dcm"),
+    )
+    .unwrap();
 }
 
 /// Makes a good store `ml.przs` and its damaged copies.
@@ -221,6 +266,24 @@ fn bad_input_gives_one_error_line_and_no_output() {
         (
             vec!["render", "ml.przs", "--integrator", "magic"],
             "ml.przs",
+        ),
+        (vec!["preprocess", "truncated.mha"], "truncated.mha"),
+        (vec!["preprocess", "badline.mhd"], "badline.mhd"),
+        (vec!["preprocess", "type.mha"], "type.mha"),
+        (vec!["preprocess", "truncated.vti"], "truncated.vti"),
+        (vec!["preprocess", "rgb.tif"], "rgb.tif"),
+        (vec!["preprocess", "twoseries"], "twoseries"),
+        (vec!["info", "twoseries"], "--series UID"),
+        (
+            vec![
+                "preprocess",
+                "huge.raw",
+                "--dims",
+                "4,4,4",
+                "--dtype",
+                "f64",
+            ],
+            "huge.raw",
         ),
     ];
     // Every case writes to its own output; preprocess cases to a store, render cases to an image.

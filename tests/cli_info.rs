@@ -163,3 +163,54 @@ fn generate_then_info() {
     let (lo, hi) = (range[0].as_f64().unwrap(), range[1].as_f64().unwrap());
     assert!(lo < hi, "Marschner-Lobb is not constant: {json}");
 }
+
+#[test]
+fn info_on_an_input_streams_range_percentiles_and_histogram() {
+    let dir = tempfile::tempdir().unwrap();
+    // 0, 1, ..., 99 repeated over a 10x10x3 u8 volume: percentiles known by hand.
+    let bytes: Vec<u8> = (0..300).map(|n| (n % 100) as u8).collect();
+    write(dir.path(), "v.raw", &bytes);
+    let args = [
+        "info",
+        "v.raw",
+        "--dims",
+        "10,10,3",
+        "--dtype",
+        "u8",
+        "--spacing",
+        "1,2,3",
+        "--json",
+    ];
+    let json: Value = serde_json::from_str(&run_ok(dir.path(), &args)).unwrap();
+    assert_eq!(json["dims"], serde_json::json!([10, 10, 3]));
+    assert_eq!(json["dtype"], "u8");
+    assert_eq!(json["orientation"], "RAS");
+    assert_eq!(json["value_range"], serde_json::json!([0.0, 99.0]));
+    assert_eq!(json["samples"], 300);
+    // The p-th percentile of 0..=99 (each 3 times) is the ceil(p * 300)-th smallest value.
+    assert_eq!(json["percentiles"]["p50"], 49.0);
+    assert_eq!(json["percentiles"]["p1"], 0.0);
+    assert_eq!(json["percentiles"]["p99"], 98.0);
+    let counts: Vec<u64> = json["histogram"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["count"].as_u64().unwrap())
+        .collect();
+    assert_eq!(counts.iter().sum::<u64>(), 300);
+    let text = run_ok(dir.path(), &args[..args.len() - 1]);
+    assert!(
+        text.contains("percentiles  p1 0,") && text.contains("histogram"),
+        "{text}"
+    );
+    // A DICOM series directory.
+    let series =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/octree/testdata/dicom/headsq-series");
+    let json: Value = serde_json::from_str(&run_ok(
+        dir.path(),
+        &["info", series.to_str().unwrap(), "--json"],
+    ))
+    .unwrap();
+    assert_eq!(json["orientation"], "LPS");
+    assert_eq!(json["value_range"], serde_json::json!([0.0, 3926.0]));
+}

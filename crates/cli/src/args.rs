@@ -17,7 +17,7 @@ pub struct Cli {
 pub enum Command {
     /// Split a volume (raw, NRRD, NIfTI) into an octree store of leaf bricks.
     Preprocess(PreprocessArgs),
-    /// Describe a store: dims, dtype, spacing, value range, leaves.
+    /// Describe a store or an input: dims, dtype, axes, value range (and an input's histogram).
     Info(InfoArgs),
     /// Make a synthetic volume (Marschner-Lobb, a spherical shell, smooth noise) as raw or store.
     Generate(GenerateArgs),
@@ -70,11 +70,14 @@ pub struct PreprocessArgs {
 /// `przsweep info`.
 #[derive(Debug, Args)]
 pub struct InfoArgs {
-    /// The store.
+    /// A store, or any input volume (then read once for its value range and histogram).
     pub store: PathBuf,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// How to read an input volume.
+    #[command(flatten)]
+    pub input_args: InputArgs,
 }
 
 /// The synthetic volumes `generate` can make.

@@ -31,14 +31,17 @@ pub fn input_options(path: &Path, a: &InputArgs) -> Result<InputOptions> {
     })
 }
 
-/// Opens an input volume (raw, NRRD, NIfTI) as a slice stream.
+/// Opens an input volume (any format `input::open` reads) as a slice stream.
 pub fn open_input(path: &Path, a: &InputArgs) -> Result<Box<dyn SliceSource>> {
     let opts = input_options(path, a)?;
     input::open(path, &opts)
 }
 
-/// True when `path` starts with the store magic.
+/// True when `path` starts with the store magic (a directory, a DICOM series, is not).
 pub fn is_store(path: &Path) -> Result<bool> {
+    if path.is_dir() {
+        return Ok(false);
+    }
     let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, "cannot open", e))?;
     let mut head = [0u8; 8];
     let mut n = 0;

@@ -13,6 +13,7 @@ pub mod nrrd;
 pub mod nrrd_header;
 pub mod raw;
 mod read_stream;
+pub mod stats;
 mod stream;
 pub mod tiff_stack;
 pub mod vti;
