@@ -1,0 +1,104 @@
+//! Files written by each format's reference tool (SimpleITK for MetaImage, tifffile for TIFF,
+//! vtk for `.vti`, pydicom for a DICOM series), read back through `input::open` and compared
+//! sample for sample with the raw file the same script wrote, and the axis matrix with the
+//! geometry the script gave. Needs the venv of `scripts/test-venv` (at target/test-venv or
+//! $PRZSWEEP_TEST_VENV); without it the test says so and passes without checking.
+
+use przsweep_octree::input::{self, InputOptions};
+use przsweep_octree::{Axes, DType};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The venv's python, if the venv exists.
+fn venv_python() -> Option<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::var_os("PRZSWEEP_TEST_VENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target/test-venv"));
+    let python = dir.join("bin/python");
+    python.exists().then_some(python)
+}
+
+/// Every sample of `path` as f64, with its info.
+fn read(path: &Path) -> (Vec<f64>, input::VolumeInfo) {
+    let mut src = input::open(path, &InputOptions::default())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let info = src.info().clone();
+    let mut buf = vec![0u8; info.slice_bytes()];
+    let mut out = Vec::new();
+    for _ in 0..info.dims[2] {
+        src.read_slice(&mut buf)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        out.extend(
+            buf.chunks_exact(info.dtype.size())
+                .map(|c| info.dtype.decode_le_f64(c)),
+        );
+    }
+    (out, info)
+}
+
+/// The raw file the script wrote for `dtype`.
+fn raw(path: &Path, dtype: DType) -> Vec<f64> {
+    std::fs::read(path)
+        .unwrap()
+        .chunks_exact(dtype.size())
+        .map(|c| dtype.decode_le_f64(c))
+        .collect()
+}
+
+#[test]
+fn files_written_by_the_reference_tools_read_back_exactly() {
+    let Some(python) = venv_python() else {
+        eprintln!("skipped: no test venv (make it with scripts/test-venv)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference_writers/write.py");
+    let status = Command::new(python)
+        .arg(&script)
+        .arg(dir.path())
+        .status()
+        .unwrap();
+    assert!(status.success(), "{} failed", script.display());
+    let at = |name: &str| dir.path().join(name);
+    // SimpleITK: direction columns (LPS) i -> +y, j -> -x, spacing (0.5, 2, 3): in RAS.
+    let itk = Axes::from_cols([[0.0, -0.5, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 3.0]]);
+    // vtk: the same Direction matrix, world coordinates unchanged.
+    let vti = Axes::from_cols([[0.0, 0.5, 0.0], [-2.0, 0.0, 0.0], [0.0, 0.0, 3.0]]);
+    let mut checked = 0;
+    for dtype in DType::ALL {
+        let want = raw(&at(&format!("{dtype}.raw")), dtype);
+        let mut files: Vec<(String, Option<Axes>)> = vec![
+            (format!("{dtype}.mha"), Some(itk)),
+            (format!("{dtype}_z.mha"), Some(itk)),
+            (format!("{dtype}.mhd"), Some(itk)),
+            (format!("{dtype}.tif"), Some(Axes::diagonal([1.0; 3]))),
+            (format!("{dtype}_app.vti"), Some(vti)),
+            (format!("{dtype}_b64z.vti"), Some(vti)),
+        ];
+        if matches!(dtype, DType::U8 | DType::U16 | DType::F32) {
+            files.push((
+                format!("{dtype}_ij.tif"),
+                Some(Axes::diagonal([0.25, 0.5, 2.5])),
+            ));
+        }
+        for (name, axes) in files {
+            let (got, info) = read(&at(&name));
+            assert_eq!((info.dims, info.dtype), ([7, 5, 3], dtype), "{name}");
+            if let Some(a) = axes {
+                assert_eq!(info.axes.cols, a.cols, "{name}");
+            }
+            assert!(got == want, "{name}: samples differ from the raw file");
+            checked += 1;
+        }
+    }
+    // pydicom: a shuffled series, stored u16 with intercept -1024; the same geometry as ITK's.
+    let (got, info) = read(&at("ct"));
+    assert_eq!((info.dims, info.dtype), ([7, 5, 3], DType::I16));
+    assert_eq!(info.axes.cols, itk.cols);
+    assert!(
+        got == raw(&at("ct.raw"), DType::I16),
+        "DICOM series differs"
+    );
+    assert_eq!(checked, 51);
+}
