@@ -248,6 +248,21 @@ fn nifti_gzip_round_trips() {
     round_trip_format(Format::NiftiGzip);
 }
 
+#[test]
+fn metaimage_zlib_round_trips() {
+    round_trip_format(Format::MetaImageZlib);
+}
+
+#[test]
+fn vti_round_trips() {
+    round_trip_format(Format::Vti);
+}
+
+#[test]
+fn tiff_round_trips() {
+    round_trip_format(Format::Tiff);
+}
+
 /// Streams every sample of `path` through `input::open`, widened to f64.
 fn stream_all(path: &Path) -> (Vec<f64>, input::VolumeInfo) {
     let mut source = input::open(path, &InputOptions::default()).unwrap();

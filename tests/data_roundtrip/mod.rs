@@ -1,6 +1,6 @@
 //! Input files written by hand for the round-trip tests: a known function of (i, j, k) and
 //! its encoding as headerless raw, NRRD (attached raw or gzip, detached, detached multi-file)
-//! and NIfTI-1 (`.nii`, `.nii.gz`).
+//! NIfTI-1 (`.nii`, `.nii.gz`), MetaImage (`.mha`, zlib), VTK image data (`.vti`) and TIFF.
 
 use crate::common;
 use przsweep_octree::input::InputOptions;
@@ -30,6 +30,12 @@ pub enum Format {
     Nifti,
     /// `.nii.gz`, big-endian (header and samples).
     NiftiGzip,
+    /// `.mha`, zlib-compressed big-endian samples after the header.
+    MetaImageZlib,
+    /// `.vti`, appended raw little-endian samples with a UInt64 header.
+    Vti,
+    /// A multi-page `.tif`, spacing passed as an option.
+    Tiff,
 }
 
 /// The known sample at vertex (i, j, k) of a volume of `dims`, exactly representable in
@@ -265,6 +271,122 @@ pub fn write_input(
                 common::write(dir, "volume.nii", &file)
             };
             (path, header_opts, SPACING)
+        }
+        Format::MetaImageZlib => {
+            let type_name = match dtype {
+                DType::U8 => "MET_UCHAR",
+                DType::I8 => "MET_CHAR",
+                DType::U16 => "MET_USHORT",
+                DType::I16 => "MET_SHORT",
+                DType::U32 => "MET_UINT",
+                DType::I32 => "MET_INT",
+                DType::F32 => "MET_FLOAT",
+                DType::F64 => "MET_DOUBLE",
+            };
+            // The identity TransformMatrix in LPS: RAS negates x and y, the spacing stays.
+            let mut bytes = format!(
+                "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = True\n\
+                 CompressedData = True\nTransformMatrix = 1 0 0 0 1 0 0 0 1\n\
+                 ElementSpacing = {} {} {}\nDimSize = {} {} {}\nElementType = {type_name}\n\
+                 ElementDataFile = LOCAL\n",
+                SPACING[0], SPACING[1], SPACING[2], dims[0], dims[1], dims[2]
+            )
+            .into_bytes();
+            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+            z.write_all(&encode(dtype, Endian::Big, values)).unwrap();
+            bytes.extend(z.finish().unwrap());
+            (
+                common::write(dir, "volume.mha", &bytes),
+                header_opts,
+                SPACING,
+            )
+        }
+        Format::Vti => {
+            let type_name = match dtype {
+                DType::U8 => "UInt8",
+                DType::I8 => "Int8",
+                DType::U16 => "UInt16",
+                DType::I16 => "Int16",
+                DType::U32 => "UInt32",
+                DType::I32 => "Int32",
+                DType::F32 => "Float32",
+                DType::F64 => "Float64",
+            };
+            let ext = format!("0 {} 0 {} 0 {}", dims[0] - 1, dims[1] - 1, dims[2] - 1);
+            let mut bytes = format!(
+                "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\" \
+                 byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<ImageData WholeExtent=\"{ext}\" \
+                 Origin=\"0 0 0\" Spacing=\"{} {} {}\">\n<Piece Extent=\"{ext}\">\n<PointData>\n\
+                 <DataArray type=\"{type_name}\" Name=\"v\" format=\"appended\" offset=\"0\"/>\n\
+                 </PointData>\n</Piece>\n</ImageData>\n<AppendedData encoding=\"raw\">\n_",
+                SPACING[0], SPACING[1], SPACING[2]
+            )
+            .into_bytes();
+            let samples = encode(dtype, Endian::Little, values);
+            bytes.extend((samples.len() as u64).to_le_bytes());
+            bytes.extend(samples);
+            bytes.extend(b"\n</AppendedData>\n</VTKFile>\n");
+            (
+                common::write(dir, "volume.vti", &bytes),
+                header_opts,
+                SPACING,
+            )
+        }
+        Format::Tiff => {
+            use tiff::encoder::{colortype as c, TiffEncoder};
+            let mut out = std::io::Cursor::new(Vec::new());
+            let mut enc = TiffEncoder::new(&mut out).unwrap();
+            let (w, h) = (dims[0] as u32, dims[1] as u32);
+            for page in values.chunks(dims[0] * dims[1]) {
+                let r = match dtype {
+                    DType::U8 => enc.write_image::<c::Gray8>(
+                        w,
+                        h,
+                        &page.iter().map(|&v| v as u8).collect::<Vec<_>>(),
+                    ),
+                    DType::I8 => enc.write_image::<c::GrayI8>(
+                        w,
+                        h,
+                        &page.iter().map(|&v| v as i8).collect::<Vec<_>>(),
+                    ),
+                    DType::U16 => enc.write_image::<c::Gray16>(
+                        w,
+                        h,
+                        &page.iter().map(|&v| v as u16).collect::<Vec<_>>(),
+                    ),
+                    DType::I16 => enc.write_image::<c::GrayI16>(
+                        w,
+                        h,
+                        &page.iter().map(|&v| v as i16).collect::<Vec<_>>(),
+                    ),
+                    DType::U32 => enc.write_image::<c::Gray32>(
+                        w,
+                        h,
+                        &page.iter().map(|&v| v as u32).collect::<Vec<_>>(),
+                    ),
+                    DType::I32 => enc.write_image::<c::GrayI32>(
+                        w,
+                        h,
+                        &page.iter().map(|&v| v as i32).collect::<Vec<_>>(),
+                    ),
+                    DType::F32 => enc.write_image::<c::Gray32Float>(
+                        w,
+                        h,
+                        &page.iter().map(|&v| v as f32).collect::<Vec<_>>(),
+                    ),
+                    DType::F64 => enc.write_image::<c::Gray64Float>(w, h, page),
+                };
+                r.unwrap();
+            }
+            let opts = InputOptions {
+                spacing: Some(SPACING),
+                ..InputOptions::default()
+            };
+            (
+                common::write(dir, "volume.tif", out.get_ref()),
+                opts,
+                SPACING,
+            )
         }
     }
 }
