@@ -33,7 +33,7 @@ pub fn input_options(path: &Path, a: &InputArgs) -> Result<InputOptions> {
     })
 }
 
-/// Opens an input volume (raw, NRRD, NIfTI) as a slice stream.
+/// Opens an input volume (any format `input::open` reads) as a slice stream.
 pub fn open_input(path: &Path, a: &InputArgs) -> Result<Box<dyn SliceSource>> {
     let opts = input_options(path, a)?;
     input::open(path, &opts)
@@ -75,8 +75,12 @@ pub fn check_leaf_size(info: &VolumeInfo, leaf_size: usize) -> Result<()> {
 }
 
 /// True when `path` should be opened as a store: it starts with the store magic, or its name
-/// ends in `.przs` (so that a damaged store is reported as one, not read as a raw volume).
+/// ends in `.przs` (so that a damaged store is reported as one, not read as a raw volume); a
+/// directory (a DICOM series) is not.
 pub fn is_store(path: &Path) -> Result<bool> {
+    if path.is_dir() {
+        return Ok(false);
+    }
     let named = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("przs"));

@@ -13,6 +13,7 @@ pub mod nrrd;
 pub mod nrrd_header;
 pub mod raw;
 mod read_stream;
+pub mod stats;
 mod stream;
 pub mod tiff_stack;
 pub mod vti;
@@ -186,7 +187,10 @@ impl InputFormat {
 /// (which needs `--dims` and `--dtype`). `opts.spacing` replaces a header's axis matrix; for a
 /// header format, `opts.dims` and `opts.dtype`, when given, must agree with the header.
 pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {
-    check_regular_file(path, "input")?;
+    // A directory is a DICOM series (its reader takes only the regular files in it).
+    if !path.is_dir() {
+        check_regular_file(path, "input")?;
+    }
     let source = match InputFormat::of(path) {
         InputFormat::Nrrd => open_nrrd(path, opts)?,
         InputFormat::Nifti => open_nifti(path, opts)?,
