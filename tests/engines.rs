@@ -196,3 +196,58 @@ fn a_constant_field_gives_the_chord_through_both_engines() {
     }
     assert!(checked > 10_000, "{checked} pixels checked");
 }
+
+#[path = "common/mod.rs"]
+mod common;
+
+#[test]
+fn the_engine_flag_and_scene_key_choose_the_engine_and_stats_name_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    common::run_ok(
+        d,
+        &["generate", "ml", "--dims", "20,20,20", "--output", "v.przs"],
+    );
+    let stats = |name: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(name)).unwrap()).unwrap()
+    };
+    let base = [
+        "render", "v.przs", "--size", "40x40", "--rotate", "30,45,0", "--quiet",
+    ];
+    let mut args = base.to_vec();
+    args.extend(["--output", "t.png", "--stats", "t.json"]);
+    common::run_ok(d, &args);
+    let t = stats("t.json");
+    assert_eq!(t["engine"], "traverse");
+    assert!(t["crossings"].as_u64().unwrap() > 0 && t["faces_projected"] == 0);
+    // The scene says sweep; the flag overrides it back.
+    std::fs::write(d.join("s.toml"), "[render]\nengine = \"sweep\"\n").unwrap();
+    let mut args = base.to_vec();
+    args.extend([
+        "--scene", "s.toml", "--output", "s.png", "--stats", "s.json",
+    ]);
+    common::run_ok(d, &args);
+    let s = stats("s.json");
+    assert_eq!(s["engine"], "sweep");
+    assert!(s["faces_projected"].as_u64().unwrap() > 0 && s["crossings"] == 0);
+    assert_eq!(s["segments"], t["segments"]);
+    let mut args = base.to_vec();
+    args.extend([
+        "--scene", "s.toml", "--engine", "traverse", "--output", "o.png",
+    ]);
+    args.extend(["--stats", "o.json"]);
+    common::run_ok(d, &args);
+    assert_eq!(stats("o.json")["engine"], "traverse");
+    // A bad name: one error line naming the volume and the flag, no image.
+    let mut args = base.to_vec();
+    args.extend(["--engine", "raycast", "--output", "bad.png"]);
+    let out = common::run(d, &args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.starts_with("error:") && err.contains("v.przs") && err.contains("--engine"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(!d.join("bad.png").exists());
+}

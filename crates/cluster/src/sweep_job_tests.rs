@@ -62,13 +62,25 @@ fn run_with(
     threads: usize,
     sub_tile: u32,
 ) -> Result<JobOutput, String> {
+    run_engine(plan, ranks, threads, sub_tile, Engine::default())
+}
+
+/// [`run_with`] drawing leaves with `engine`.
+fn run_engine(
+    plan: &JobPlan,
+    ranks: usize,
+    threads: usize,
+    sub_tile: u32,
+    engine: Engine,
+) -> Result<JobOutput, String> {
     let results = run_in_process(ranks, |t| {
         let vol = volume();
         let (view, tf) = setup(&vol);
         let (plans, _) = plan_leaves(&vol, &view, &tf);
         let r = SweepRenderer::new(&vol, &view, &tf, IntegratorKind::default(), plans, threads)
             .unwrap()
-            .with_sub_tile(sub_tile);
+            .with_sub_tile(sub_tile)
+            .with_engine(engine);
         run_job(t, &r, plan)
     });
     let mut results = results.into_iter();
@@ -102,10 +114,36 @@ fn every_rank_count_and_strategy_gives_the_single_process_image() {
                         // Object space: every non-empty leaf is loaded exactly once in all.
                         assert_eq!(out.counters.leaves_loaded, plans.len() as u64, "{what}");
                     }
-                    assert!(out.counters.faces_projected > 0, "{what}");
+                    // The default engine, the traversal, counts crossings.
+                    assert!(out.counters.crossings > 0, "{what}");
+                    assert_eq!(out.counters.faces_projected, 0, "{what}");
                 }
             }
         }
+    }
+}
+
+#[test]
+fn the_sweep_engine_reaches_the_ranks_and_agrees() {
+    let vol = volume();
+    let (view, tf) = setup(&vol);
+    let want = reference(&vol, &view, &tf);
+    let (plans, _) = plan_leaves(&vol, &view, &tf);
+    for schedule in [Schedule::Tiles, Schedule::Leaves] {
+        let plan = plan_job(
+            W,
+            H,
+            &plans,
+            schedule,
+            16,
+            3,
+            Assignment::Dynamic,
+            Compositing::Gather,
+        );
+        let out = run_engine(&plan, 2, 1, SUB_TILE, Engine::Sweep).unwrap();
+        let diff = max_diff(&out, &want);
+        assert!(diff <= 1e-5, "{schedule:?}: sweep vs traverse {diff}");
+        assert!(out.counters.faces_projected > 0 && out.counters.crossings == 0);
     }
 }
 
