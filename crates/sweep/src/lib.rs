@@ -9,15 +9,20 @@
 //! [`camera`], [`transfer`] and [`scene`] fix what an image means (SPEC.md sections 2, 3, 6);
 //! [`reference`](mod@reference) is the slow, independent ray marcher the renderer is measured against.
 //! [`shading`] is the optional gradient shading of a scene's `[shading]` table, swept by
-//! [`leaf_sweep`] only when asked for.
+//! [`leaf_sweep`] only when asked for. [`presets`], [`colormaps`], [`opacity`] and
+//! [`tf_import`] build transfer functions the way ParaView and 3D Slicer users give them.
 
 pub mod camera;
 pub mod classified;
+pub mod colormap_data;
+pub mod colormaps;
 pub mod image_out;
 pub mod integrate;
 pub mod lattice;
 pub mod leaf_sweep;
 pub mod lists;
+pub mod opacity;
+pub mod presets;
 pub mod raster;
 pub mod reference;
 pub mod render;
@@ -28,4 +33,5 @@ pub mod stats;
 pub mod sweep;
 #[cfg(test)]
 mod test_fields;
+pub mod tf_import;
 pub mod transfer;

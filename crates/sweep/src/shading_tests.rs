@@ -123,7 +123,10 @@ fn vertex_gradients_are_central_inside_and_one_sided_on_the_border() {
         let leaf = *vol.layout().leaf(id);
         let s = LeafSamples::new(&buf, &leaf).unwrap();
         let n = grads.compute(&s, dims, DMat3::from_diagonal(DVec3::from_array(h).recip()));
-        assert_eq!(n as usize, leaf.cells().iter().map(|c| c + 1).product());
+        assert_eq!(
+            n as usize,
+            leaf.cells().iter().map(|c| c + 1).product::<usize>()
+        );
         for k in leaf.cell_lo[2]..=leaf.cell_hi[2] {
             for j in leaf.cell_lo[1]..=leaf.cell_hi[1] {
                 for i in leaf.cell_lo[0]..=leaf.cell_hi[0] {
