@@ -12,6 +12,7 @@
 //! [`leaf_sweep`] only when asked for. [`presets`], [`colormaps`], [`opacity`] and
 //! [`tf_import`] build transfer functions the way ParaView and 3D Slicer users give them.
 
+pub mod auto_transfer;
 pub mod camera;
 pub mod classified;
 pub mod colormap_data;
@@ -35,3 +36,4 @@ pub mod sweep;
 mod test_fields;
 pub mod tf_import;
 pub mod transfer;
+pub mod transfer_spec;

@@ -4,6 +4,7 @@
 use crate::camera::Camera;
 use crate::integrate::IntegratorKind;
 use crate::transfer::{ControlPoint, TransferFunction};
+use crate::transfer_spec::TransferSpec;
 use przsweep_octree::Error;
 use serde::Deserialize;
 use std::path::Path;
@@ -60,6 +61,12 @@ pub struct Scene {
     pub shading: Option<Shading>,
     /// `[camera] focus`: the world point at the image centre (default: the grid centre).
     pub focus: Option<[f64; 3]>,
+    /// The `[transfer]` table in any of its forms (`transfer` holds it too when it does not
+    /// depend on the volume's value range).
+    pub transfer_spec: Option<TransferSpec>,
+    /// Where the transfer function came from, for `--stats`: `scene`, `preset` or `file`
+    /// (empty without a `[transfer]` table).
+    pub transfer_source: &'static str,
 }
 
 impl Default for Scene {
@@ -73,6 +80,8 @@ impl Default for Scene {
             background: [0.0; 3],
             shading: None,
             focus: None,
+            transfer_spec: None,
+            transfer_source: "",
         }
     }
 }
@@ -81,7 +90,7 @@ impl Default for Scene {
 #[serde(deny_unknown_fields)]
 struct SceneFile {
     camera: Option<CameraTable>,
-    transfer: Option<TransferTable>,
+    transfer: Option<crate::transfer_spec::TransferTable>,
     render: Option<RenderTable>,
     shading: Option<ShadingTable>,
 }
@@ -93,12 +102,6 @@ struct CameraTable {
     rotate: Option<Vec<f64>>,
     zoom: Option<f64>,
     focus: Option<Vec<f64>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct TransferTable {
-    points: Vec<Vec<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -170,9 +173,20 @@ impl Scene {
             }
         }
         if let Some(t) = file.transfer {
-            let tf = transfer_from_rows(&t.points)
-                .map_err(|m| bad(format!("[transfer] points: {m}")))?;
-            scene.transfer = Some(tf);
+            let (spec, source) = crate::transfer_spec::spec_from_table(t, path)?;
+            // Range-independent forms are complete functions already.
+            scene.transfer = match &spec {
+                TransferSpec::Fixed(tf) => Some(tf.clone()),
+                TransferSpec::Preset {
+                    name,
+                    unit_distance,
+                } if !name.eq_ignore_ascii_case("ramp") => {
+                    crate::presets::preset(name, *unit_distance, (0.0, 1.0)).ok()
+                }
+                _ => None,
+            };
+            scene.transfer_spec = Some(spec);
+            scene.transfer_source = source;
         }
         if let Some(r) = file.render {
             if let Some(n) = r.subdivide {

@@ -113,10 +113,12 @@ pub fn parse_paraview_json(text: &str, unit_distance: f64) -> Result<TransferFun
         colours = resample_diverging(&colours, 8);
     }
     let opacity: Vec<(f64, f64)> = match numbers("Points")? {
-        Some(p) if p.is_empty() || p.len() % 4 != 0 => return Err(format!(
+        Some(p) if p.is_empty() || p.len() % 4 != 0 => {
+            return Err(format!(
             "Points has {} numbers, not a positive multiple of 4 (x, opacity, midpoint, sharpness)",
             p.len()
-        )),
+        ))
+        }
         Some(p) => p.chunks(4).map(|c| (c[0], c[1])).collect(),
         None => {
             let lo = colours.iter().map(|c| c.0).fold(f64::INFINITY, f64::min);
