@@ -1,8 +1,10 @@
 //! The rendered image and how it is written (SPEC.md section 5): `.exr` as 32-bit float
 //! premultiplied linear RGBA, `.png` as 8-bit RGB over the background. Files are written to a
 //! temporary name beside the target and renamed into place, so no partial output is left.
+//! [`PngOptions`] asks for a PNG with alpha (straight alpha: colour `L / alpha` where
+//! `alpha > 0`, and 0 where the pixel is empty) and/or 16 bits per channel.
 
-use image::{ImageFormat, RgbImage, Rgba32FImage};
+use image::{ImageBuffer, ImageFormat, Rgb, RgbImage, Rgba, Rgba32FImage};
 use przsweep_octree::Error;
 use std::io::BufWriter;
 use std::path::Path;
@@ -56,8 +58,47 @@ pub fn png_channel(l: f32, alpha: f32, background: f32) -> u8 {
     (v * 255.0).round() as u8
 }
 
+/// How a PNG is encoded (EXR ignores it).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PngOptions {
+    /// RGBA with straight alpha instead of RGB over the background.
+    pub transparent: bool,
+    /// 16 bits per channel instead of 8.
+    pub sixteen_bit: bool,
+}
+
+/// Straight (un-premultiplied) colour and alpha of a premultiplied pixel, each in [0, 1]:
+/// `rgb = L / alpha` where `alpha > 0`, else 0.
+pub fn straight_alpha(px: [f32; 4]) -> [f64; 4] {
+    let a = (px[3] as f64).clamp(0.0, 1.0);
+    let c = |l: f32| {
+        if a > 0.0 {
+            (l as f64 / a).clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    };
+    let out = [c(px[0]), c(px[1]), c(px[2]), a];
+    out.map(|v| if v.is_nan() { 0.0 } else { v })
+}
+
+/// One PNG channel value in [0, 1] at `max` (255 or 65535), rounded to nearest.
+fn quantize(v: f64, max: f64) -> f64 {
+    (v.clamp(0.0, 1.0) * max).round()
+}
+
 /// Writes `image` to `path` (`.exr` or `.png`, by extension), PNG over `background`.
 pub fn write_image(path: &Path, image: &Image, background: [f32; 3]) -> Result<(), Error> {
+    write_image_with(path, image, background, PngOptions::default())
+}
+
+/// [`write_image`] with the PNG encoded as `png` says.
+pub fn write_image_with(
+    path: &Path,
+    image: &Image,
+    background: [f32; 3],
+    png: PngOptions,
+) -> Result<(), Error> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -91,7 +132,7 @@ pub fn write_image(path: &Path, image: &Image, background: [f32; 3]) -> Result<(
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = write_to_file(&tmp, image, background, format).and_then(|()| {
+    let result = write_to_file(&tmp, image, background, format, png).and_then(|()| {
         std::fs::rename(&tmp, path)
             .map_err(|e| Error::io(path, "moving the finished image into place", e))
     });
@@ -107,6 +148,7 @@ fn write_to_file(
     image: &Image,
     background: [f32; 3],
     format: ImageFormat,
+    png: PngOptions,
 ) -> Result<(), Error> {
     let file = std::fs::File::create(tmp).map_err(|e| Error::io(tmp, "creating the image", e))?;
     let mut w = BufWriter::new(file);
@@ -116,6 +158,45 @@ fn write_to_file(
             match Rgba32FImage::from_raw(image.width, image.height, flat) {
                 Some(buf) => buf.write_to(&mut w, ImageFormat::OpenExr),
                 None => return Err(Error::new(tmp, "image buffer has the wrong size")),
+            }
+        }
+        _ if png.transparent || png.sixteen_bit => {
+            let max = if png.sixteen_bit { 65535.0 } else { 255.0 };
+            let over = |px: &[f32; 4], c: usize| {
+                px[c] as f64 + (1.0 - px[3] as f64) * background[c] as f64
+            };
+            let (w_, h_) = (image.width, image.height);
+            match (png.transparent, png.sixteen_bit) {
+                (true, false) => {
+                    let mut buf: ImageBuffer<Rgba<u8>, Vec<u8>> = ImageBuffer::new(w_, h_);
+                    for (p, px) in buf.pixels_mut().zip(&image.pixels) {
+                        let s = straight_alpha(*px);
+                        p.0 = s.map(|v| quantize(v, max) as u8);
+                    }
+                    buf.write_to(&mut w, ImageFormat::Png)
+                }
+                (true, true) => {
+                    let mut buf: ImageBuffer<Rgba<u16>, Vec<u16>> = ImageBuffer::new(w_, h_);
+                    for (p, px) in buf.pixels_mut().zip(&image.pixels) {
+                        let s = straight_alpha(*px);
+                        p.0 = s.map(|v| quantize(v, max) as u16);
+                    }
+                    buf.write_to(&mut w, ImageFormat::Png)
+                }
+                _ => {
+                    let mut buf: ImageBuffer<Rgb<u16>, Vec<u16>> = ImageBuffer::new(w_, h_);
+                    for (p, px) in buf.pixels_mut().zip(&image.pixels) {
+                        p.0 = std::array::from_fn(|c| {
+                            let v = over(px, c);
+                            if v.is_nan() {
+                                0
+                            } else {
+                                quantize(v, max) as u16
+                            }
+                        });
+                    }
+                    buf.write_to(&mut w, ImageFormat::Png)
+                }
             }
         }
         _ => {
@@ -180,6 +261,64 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(names.len(), 2, "{names:?}");
+    }
+
+    #[test]
+    fn transparent_png_has_straight_alpha_to_8_bits() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = sample_image();
+        let png = dir.path().join("t.png");
+        let opts = PngOptions {
+            transparent: true,
+            sixteen_bit: false,
+        };
+        write_image_with(&png, &img, [0.0, 0.0, 1.0], opts).unwrap();
+        let back = image::open(&png).unwrap();
+        assert_eq!(back.color(), image::ColorType::Rgba8);
+        let back = back.into_rgba8();
+        for (i, p) in back.pixels().enumerate() {
+            let px = img.pixels[i];
+            let want: [u8; 4] = if px[3] > 0.0 {
+                let c = |l: f32| ((l / px[3]).min(1.0) as f64 * 255.0).round() as u8;
+                [
+                    c(px[0]),
+                    c(px[1]),
+                    c(px[2]),
+                    (px[3] as f64 * 255.0).round() as u8,
+                ]
+            } else {
+                [0; 4]
+            };
+            assert_eq!(p.0, want, "pixel {i}");
+        }
+        // Pixel 0: (0.25, 0.5, 0) / 0.5 = (0.5, 1, 0), alpha 0.5.
+        assert_eq!(back.get_pixel(0, 0).0, [128, 255, 0, 128]);
+    }
+
+    #[test]
+    fn sixteen_bit_png_has_depth_16() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = sample_image();
+        for transparent in [false, true] {
+            let png = dir.path().join(format!("d{transparent}.png"));
+            let opts = PngOptions {
+                transparent,
+                sixteen_bit: true,
+            };
+            write_image_with(&png, &img, [0.0, 0.0, 1.0], opts).unwrap();
+            let back = image::open(&png).unwrap();
+            let want = if transparent {
+                image::ColorType::Rgba16
+            } else {
+                image::ColorType::Rgb16
+            };
+            assert_eq!(back.color(), want);
+            if !transparent {
+                // Pixel 0 over blue: (0.25, 0.5, 0.5) -> 65535 * that, rounded.
+                let p = back.into_rgb16().get_pixel(0, 0).0;
+                assert_eq!(p, [16384, 32768, 32768]);
+            }
+        }
     }
 
     #[test]

@@ -21,6 +21,7 @@ pub mod image_out;
 pub mod integrate;
 pub mod lattice;
 pub mod leaf_sweep;
+pub mod legend;
 pub mod lists;
 pub mod opacity;
 pub mod presets;
