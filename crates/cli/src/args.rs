@@ -175,6 +175,43 @@ pub struct RenderArgs {
     /// How to read an input volume.
     #[command(flatten)]
     pub input_args: InputArgs,
+    /// Transfer-function choices and image outputs (presets, colour maps, files, PNG kinds).
+    #[command(flatten)]
+    pub look: LookArgs,
+}
+
+/// Transfer-function choices and image outputs of `render`.
+#[derive(Debug, Args, Clone, Default)]
+pub struct LookArgs {
+    /// A transfer-function preset: CT-AAA, CT-Bone, CT-Lung, CT-Muscle, CT-Soft-Tissue,
+    /// MR-Angio, MR-Default, MR-T2-Brain (3D Slicer's, in HU / MR intensity) or ramp (over the
+    /// volume's value range).
+    #[arg(long, value_name = "NAME")]
+    pub tf_preset: Option<String>,
+    /// A colour map over the volume's value range with an opacity ramp: grayscale, viridis,
+    /// magma, inferno, plasma, cool-to-warm.
+    #[arg(long, value_name = "NAME")]
+    pub colormap: Option<String>,
+    /// A transfer function file: ParaView colour map .json or 3D Slicer .vp.
+    #[arg(long, value_name = "FILE")]
+    pub tf_file: Option<PathBuf>,
+    /// What the last number of each --tf point is: extinction per world unit (the default) or
+    /// opacity in [0, 1] per --unit-distance (ParaView's way).
+    #[arg(long, value_name = "opacity|extinction")]
+    pub tf_alpha: Option<String>,
+    /// Scalar opacity unit distance in world units for opacities (--tf-alpha opacity,
+    /// presets, colour maps, files; default 1).
+    #[arg(long, value_name = "U")]
+    pub unit_distance: Option<f64>,
+    /// PNG with an alpha channel (straight alpha) instead of compositing over the background.
+    #[arg(long)]
+    pub transparent: bool,
+    /// 16 bits per channel PNG.
+    #[arg(long)]
+    pub png16: bool,
+    /// Draw a colour legend bar with the transfer function's colours and value labels.
+    #[arg(long)]
+    pub legend: bool,
 }
 
 /// Parses `X,Y,Z` into three sizes.

@@ -4,6 +4,7 @@ mod generate;
 mod info;
 mod preprocess;
 mod render;
+mod render_look;
 #[cfg(feature = "mpi")]
 mod render_mpi;
 

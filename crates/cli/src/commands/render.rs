@@ -7,14 +7,11 @@ use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::store::{OpenOptions, Store, DEFAULT_LEAF_SIZE};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
-use przsweep_sweep::image_out::write_image;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{
     render as render_volume, work_units, RenderOptions, RenderOutput, Schedule,
 };
-use przsweep_sweep::scene::{
-    check_image_size, default_transfer_for_range, transfer_from_rows, Scene,
-};
+use przsweep_sweep::scene::{check_image_size, Scene};
 use przsweep_sweep::transfer::TransferFunction;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -35,6 +32,8 @@ pub(super) struct Prepared {
     pub strategy: Strategy,
     /// When the volume was opened (the start of the `seconds` in --stats).
     pub opened: Instant,
+    /// Where `tf` came from: default, preset, file, scene or command line.
+    pub tf_source: &'static str,
 }
 
 /// The work-split flags: --schedule, --assignment, --compositing, --tile-size, --group-size.
@@ -75,7 +74,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     let seconds = p.opened.elapsed().as_secs_f64();
     // Read at the end of the render, before the image writer's buffers (docs/out-of-core.md).
     let peak_rss = peak_rss_bytes();
-    write_image(&a.output, &out.image, background(&p.scene))?;
+    super::render_look::write_output(a, &p, out.image)?;
     if let Some(stats_path) = &a.stats {
         let threads = if opts.threads == 0 {
             rayon_threads()
@@ -142,13 +141,8 @@ pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
     let opened = Instant::now();
     let source = open_volume(a)?;
     let (lo, hi) = value_range(source.as_ref());
-    let tf = match (&a.tf, &scene.transfer) {
-        (Some(text), _) => {
-            parse_tf(text).map_err(|m| Error::new(&a.volume, format!("--tf: {m}")))?
-        }
-        (None, Some(tf)) => tf.clone(),
-        (None, None) => default_transfer_for_range(lo as f64, hi as f64),
-    };
+    let (tf, tf_source) = super::render_look::choose_transfer(a, &scene, source.as_ref())?;
+    super::render_look::warn_if_empty(a, &tf, (lo as f64, hi as f64));
     let info = source.info().clone();
     let mut view = View::new(&scene.camera, info.dims, info.axes);
     if let Some(focus) = scene.focus {
@@ -161,6 +155,7 @@ pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
         view,
         strategy,
         opened,
+        tf_source,
     })
 }
 
@@ -221,6 +216,7 @@ pub(super) fn common_stats(
         "size": p.scene.camera.size,
         "rotate": p.scene.camera.rotate,
         "volume": a.volume.display().to_string(),
+        "transfer_function": super::render_look::tf_stats(p),
     });
     json.as_object().cloned().unwrap_or_default()
 }
@@ -289,12 +285,13 @@ fn open_volume(a: &RenderArgs) -> Result<Box<dyn BrickSource>> {
 }
 
 /// The value range over all leaves (from the octree root, no sample read).
-fn value_range(source: &dyn BrickSource) -> (f32, f32) {
+pub(super) fn value_range(source: &dyn BrickSource) -> (f32, f32) {
     source.node_range(0)
 }
 
-/// Parses `V:R,G,B,TAU;V:R,G,B,TAU;...` (the peers' --tf syntax).
-fn parse_tf(text: &str) -> std::result::Result<TransferFunction, String> {
+/// The rows `[v, r, g, b, last]` of a --tf text `V:R,G,B,TAU;V:R,G,B,TAU;...` (the peers'
+/// --tf syntax), unchecked beyond being numbers.
+pub(super) fn parse_tf_rows(text: &str) -> std::result::Result<Vec<Vec<f64>>, String> {
     let mut rows = Vec::new();
     for (n, part) in text.split(';').filter(|p| !p.trim().is_empty()).enumerate() {
         let (v, rest) = part
@@ -313,7 +310,7 @@ fn parse_tf(text: &str) -> std::result::Result<TransferFunction, String> {
         }
         rows.push(row);
     }
-    transfer_from_rows(&rows)
+    Ok(rows)
 }
 
 /// The process's peak resident set size so far (`VmHWM` in `/proc/self/status`), in bytes;

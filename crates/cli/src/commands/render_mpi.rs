@@ -3,8 +3,8 @@
 //! the image and --stats, and is the only rank that prints an `error:` line.
 
 use super::render::{
-    background, common_stats, insert_peak_rss, peak_rss_bytes, prepare, rayon_threads, write_stats,
-    Prepared, Strategy,
+    common_stats, insert_peak_rss, peak_rss_bytes, prepare, rayon_threads, write_stats, Prepared,
+    Strategy,
 };
 use crate::args::RenderArgs;
 use przsweep_cluster::{
@@ -12,7 +12,7 @@ use przsweep_cluster::{
     Schedule as JobSchedule, SweepRenderer, Transport,
 };
 use przsweep_octree::{Error, Result};
-use przsweep_sweep::image_out::{write_image, Image};
+use przsweep_sweep::image_out::Image;
 use przsweep_sweep::render::{plan_leaves, Schedule};
 use std::time::{Duration, Instant};
 
@@ -181,7 +181,7 @@ fn write_outputs(
             .map(|c| c.map(|v| v.clamp(0.0, 1.0)))
             .collect(),
     };
-    write_image(&a.output, &image, background(&p.scene))?;
+    super::render_look::write_output(a, p, image)?;
     let Some(stats_path) = &a.stats else {
         return Ok(());
     };

@@ -1,0 +1,193 @@
+//! `przsweep render` with presets, colour maps, opacities, transfer-function files, the
+//! default transfer function, the empty-image warning and the PNG output flags.
+
+mod common;
+
+use common::{run, run_ok, write};
+use std::path::Path;
+
+/// A Marschner-Lobb store `ml.przs` (u8, values 0..=255) in `dir`.
+fn make_store(dir: &Path) {
+    run_ok(
+        dir,
+        &[
+            "generate",
+            "ml",
+            "--dims",
+            "20,18,16",
+            "--leaf-size",
+            "8",
+            "--output",
+            "ml.przs",
+        ],
+    );
+}
+
+/// Renders `ml.przs` at 48x40 with `extra` flags and --stats, returning (stderr, stats).
+fn render(dir: &Path, out: &str, extra: &[&str]) -> (String, serde_json::Value) {
+    let mut args = vec![
+        "render", "ml.przs", "--size", "48x40", "--quiet", "--output", out, "--stats", "s.json",
+    ];
+    args.extend_from_slice(extra);
+    let o = run(dir, &args);
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{args:?}: {stderr}");
+    let stats = std::fs::read_to_string(dir.join("s.json")).unwrap();
+    (stderr, serde_json::from_str(&stats).unwrap())
+}
+
+/// The bad case's single `error:` line, checked to name `name`, with no output written.
+fn fails(dir: &Path, extra: &[&str], name: &str) {
+    let mut args = vec![
+        "render", "ml.przs", "--size", "16x16", "--output", "bad.png",
+    ];
+    args.extend_from_slice(extra);
+    let o = run(dir, &args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{args:?} succeeded");
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "{args:?}: {stderr}");
+    assert!(
+        lines[0].starts_with("error: ") && lines[0].contains(name),
+        "{args:?}: {stderr}"
+    );
+    assert!(!dir.join("bad.png").exists());
+}
+
+#[test]
+fn a_transfer_function_missing_the_data_warns_once_and_still_renders() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir);
+    let (stderr, stats) = render(dir, "empty.png", &["--tf", "300:1,1,1,1;400:1,1,1,1"]);
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "{stderr}");
+    assert!(
+        lines[0].starts_with("warning: ") && lines[0].contains("ml.przs"),
+        "{stderr}"
+    );
+    assert!(
+        lines[0].contains("[0, 255]") || lines[0].contains("value range ["),
+        "{stderr}"
+    );
+    assert!(dir.join("empty.png").exists());
+    assert_eq!(stats["transfer_function"]["source"], "command line");
+    // A function that reaches the data gives no warning.
+    let (stderr, stats) = render(dir, "ramp.png", &["--tf-preset", "ramp"]);
+    assert!(stderr.is_empty(), "{stderr}");
+    assert_eq!(stats["transfer_function"]["source"], "preset");
+}
+
+#[test]
+fn the_default_is_written_to_stats_and_shows_something() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir);
+    let (stderr, stats) = render(dir, "default.png", &[]);
+    assert!(stderr.is_empty(), "{stderr}");
+    let tf = &stats["transfer_function"];
+    assert_eq!(tf["source"], "default");
+    let points = tf["points"].as_array().unwrap();
+    assert!(points.len() >= 2);
+    assert!(points[0][0].as_f64().unwrap() > 0.0);
+    assert!(points.last().unwrap()[4].as_f64().unwrap() > 0.0);
+    let img = image::open(dir.join("default.png")).unwrap().into_rgb8();
+    assert!(img.pixels().any(|p| p.0 != [0, 0, 0]));
+}
+
+#[test]
+fn opacity_on_the_command_line_is_converted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir);
+    let tf = "0:0,0,0,0;255:1,1,1,0.5";
+    let (_, stats) = render(
+        dir,
+        "o.png",
+        &["--tf", tf, "--tf-alpha", "opacity", "--unit-distance", "2"],
+    );
+    let tau = stats["transfer_function"]["points"][1][4].as_f64().unwrap();
+    assert!((tau - std::f64::consts::LN_2 / 2.0).abs() < 1e-12, "{tau}");
+    fails(dir, &["--tf", tf, "--tf-alpha", "alpha"], "ml.przs");
+    fails(dir, &["--tf-alpha", "opacity"], "ml.przs");
+    fails(
+        dir,
+        &["--tf", "0:0,0,0,0;255:1,1,1,1.5", "--tf-alpha", "opacity"],
+        "ml.przs",
+    );
+}
+
+#[test]
+fn presets_colour_maps_files_and_scenes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir);
+    let (_, stats) = render(dir, "c.png", &["--colormap", "viridis"]);
+    let first = &stats["transfer_function"]["points"][0];
+    assert!((first[1].as_f64().unwrap() - 0.267004).abs() < 1e-9);
+    write(
+        dir,
+        "bone.vp",
+        b"1\n1\n0.1\n0.9\n0.2\n10\n4 0 0 255 0.5\n4 0 1 255 1\n8 0 0 0 0 255 1 1 1\n",
+    );
+    let (_, stats) = render(dir, "f.png", &["--tf-file", "bone.vp"]);
+    assert_eq!(stats["transfer_function"]["source"], "file");
+    std::fs::create_dir(dir.join("scenes")).unwrap();
+    std::fs::copy(dir.join("bone.vp"), dir.join("scenes/bone.vp")).unwrap();
+    write(dir, "scenes/file.toml", b"[transfer]\nfile = \"bone.vp\"\n");
+    let (_, stats) = render(dir, "g.png", &["--scene", "scenes/file.toml"]);
+    assert_eq!(stats["transfer_function"]["source"], "file");
+    write(
+        dir,
+        "scenes/cmap.toml",
+        b"[transfer]\ncolormap = \"magma\"\nopacity = [[100, 0], [255, 0.4]]\n",
+    );
+    let (_, stats) = render(dir, "h.png", &["--scene", "scenes/cmap.toml"]);
+    assert_eq!(stats["transfer_function"]["source"], "scene");
+    // Bad files and names: one error line naming the culprit.
+    write(dir, "bad.vp", b"1\n2\n");
+    fails(dir, &["--tf-file", "bad.vp"], "bad.vp");
+    write(dir, "bad.json", b"{\"RGBPoints\": [1, 2]}");
+    fails(dir, &["--tf-file", "bad.json"], "bad.json");
+    fails(dir, &["--tf-preset", "CT-Nope"], "CT-Bone");
+    fails(dir, &["--colormap", "jet"], "viridis");
+    fails(
+        dir,
+        &["--colormap", "viridis", "--tf-preset", "ramp"],
+        "exclude",
+    );
+    write(
+        dir,
+        "scenes/badfile.toml",
+        b"[transfer]\nfile = \"none.json\"\n",
+    );
+    fails(dir, &["--scene", "scenes/badfile.toml"], "none.json");
+}
+
+#[test]
+fn transparent_16_bit_and_legend_outputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir);
+    render(dir, "t.png", &["--tf-preset", "ramp", "--transparent"]);
+    let t = image::open(dir.join("t.png")).unwrap();
+    assert_eq!(t.color(), image::ColorType::Rgba8);
+    let t = t.into_rgba8();
+    // Corners are empty space: alpha 0; the middle sees the volume.
+    assert_eq!(t.get_pixel(0, 0).0[3], 0);
+    assert!(t.get_pixel(24, 20).0[3] > 0);
+    render(dir, "d.png", &["--tf-preset", "ramp", "--png16"]);
+    assert_eq!(
+        image::open(dir.join("d.png")).unwrap().color(),
+        image::ColorType::Rgb16
+    );
+    render(dir, "plain.png", &["--colormap", "magma"]);
+    render(dir, "legend.png", &["--colormap", "magma", "--legend"]);
+    let plain = image::open(dir.join("plain.png")).unwrap().into_rgb8();
+    let legend = image::open(dir.join("legend.png")).unwrap().into_rgb8();
+    // The legend bar's top is magma's last colour, at the right edge.
+    let top = legend.get_pixel(48 - 4 - 2 - 3, 4).0;
+    assert_eq!(top, [252, 253, 191], "{top:?}");
+    assert_ne!(plain.get_pixel(48 - 4 - 2 - 3, 4).0, top);
+    assert!(legend.pixels().any(|p| p.0 == [255, 255, 255]));
+}
