@@ -59,6 +59,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         return super::render_mpi::render(a);
     }
     let p = prepare(a)?;
+    super::render_look::warn_if_empty(a, &p);
     let opts = RenderOptions {
         integrator: p.scene.integrator,
         threads: a.threads.unwrap_or(0),
@@ -140,9 +141,7 @@ pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
     let strategy = resolve_strategy(a)?;
     let opened = Instant::now();
     let source = open_volume(a)?;
-    let (lo, hi) = value_range(source.as_ref());
     let (tf, tf_source) = super::render_look::choose_transfer(a, &scene, source.as_ref())?;
-    super::render_look::warn_if_empty(a, &tf, (lo as f64, hi as f64));
     let info = source.info().clone();
     let mut view = View::new(&scene.camera, info.dims, info.axes);
     if let Some(focus) = scene.focus {

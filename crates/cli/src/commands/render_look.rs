@@ -103,10 +103,13 @@ pub(super) fn choose_transfer(
     ))
 }
 
-/// Prints one `warning:` line when `tf` has zero extinction over the whole value `range` of
-/// the volume (the image will be empty); the render goes on.
-pub(super) fn warn_if_empty(a: &RenderArgs, tf: &TransferFunction, range: (f64, f64)) {
-    if tf.is_zero_on(range.0, range.1) {
+/// Prints one `warning:` line when the transfer function has zero extinction over the whole
+/// value range of the volume (the image will be empty); the render goes on. Called by one
+/// process only (rank 0 under MPI).
+pub(super) fn warn_if_empty(a: &RenderArgs, p: &Prepared) {
+    let (lo, hi) = value_range(p.source.as_ref());
+    let range = (lo as f64, hi as f64);
+    if p.tf.is_zero_on(range.0, range.1) {
         eprintln!(
             "warning: {}: the transfer function is zero over the volume's whole value range [{}, {}]; the image will be empty",
             a.volume.display(),

@@ -55,6 +55,9 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         Ok(p) => p,
         Err(e) => fail_setup(&transport, &e),
     };
+    if rank == 0 {
+        super::render_look::warn_if_empty(a, &p);
+    }
     let threads = a
         .threads
         .unwrap_or_else(|| (rayon_threads() / local_ranks()).max(1));
