@@ -265,6 +265,21 @@ mod tests {
     }
 
     #[test]
+    fn cool_to_warm_matches_morelands_published_table() {
+        // Moreland's 33-entry "CoolWarmFloat33" table (from the exact end colours; ParaView's
+        // ends are rounded to 1/255, hence the tolerance).
+        let c = colormap("cool-to-warm").unwrap();
+        for (i, want) in [
+            (1, [0.266233880, 0.353094838, 0.801466763]),
+            (8, [0.552953156, 0.688929332, 0.995375608]),
+            (24, [0.958003065, 0.602842431, 0.481775914]),
+            (31, [0.752534934, 0.157246067, 0.184115123]),
+        ] {
+            assert!(close(c[i].1, want, 3e-3), "entry {i}: {:?}", c[i].1);
+        }
+    }
+
+    #[test]
     fn msh_round_trips() {
         for rgb in [
             [0.2, 0.5, 0.9],
