@@ -291,9 +291,10 @@ pub fn transfer_from_rows(rows: &[Vec<f64>]) -> Result<TransferFunction, String>
     TransferFunction::new(points)
 }
 
-/// A transfer function for when neither scene nor flags give one, from the volume's value
-/// range: transparent over the lower 40% of `[min, max]`, then a ramp from orange to white
-/// whose extinction rises linearly to 0.2 per world unit at `max` (so the densest material
+/// A simple transfer function from a value range alone (the command line's default is
+/// [`crate::auto_transfer::default_transfer_for_leaves`], which also looks at the leaves):
+/// transparent over the lower 40% of `[min, max]`, then a ramp from orange to white whose
+/// extinction rises linearly to 0.2 per world unit at `max` (so the densest material
 /// shows and the background values, usually low, stay clear). A degenerate or non-finite
 /// range is widened to `[min - 1, min]` or `[0, 1]`.
 pub fn default_transfer_for_range(min: f64, max: f64) -> TransferFunction {
