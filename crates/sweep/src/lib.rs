@@ -10,15 +10,22 @@
 //! [`reference`](mod@reference) is the slow, independent ray marcher the renderer is measured against.
 //! [`shading`] is the optional gradient shading of a scene's `[shading]` table, swept by
 //! [`leaf_sweep`] only when asked for. [`traverse`] is the second engine (the default): the
-//! same crossings found per pixel by a 3-axis DDA inside each leaf, in SIMD lanes.
+//! same crossings found per pixel by a 3-axis DDA inside each leaf, in SIMD lanes. [`presets`], [`colormaps`], [`opacity`] and
+//! [`tf_import`] build transfer functions the way ParaView and 3D Slicer users give them.
 
+pub mod auto_transfer;
 pub mod camera;
 pub mod classified;
+pub mod colormap_data;
+pub mod colormaps;
 pub mod image_out;
 pub mod integrate;
 pub mod lattice;
 pub mod leaf_sweep;
+pub mod legend;
 pub mod lists;
+pub mod opacity;
+pub mod presets;
 pub mod raster;
 pub mod reference;
 pub mod render;
@@ -29,5 +36,7 @@ pub mod stats;
 pub mod sweep;
 #[cfg(test)]
 mod test_fields;
+pub mod tf_import;
 pub mod transfer;
+pub mod transfer_spec;
 pub mod traverse;

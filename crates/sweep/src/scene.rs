@@ -4,6 +4,7 @@
 use crate::camera::Camera;
 use crate::integrate::IntegratorKind;
 use crate::transfer::{ControlPoint, TransferFunction};
+use crate::transfer_spec::TransferSpec;
 use crate::traverse::Engine;
 use przsweep_octree::Error;
 use serde::Deserialize;
@@ -66,6 +67,12 @@ pub struct Scene {
     pub shading: Option<Shading>,
     /// `[camera] focus`: the world point at the image centre (default: the grid centre).
     pub focus: Option<[f64; 3]>,
+    /// The `[transfer]` table in any of its forms (`transfer` holds it too when it does not
+    /// depend on the volume's value range).
+    pub transfer_spec: Option<TransferSpec>,
+    /// Where the transfer function came from, for `--stats`: `scene`, `preset` or `file`
+    /// (empty without a `[transfer]` table).
+    pub transfer_source: &'static str,
 }
 
 impl Default for Scene {
@@ -80,6 +87,8 @@ impl Default for Scene {
             engine: Engine::default(),
             shading: None,
             focus: None,
+            transfer_spec: None,
+            transfer_source: "",
         }
     }
 }
@@ -88,7 +97,7 @@ impl Default for Scene {
 #[serde(deny_unknown_fields)]
 struct SceneFile {
     camera: Option<CameraTable>,
-    transfer: Option<TransferTable>,
+    transfer: Option<crate::transfer_spec::TransferTable>,
     render: Option<RenderTable>,
     shading: Option<ShadingTable>,
 }
@@ -100,12 +109,6 @@ struct CameraTable {
     rotate: Option<Vec<f64>>,
     zoom: Option<f64>,
     focus: Option<Vec<f64>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct TransferTable {
-    points: Vec<Vec<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -190,9 +193,20 @@ impl Scene {
             }
         }
         if let Some(t) = file.transfer {
-            let tf = transfer_from_rows(&t.points)
-                .map_err(|m| bad(format!("[transfer] points: {m}")))?;
-            scene.transfer = Some(tf);
+            let (spec, source) = crate::transfer_spec::spec_from_table(t, path)?;
+            // Range-independent forms are complete functions already.
+            scene.transfer = match &spec {
+                TransferSpec::Fixed(tf) => Some(tf.clone()),
+                TransferSpec::Preset {
+                    name,
+                    unit_distance,
+                } if !name.eq_ignore_ascii_case("ramp") => {
+                    crate::presets::preset(name, *unit_distance, (0.0, 1.0)).ok()
+                }
+                _ => None,
+            };
+            scene.transfer_spec = Some(spec);
+            scene.transfer_source = source;
         }
         if let Some(r) = file.render {
             if let Some(n) = r.subdivide {
@@ -302,9 +316,10 @@ pub fn transfer_from_rows(rows: &[Vec<f64>]) -> Result<TransferFunction, String>
     TransferFunction::new(points)
 }
 
-/// A transfer function for when neither scene nor flags give one, from the volume's value
-/// range: transparent over the lower 40% of `[min, max]`, then a ramp from orange to white
-/// whose extinction rises linearly to 0.2 per world unit at `max` (so the densest material
+/// A simple transfer function from a value range alone (the command line's default is
+/// [`crate::auto_transfer::default_transfer_for_leaves`], which also looks at the leaves):
+/// transparent over the lower 40% of `[min, max]`, then a ramp from orange to white whose
+/// extinction rises linearly to 0.2 per world unit at `max` (so the densest material
 /// shows and the background values, usually low, stay clear). A degenerate or non-finite
 /// range is widened to `[min - 1, min]` or `[0, 1]`.
 pub fn default_transfer_for_range(min: f64, max: f64) -> TransferFunction {

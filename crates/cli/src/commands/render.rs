@@ -11,14 +11,11 @@ use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::store::{OpenOptions, Store, DEFAULT_LEAF_SIZE};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
-use przsweep_sweep::image_out::write_image;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{
     render as render_volume, work_units, RenderOptions, RenderOutput, Schedule,
 };
-use przsweep_sweep::scene::{
-    check_image_size, default_transfer_for_range, transfer_from_rows, Scene, MAX_SUBDIVIDE,
-};
+use przsweep_sweep::scene::{check_image_size, Scene, MAX_SUBDIVIDE};
 use przsweep_sweep::transfer::TransferFunction;
 use std::io::Write as _;
 use std::path::Path;
@@ -40,6 +37,8 @@ pub(super) struct Prepared {
     pub strategy: Strategy,
     /// When the volume was opened (the start of the `seconds` in --stats).
     pub opened: Instant,
+    /// Where `tf` came from: default, preset, file, scene or command line.
+    pub tf_source: &'static str,
 }
 
 /// The work-split flags: --schedule, --assignment, --compositing, --tile-size, --group-size.
@@ -65,6 +64,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         return super::render_mpi::render(a);
     }
     let p = prepare(a)?;
+    super::render_look::warn_if_empty(a, &p);
     let opts = RenderOptions {
         integrator: p.scene.integrator,
         engine: p.scene.engine,
@@ -110,7 +110,8 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         insert_peak_rss(&mut json, peak_rss);
         stats = Some(json);
     }
-    commit_outputs(a, &out.image, background(&p.scene), stats)
+    let (image, png) = super::render_look::finish_image(a, &p, out.image);
+    commit_outputs(a, &image, background(&p.scene), png, stats)
 }
 
 /// Writes the image and, when asked, the --stats JSON, each to a temp file, and renames them
@@ -119,6 +120,7 @@ pub(super) fn commit_outputs(
     a: &RenderArgs,
     image: &przsweep_sweep::image_out::Image,
     background: [f32; 3],
+    png: przsweep_sweep::image_out::PngOptions,
     stats: Option<serde_json::Map<String, serde_json::Value>>,
 ) -> Result<()> {
     // Temp files a killed render (SIGKILL) left for these targets go first.
@@ -127,7 +129,7 @@ pub(super) fn commit_outputs(
         remove_stale_temps(path);
     }
     let image_out = AtomicOutput::reserve(&a.output)?;
-    write_image(image_out.temp(), image, background)
+    przsweep_sweep::image_out::write_image_with(image_out.temp(), image, background, png)
         .map_err(|e| Error::new(&a.output, e.message))?;
     let mut outputs = vec![image_out];
     if let (Some(path), Some(json)) = (&a.stats, stats) {
@@ -237,14 +239,7 @@ pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
     let strategy = resolve_strategy(a)?;
     let opened = Instant::now();
     let source = open_volume(a)?;
-    let (lo, hi) = value_range(source.as_ref());
-    let tf = match (&a.tf, &scene.transfer) {
-        (Some(text), _) => {
-            parse_tf(text).map_err(|m| Error::new(&a.volume, format!("--tf: {m}")))?
-        }
-        (None, Some(tf)) => tf.clone(),
-        (None, None) => default_transfer_for_range(lo as f64, hi as f64),
-    };
+    let (tf, tf_source) = super::render_look::choose_transfer(a, &scene, source.as_ref())?;
     let info = source.info().clone();
     let mut view = View::new(&scene.camera, info.dims, info.axes);
     if let Some(focus) = scene.focus {
@@ -257,6 +252,7 @@ pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
         view,
         strategy,
         opened,
+        tf_source,
     })
 }
 
@@ -318,6 +314,7 @@ pub(super) fn common_stats(
         "size": p.scene.camera.size,
         "rotate": p.scene.camera.rotate,
         "volume": a.volume.display().to_string(),
+        "transfer_function": super::render_look::tf_stats(p),
     });
     json.as_object().cloned().unwrap_or_default()
 }
@@ -406,12 +403,13 @@ fn open_volume(a: &RenderArgs) -> Result<Box<dyn BrickSource>> {
 }
 
 /// The value range over all leaves (from the octree root, no sample read).
-fn value_range(source: &dyn BrickSource) -> (f32, f32) {
+pub(super) fn value_range(source: &dyn BrickSource) -> (f32, f32) {
     source.node_range(0)
 }
 
-/// Parses `V:R,G,B,TAU;V:R,G,B,TAU;...` (the peers' --tf syntax).
-fn parse_tf(text: &str) -> std::result::Result<TransferFunction, String> {
+/// The rows `[v, r, g, b, last]` of a --tf text `V:R,G,B,TAU;V:R,G,B,TAU;...` (the peers'
+/// --tf syntax), unchecked beyond being numbers.
+pub(super) fn parse_tf_rows(text: &str) -> std::result::Result<Vec<Vec<f64>>, String> {
     let mut rows = Vec::new();
     for (n, part) in text.split(';').filter(|p| !p.trim().is_empty()).enumerate() {
         let (v, rest) = part
@@ -430,7 +428,7 @@ fn parse_tf(text: &str) -> std::result::Result<TransferFunction, String> {
         }
         rows.push(row);
     }
-    transfer_from_rows(&rows)
+    Ok(rows)
 }
 
 /// The process's peak resident set size so far (`VmHWM` in `/proc/self/status`), in bytes;

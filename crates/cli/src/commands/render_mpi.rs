@@ -57,6 +57,9 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         Ok(p) => p,
         Err(e) => fail_setup(&transport, &e),
     };
+    if rank == 0 {
+        super::render_look::warn_if_empty(a, &p);
+    }
     let threads = a
         .threads
         .unwrap_or_else(|| (rayon_threads() / local_ranks()).max(1));
@@ -184,7 +187,8 @@ fn write_outputs(
             .collect(),
     };
     if a.stats.is_none() {
-        return commit_outputs(a, &image, background(&p.scene), None);
+        let (image, png) = super::render_look::finish_image(a, p, image);
+        return commit_outputs(a, &image, background(&p.scene), png, None);
     }
     let s = &p.strategy;
     let mut json = common_stats(a, p, out.ranks.len(), threads);
@@ -216,7 +220,8 @@ fn write_outputs(
         .unwrap_or_default(),
     );
     insert_peak_rss(&mut json, peak_rss);
-    commit_outputs(a, &image, background(&p.scene), Some(json))
+    let (image, png) = super::render_look::finish_image(a, p, image);
+    commit_outputs(a, &image, background(&p.scene), png, Some(json))
 }
 
 /// One rank's line of the --stats `per_rank` list.
