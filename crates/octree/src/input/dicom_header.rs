@@ -376,6 +376,56 @@ mod tests {
     }
 
     #[test]
+    fn colour_and_odd_sample_layouts_are_refused() {
+        let grey = ImageAttrs {
+            series: "1.2".into(),
+            description: String::new(),
+            rows: 4,
+            cols: 4,
+            frames: 1,
+            bits_allocated: 16,
+            bits_stored: 12,
+            signed: false,
+            slope: 1.0,
+            intercept: 0.0,
+            orientation: Some(AXIAL),
+            position: Some([0.0; 3]),
+            pixel_spacing: Some([1.0, 1.0]),
+            photometric: "MONOCHROME2".into(),
+            samples: 1,
+        };
+        assert!(grey.check_greyscale().is_ok());
+        assert_eq!(grey.stored_range(), (0.0, 4095.0));
+        let rgb = ImageAttrs {
+            photometric: "RGB".into(),
+            samples: 3,
+            ..grey.clone()
+        };
+        assert!(rgb
+            .check_greyscale()
+            .unwrap_err()
+            .contains("colour image (PhotometricInterpretation RGB"));
+        let palette = ImageAttrs {
+            photometric: "PALETTE COLOR".into(),
+            ..grey.clone()
+        };
+        assert!(palette.check_greyscale().is_err());
+        let odd = ImageAttrs {
+            bits_allocated: 12,
+            ..grey.clone()
+        };
+        assert!(odd
+            .check_greyscale()
+            .unwrap_err()
+            .contains("BitsAllocated 12"));
+        let signed = ImageAttrs {
+            signed: true,
+            ..grey
+        };
+        assert_eq!(signed.stored_range(), (-2048.0, 2047.0));
+    }
+
+    #[test]
     fn output_types_are_the_smallest_that_hold_the_result() {
         assert_eq!(
             output_type((0.0, 4095.0), 12, &[(1.0, -1024.0)]),

@@ -181,3 +181,19 @@ fn several_series_a_missing_slice_and_colour_are_refused() {
     );
     assert_eq!(e.path, dir.path());
 }
+
+#[test]
+fn stored_values_mask_and_sign_extend_bits_stored() {
+    let mut a = read_attrs(&testdata("dicom/headsq-series/IM0000.dcm")).unwrap();
+    a.bits_stored = 12;
+    a.signed = true;
+    let raw: Vec<u8> = [0x0FFFu16, 0x0800, 0xF001, 0x07FF]
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let got: Vec<f64> = stored_values(&a, &raw).collect();
+    assert_eq!(got, vec![-1.0, -2048.0, 1.0, 2047.0]);
+    a.signed = false;
+    let got: Vec<f64> = stored_values(&a, &raw).collect();
+    assert_eq!(got, vec![4095.0, 2048.0, 1.0, 2047.0]);
+}
