@@ -4,6 +4,7 @@
 use crate::camera::Camera;
 use crate::integrate::IntegratorKind;
 use crate::transfer::{ControlPoint, TransferFunction};
+use crate::traverse::Engine;
 use przsweep_octree::Error;
 use serde::Deserialize;
 use std::path::Path;
@@ -14,6 +15,9 @@ pub const MAX_IMAGE_SIDE: u32 = 32_768;
 pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
 /// Largest `subdivide` accepted.
 pub const MAX_SUBDIVIDE: u32 = 1024;
+/// Largest scene file read, in bytes (a scene is a few hundred bytes; a transfer function of
+/// thousands of points still fits).
+pub const MAX_SCENE_BYTES: u64 = 1 << 20;
 
 /// Parameters of gradient shading (the optional `[shading]` table; used by a later stage).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,7 +30,8 @@ pub struct Shading {
     pub specular: f64,
     /// Specular exponent (default 20).
     pub shininess: f64,
-    /// Direction towards the light in view space (default `[0, 0, -1]`, a headlight).
+    /// Direction towards the light in view space (default `[0, 0, 1]`, towards the viewer: a
+    /// headlight).
     pub light: [f64; 3],
 }
 
@@ -37,7 +42,7 @@ impl Default for Shading {
             diffuse: 0.7,
             specular: 0.2,
             shininess: 20.0,
-            light: [0.0, 0.0, -1.0],
+            light: [0.0, 0.0, 1.0],
         }
     }
 }
@@ -55,8 +60,12 @@ pub struct Scene {
     pub subdivide: Option<u32>,
     /// PNG background colour (default black).
     pub background: [f64; 3],
+    /// `[render] engine` (default `traverse`).
+    pub engine: Engine,
     /// Gradient shading, present only when the scene has a `[shading]` table.
     pub shading: Option<Shading>,
+    /// `[camera] focus`: the world point at the image centre (default: the grid centre).
+    pub focus: Option<[f64; 3]>,
 }
 
 impl Default for Scene {
@@ -68,7 +77,9 @@ impl Default for Scene {
             integrator: IntegratorKind::default(),
             subdivide: None,
             background: [0.0; 3],
+            engine: Engine::default(),
             shading: None,
+            focus: None,
         }
     }
 }
@@ -88,6 +99,7 @@ struct CameraTable {
     size: Option<Vec<u32>>,
     rotate: Option<Vec<f64>>,
     zoom: Option<f64>,
+    focus: Option<Vec<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -102,6 +114,7 @@ struct RenderTable {
     integrator: Option<String>,
     subdivide: Option<u32>,
     background: Option<Vec<f64>>,
+    engine: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -124,8 +137,20 @@ fn fixed<T: Copy + Default, const N: usize>(row: Vec<T>, what: &str) -> Result<[
 impl Scene {
     /// Reads and checks the scene file at `path`.
     pub fn load(path: &Path) -> Result<Scene, Error> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| Error::io(path, "reading scene", e))?;
+        use std::io::Read;
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, "reading scene", e))?;
+        let mut bytes = Vec::new();
+        file.take(MAX_SCENE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| Error::io(path, "reading scene", e))?;
+        if bytes.len() as u64 > MAX_SCENE_BYTES {
+            return Err(Error::new(
+                path,
+                format!("scene file is larger than {MAX_SCENE_BYTES} bytes"),
+            ));
+        }
+        let text = String::from_utf8(bytes)
+            .map_err(|_| Error::new(path, "reading scene: the file is not UTF-8 text"))?;
         Scene::from_toml_str(&text, path)
     }
 
@@ -156,6 +181,13 @@ impl Scene {
                 }
                 scene.camera.zoom = z;
             }
+            if let Some(f) = c.focus {
+                let f: [f64; 3] = fixed(f, "[camera] focus").map_err(bad)?;
+                if f.iter().any(|a| !a.is_finite()) {
+                    return Err(bad(format!("[camera] focus: {f:?} must be finite")));
+                }
+                scene.focus = Some(f);
+            }
         }
         if let Some(t) = file.transfer {
             let tf = transfer_from_rows(&t.points)
@@ -180,6 +212,11 @@ impl Scene {
                         .subdivide
                         .unwrap_or(crate::integrate::DEFAULT_SUBDIVIDE),
                 );
+            }
+            if let Some(name) = r.engine {
+                scene.engine = name
+                    .parse()
+                    .map_err(|m| bad(format!("[render] engine: {m}")))?;
             }
             if let Some(bg) = r.background {
                 let bg: [f64; 3] = fixed(bg, "[render] background").map_err(bad)?;
@@ -377,6 +414,28 @@ background = [0.0, 0.1, 0.2]
         assert_eq!(s.integrator, IntegratorKind::Exact);
         assert_eq!(s.background, [0.0, 0.1, 0.2]);
         assert_eq!(s.shading, None);
+    }
+
+    #[test]
+    fn focus_is_three_finite_numbers() {
+        let s = parse("[camera]\nfocus = [1.0, -2.5, 30.0]\n").unwrap();
+        assert_eq!(s.focus, Some([1.0, -2.5, 30.0]));
+        assert!(parse("[camera]\nfocus = [1.0, 2.0]\n").is_err());
+        assert!(parse("[camera]\nfocus = [1.0, 2.0, nan]\n").is_err());
+    }
+
+    #[test]
+    fn engine_key_parses_and_rejects_unknown_names() {
+        assert_eq!(parse("").unwrap().engine, Engine::Traverse);
+        let s = parse("[render]\nengine = \"sweep\"\n").unwrap();
+        assert_eq!(s.engine, Engine::Sweep);
+        let s = parse("[render]\nengine = \"traverse\"\n").unwrap();
+        assert_eq!(s.engine, Engine::Traverse);
+        let e = err("[render]\nengine = \"raycast\"\n");
+        assert!(
+            e.contains("[render] engine") && e.contains("unknown engine"),
+            "{e}"
+        );
     }
 
     #[test]
