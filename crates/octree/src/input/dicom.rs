@@ -380,22 +380,7 @@ impl SliceSource for DicomSource {
 
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<()> {
         let z = self.next_z;
-        if z >= self.info.dims[2] {
-            return Err(Error::new(
-                &self.info.path,
-                format!("no slice {z}: the volume has {} slices", self.info.dims[2]),
-            ));
-        }
-        if buf.len() != self.info.slice_bytes() {
-            return Err(Error::new(
-                &self.info.path,
-                format!(
-                    "slice buffer is {} bytes, expected {}",
-                    buf.len(),
-                    self.info.slice_bytes()
-                ),
-            ));
-        }
+        self.info.check_slice_request(z, buf.len())?;
         let (slope, intercept) = self.rescale[z];
         let out = self.info.dtype;
         let n = out.size();

@@ -77,6 +77,27 @@ impl VolumeInfo {
     pub fn slice_bytes(&self) -> usize {
         self.dims[0] * self.dims[1] * self.dtype.size()
     }
+
+    /// Checks a [`SliceSource::read_slice`] call for slice `z` into a buffer of `buf_len`
+    /// bytes: the slice exists and the buffer holds exactly one slice.
+    pub fn check_slice_request(&self, z: usize, buf_len: usize) -> Result<()> {
+        if z >= self.dims[2] {
+            return Err(Error::new(
+                &self.path,
+                format!("no slice {z}: the volume has {} slices", self.dims[2]),
+            ));
+        }
+        if buf_len != self.slice_bytes() {
+            return Err(Error::new(
+                &self.path,
+                format!(
+                    "slice buffer is {buf_len} bytes, expected {}",
+                    self.slice_bytes()
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// A volume read slice by slice, front (z = 0) to back.

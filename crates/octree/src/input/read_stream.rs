@@ -46,22 +46,7 @@ impl SliceSource for ReadStream {
 
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<()> {
         let z = self.next_z;
-        if z >= self.info.dims[2] {
-            return Err(Error::new(
-                &self.info.path,
-                format!("no slice {z}: the volume has {} slices", self.info.dims[2]),
-            ));
-        }
-        if buf.len() != self.info.slice_bytes() {
-            return Err(Error::new(
-                &self.info.path,
-                format!(
-                    "slice buffer is {} bytes, expected {}",
-                    buf.len(),
-                    self.info.slice_bytes()
-                ),
-            ));
-        }
+        self.info.check_slice_request(z, buf.len())?;
         self.reader
             .read_exact(buf)
             .map_err(|e| Error::io(&self.data_path, &format!("reading slice {z}"), e))?;

@@ -326,22 +326,7 @@ impl SliceSource for SegmentStream {
 
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<()> {
         let z = self.next_z;
-        if z >= self.info.dims[2] {
-            return Err(Error::new(
-                &self.info.path,
-                format!("no slice {z}: the volume has {} slices", self.info.dims[2]),
-            ));
-        }
-        if buf.len() != self.info.slice_bytes() {
-            return Err(Error::new(
-                &self.info.path,
-                format!(
-                    "slice buffer is {} bytes, expected {}",
-                    buf.len(),
-                    self.info.slice_bytes()
-                ),
-            ));
-        }
+        self.info.check_slice_request(z, buf.len())?;
         let mut filled = 0;
         while filled < buf.len() {
             let segment = match self.current.as_mut() {

@@ -207,23 +207,8 @@ impl SliceSource for TiffStack {
 
     fn read_slice(&mut self, buf: &mut [u8]) -> Result<()> {
         let z = self.next_z;
+        self.info.check_slice_request(z, buf.len())?;
         let path = &self.info.path;
-        if z >= self.info.dims[2] {
-            return Err(Error::new(
-                path,
-                format!("no slice {z}: the stack has {} pages", self.info.dims[2]),
-            ));
-        }
-        if buf.len() != self.info.slice_bytes() {
-            return Err(Error::new(
-                path,
-                format!(
-                    "slice buffer is {} bytes, expected {}",
-                    buf.len(),
-                    self.info.slice_bytes()
-                ),
-            ));
-        }
         if z > 0 {
             self.decoder
                 .next_image()
