@@ -103,10 +103,18 @@ fn snapped_sin_cos(a: f64) -> (f64, f64) {
     }
 }
 
+/// `v` with every component below `tol` in magnitude set to zero.
+fn snap_vec(v: DVec3, tol: f64) -> DVec3 {
+    DVec3::from_array(v.to_array().map(|x| if x.abs() < tol { 0.0 } else { x }))
+}
+
 /// `m` with every entry below `tol` in magnitude set to zero.
 fn snap_matrix(m: DMat3, tol: f64) -> DMat3 {
-    let s = |v: DVec3| DVec3::from_array(v.to_array().map(|x| if x.abs() < tol { 0.0 } else { x }));
-    DMat3::from_cols(s(m.x_axis), s(m.y_axis), s(m.z_axis))
+    DMat3::from_cols(
+        snap_vec(m.x_axis, tol),
+        snap_vec(m.y_axis, tol),
+        snap_vec(m.z_axis, tol),
+    )
 }
 
 /// The rotation `R = Rz(az) Ry(ay) Rx(ax)` of angles in degrees, snapped (see [`SNAP`]).
@@ -150,11 +158,7 @@ impl View {
         let to_grid = world_to_grid * rt;
         let dir = -to_grid.col(2);
         let big = dir.abs().max_element();
-        let ray_dir_grid =
-            DVec3::from_array(
-                dir.to_array()
-                    .map(|x| if x.abs() < SNAP * big { 0.0 } else { x }),
-            );
+        let ray_dir_grid = snap_vec(dir, SNAP * big);
         View {
             width: w,
             height: h,
@@ -167,12 +171,7 @@ impl View {
             grid_to_screen: m,
             screen_offset: offset,
             ray_dir_grid,
-            grid_per_view: [to_grid.col(0), to_grid.col(1)].map(|v| {
-                DVec3::from_array(
-                    v.to_array()
-                        .map(|x| if x.abs() < SNAP * big { 0.0 } else { x }),
-                )
-            }),
+            grid_per_view: [to_grid.col(0), to_grid.col(1)].map(|v| snap_vec(v, SNAP * big)),
             pan: [0.0; 2],
         }
     }

@@ -14,7 +14,7 @@
 //! the crossing's `t` and the face value bilinear in `(u, v)` (exact for an orthographic view).
 
 use crate::camera::View;
-use crate::lattice::{face_owns, plane_crossing};
+use crate::lattice::{closed_axes, face_owns, plane_crossing};
 use crate::sweep::Face;
 use glam::DVec3;
 
@@ -125,7 +125,8 @@ pub fn raster_face_uv(
     }
     let normal = face.normal;
     let (a, b) = face.axes();
-    let closed = [view.ray_dir_grid[a] != 0.0, view.ray_dir_grid[b] != 0.0];
+    let moving = closed_axes(view.ray_dir_grid);
+    let closed = [moving[a], moving[b]];
     let (oa, ob) = (face.origin[a] as f64, face.origin[b] as f64);
     let c = face.origin[normal] as f64;
     let (s00, s10, s01, s11) = (s[0], s[1], s[2], s[3]);

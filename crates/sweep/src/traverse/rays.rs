@@ -338,7 +338,8 @@ mod tests {
                             .filter(|&c| {
                                 let (_, ga, gb) = plane_crossing(o, d, fam.inv, fam.f, c as f64);
                                 // Some face of the leaf owns the crossing (lattice.rs).
-                                let closed = [d[fam.a] != 0.0, d[fam.b] != 0.0];
+                                let moving = crate::lattice::closed_axes(d);
+                                let closed = [moving[fam.a], moving[fam.b]];
                                 let span =
                                     |x: usize| (lo[x] as i64..hi[x] as i64).map(|v| v as f64);
                                 span(fam.a).any(|oa| {
