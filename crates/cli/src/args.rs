@@ -149,6 +149,18 @@ pub struct RenderArgs {
     /// Zoom factor.
     #[arg(long)]
     pub zoom: Option<f64>,
+    /// A named view of RAS data: anterior, posterior, left, right, superior, inferior (3D
+    /// Slicer's); --rotate then turns it about the image's axes.
+    #[arg(long, value_name = "NAME")]
+    pub view: Option<String>,
+    /// Zoom and focus so that the visible part of the volume (where the transfer function's
+    /// extinction is non-zero, found from the leaves' value ranges) fills the image.
+    #[arg(long)]
+    pub fit: bool,
+    /// Render N frames turning about the image's vertical axis, written as IMAGE with the
+    /// frame number before the extension (out.png: out_0000.png, out_0001.png, ...).
+    #[arg(long, value_name = "N")]
+    pub orbit: Option<u64>,
     /// Segment integrator: average, linear, exact, trilinear.
     #[arg(long)]
     pub integrator: Option<String>,

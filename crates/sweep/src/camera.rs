@@ -7,9 +7,13 @@
 //! viewer). Entries of `R` below [`SNAP`] are set to exactly zero, so that an axis-aligned
 //! view (angles that are multiples of 90 degrees) is exactly axis-aligned: its rays lie
 //! exactly in grid planes, which the boundary rule of [`crate::lattice`] then decides.
+//!
+//! Named anatomical views ([`NamedView`], `--view`) and turntable frames ([`orbit_rotation`],
+//! `--orbit`) are rotations composed with `R`: see [`view_rotation`].
 
 use glam::{DMat3, DVec3};
 use przsweep_octree::Axes;
+use std::str::FromStr;
 
 /// What the scene or command line says about the camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,6 +125,110 @@ fn snap_matrix(m: DMat3, tol: f64) -> DMat3 {
 pub fn rotation_of(rotate: [f64; 3]) -> DMat3 {
     let [ax, ay, az] = rotate.map(f64::to_radians);
     snap_matrix(rot_z(az) * rot_y(ay) * rot_x(ax), SNAP)
+}
+
+/// The anatomical views of RAS data (3D Slicer's view buttons): where the viewer stands, and
+/// which world direction points up on screen.
+///
+/// The world frame is RAS (+x towards the subject's right, +y anterior, +z superior) and the
+/// camera's rotation acts on world positions `p = A g`, so a named view is one fixed rotation
+/// in that frame: the axis matrix `A` (LPS, flipped, oblique grids) enters only through `p`.
+/// Directions of view and up vectors are those of 3D Slicer's `vtkMRMLCameraNode::RotateTo`:
+/// superior up for the four side views, posterior up seen from above (`superior`), anterior up
+/// seen from below (`inferior`); screen right is `look x up`, VTK's rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NamedView {
+    /// The viewer in front of the subject (at +y), looking along -y; the subject's left on the
+    /// right of the image.
+    Anterior,
+    /// The viewer behind the subject (at -y), looking along +y.
+    Posterior,
+    /// The viewer at the subject's left (at -x), looking along +x; anterior to the left.
+    Left,
+    /// The viewer at the subject's right (at +x), looking along -x; anterior to the right.
+    Right,
+    /// The viewer above the head (at +z), looking along -z; posterior up.
+    Superior,
+    /// The viewer below the feet (at -z), looking along +z; anterior up.
+    Inferior,
+}
+
+impl NamedView {
+    /// Every named view.
+    pub const ALL: [NamedView; 6] = [
+        NamedView::Anterior,
+        NamedView::Posterior,
+        NamedView::Left,
+        NamedView::Right,
+        NamedView::Superior,
+        NamedView::Inferior,
+    ];
+
+    /// The command-line and scene name (`anterior`, ...).
+    pub fn name(&self) -> &'static str {
+        match self {
+            NamedView::Anterior => "anterior",
+            NamedView::Posterior => "posterior",
+            NamedView::Left => "left",
+            NamedView::Right => "right",
+            NamedView::Superior => "superior",
+            NamedView::Inferior => "inferior",
+        }
+    }
+
+    /// The world (RAS) direction the viewer looks along and the world direction shown up.
+    pub fn look_and_up(&self) -> (DVec3, DVec3) {
+        match self {
+            NamedView::Anterior => (-DVec3::Y, DVec3::Z),
+            NamedView::Posterior => (DVec3::Y, DVec3::Z),
+            NamedView::Left => (DVec3::X, DVec3::Z),
+            NamedView::Right => (-DVec3::X, DVec3::Z),
+            NamedView::Superior => (-DVec3::Z, -DVec3::Y),
+            NamedView::Inferior => (DVec3::Z, DVec3::Y),
+        }
+    }
+
+    /// The rotation `V` whose rows are the world directions of screen right (`look x up`), up
+    /// and towards the viewer (`-look`): view space is `q = V (p - c)`. A proper rotation
+    /// (determinant +1) with entries 0 and +-1.
+    pub fn rotation(&self) -> DMat3 {
+        let (look, up) = self.look_and_up();
+        DMat3::from_cols(look.cross(up), up, -look).transpose()
+    }
+}
+
+impl FromStr for NamedView {
+    type Err = String;
+
+    /// Parses a view name, case-insensitively.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let lower = s.to_ascii_lowercase();
+        NamedView::ALL
+            .into_iter()
+            .find(|v| v.name() == lower)
+            .ok_or_else(|| {
+                let names: Vec<&str> = NamedView::ALL.iter().map(|v| v.name()).collect();
+                format!("unknown view {s:?} ({})", names.join(", "))
+            })
+    }
+}
+
+/// The camera rotation of `rotate` (degrees) after the named `view`: `R = Rz Ry Rx V`, so the
+/// angles turn the volume about the axes of the named view's screen (x right, y up, z towards
+/// the viewer); without a view `V = I`. Snapped (see [`SNAP`]).
+pub fn view_rotation(rotate: [f64; 3], view: Option<NamedView>) -> DMat3 {
+    let r = rotation_of(rotate);
+    match view {
+        Some(v) => snap_matrix(r * v.rotation(), SNAP),
+        None => r,
+    }
+}
+
+/// Frame `frame` of an `frames`-frame turntable about the view's vertical axis:
+/// `Ry(360 frame / frames) R` (SPEC.md section 7, `--orbit`), snapped (see [`SNAP`]).
+pub fn orbit_rotation(base: DMat3, frame: u32, frames: u32) -> DMat3 {
+    let angle = 360.0 * f64::from(frame) / f64::from(frames.max(1));
+    snap_matrix(rotation_of([0.0, angle, 0.0]) * base, SNAP)
 }
 
 impl View {

@@ -193,3 +193,98 @@ fn focus_pans_without_turning() {
     let same = plain.with_focus(plain.center.to_array());
     assert!((same.screen_offset - plain.screen_offset).length() < 1e-9);
 }
+
+#[test]
+fn named_views_are_proper_rotations_looking_where_they_say() {
+    for v in NamedView::ALL {
+        let r = v.rotation();
+        assert_eq!(r * r.transpose(), DMat3::IDENTITY);
+        assert_eq!(r.determinant(), 1.0, "{v:?}");
+        let (look, up) = v.look_and_up();
+        // The viewer looks along -z of view space, +y is up.
+        assert_eq!(r * look, -DVec3::Z, "{v:?}");
+        assert_eq!(r * up, DVec3::Y, "{v:?}");
+        assert_eq!(v.name().parse::<NamedView>(), Ok(v));
+        assert_eq!(v.name().to_uppercase().parse::<NamedView>(), Ok(v));
+    }
+    assert!("front"
+        .parse::<NamedView>()
+        .unwrap_err()
+        .contains("anterior"));
+}
+
+/// Which side of the image the world point `p` lands on: (right half, top half).
+fn side(view: &View, p: DVec3) -> (bool, bool) {
+    let s = view.to_screen(view.world_to_grid * p);
+    (
+        s.x > view.width as f64 / 2.0,
+        s.y < view.height as f64 / 2.0,
+    )
+}
+
+#[test]
+fn a_left_anterior_superior_point_lands_where_anatomy_says() {
+    // By anatomy (not by the formula): facing the subject (anterior) their left is on the
+    // viewer's right; from behind, on the left; seen from their left side, their front points
+    // left of the image, from the right side, right; from above with posterior up (Slicer),
+    // their left is on the right and the front at the bottom; from below, anterior up.
+    let expected = [
+        (NamedView::Anterior, (true, true)),
+        (NamedView::Posterior, (false, true)),
+        (NamedView::Left, (false, true)),
+        (NamedView::Right, (true, true)),
+        (NamedView::Superior, (true, false)),
+        (NamedView::Inferior, (true, true)),
+    ];
+    // An RAS grid and an LPS grid (i towards the left, j posterior) of the same box.
+    let dims = [11, 13, 9];
+    let ras = Axes::from_cols([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+    let lps = Axes::from_cols([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]]);
+    // An oblique grid: RAS turned 30 degrees about z.
+    let (s, c) = 30f64.to_radians().sin_cos();
+    let oblique = Axes::from_cols([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]);
+    for axes in [ras, lps, oblique] {
+        for (v, want) in expected {
+            let cam = cam([100, 80], [0.0; 3], 1.0);
+            let view = View::with_rotation(&cam, dims, axes, view_rotation([0.0; 3], Some(v)));
+            // 3 units to the subject's left, anterior and superior of the grid centre.
+            let p = view.center + DVec3::new(-3.0, 3.0, 3.0);
+            assert_eq!(side(&view, p), want, "{v:?} {axes:?}");
+        }
+    }
+}
+
+#[test]
+fn rotate_turns_the_named_view_about_its_screen_axes() {
+    // A quarter turn about the screen's vertical axis brings the subject's right side to the
+    // viewer: the anterior view turned by rotate (0, 90, 0) is the right view.
+    let turned = view_rotation([0.0, 90.0, 0.0], Some(NamedView::Anterior));
+    assert_eq!(turned, NamedView::Right.rotation());
+    // Half a turn: the posterior view; and without a view the angles alone.
+    let half = view_rotation([0.0, 180.0, 0.0], Some(NamedView::Anterior));
+    assert_eq!(half, NamedView::Posterior.rotation());
+    assert_eq!(
+        view_rotation([10.0, 20.0, 30.0], None),
+        rotation_of([10.0, 20.0, 30.0])
+    );
+}
+
+#[test]
+fn orbit_frames_turn_about_the_screen_vertical() {
+    let base = rotation_of([25.0, -40.0, 10.0]);
+    assert_eq!(orbit_rotation(base, 0, 7), base);
+    // Frame N/4 of an unrotated view is exactly rotate (0, 90, 0).
+    assert_eq!(
+        orbit_rotation(DMat3::IDENTITY, 2, 8),
+        rotation_of([0.0, 90.0, 0.0])
+    );
+    // The screen's vertical (view y) is fixed: R^T y is the world axis of the turn.
+    for f in 0..12 {
+        let r = orbit_rotation(base, f, 12);
+        let axis = r.transpose() * DVec3::Y;
+        assert!((axis - base.transpose() * DVec3::Y).length() < 1e-12);
+        let angle = (r * base.transpose()).x_axis;
+        let want = (360.0 * f as f64 / 12.0).to_radians();
+        assert!((angle.x - want.cos()).abs() < 1e-12 && (angle.z + want.sin()).abs() < 1e-12);
+    }
+}

@@ -18,6 +18,7 @@ pub mod camera;
 pub mod classified;
 pub mod colormap_data;
 pub mod colormaps;
+pub mod fit;
 pub mod image_out;
 pub mod integrate;
 pub mod lattice;

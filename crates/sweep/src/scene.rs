@@ -1,7 +1,7 @@
 //! The scene file of SPEC.md section 6: camera, transfer function, integrator, background
 //! and the optional `[shading]` table, read from TOML with every problem a one-line error.
 
-use crate::camera::Camera;
+use crate::camera::{Camera, NamedView};
 use crate::integrate::IntegratorKind;
 use crate::transfer::{ControlPoint, TransferFunction};
 use crate::transfer_spec::TransferSpec;
@@ -67,6 +67,11 @@ pub struct Scene {
     pub shading: Option<Shading>,
     /// `[camera] focus`: the world point at the image centre (default: the grid centre).
     pub focus: Option<[f64; 3]>,
+    /// `[camera] view`: a named anatomical view, turned further by `rotate`
+    /// ([`crate::camera::view_rotation`]).
+    pub view: Option<NamedView>,
+    /// `[camera] fit`: zoom and focus on the visible part of the volume ([`crate::fit`]).
+    pub fit: bool,
     /// The `[transfer]` table in any of its forms (`transfer` holds it too when it does not
     /// depend on the volume's value range).
     pub transfer_spec: Option<TransferSpec>,
@@ -87,6 +92,8 @@ impl Default for Scene {
             engine: Engine::default(),
             shading: None,
             focus: None,
+            view: None,
+            fit: false,
             transfer_spec: None,
             transfer_source: "",
         }
@@ -109,6 +116,8 @@ struct CameraTable {
     rotate: Option<Vec<f64>>,
     zoom: Option<f64>,
     focus: Option<Vec<f64>>,
+    view: Option<String>,
+    fit: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -190,6 +199,18 @@ impl Scene {
                     return Err(bad(format!("[camera] focus: {f:?} must be finite")));
                 }
                 scene.focus = Some(f);
+            }
+            if let Some(v) = c.view {
+                scene.view = Some(v.parse().map_err(|m| bad(format!("[camera] view: {m}")))?);
+            }
+            if let Some(fit) = c.fit {
+                if fit && (c.zoom.is_some() || scene.focus.is_some()) {
+                    return Err(bad(
+                        "[camera] fit chooses zoom and focus: give fit or zoom and focus, not both"
+                            .into(),
+                    ));
+                }
+                scene.fit = fit;
             }
         }
         if let Some(t) = file.transfer {
@@ -429,6 +450,19 @@ background = [0.0, 0.1, 0.2]
         assert_eq!(s.integrator, IntegratorKind::Exact);
         assert_eq!(s.background, [0.0, 0.1, 0.2]);
         assert_eq!(s.shading, None);
+    }
+
+    #[test]
+    fn view_and_fit_are_read_and_checked() {
+        let s = parse("[camera]\nview = \"Superior\"\nfit = true\n").unwrap();
+        assert_eq!(s.view, Some(NamedView::Superior));
+        assert!(s.fit);
+        let s = parse("[camera]\nzoom = 2.0\nfit = false\n").unwrap();
+        assert!(!s.fit && s.view.is_none());
+        assert!(err("[camera]\nview = \"front\"\n").contains("[camera] view: unknown view"));
+        assert!(err("[camera]\nfit = true\nzoom = 2.0\n").contains("not both"));
+        assert!(err("[camera]\nfit = true\nfocus = [1, 2, 3]\n").contains("not both"));
+        assert!(err("[camera]\nfit = 1\n").contains("line 2"));
     }
 
     #[test]

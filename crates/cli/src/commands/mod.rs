@@ -7,6 +7,7 @@ mod render;
 mod render_look;
 #[cfg(feature = "mpi")]
 mod render_mpi;
+mod render_orbit;
 mod verify;
 
 pub use generate::generate;

@@ -10,7 +10,8 @@ use przsweep_octree::memory::check_fits;
 use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::store::{OpenOptions, Store, DEFAULT_LEAF_SIZE};
 use przsweep_octree::{Error, Result};
-use przsweep_sweep::camera::View;
+use przsweep_sweep::camera::{orbit_rotation, view_rotation, Camera, View};
+use przsweep_sweep::fit::{fit_frame, fit_turntable, visible_boxes};
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{
     render as render_volume, work_units, RenderOptions, RenderOutput, Schedule,
@@ -31,8 +32,16 @@ pub(super) struct Prepared {
     pub source: Box<dyn BrickSource>,
     /// The transfer function.
     pub tf: TransferFunction,
-    /// The camera for this volume.
+    /// The camera for this volume (the first frame of an orbit).
     pub view: View,
+    /// The camera with the zoom of --fit applied.
+    pub camera: Camera,
+    /// The rotation `R` (named view and --rotate) before any orbit turn.
+    pub rotation: glam::DMat3,
+    /// The world point at the image centre (`[camera] focus` or --fit's), if any.
+    pub focus: Option<[f64; 3]>,
+    /// --orbit: the number of frames of the turntable.
+    pub orbit: Option<u32>,
     /// How the work is split.
     pub strategy: Strategy,
     /// When the volume was opened (the start of the `seconds` in --stats).
@@ -65,18 +74,10 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     }
     let p = prepare(a)?;
     super::render_look::warn_if_empty(a, &p);
-    let opts = RenderOptions {
-        integrator: p.scene.integrator,
-        engine: p.scene.engine,
-        threads: a.threads.unwrap_or(0),
-        schedule: p.strategy.schedule,
-        tile_size: p
-            .strategy
-            .tile_size
-            .unwrap_or(RenderOptions::default().tile_size),
-        shading: p.scene.shading,
-        progress: Some(Arc::new(AtomicU64::new(0))),
-    };
+    let opts = render_options(a, &p);
+    if let Some(frames) = p.orbit {
+        return super::render_orbit::render_orbit(a, &p, &opts, frames);
+    }
     let out = render_with_bar(&p, &opts, !a.quiet)?;
     let seconds = p.opened.elapsed().as_secs_f64();
     // Read at the end of the render, before the image writer's buffers (docs/out-of-core.md).
@@ -114,6 +115,22 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     commit_outputs(a, &image, background(&p.scene), png, stats)
 }
 
+/// The engine options of the flags and scene, with a progress counter.
+pub(super) fn render_options(a: &RenderArgs, p: &Prepared) -> RenderOptions {
+    RenderOptions {
+        integrator: p.scene.integrator,
+        engine: p.scene.engine,
+        threads: a.threads.unwrap_or(0),
+        schedule: p.strategy.schedule,
+        tile_size: p
+            .strategy
+            .tile_size
+            .unwrap_or(RenderOptions::default().tile_size),
+        shading: p.scene.shading,
+        progress: Some(Arc::new(AtomicU64::new(0))),
+    }
+}
+
 /// Writes the image and, when asked, the --stats JSON, each to a temp file, and renames them
 /// into place together: a failure to write either leaves neither (and no temp file).
 pub(super) fn commit_outputs(
@@ -133,15 +150,24 @@ pub(super) fn commit_outputs(
         .map_err(|e| Error::new(&a.output, e.message))?;
     let mut outputs = vec![image_out];
     if let (Some(path), Some(json)) = (&a.stats, stats) {
-        let text = format!("{:#}\n", serde_json::Value::Object(json));
-        let stats_out = AtomicOutput::create(path)?;
-        stats_out
-            .file()
-            .write_all(text.as_bytes())
-            .map_err(|e| Error::io(path, "writing stats", e))?;
-        outputs.push(stats_out);
+        outputs.push(stats_output(path, json)?);
     }
     commit_all(outputs)
+}
+
+/// The --stats JSON written to its temp file (stale temps of `path` removed first).
+pub(super) fn stats_output(
+    path: &Path,
+    json: serde_json::Map<String, serde_json::Value>,
+) -> Result<AtomicOutput> {
+    remove_stale_temps(path);
+    let text = format!("{:#}\n", serde_json::Value::Object(json));
+    let stats_out = AtomicOutput::create(path)?;
+    stats_out
+        .file()
+        .write_all(text.as_bytes())
+        .map_err(|e| Error::io(path, "writing stats", e))?;
+    Ok(stats_out)
 }
 
 /// Largest `--threads` accepted: far more threads than cores only costs start-up time
@@ -192,13 +218,20 @@ fn check_render_outputs(a: &RenderArgs) -> Result<()> {
             "unknown image type (the output name must end in .exr or .png)",
         ));
     }
-    let mut outputs: Vec<(&str, &Path)> = vec![("--output", &a.output)];
+    let mut inputs = vec![a.volume.clone()];
+    inputs.extend(a.scene.clone());
+    check_all_outputs(a, &inputs)
+}
+
+/// [`check_outputs`] over the image (or every orbit frame) and --stats against `inputs`.
+fn check_all_outputs(a: &RenderArgs, inputs: &[std::path::PathBuf]) -> Result<()> {
+    let frames = super::render_orbit::output_targets(a)?;
+    let mut outputs: Vec<(&str, &Path)> =
+        frames.iter().map(|f| ("--output", f.as_path())).collect();
     if let Some(s) = &a.stats {
         outputs.push(("--stats", s));
     }
-    let mut inputs = vec![a.volume.clone()];
-    inputs.extend(a.scene.clone());
-    check_outputs(&outputs, &inputs)
+    check_outputs(&outputs, inputs)
 }
 
 /// Renders while a thread draws a bar from `opts.progress` (tiles or leaves done); no bar
@@ -209,7 +242,19 @@ fn render_with_bar(p: &Prepared, opts: &RenderOptions, show: bool) -> Result<Ren
         return run();
     };
     let total = work_units(p.source.as_ref(), &p.view, &p.tf, opts);
-    let bar = przsweep_octree::progress::bar(total, "render", show);
+    with_bar(total, "render", counter, show, run)
+}
+
+/// Runs `run` while a thread draws a bar of `total` from `counter`; no bar and no thread when
+/// `show` is false or stderr is not a terminal.
+pub(super) fn with_bar<T>(
+    total: u64,
+    message: &str,
+    counter: &AtomicU64,
+    show: bool,
+    run: impl FnOnce() -> T,
+) -> T {
+    let bar = przsweep_octree::progress::bar(total, message, show);
     if bar.is_hidden() {
         return run();
     }
@@ -234,6 +279,7 @@ fn render_with_bar(p: &Prepared, opts: &RenderOptions, show: bool) -> Result<Ren
 pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
     check_render_outputs(a)?;
     check_threads(a)?;
+    let orbit = super::render_orbit::orbit_frames(a)?;
     let scene = resolve_scene(a)?;
     check_image_memory(a, scene.camera.size)?;
     let strategy = resolve_strategy(a)?;
@@ -241,19 +287,54 @@ pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
     let source = open_volume(a)?;
     let (tf, tf_source) = super::render_look::choose_transfer(a, &scene, source.as_ref())?;
     let info = source.info().clone();
-    let mut view = View::new(&scene.camera, info.dims, info.axes);
-    if let Some(focus) = scene.focus {
-        view = view.with_focus(focus);
+    let rotation = view_rotation(scene.camera.rotate, scene.view);
+    let mut camera = scene.camera;
+    let mut focus = scene.focus;
+    if scene.fit {
+        // From the leaf table only; nothing visible keeps the plain camera (and the warning
+        // of an empty image).
+        let boxes = visible_boxes(source.as_ref(), &tf);
+        let fit = match orbit {
+            Some(_) => fit_turntable(&camera, info.dims, info.axes, rotation, &boxes),
+            None => fit_frame(&camera, info.dims, info.axes, rotation, &boxes),
+        };
+        if let Some(fit) = fit {
+            camera.zoom = fit.zoom;
+            focus = Some(fit.focus);
+        }
     }
-    Ok(Prepared {
+    let mut p = Prepared {
         scene,
         source,
         tf,
-        view,
+        view: View::with_rotation(&camera, info.dims, info.axes, rotation),
+        camera,
+        rotation,
+        focus,
+        orbit,
         strategy,
         opened,
         tf_source,
-    })
+    };
+    p.view = p.frame_view(0);
+    Ok(p)
+}
+
+impl Prepared {
+    /// The camera of frame `frame` (of an orbit; the only frame otherwise): the rotation
+    /// `Ry(360 frame / N) R`, then the focus.
+    pub(super) fn frame_view(&self, frame: u32) -> View {
+        let rotation = match self.orbit {
+            Some(n) => orbit_rotation(self.rotation, frame, n),
+            None => self.rotation,
+        };
+        let info = self.source.info();
+        let view = View::with_rotation(&self.camera, info.dims, info.axes, rotation);
+        match self.focus {
+            Some(f) => view.with_focus(f),
+            None => view,
+        }
+    }
 }
 
 /// Parses the work-split flags (the same in one process and under MPI).
@@ -313,6 +394,10 @@ pub(super) fn common_stats(
         "subdivide": match p.scene.integrator { IntegratorKind::Trilinear { subdivide } => subdivide, _ => 0 },
         "size": p.scene.camera.size,
         "rotate": p.scene.camera.rotate,
+        "view": p.scene.view.map(|v| v.name()),
+        "zoom": p.camera.zoom,
+        "focus": p.focus,
+        "fit": p.scene.fit,
         "volume": a.volume.display().to_string(),
         "transfer_function": super::render_look::tf_stats(p),
     });
@@ -335,6 +420,22 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
     if let Some(r) = a.rotate {
         scene.camera.rotate = r;
     }
+    if let Some(v) = &a.view {
+        scene.view = Some(
+            v.parse()
+                .map_err(|m: String| Error::new(&a.volume, format!("--view: {m}")))?,
+        );
+    }
+    if a.fit {
+        if a.zoom.is_some() {
+            return Err(Error::new(
+                &a.volume,
+                "--fit chooses the zoom: give --fit or --zoom, not both",
+            ));
+        }
+        // The flag overrides the scene's zoom and focus.
+        scene.fit = true;
+    }
     if let Some(z) = a.zoom {
         if !(z.is_finite() && z > 0.0) {
             return Err(Error::new(
@@ -343,6 +444,8 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
             ));
         }
         scene.camera.zoom = z;
+        // A zoom on the command line overrides the scene's fit.
+        scene.fit = false;
     }
     if let Some(name) = &a.integrator {
         let kind: IntegratorKind = name.parse().map_err(|m: String| Error::new(&a.volume, m))?;
@@ -380,11 +483,7 @@ fn open_volume(a: &RenderArgs) -> Result<Box<dyn BrickSource>> {
         return Ok(Box::new(store));
     }
     let mut src = open_input(&a.volume, &a.input_args)?;
-    let mut outputs: Vec<(&str, &Path)> = vec![("--output", &a.output)];
-    if let Some(s) = &a.stats {
-        outputs.push(("--stats", s));
-    }
-    check_outputs(&outputs, &src.files())?;
+    check_all_outputs(a, &src.files())?;
     // In core: every sample as f32, plus one slice of the input's bytes.
     let info = src.info();
     let samples = info

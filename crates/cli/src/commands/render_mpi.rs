@@ -1,17 +1,20 @@
 //! `przsweep render` under an MPI launcher (`mpirun -n N`): every rank opens the volume and
 //! renders work items of the cluster job (crates/cluster over MPI); rank 0 composites, writes
-//! the image and --stats, and is the only rank that prints an `error:` line.
+//! the image and --stats, and is the only rank that prints an `error:` line. With --orbit,
+//! every rank loops over the frames (one job per frame) and rank 0 writes each frame.
 
 use super::render::{
     background, commit_outputs, common_stats, insert_peak_rss, peak_rss_bytes, prepare,
     rayon_threads, Prepared, Strategy,
 };
+use super::render_orbit::{orbit_stats, FrameFiles};
 use crate::args::RenderArgs;
 use przsweep_cluster::{
     load_balance, plan_job, run_job, JobOutput, Message, MpiTransport, RankStats,
     Schedule as JobSchedule, SweepRenderer, Transport,
 };
 use przsweep_octree::{Error, Result};
+use przsweep_sweep::camera::View;
 use przsweep_sweep::image_out::Image;
 use przsweep_sweep::render::{plan_leaves, Schedule};
 use std::time::{Duration, Instant};
@@ -63,45 +66,26 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     let threads = a
         .threads
         .unwrap_or_else(|| (rayon_threads() / local_ranks()).max(1));
-    let (plans, skipped_empty) = plan_leaves(p.source.as_ref(), &p.view, &p.tf);
-    let job = job_plan(&p, &p.strategy, &plans);
-    let renderer = match SweepRenderer::new(
-        p.source.as_ref(),
-        &p.view,
-        &p.tf,
-        p.scene.integrator,
-        plans,
-        threads,
-    ) {
-        Ok(r) => r.with_shading(p.scene.shading).with_engine(p.scene.engine),
-        Err(e) => fail_setup(&transport, &e),
-    };
-    let out = match run_job(&transport, &renderer, &job) {
-        Ok(Some(out)) => out,
-        // A worker: rank 0 has the image (or the error) now.
-        Ok(None) => return Ok(()),
-        Err(cause) => {
-            // Rank 0 names the failing rank; a worker fails here only when rank 0 is gone.
-            if rank == 0 {
-                eprintln!("error: {cause}");
-            }
-            abort_job(&transport);
-        }
+    if let Some(frames) = p.orbit {
+        return render_orbit(a, &transport, &p, threads, frames);
+    }
+    // A worker: rank 0 has the image (or the error) now.
+    let Some(frame) = run_frame(&transport, &p, &p.view, threads) else {
+        return Ok(());
     };
     let seconds = p.opened.elapsed().as_secs_f64();
     let written = write_outputs(
         a,
         &p,
-        &out,
+        &frame.out,
         seconds,
         threads,
-        skipped_empty,
-        job.items.len(),
+        frame.skipped_empty,
+        frame.work_items,
     );
     if let Err(e) = written {
         eprintln!("error: rank 0: {e}");
         // Every worker has finished the job: end MPI normally, then fail.
-        drop(renderer);
         drop(p);
         drop(transport);
         std::process::exit(1);
@@ -109,9 +93,154 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
+/// What rank 0 gets from one frame's job.
+struct FrameOutput {
+    /// The composited image and the ranks' statistics.
+    out: JobOutput,
+    /// Leaves skipped because the transfer function is zero on them.
+    skipped_empty: u64,
+    /// The job's work items.
+    work_items: usize,
+}
+
+/// Renders `view` as one cluster job on every rank: rank 0 gets the image (`Some`), the
+/// workers `None`. A failure ends the whole job with one `error:` line and never returns.
+fn run_frame(
+    transport: &MpiTransport,
+    p: &Prepared,
+    view: &View,
+    threads: usize,
+) -> Option<FrameOutput> {
+    let (plans, skipped_empty) = plan_leaves(p.source.as_ref(), view, &p.tf);
+    let job = job_plan(view, &p.strategy, &plans);
+    let renderer = match SweepRenderer::new(
+        p.source.as_ref(),
+        view,
+        &p.tf,
+        p.scene.integrator,
+        plans,
+        threads,
+    ) {
+        Ok(r) => r.with_shading(p.scene.shading).with_engine(p.scene.engine),
+        Err(e) => fail_setup(transport, &e),
+    };
+    match run_job(transport, &renderer, &job) {
+        Ok(Some(out)) => Some(FrameOutput {
+            out,
+            skipped_empty,
+            work_items: job.items.len(),
+        }),
+        Ok(None) => None,
+        Err(cause) => {
+            // Rank 0 names the failing rank; a worker fails here only when rank 0 is gone.
+            if transport.rank() == 0 {
+                eprintln!("error: {cause}");
+            }
+            abort_job(transport);
+        }
+    }
+}
+
+/// `--orbit` under MPI: every rank renders every frame as one job; rank 0 writes each frame
+/// to its temp file and commits them all (with --stats) after the last. A failure to write a
+/// frame removes the frames written so far and ends the job.
+fn render_orbit(
+    a: &RenderArgs,
+    transport: &MpiTransport,
+    p: &Prepared,
+    threads: usize,
+    frames: u32,
+) -> Result<()> {
+    let rank = transport.rank();
+    let mut files = FrameFiles::new(a, frames);
+    let mut records = Vec::new();
+    let mut write_seconds = 0.0;
+    let bar = przsweep_octree::progress::bar(u64::from(frames), "orbit", rank == 0 && !a.quiet);
+    for f in 0..frames {
+        let view = p.frame_view(f);
+        let start = Instant::now();
+        let Some(frame) = run_frame(transport, p, &view, threads) else {
+            continue;
+        };
+        let out = &frame.out;
+        let c = &out.counters;
+        let record = serde_json::json!({
+            "frame": f,
+            "seconds": start.elapsed().as_secs_f64(),
+            "leaves_loaded": c.leaves_loaded,
+            "bytes_read": c.bytes_read,
+            "faces_projected": c.faces_projected,
+            "crossings": c.crossings,
+            "segments": c.segments,
+            "gradient_evaluations": c.gradient_evaluations,
+            "leaves_skipped_empty": frame.skipped_empty,
+            "bytes_sent": out.bytes_sent(),
+            "load_balance": load_balance(&out.ranks),
+            "work_items": frame.work_items,
+        });
+        records.push(record.as_object().cloned().unwrap_or_default());
+        let writing = Instant::now();
+        let (image, png) = super::render_look::finish_image(a, p, job_image(out));
+        if let Err(e) = files.write(f, &image, background(&p.scene), png) {
+            eprintln!("error: rank 0: {e}");
+            // The workers wait for the next frame: end them; no frame stays behind.
+            drop(files);
+            abort_job(transport);
+        }
+        write_seconds += writing.elapsed().as_secs_f64();
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    if rank != 0 {
+        return Ok(());
+    }
+    let seconds = p.opened.elapsed().as_secs_f64() - write_seconds;
+    let peak_rss = peak_rss_bytes();
+    let stats = a.stats.as_ref().map(|_| {
+        let mut json = common_stats(a, p, transport.size(), threads);
+        json.extend(orbit_stats(records, seconds, write_seconds));
+        json.extend(strategy_stats(&p.strategy));
+        insert_peak_rss(&mut json, peak_rss);
+        json
+    });
+    if let Err(e) = files.commit(a, stats) {
+        eprintln!("error: rank 0: {e}");
+        // Every worker has finished its last job: fail without aborting MPI.
+        std::process::exit(1);
+    }
+    Ok(())
+}
+
+/// The composited image of a job, clamped into [0, 1].
+fn job_image(out: &JobOutput) -> Image {
+    Image {
+        width: out.width,
+        height: out.height,
+        pixels: out
+            .rgba
+            .iter()
+            .map(|c| c.map(|v| v.clamp(0.0, 1.0)))
+            .collect(),
+    }
+}
+
+/// The --stats keys of the work split under MPI.
+fn strategy_stats(s: &Strategy) -> serde_json::Map<String, serde_json::Value> {
+    let json = serde_json::json!({
+        "assignment": format!("{:?}", s.assignment).to_lowercase(),
+        "compositing": match s.compositing {
+            przsweep_cluster::Compositing::Gather => "gather",
+            przsweep_cluster::Compositing::DirectSend => "direct-send",
+        },
+        "tile_size": s.tile_size.unwrap_or(MPI_TILE_SIZE),
+        "group_size": s.group_size,
+    });
+    json.as_object().cloned().unwrap_or_default()
+}
+
 /// The job's work items for the resolved flags.
 fn job_plan(
-    p: &Prepared,
+    view: &View,
     s: &Strategy,
     plans: &[przsweep_sweep::render::LeafPlan],
 ) -> przsweep_cluster::JobPlan {
@@ -120,8 +249,8 @@ fn job_plan(
         Schedule::Leaves => JobSchedule::Leaves,
     };
     plan_job(
-        p.view.width,
-        p.view.height,
+        view.width,
+        view.height,
         plans,
         schedule,
         s.tile_size.unwrap_or(MPI_TILE_SIZE),
@@ -177,20 +306,11 @@ fn write_outputs(
 ) -> Result<()> {
     // Rank 0's own peak (the ranks' stats do not carry theirs), before the image writer's.
     let peak_rss = peak_rss_bytes();
-    let image = Image {
-        width: out.width,
-        height: out.height,
-        pixels: out
-            .rgba
-            .iter()
-            .map(|c| c.map(|v| v.clamp(0.0, 1.0)))
-            .collect(),
-    };
+    let image = job_image(out);
     if a.stats.is_none() {
         let (image, png) = super::render_look::finish_image(a, p, image);
         return commit_outputs(a, &image, background(&p.scene), png, None);
     }
-    let s = &p.strategy;
     let mut json = common_stats(a, p, out.ranks.len(), threads);
     let per_rank: Vec<serde_json::Value> = out.ranks.iter().map(rank_json).collect();
     json.extend(
@@ -206,19 +326,13 @@ fn write_outputs(
             "bytes_sent": out.bytes_sent(),
             "load_balance": load_balance(&out.ranks),
             "per_rank": per_rank,
-            "assignment": format!("{:?}", s.assignment).to_lowercase(),
-            "compositing": match s.compositing {
-                przsweep_cluster::Compositing::Gather => "gather",
-                przsweep_cluster::Compositing::DirectSend => "direct-send",
-            },
-            "tile_size": s.tile_size.unwrap_or(MPI_TILE_SIZE),
-            "group_size": s.group_size,
             "work_items": work_items,
         })
         .as_object()
         .cloned()
         .unwrap_or_default(),
     );
+    json.extend(strategy_stats(&p.strategy));
     insert_peak_rss(&mut json, peak_rss);
     let (image, png) = super::render_look::finish_image(a, p, image);
     commit_outputs(a, &image, background(&p.scene), png, Some(json))
