@@ -338,3 +338,53 @@ fn rays_in_a_leaf_boundary_plane_count_once_on_every_rank_count() {
         assert!(diff <= 1e-5, "mpirun -n 3 {schedule}: {diff}");
     }
 }
+
+#[test]
+fn an_orbit_gives_the_single_process_frames() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir, "ml.przs");
+    if !mpi_usable(dir) {
+        return;
+    }
+    let mut single = vec!["render", "ml.przs", "-o", "one.exr", "--orbit", "5"];
+    single.extend(VIEW);
+    run_ok(dir, &single);
+    for (ranks, schedule) in [(2, "tiles"), (3, "leaves")] {
+        let mut args = vec![
+            "render",
+            "ml.przs",
+            "-o",
+            "many.exr",
+            "--orbit",
+            "5",
+            "--schedule",
+            schedule,
+            "--stats",
+            "many.json",
+        ];
+        args.extend(VIEW);
+        let run = mpirun(dir, ranks, &args);
+        assert!(run.status.success(), "{ranks} ranks: {}", run.stderr);
+        for f in 0..5 {
+            let (w, h, a) = read_exr(&dir.join(format!("one_{f:04}.exr")));
+            let (w2, h2, b) = read_exr(&dir.join(format!("many_{f:04}.exr")));
+            assert_eq!((w, h), (w2, h2));
+            let diff = a
+                .iter()
+                .zip(&b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f32, f32::max);
+            assert!(
+                diff <= 1e-5,
+                "{ranks} ranks {schedule}, frame {f}: differs by {diff}"
+            );
+        }
+        assert!(!dir.join("many.exr").exists(), "no unnumbered image");
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("many.json")).unwrap()).unwrap();
+        assert_eq!(json["ranks"], ranks);
+        assert_eq!(json["orbit"], 5);
+        assert_eq!(json["frames"].as_array().map(Vec::len), Some(5));
+    }
+}

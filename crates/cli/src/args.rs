@@ -225,6 +225,10 @@ pub struct LookArgs {
     /// volume's value range).
     #[arg(long, value_name = "NAME")]
     pub tf_preset: Option<String>,
+    /// Added to the preset's control-point values (3D Slicer's Shift): `--tf-shift 1024` fits a
+    /// Hounsfield-unit preset to CT data stored as HU + 1024.
+    #[arg(long, value_name = "V", allow_hyphen_values = true)]
+    pub tf_shift: Option<f64>,
     /// A colour map over the volume's value range with an opacity ramp: grayscale, viridis,
     /// magma, inferno, plasma, cool-to-warm.
     #[arg(long, value_name = "NAME")]

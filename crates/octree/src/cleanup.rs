@@ -14,8 +14,9 @@ use std::path::Path;
 use std::ptr::null_mut;
 use std::sync::atomic::{AtomicPtr, Ordering};
 
-/// How many temp files can be registered at once (a command has at most a few outputs).
-const SLOTS: usize = 64;
+/// How many temp files can be registered at once: a command has a few outputs, a
+/// `render --orbit` two per frame until the frames are renamed (500 frames and --stats fit).
+const SLOTS: usize = 1024;
 
 /// The registered temp paths (NUL-terminated), null where a slot is free.
 static TEMPS: [AtomicPtr<c_char>; SLOTS] = [const { AtomicPtr::new(null_mut()) }; SLOTS];

@@ -95,7 +95,7 @@ pub fn fit_frame(
         let q = rotation * (p - plain.center);
         (lo, hi) = (lo.min(q), hi.max(q));
     }
-    if !(lo.x <= hi.x) {
+    if boxes.is_empty() {
         return None;
     }
     let mid = (lo + hi) * 0.5;
@@ -134,7 +134,7 @@ pub fn fit_turntable(
     for p in world_corners(axes, boxes) {
         (lo, hi) = (lo.min(p), hi.max(p));
     }
-    if !(lo.x <= hi.x) {
+    if boxes.is_empty() {
         return None;
     }
     let focus = (lo + hi) * 0.5;

@@ -118,6 +118,24 @@ pub fn preset(
     from_colour_and_opacity(&colour, &opacity, unit_distance)
 }
 
+/// `tf` moved along the value axis by `shift` (every control point's value plus `shift`),
+/// like the Shift slider of 3D Slicer's volume rendering module: a CT preset in Hounsfield
+/// units fits data stored as `HU + 1024` with `shift = 1024`.
+pub fn shifted(tf: &TransferFunction, shift: f64) -> Result<TransferFunction, String> {
+    if !shift.is_finite() {
+        return Err(format!("shift {shift} must be a finite number"));
+    }
+    let points = tf
+        .points()
+        .iter()
+        .map(|p| crate::transfer::ControlPoint {
+            v: p.v + shift,
+            ..*p
+        })
+        .collect();
+    TransferFunction::new(points)
+}
+
 /// A value range made usable: non-finite becomes `[0, 1]`, an empty one `[lo, lo + 1]`.
 pub fn widen((lo, hi): (f64, f64)) -> (f64, f64) {
     if !(lo.is_finite() && hi.is_finite()) {
@@ -169,6 +187,23 @@ mod tests {
         assert!(lung.is_zero_on(-1000.0, -600.0));
         assert!(!lung.is_zero_on(-550.0, -450.0));
         assert!(lung.is_zero_on(-399.0, 2952.0));
+    }
+
+    #[test]
+    fn a_shift_moves_every_control_point() {
+        let tf = preset("CT-Bone", 1.0, (0.0, 1.0)).unwrap();
+        let moved = shifted(&tf, 1024.0).unwrap();
+        for v in [-2000.0, -16.4458, 100.0, 641.385, 2000.0] {
+            let ((a, ta), (b, tb)) = (moved.eval(v + 1024.0), tf.eval(v));
+            // Equal up to the rounding of v + 1024 and the interpolation weights.
+            assert!((ta - tb).abs() < 1e-12, "{v}: {ta} {tb}");
+            assert!(
+                (0..3).all(|c| (a[c] - b[c]).abs() < 1e-12),
+                "{v}: {a:?} {b:?}"
+            );
+        }
+        assert!(moved.is_zero_on(0.0, 1024.0 - 16.4458));
+        assert!(shifted(&tf, f64::NAN).is_err());
     }
 
     #[test]

@@ -218,11 +218,8 @@ impl Scene {
             // Range-independent forms are complete functions already.
             scene.transfer = match &spec {
                 TransferSpec::Fixed(tf) => Some(tf.clone()),
-                TransferSpec::Preset {
-                    name,
-                    unit_distance,
-                } if !name.eq_ignore_ascii_case("ramp") => {
-                    crate::presets::preset(name, *unit_distance, (0.0, 1.0)).ok()
+                TransferSpec::Preset { name, .. } if !name.eq_ignore_ascii_case("ramp") => {
+                    spec.resolve((0.0, 1.0)).ok()
                 }
                 _ => None,
             };

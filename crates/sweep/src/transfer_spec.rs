@@ -35,6 +35,7 @@ pub(crate) struct TransferTable {
     range: Option<Vec<f64>>,
     file: Option<String>,
     unit_distance: Option<f64>,
+    shift: Option<f64>,
 }
 
 /// A transfer function as a scene or the command line gives it, before the volume is open.
@@ -48,6 +49,8 @@ pub enum TransferSpec {
         name: String,
         /// Scalar opacity unit distance in world units.
         unit_distance: f64,
+        /// Added to every control point's value ([`crate::presets::shifted`]).
+        shift: f64,
     },
     /// A named colour map over a value range with an opacity curve.
     Colormap {
@@ -70,7 +73,15 @@ impl TransferSpec {
             TransferSpec::Preset {
                 name,
                 unit_distance,
-            } => preset(name, *unit_distance, data_range),
+                shift,
+            } => {
+                let tf = preset(name, *unit_distance, data_range)?;
+                if *shift == 0.0 {
+                    Ok(tf)
+                } else {
+                    crate::presets::shifted(&tf, *shift)
+                }
+            }
             TransferSpec::Colormap {
                 name,
                 opacity,
@@ -144,6 +155,9 @@ pub(crate) fn spec_from_table(
     if t.colormap.is_none() && (t.opacity.is_some() || t.range.is_some()) {
         return Err(bad("opacity and range go with colormap".into()));
     }
+    if t.preset.is_none() && t.shift.is_some() {
+        return Err(bad("shift goes with preset".into()));
+    }
     if t.points.is_some() && t.unit_distance.is_some() {
         return Err(bad(
             "unit_distance goes with opacities (points_opacity, opacity, preset, file), not with points".into(),
@@ -162,10 +176,13 @@ pub(crate) fn spec_from_table(
     }
     if let Some(name) = t.preset {
         // Checked now so a misspelt name fails before the volume is opened.
-        preset(&name, u, (0.0, 1.0)).map_err(|m| bad(format!("preset: {m}")))?;
+        let tf = preset(&name, u, (0.0, 1.0)).map_err(|m| bad(format!("preset: {m}")))?;
+        let shift = t.shift.unwrap_or(0.0);
+        crate::presets::shifted(&tf, shift).map_err(|m| bad(format!("shift: {m}")))?;
         let spec = TransferSpec::Preset {
             name,
             unit_distance: u,
+            shift,
         };
         return Ok((spec, "preset"));
     }
@@ -273,6 +290,12 @@ mod tests {
         );
         assert!(err("[transfer]\nunit_distance = 2\n").contains("found none"));
         assert!(err("[transfer]\npreset = \"CT-Bones\"\n").contains("unknown preset"));
+        let s = parse("[transfer]\npreset = \"CT-Bone\"\nshift = 1024\n").unwrap();
+        let tf = s.transfer.unwrap();
+        assert!(tf.is_zero_on(0.0, 1000.0) && !tf.is_zero_on(1100.0, 1200.0));
+        assert!(err("[transfer]\npoints = [[0, 1, 1, 1, 1]]\nshift = 5\n")
+            .contains("shift goes with preset"));
+        assert!(err("[transfer]\npreset = \"CT-Bone\"\nshift = inf\n").contains("shift"));
         assert!(err("[transfer]\ncolormap = \"jet\"\n").contains("unknown colour map"));
         assert!(
             err("[transfer]\npreset = \"ramp\"\nopacity = [[0, 1]]\n").contains("go with colormap")

@@ -1,4 +1,4 @@
-//! `render`'s transfer-function choice (--tf, --tf-preset, --colormap, --tf-file, the scene,
+//! `render`'s transfer-function choice (--tf, --tf-preset with --tf-shift, --colormap, --tf-file, the scene,
 //! or a default from the volume), the empty-image warning, and the image output options
 //! (--transparent, --png16, --legend).
 
@@ -11,7 +11,7 @@ use przsweep_sweep::colormaps::colormap_transfer;
 use przsweep_sweep::image_out::{Image, PngOptions};
 use przsweep_sweep::legend::draw_legend;
 use przsweep_sweep::opacity::check_unit_distance;
-use przsweep_sweep::presets::preset;
+use przsweep_sweep::presets::{preset, shifted};
 use przsweep_sweep::scene::{transfer_from_rows, Scene};
 use przsweep_sweep::tf_import::load_transfer_file;
 use przsweep_sweep::transfer::TransferFunction;
@@ -63,8 +63,14 @@ pub(super) fn choose_transfer(
         });
         return Ok((tf.map_err(|m| bad(format!("--tf: {m}")))?, "command line"));
     }
+    if look.tf_shift.is_some() && look.tf_preset.is_none() {
+        return Err(bad("--tf-shift goes with --tf-preset".into()));
+    }
     if let Some(name) = &look.tf_preset {
-        let tf = preset(name, u, range).map_err(|m| bad(format!("--tf-preset: {m}")))?;
+        let mut tf = preset(name, u, range).map_err(|m| bad(format!("--tf-preset: {m}")))?;
+        if let Some(shift) = look.tf_shift {
+            tf = shifted(&tf, shift).map_err(|m| bad(format!("--tf-shift: {m}")))?;
+        }
         return Ok((tf, "preset"));
     }
     if let Some(name) = &look.colormap {
