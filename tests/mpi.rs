@@ -388,3 +388,52 @@ fn an_orbit_gives_the_single_process_frames() {
         assert_eq!(json["frames"].as_array().map(Vec::len), Some(5));
     }
 }
+
+#[test]
+fn an_orbit_failing_part_way_leaves_no_frame() {
+    // As in tests/orbit.rs: frame 0 (zoomed on the middle of a row of 8 leaves) does not
+    // read the damaged last leaf, frame 1 (a quarter turn) does; frame 0's file must go too.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir, "ml.przs");
+    if !mpi_usable(dir) {
+        return;
+    }
+    run_ok(
+        dir,
+        &[
+            "generate",
+            "ml",
+            "--dims",
+            "65,9,9",
+            "--leaf-size",
+            "8",
+            "--output",
+            "row.przs",
+        ],
+    );
+    let mut bytes = std::fs::read(dir.join("row.przs")).unwrap();
+    *bytes.last_mut().unwrap() ^= 0xff;
+    let work = dir.join("work");
+    std::fs::create_dir(&work).unwrap();
+    std::fs::write(work.join("bad.przs"), &bytes).unwrap();
+    let args = [
+        "render", "bad.przs", "-o", "f.png", "--size", "48x48", "--zoom", "4", "--tf", TF,
+        "--orbit", "4", "--stats", "f.json",
+    ];
+    let run = mpirun(&work, 3, &args);
+    assert!(!run.status.success());
+    let errors: Vec<&str> = run
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("error:"))
+        .collect();
+    assert_eq!(errors.len(), 1, "{}", run.stderr);
+    assert!(errors[0].contains("checksum"), "{}", errors[0]);
+    let left: Vec<String> = std::fs::read_dir(&work)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.starts_with(".mpirun-"))
+        .collect();
+    assert_eq!(left, ["bad.przs"], "no frame, no stats, no temp file");
+}

@@ -69,9 +69,14 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     if let Some(frames) = p.orbit {
         return render_orbit(a, &transport, &p, threads, frames);
     }
-    // A worker: rank 0 has the image (or the error) now.
-    let Some(frame) = run_frame(&transport, &p, &p.view, threads) else {
-        return Ok(());
+    let frame = match run_frame(&transport, &p, &p.view, threads) {
+        Ok(Some(frame)) => frame,
+        // A worker: rank 0 has the image (or the error) now.
+        Ok(None) => return Ok(()),
+        Err(line) => {
+            eprintln!("error: {line}");
+            abort_job(&transport);
+        }
     };
     let seconds = p.opened.elapsed().as_secs_f64();
     let written = write_outputs(
@@ -104,13 +109,15 @@ struct FrameOutput {
 }
 
 /// Renders `view` as one cluster job on every rank: rank 0 gets the image (`Some`), the
-/// workers `None`. A failure ends the whole job with one `error:` line and never returns.
+/// workers `None`. On a failure rank 0 gets the error line to print before it ends the job
+/// (`Err`); a worker that fails reports to rank 0 and never returns.
 fn run_frame(
     transport: &MpiTransport,
     p: &Prepared,
     view: &View,
     threads: usize,
-) -> Option<FrameOutput> {
+) -> std::result::Result<Option<FrameOutput>, String> {
+    let rank = transport.rank();
     let (plans, skipped_empty) = plan_leaves(p.source.as_ref(), view, &p.tf);
     let job = job_plan(view, &p.strategy, &plans);
     let renderer = match SweepRenderer::new(
@@ -122,22 +129,20 @@ fn run_frame(
         threads,
     ) {
         Ok(r) => r.with_shading(p.scene.shading).with_engine(p.scene.engine),
+        Err(e) if rank == 0 => return Err(format!("rank 0: {e}")),
         Err(e) => fail_setup(transport, &e),
     };
     match run_job(transport, &renderer, &job) {
-        Ok(Some(out)) => Some(FrameOutput {
+        Ok(Some(out)) => Ok(Some(FrameOutput {
             out,
             skipped_empty,
             work_items: job.items.len(),
-        }),
-        Ok(None) => None,
-        Err(cause) => {
-            // Rank 0 names the failing rank; a worker fails here only when rank 0 is gone.
-            if transport.rank() == 0 {
-                eprintln!("error: {cause}");
-            }
-            abort_job(transport);
-        }
+        })),
+        Ok(None) => Ok(None),
+        // Rank 0 names the failing rank.
+        Err(cause) if rank == 0 => Err(cause),
+        // A worker fails here only when rank 0 is gone.
+        Err(_) => abort_job(transport),
     }
 }
 
@@ -159,8 +164,15 @@ fn render_orbit(
     for f in 0..frames {
         let view = p.frame_view(f);
         let start = Instant::now();
-        let Some(frame) = run_frame(transport, p, &view, threads) else {
-            continue;
+        let frame = match run_frame(transport, p, &view, threads) {
+            Ok(Some(frame)) => frame,
+            Ok(None) => continue,
+            Err(line) => {
+                eprintln!("error: {line}");
+                // No frame stays behind.
+                drop(files);
+                abort_job(transport);
+            }
         };
         let out = &frame.out;
         let c = &out.counters;
