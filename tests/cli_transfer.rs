@@ -191,3 +191,53 @@ fn transparent_16_bit_and_legend_outputs() {
     assert_ne!(plain.get_pixel(48 - 4 - 2 - 3, 4).0, top);
     assert!(legend.pixels().any(|p| p.0 == [255, 255, 255]));
 }
+
+#[test]
+fn a_shifted_preset_moves_along_the_values() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir);
+    // MR-Default over 0..1024; shifted by -300 its control points move down by 300, in the
+    // --stats points as in a scene's `shift`.
+    let (_, plain) = render(dir, "p.png", &["--tf-preset", "MR-Default"]);
+    let (_, moved) = render(
+        dir,
+        "m.png",
+        &["--tf-preset", "MR-Default", "--tf-shift", "-300"],
+    );
+    let values = |s: &serde_json::Value| -> Vec<f64> {
+        s["transfer_function"]["points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p[0].as_f64().unwrap())
+            .collect()
+    };
+    let (a, b) = (values(&plain), values(&moved));
+    assert_eq!(a.len(), b.len());
+    assert!(
+        a.iter().zip(&b).all(|(x, y)| (x - 300.0 - y).abs() < 1e-9),
+        "{a:?} {b:?}"
+    );
+    assert_ne!(
+        std::fs::read(dir.join("p.png")).unwrap(),
+        std::fs::read(dir.join("m.png")).unwrap()
+    );
+    write(
+        dir,
+        "s.toml",
+        b"[transfer]\npreset = \"MR-Default\"\nshift = -300\n",
+    );
+    let (_, scene) = render(dir, "s.png", &["--scene", "s.toml"]);
+    assert_eq!(values(&scene), b);
+    fails(
+        dir,
+        &["--tf-shift", "5"],
+        "--tf-shift goes with --tf-preset",
+    );
+    fails(
+        dir,
+        &["--tf-preset", "CT-Bone", "--tf-shift", "inf"],
+        "--tf-shift",
+    );
+}
