@@ -223,15 +223,18 @@ fn check_render_outputs(a: &RenderArgs) -> Result<()> {
     check_all_outputs(a, &inputs)
 }
 
-/// [`check_outputs`] over the image (or every orbit frame) and --stats against `inputs`.
+/// [`check_outputs`] over the image (or each orbit frame) with --stats against `inputs`.
+/// Frames are not compared with one another: their names differ, and each is renamed onto
+/// its own path (a link there is replaced, not followed), so the check stays linear in N.
 fn check_all_outputs(a: &RenderArgs, inputs: &[std::path::PathBuf]) -> Result<()> {
-    let frames = super::render_orbit::output_targets(a)?;
-    let mut outputs: Vec<(&str, &Path)> =
-        frames.iter().map(|f| ("--output", f.as_path())).collect();
-    if let Some(s) = &a.stats {
-        outputs.push(("--stats", s));
+    for frame in super::render_orbit::output_targets(a)? {
+        let mut outputs: Vec<(&str, &Path)> = vec![("--output", &frame)];
+        if let Some(s) = &a.stats {
+            outputs.push(("--stats", s));
+        }
+        check_outputs(&outputs, inputs)?;
     }
-    check_outputs(&outputs, inputs)
+    Ok(())
 }
 
 /// Renders while a thread draws a bar from `opts.progress` (tiles or leaves done); no bar
