@@ -17,7 +17,7 @@ use crate::stats::RenderStats;
 use crate::sweep::{clip_box, vertex_screen, SweepScratch};
 use crate::transfer::TransferFunction;
 use crate::traverse::scalar::traverse_leaf;
-use crate::traverse::simd::{traverse_leaf_lanes, LaneIntegrator, LaneLeaf};
+use crate::traverse::simd::{traverse_leaf_lanes, LaneIntegrator, LaneIsa, LaneLeaf};
 use crate::traverse::{Engine, LaneTf};
 
 /// What one leaf took: faces projected (sweep) and crossings found (traverse).
@@ -229,7 +229,7 @@ pub(crate) fn sweep_leaf_classified(
             clip,
             rect: lists.rect(),
         };
-        let c = traverse_leaf_lanes(&leaf, lists.colors_mut(), false);
+        let c = traverse_leaf_lanes(&leaf, lists.colors_mut(), LaneIsa::best());
         lists.segments += c.segments;
         return LeafWork {
             faces: 0,

@@ -515,26 +515,89 @@ pub(crate) struct LaneLeaf<'a> {
     pub rect: Rect,
 }
 
-/// The traversal of one leaf in lanes, compositing behind `accum`: AVX2+FMA when the CPU
-/// has them, else (or with `portable`) the same kernel on plain arrays.
+/// Which instruction set runs the lanes. Every one gives the same bits (module doc of
+/// [`super::lanes`]): they differ only in speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum LaneIsa {
+    /// Plain arrays, any machine.
+    Portable,
+    /// AVX2 + FMA, 16 vector registers.
+    Avx2,
+    /// The same eight-lane kernel compiled with AVX-512 (F, VL, DQ, BW) enabled: the
+    /// instructions are the same operations, but 32 vector registers remove the spills of
+    /// the AVX2 build.
+    Avx512,
+}
+
+impl LaneIsa {
+    /// Every instruction set this CPU runs, slowest first.
+    pub(crate) fn available() -> Vec<LaneIsa> {
+        let mut v = vec![LaneIsa::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                v.push(LaneIsa::Avx2);
+                if std::is_x86_feature_detected!("avx512f")
+                    && std::is_x86_feature_detected!("avx512vl")
+                    && std::is_x86_feature_detected!("avx512dq")
+                    && std::is_x86_feature_detected!("avx512bw")
+                {
+                    v.push(LaneIsa::Avx512);
+                }
+            }
+        }
+        v
+    }
+
+    /// The fastest available one, unless `PRZSWEEP_LANES` (`portable`, `avx2`, `avx512`)
+    /// asks for a slower one (a diagnostic switch for measurements; an unavailable or unknown
+    /// name is ignored).
+    pub(crate) fn best() -> LaneIsa {
+        static BEST: std::sync::OnceLock<LaneIsa> = std::sync::OnceLock::new();
+        *BEST.get_or_init(|| {
+            let avail = LaneIsa::available();
+            let wanted = std::env::var("PRZSWEEP_LANES").ok().and_then(|n| {
+                let isa = match n.as_str() {
+                    "portable" => LaneIsa::Portable,
+                    "avx2" => LaneIsa::Avx2,
+                    "avx512" => LaneIsa::Avx512,
+                    _ => return None,
+                };
+                avail.contains(&isa).then_some(isa)
+            });
+            wanted.unwrap_or(avail[avail.len() - 1])
+        })
+    }
+}
+
+/// The traversal of one leaf in lanes, compositing behind `accum`, on `isa` (which must be
+/// one of [`LaneIsa::available`]).
 pub(crate) fn traverse_leaf_lanes(
     leaf: &LaneLeaf,
     accum: &mut [Rgba],
-    portable: bool,
+    isa: LaneIsa,
 ) -> TraverseCounts {
-    #[cfg(target_arch = "x86_64")]
-    if !portable && std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2 and FMA (just checked).
-        return unsafe { leaf_avx(leaf, accum) };
+    match isa {
+        // SAFETY: `isa` is available, so the CPU has the features each function enables.
+        #[cfg(target_arch = "x86_64")]
+        LaneIsa::Avx2 => unsafe { leaf_avx(leaf, accum) },
+        #[cfg(target_arch = "x86_64")]
+        LaneIsa::Avx512 => unsafe { leaf_avx512(leaf, accum) },
+        _ => leaf_kernel::<Portable>(leaf, accum),
     }
-    let _ = portable;
-    leaf_kernel::<Portable>(leaf, accum)
 }
 
 /// [`leaf_kernel`] compiled for AVX2+FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn leaf_avx(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts {
+    leaf_kernel::<super::lanes::Avx>(leaf, accum)
+}
+
+/// [`leaf_kernel`] on the AVX2 lanes, compiled with AVX-512 enabled ([`LaneIsa::Avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512dq,avx512bw")]
+unsafe fn leaf_avx512(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts {
     leaf_kernel::<super::lanes::Avx>(leaf, accum)
 }
 

@@ -3,7 +3,7 @@
 
 use super::lanes::{Lanes, Portable};
 use super::scalar::traverse_leaf;
-use super::simd::{traverse_leaf_lanes, LaneIntegrator, LaneLeaf, LaneTf};
+use super::simd::{traverse_leaf_lanes, LaneIntegrator, LaneIsa, LaneLeaf, LaneTf};
 use crate::camera::{Camera, View};
 use crate::classified::{ClassifiedSegments, TfTable};
 use crate::integrate::linear::linear_weights;
@@ -18,12 +18,10 @@ use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 /// Which per-leaf path renders an image in [`image_by`].
 #[derive(Clone, Copy, PartialEq)]
 enum Path {
-    /// The f64 traversal with the classified integrator.
+    /// The f64 traversal of scalar.rs.
     Scalar,
-    /// The lanes on plain arrays.
-    Portable,
-    /// The lanes on AVX2 where the CPU has it.
-    Simd,
+    /// The f32 lanes on one instruction set.
+    Lanes(LaneIsa),
 }
 
 /// The image of `vol` by `path`, leaves front to back over the whole image.
@@ -75,7 +73,7 @@ fn image_by(
                     }
                 }
             }
-            Path::Portable | Path::Simd => {
+            Path::Lanes(isa) => {
                 let leaf = LaneLeaf {
                     view,
                     samples: &samples,
@@ -84,7 +82,7 @@ fn image_by(
                     clip,
                     rect,
                 };
-                traverse_leaf_lanes(&leaf, &mut accum, path == Path::Portable);
+                traverse_leaf_lanes(&leaf, &mut accum, isa);
             }
         }
     }
@@ -148,15 +146,20 @@ fn lanes_agree_with_the_f64_traversal_and_portable_with_simd() {
         for tf in lane_tfs() {
             for kind in [LaneIntegrator::Exact, LaneIntegrator::Linear] {
                 let scalar = image_by(&vol, &view, &tf, kind, Path::Scalar);
-                let portable = image_by(&vol, &view, &tf, kind, Path::Portable);
-                let simd = image_by(&vol, &view, &tf, kind, Path::Simd);
-                let (d64, dsimd) = (max_diff(&scalar, &portable), max_diff(&portable, &simd));
+                let portable = image_by(&vol, &view, &tf, kind, Path::Lanes(LaneIsa::Portable));
+                let d64 = max_diff(&scalar, &portable);
+                // Every instruction set gives the portable path's bits.
+                let mut dsimd = 0.0f64;
+                for isa in LaneIsa::available() {
+                    let simd = image_by(&vol, &view, &tf, kind, Path::Lanes(isa));
+                    dsimd = dsimd.max(max_diff(&portable, &simd));
+                }
                 // The stress function (extinction 25 per world unit next to a jump) magnifies
                 // f32 rounding of depths and values by its steepness: measured 8.4e-6 there,
                 // 4e-7 for the others.
                 let bound = if tf.max_tau() > 10.0 { 2e-5 } else { 1e-6 };
                 assert!(d64 < bound, "{rotate:?} {kind:?}: f32 lanes off by {d64}");
-                assert!(dsimd < 1e-6, "{rotate:?} {kind:?}: simd off by {dsimd}");
+                assert!(dsimd == 0.0, "{rotate:?} {kind:?}: simd off by {dsimd}");
                 // (A single point has measure zero: nothing to draw.)
                 if tf.points().len() > 1 {
                     assert!(scalar.iter().any(|c| c[3] > 0.01), "nothing drawn");
@@ -229,7 +232,7 @@ fn lanes_agree_on_a_linear_field_whose_vertices_sit_on_control_points() {
         let view = view_of(&vol, 36, rotate);
         for kind in [LaneIntegrator::Exact, LaneIntegrator::Linear] {
             let scalar = image_by(&vol, &view, &t, kind, Path::Scalar);
-            let lanes = image_by(&vol, &view, &t, kind, Path::Simd);
+            let lanes = image_by(&vol, &view, &t, kind, Path::Lanes(LaneIsa::best()));
             let d = max_diff(&scalar, &lanes);
             assert!(d < 1e-6, "{rotate:?} {kind:?}: {d}");
         }
