@@ -61,7 +61,7 @@ pub(crate) struct Run {
 
 impl Run {
     /// Number of crossings.
-    #[inline]
+    #[cfg(test)]
     pub fn len(&self) -> i64 {
         (self.end - self.first).max(0)
     }
@@ -182,6 +182,100 @@ impl LeafPlanes {
         }
         Run { first, end }
     }
+}
+
+/// Eight rays' origins, `o[axis][lane]`.
+pub(crate) type Origins8 = [[f64; 8]; 3];
+
+impl LeafPlanes {
+    /// [`LeafPlanes::misses`] for eight rays: lane `j` is true when ray `j` certainly misses
+    /// the widened box (the same slab test, written without branches so that it runs in
+    /// vector registers).
+    #[inline(always)]
+    pub fn misses8(&self, o: &Origins8) -> [bool; 8] {
+        const MARGIN: f64 = 1e-6;
+        let mut t0 = [f64::NEG_INFINITY; 8];
+        let mut t1 = [f64::INFINITY; 8];
+        for fam in &self.families {
+            let a = fam.f;
+            for j in 0..8 {
+                let u = (self.lo[a] - MARGIN - o[a][j]) * fam.inv;
+                let v = (self.hi[a] + MARGIN - o[a][j]) * fam.inv;
+                let (near, far) = if u < v { (u, v) } else { (v, u) };
+                t0[j] = t0[j].max(near);
+                t1[j] = t1[j].min(far);
+            }
+        }
+        std::array::from_fn(|j| t1[j] < t0[j])
+    }
+
+    /// [`LeafPlanes::run`] of `fam` for eight rays with origins `o` and direction `d`, as
+    /// `(first, end)` whole numbers in f64 (`end <= first` when empty).
+    ///
+    /// Where the real-valued plane of every bound of a lane is far from a whole number (or
+    /// far outside the leaf: [`Axis::sure_ceil`]) the bound is `ceil` of it, computed in all
+    /// lanes at once without branches (the loops over lanes vectorise); a lane with a bound
+    /// near a whole number is redone by [`LeafPlanes::run`], which evaluates the exact
+    /// formula. So the runs are those of `run`, lane by lane (tested).
+    #[inline(always)]
+    pub fn runs8(&self, fam: &Family, o: &Origins8, d: DVec3) -> ([f64; 8], [f64; 8]) {
+        let (l, h1) = (self.lo[fam.f], self.hi[fam.f] + 1.0);
+        let mut first = [l; 8];
+        let mut end = [h1; 8];
+        let mut unsure = [false; 8];
+        let of = &o[fam.f];
+        for (k, x) in [fam.a, fam.b].into_iter().enumerate() {
+            let (lo, hi, dx) = (self.lo[x], self.hi[x], d[x]);
+            let ox = &o[x];
+            if dx == 0.0 {
+                // g_x = o_x at every crossing: all or nothing (as `run`).
+                for j in 0..8 {
+                    if !crate::lattice::in_slab(lo, hi, ox[j]) {
+                        end[j] = l;
+                    }
+                }
+                continue;
+            }
+            // The value whose partition point starts the run, and the one that ends it
+            // (`run`: increasing g from lo to hi, decreasing from hi to lo).
+            let (vs, ve) = if (dx > 0.0) == (fam.inv > 0.0) {
+                (lo, hi)
+            } else {
+                (hi, lo)
+            };
+            let (est, sure) = (fam.est[k], fam.sure[k]);
+            for j in 0..8 {
+                let (s, s_ok) = sure_ceil_or_far(of[j] + (vs - ox[j]) * est, l, h1, sure);
+                let (e, e_ok) = sure_ceil_or_far(of[j] + (ve - ox[j]) * est, l, h1, sure);
+                first[j] = first[j].max(s);
+                end[j] = end[j].min(e);
+                unsure[j] |= !(s_ok && e_ok);
+            }
+        }
+        for j in 0..8 {
+            if unsure[j] {
+                let r = self.run(fam, DVec3::new(o[0][j], o[1][j], o[2][j]), d);
+                first[j] = r.first as f64;
+                end[j] = r.end as f64;
+            }
+        }
+        (first, end)
+    }
+}
+
+/// `ceil(c)` clamped to `[l, h1]`, and whether that is certainly the partition point: `c` is
+/// more than `sure` from every whole number ([`Axis::sure_ceil`]), or at least a whole plane
+/// outside `(l - 1, h1 + 1)` (where the exact search of [`Axis::first_at_least`] and its
+/// siblings returns the clamped bound without moving: `g` there is a whole plane's step
+/// away from the value, far beyond rounding).
+#[inline(always)]
+fn sure_ceil_or_far(c: f64, l: f64, h1: f64, sure: f64) -> (f64, bool) {
+    let fl = c.floor();
+    let r = c - fl;
+    let inside = c > l - 1.0 && c < h1 + 1.0;
+    let far = !inside && !c.is_nan();
+    let ok = far || (inside && r > sure && r < 1.0 - sure);
+    ((fl + 1.0).max(l).min(h1), ok)
 }
 
 /// [`Family::sure`] relative to the magnitudes involved: rounding in `g(c)` and in the
@@ -350,6 +444,23 @@ mod tests {
                         let run = planes.run(fam, o, d);
                         let got: Vec<i64> = (run.first..run.end).collect();
                         assert_eq!(got, want, "{rotate:?} ({px},{py}) family {}", fam.f);
+                        // The eight-ray form gives each lane's run: lanes are the pixels
+                        // px, px + 1, ... of the row (wrapping).
+                        let rays: Vec<DVec3> =
+                            (0..8).map(|j| view.grid_ray((px + j) % 67, py).0).collect();
+                        let o8: Origins8 =
+                            std::array::from_fn(|a| std::array::from_fn(|j| rays[j][a]));
+                        let (f8, e8) = planes.runs8(fam, &o8, d);
+                        let miss8 = planes.misses8(&o8);
+                        for (j, &oj) in rays.iter().enumerate() {
+                            let r = planes.run(fam, oj, d);
+                            let len = (e8[j] - f8[j]).max(0.0) as i64;
+                            assert_eq!(len, r.len(), "{rotate:?} ({px},{py}) lane {j}");
+                            if len > 0 {
+                                assert_eq!(f8[j] as i64, r.first, "{rotate:?} ({px},{py})");
+                            }
+                            assert_eq!(miss8[j], planes.misses(oj), "{rotate:?} ({px},{py})");
+                        }
                     }
                 }
             }

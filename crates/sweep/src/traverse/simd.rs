@@ -37,12 +37,11 @@
 //! that no optical depth overflows f32.
 
 use super::lanes::{Lanes, Portable};
-use super::rays::LeafPlanes;
+use super::rays::{LeafPlanes, Origins8};
 use super::scalar::TraverseCounts;
 use crate::camera::View;
 use crate::integrate::thin::COEF;
 use crate::integrate::Rgba;
-use crate::lattice::plane_crossing;
 use crate::raster::Rect;
 use crate::segments::LeafSamples;
 use crate::transfer::TransferFunction;
@@ -308,14 +307,13 @@ impl Tier {
     /// `mask` (all at most 1/4).
     #[inline(always)]
     fn of<V: Lanes>(mask: V, bound: V) -> Tier {
-        // (No closure: it would not inherit the caller's target features.)
+        // Mask tests (one compare and move-mask each), not a horizontal maximum.
         let m = mask.select(bound, V::splat(0.0));
-        let biggest = hmax(m.to_array());
-        if biggest > 1.0 / 16.0 {
+        if V::splat(1.0 / 16.0).lt(m).any() {
             Tier::D4
-        } else if biggest > 1.0 / 64.0 {
+        } else if V::splat(1.0 / 64.0).lt(m).any() {
             Tier::D16
-        } else if biggest > 1.0 / 256.0 {
+        } else if V::splat(1.0 / 256.0).lt(m).any() {
             Tier::D64
         } else {
             Tier::D256
@@ -661,41 +659,10 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
         while x0 < clip.x1 {
             let lanes = (clip.x1 - x0).min(8) as usize;
             let row = (py - rect.y0) as usize * w + (x0 - rect.x0) as usize;
-            let mut setup = RaySetup {
-                q: [[0.0; 8]; 3],
-                t0: [[0.0; 8]; 3],
-                c0: [[0.0; 8]; 3],
-                n: [[0.0; 8]; 3],
-                front_alpha: [1.0; 8],
-            };
-            let mut any = false;
-            for j in 0..lanes {
-                let (o, dir) = view.grid_ray(x0 + j as u32, py);
-                setup.front_alpha[j] = accum[row + j][3] as f32;
-                if !planes.in_edge_on_slabs(o) || planes.misses(o) {
-                    continue;
-                }
-                let q = (o - lo) + dir * t_ref;
-                for a in 0..3 {
-                    setup.q[a][j] = q[a] as f32;
-                }
-                for fam in &planes.families {
-                    let run = planes.run(fam, o, dir);
-                    if run.len() == 0 {
-                        continue;
-                    }
-                    let c = if fam.inv > 0.0 {
-                        run.first
-                    } else {
-                        run.end - 1
-                    };
-                    let t = plane_crossing(o, dir, fam.inv, fam.f, c as f64).0;
-                    setup.t0[fam.f][j] = (t - t_ref) as f32;
-                    setup.c0[fam.f][j] = (c - l.cell_lo[fam.f] as i64) as f32;
-                    setup.n[fam.f][j] = run.len() as f32;
-                    any = true;
-                }
-            }
+            let (setup, any) = set_up_rays(&planes, view, lo, t_ref, x0, py, lanes, {
+                let px = &accum[row..row + lanes];
+                std::array::from_fn(|j| px.get(j).map_or(1.0, |p| p[3] as f32))
+            });
             if any {
                 counts += chunk::<V>(
                     &setup,
@@ -720,6 +687,85 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
         }
     }
     counts
+}
+
+/// The f64 set-up of the rays of pixels `x0..x0 + lanes` of row `py` (module doc: what
+/// must be exact), and whether any of them crosses a plane of the leaf. Lanes past `lanes`
+/// and rays that miss the leaf get no crossings. Eight rays at a time in f64 lanes
+/// ([`LeafPlanes::runs8`]); the numbers are those of the scalar formulas, ray by ray.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn set_up_rays(
+    planes: &LeafPlanes,
+    view: &View,
+    lo: DVec3,
+    t_ref: f64,
+    x0: u32,
+    py: u32,
+    lanes: usize,
+    front_alpha: [f32; 8],
+) -> (RaySetup, bool) {
+    let mut setup = RaySetup {
+        q: [[0.0; 8]; 3],
+        t0: [[0.0; 8]; 3],
+        c0: [[0.0; 8]; 3],
+        n: [[0.0; 8]; 3],
+        front_alpha,
+    };
+    let dir = view.ray_dir_grid;
+    let mut o: Origins8 = [[0.0; 8]; 3];
+    let mut hit = [false; 8];
+    for j in 0..8 {
+        // Lanes past `lanes` repeat the last ray (and are dropped below).
+        let (oj, _) = view.grid_ray(x0 + j.min(lanes - 1) as u32, py);
+        for a in 0..3 {
+            o[a][j] = oj[a];
+        }
+        hit[j] = j < lanes && planes.in_edge_on_slabs(oj);
+    }
+    let miss = planes.misses8(&o);
+    for j in 0..8 {
+        hit[j] &= !miss[j];
+    }
+    if !hit.contains(&true) {
+        return (setup, false);
+    }
+    for a in 0..3 {
+        for j in 0..8 {
+            // (o - lo) + dir t_ref, as the scalar DVec3 expression.
+            setup.q[a][j] = if hit[j] {
+                ((o[a][j] - lo[a]) + dir[a] * t_ref) as f32
+            } else {
+                0.0
+            };
+        }
+    }
+    let mut any = false;
+    for fam in &planes.families {
+        let (first, end) = planes.runs8(fam, &o, dir);
+        let cell_lo = planes.lo[fam.f];
+        for j in 0..8 {
+            let len = if hit[j] {
+                (end[j] - first[j]).max(0.0)
+            } else {
+                0.0
+            };
+            // The first crossing in depth order: the lowest plane when d_f > 0.
+            let c = if fam.inv > 0.0 {
+                first[j]
+            } else {
+                end[j] - 1.0
+            };
+            // plane_crossing's t = (c - o_f) / d_f.
+            let t = (c - o[fam.f][j]) * fam.inv;
+            let keep = len > 0.0;
+            setup.t0[fam.f][j] = if keep { (t - t_ref) as f32 } else { 0.0 };
+            setup.c0[fam.f][j] = if keep { (c - cell_lo) as f32 } else { 0.0 };
+            setup.n[fam.f][j] = len as f32;
+            any |= keep;
+        }
+    }
+    (setup, any)
 }
 
 /// Per-leaf constants of [`chunk`].
