@@ -13,6 +13,7 @@
 //! an estimate from the real-valued solution, corrected by evaluating the exact formula at
 //! the run's ends, finds it in O(1) evaluations.
 
+use super::lanes::WIDTH;
 use crate::camera::View;
 use crate::sweep::face_axes;
 use glam::DVec3;
@@ -184,21 +185,21 @@ impl LeafPlanes {
     }
 }
 
-/// Eight rays' origins, `o[axis][lane]`.
-pub(crate) type Origins8 = [[f64; 8]; 3];
+/// The origins of a lane group's rays, `o[axis][lane]`.
+pub(crate) type Origins = [[f64; WIDTH]; 3];
 
 impl LeafPlanes {
-    /// [`LeafPlanes::misses`] for eight rays: lane `j` is true when ray `j` certainly misses
+    /// [`LeafPlanes::misses`] for [`WIDTH`] rays: lane `j` is true when ray `j` certainly misses
     /// the widened box (the same slab test, written without branches so that it runs in
     /// vector registers).
     #[inline(always)]
-    pub fn misses8(&self, o: &Origins8) -> [bool; 8] {
+    pub fn misses_lanes(&self, o: &Origins) -> [bool; WIDTH] {
         const MARGIN: f64 = 1e-6;
-        let mut t0 = [f64::NEG_INFINITY; 8];
-        let mut t1 = [f64::INFINITY; 8];
+        let mut t0 = [f64::NEG_INFINITY; WIDTH];
+        let mut t1 = [f64::INFINITY; WIDTH];
         for fam in &self.families {
             let a = fam.f;
-            for j in 0..8 {
+            for j in 0..WIDTH {
                 let u = (self.lo[a] - MARGIN - o[a][j]) * fam.inv;
                 let v = (self.hi[a] + MARGIN - o[a][j]) * fam.inv;
                 let (near, far) = if u < v { (u, v) } else { (v, u) };
@@ -209,7 +210,7 @@ impl LeafPlanes {
         std::array::from_fn(|j| t1[j] < t0[j])
     }
 
-    /// [`LeafPlanes::run`] of `fam` for eight rays with origins `o` and direction `d`, as
+    /// [`LeafPlanes::run`] of `fam` for [`WIDTH`] rays with origins `o` and direction `d`, as
     /// `(first, end)` whole numbers in f64 (`end <= first` when empty).
     ///
     /// Where the real-valued plane of every bound of a lane is far from a whole number (or
@@ -218,18 +219,18 @@ impl LeafPlanes {
     /// near a whole number is redone by [`LeafPlanes::run`], which evaluates the exact
     /// formula. So the runs are those of `run`, lane by lane (tested).
     #[inline(always)]
-    pub fn runs8(&self, fam: &Family, o: &Origins8, d: DVec3) -> ([f64; 8], [f64; 8]) {
+    pub fn runs_lanes(&self, fam: &Family, o: &Origins, d: DVec3) -> ([f64; WIDTH], [f64; WIDTH]) {
         let (l, h1) = (self.lo[fam.f], self.hi[fam.f] + 1.0);
-        let mut first = [l; 8];
-        let mut end = [h1; 8];
-        let mut unsure = [false; 8];
+        let mut first = [l; WIDTH];
+        let mut end = [h1; WIDTH];
+        let mut unsure = [false; WIDTH];
         let of = &o[fam.f];
         for (k, x) in [fam.a, fam.b].into_iter().enumerate() {
             let (lo, hi, dx) = (self.lo[x], self.hi[x], d[x]);
             let ox = &o[x];
             if dx == 0.0 {
                 // g_x = o_x at every crossing: all or nothing (as `run`).
-                for j in 0..8 {
+                for j in 0..WIDTH {
                     if !crate::lattice::in_slab(lo, hi, ox[j]) {
                         end[j] = l;
                     }
@@ -244,7 +245,7 @@ impl LeafPlanes {
                 (hi, lo)
             };
             let (est, sure) = (fam.est[k], fam.sure[k]);
-            for j in 0..8 {
+            for j in 0..WIDTH {
                 let (s, s_ok) = sure_ceil_or_far(of[j] + (vs - ox[j]) * est, l, h1, sure);
                 let (e, e_ok) = sure_ceil_or_far(of[j] + (ve - ox[j]) * est, l, h1, sure);
                 first[j] = first[j].max(s);
@@ -252,7 +253,7 @@ impl LeafPlanes {
                 unsure[j] |= !(s_ok && e_ok);
             }
         }
-        for j in 0..8 {
+        for j in 0..WIDTH {
             if unsure[j] {
                 let r = self.run(fam, DVec3::new(o[0][j], o[1][j], o[2][j]), d);
                 first[j] = r.first as f64;
@@ -444,14 +445,15 @@ mod tests {
                         let run = planes.run(fam, o, d);
                         let got: Vec<i64> = (run.first..run.end).collect();
                         assert_eq!(got, want, "{rotate:?} ({px},{py}) family {}", fam.f);
-                        // The eight-ray form gives each lane's run: lanes are the pixels
+                        // The lane form gives each lane's run: lanes are the pixels
                         // px, px + 1, ... of the row (wrapping).
-                        let rays: Vec<DVec3> =
-                            (0..8).map(|j| view.grid_ray((px + j) % 67, py).0).collect();
-                        let o8: Origins8 =
+                        let rays: Vec<DVec3> = (0..WIDTH as u32)
+                            .map(|j| view.grid_ray((px + j) % 67, py).0)
+                            .collect();
+                        let o8: Origins =
                             std::array::from_fn(|a| std::array::from_fn(|j| rays[j][a]));
-                        let (f8, e8) = planes.runs8(fam, &o8, d);
-                        let miss8 = planes.misses8(&o8);
+                        let (f8, e8) = planes.runs_lanes(fam, &o8, d);
+                        let miss8 = planes.misses_lanes(&o8);
                         for (j, &oj) in rays.iter().enumerate() {
                             let r = planes.run(fam, oj, d);
                             let len = (e8[j] - f8[j]).max(0.0) as i64;

@@ -1,6 +1,6 @@
 //! The traversal of [`super::scalar`] for the unshaded `exact` and `linear` integrators,
-//! eight pixels at a time in f32 lanes ([`Lanes`]: AVX2+FMA when the CPU has it, plain
-//! arrays otherwise, the same bits either way).
+//! sixteen pixels at a time (a block of 8 x 2) in f32 lanes ([`Lanes`]: AVX-512 or
+//! AVX2+FMA when the CPU has them, plain arrays otherwise, the same bits on every one).
 //!
 //! # What is f64 and why
 //!
@@ -17,7 +17,7 @@
 //! the transfer function and the integral. An error of `e` in a depth changes a segment's
 //! optical depth by `tau e`; with leaf-relative depths `e` is about 1e-6 of a cell, and the
 //! image agrees with the f64 sweep to about 1e-6 (measured in the tests: 4e-7 on smooth
-//! fields, 1.1e-6 across integrators and views, 3e-6 on a linear field, 8e-6 with an
+//! fields, 1.1e-6 across integrators and views, 3e-6 on a linear field, 1.8e-5 with an
 //! extinction of 25 per world unit next to a jump in the transfer function).
 //!
 //! # The integral in f32
@@ -36,8 +36,8 @@
 //! at 1e30 per world unit in the f32 tables (opaque within 1e-30 of a unit either way), so
 //! that no optical depth overflows f32.
 
-use super::lanes::{Lanes, Portable};
-use super::rays::{LeafPlanes, Origins8};
+use super::lanes::{LaneArray, Lanes, Portable, WIDTH};
+use super::rays::{LeafPlanes, Origins};
 use super::scalar::TraverseCounts;
 use crate::camera::View;
 use crate::integrate::thin::COEF;
@@ -65,9 +65,10 @@ pub struct LaneTf {
     n: usize,
     first: f32,
     last: f32,
-    /// Per point: v, r, g, b, tau (padded to at least 8 entries).
+    /// Per point: v, r, g, b, tau (padded to at least [`WIDTH`] entries).
     points: [Vec<f32>; 5],
-    /// Per interval: v0, 1 / width, r0, dr, g0, dg, b0, db, tau0, dtau (at least 8).
+    /// Per interval: v0, 1 / width, r0, dr, g0, dg, b0, db, tau0, dtau (at least
+    /// [`WIDTH`]).
     intervals: [Vec<f32>; 10],
 }
 
@@ -76,7 +77,7 @@ impl LaneTf {
     pub fn new(tf: &TransferFunction) -> LaneTf {
         let pts = tf.points();
         let pad = |mut v: Vec<f32>| {
-            let len = v.len().max(8);
+            let len = v.len().max(WIDTH);
             v.resize(len, 0.0);
             v
         };
@@ -133,7 +134,8 @@ struct Ends<V> {
     hi: V,
 }
 
-/// The transfer-function tables in registers (8 entries) or, for longer functions, gathered.
+/// The transfer-function tables in registers (up to 8 points) or, for longer functions,
+/// gathered.
 struct TfLanes<'a, V> {
     tf: &'a LaneTf,
     small: bool,
@@ -146,14 +148,14 @@ impl<'a, V: Lanes> TfLanes<'a, V> {
     fn new(tf: &'a LaneTf) -> Self {
         let mut point_regs = [V::splat(0.0); 5];
         let mut interval_regs = [V::splat(0.0); 10];
-        let mut first8 = [0.0f32; 8];
+        let mut first = [0.0f32; WIDTH];
         for (reg, table) in point_regs.iter_mut().zip(&tf.points) {
-            first8.copy_from_slice(&table[..8]);
-            *reg = V::from_array(first8);
+            first.copy_from_slice(&table[..WIDTH]);
+            *reg = V::from_array(first);
         }
         for (reg, table) in interval_regs.iter_mut().zip(&tf.intervals) {
-            first8.copy_from_slice(&table[..8]);
-            *reg = V::from_array(first8);
+            first.copy_from_slice(&table[..WIDTH]);
+            *reg = V::from_array(first);
         }
         TfLanes {
             tf,
@@ -262,9 +264,9 @@ fn lerp<V: Lanes>(x0: V, x1: V, w: V) -> V {
     x1.sub(x0).fma(w, x0)
 }
 
-/// The largest of eight lanes.
+/// The largest lane.
 #[inline(always)]
-fn hmax(a: [f32; 8]) -> f32 {
+fn hmax(a: LaneArray) -> f32 {
     let mut m = a[0];
     for &x in &a[1..] {
         m = if x > m { x } else { m };
@@ -321,7 +323,7 @@ impl Tier {
     }
 }
 
-/// The leaf's accumulators of the eight lanes (premultiplied, the leaf alone) and the alpha
+/// The leaf's accumulators of the lanes (premultiplied, the leaf alone) and the alpha
 /// in front of the leaf.
 struct Acc<V> {
     c: [V; 4],
@@ -519,11 +521,9 @@ pub(crate) struct LaneLeaf<'a> {
 pub(crate) enum LaneIsa {
     /// Plain arrays, any machine.
     Portable,
-    /// AVX2 + FMA, 16 vector registers.
+    /// AVX2 + FMA: the sixteen lanes in two registers.
     Avx2,
-    /// The same eight-lane kernel compiled with AVX-512 (F, VL, DQ, BW) enabled: the
-    /// instructions are the same operations, but 32 vector registers remove the spills of
-    /// the AVX2 build.
+    /// AVX-512 F and DQ: the sixteen lanes in one register.
     Avx512,
 }
 
@@ -592,25 +592,25 @@ unsafe fn leaf_avx(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts {
     leaf_kernel::<super::lanes::Avx>(leaf, accum)
 }
 
-/// [`leaf_kernel`] on the AVX2 lanes, compiled with AVX-512 enabled ([`LaneIsa::Avx512`]).
+/// [`leaf_kernel`] compiled for AVX-512 ([`LaneIsa::Avx512`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512dq,avx512bw")]
 unsafe fn leaf_avx512(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts {
-    leaf_kernel::<super::lanes::Avx>(leaf, accum)
+    leaf_kernel::<super::lanes::Avx512>(leaf, accum)
 }
 
-/// Per-lane f64 set-up of eight rays (module doc: what must be exact).
+/// Per-lane f64 set-up of a block's rays (module doc: what must be exact).
 struct RaySetup {
     /// Ray position at `t_ref` minus `cell_lo`, per axis.
-    q: [[f32; 8]; 3],
+    q: [LaneArray; 3],
     /// Per axis family: depth of the first crossing minus `t_ref`.
-    t0: [[f32; 8]; 3],
+    t0: [LaneArray; 3],
     /// Per axis family: the first crossing's plane minus `cell_lo`.
-    c0: [[f32; 8]; 3],
+    c0: [LaneArray; 3],
     /// Per axis family: number of crossings.
-    n: [[f32; 8]; 3],
+    n: [LaneArray; 3],
     /// Alpha already in front (from `accum`).
-    front_alpha: [f32; 8],
+    front_alpha: LaneArray,
 }
 
 #[inline(always)]
@@ -654,15 +654,12 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
     }
     let mut counts = TraverseCounts::default();
     let w = rect.width() as usize;
-    for py in clip.y0..clip.y1 {
-        let mut x0 = clip.x0;
-        while x0 < clip.x1 {
-            let lanes = (clip.x1 - x0).min(8) as usize;
-            let row = (py - rect.y0) as usize * w + (x0 - rect.x0) as usize;
-            let (setup, any) = set_up_rays(&planes, view, lo, t_ref, x0, py, lanes, {
-                let px = &accum[row..row + lanes];
-                std::array::from_fn(|j| px.get(j).map_or(1.0, |p| p[3] as f32))
-            });
+    for y0 in (clip.y0..clip.y1).step_by(BLOCK_H) {
+        for x0 in (clip.x0..clip.x1).step_by(BLOCK_W) {
+            let block = Block::new(clip, rect, w, x0, y0);
+            let front_alpha =
+                std::array::from_fn(|j| block.index[j].map_or(1.0, |i| accum[i][3] as f32));
+            let (setup, any) = set_up_rays(&planes, view, lo, t_ref, &block, front_alpha);
             if any {
                 counts += chunk::<V>(
                     &setup,
@@ -680,58 +677,87 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
                         py_dim,
                         inf,
                     },
-                    &mut accum[row..row + lanes],
+                    &block,
+                    accum,
                 );
             }
-            x0 += lanes as u32;
         }
     }
     counts
 }
 
-/// The f64 set-up of the rays of pixels `x0..x0 + lanes` of row `py` (module doc: what
-/// must be exact), and whether any of them crosses a plane of the leaf. Lanes past `lanes`
-/// and rays that miss the leaf get no crossings. Eight rays at a time in f64 lanes
-/// ([`LeafPlanes::runs8`]); the numbers are those of the scalar formulas, ray by ray.
-#[allow(clippy::too_many_arguments)]
+/// Columns of a block of pixels traversed together: lane `j` is pixel
+/// `(x0 + j % BLOCK_W, y0 + j / BLOCK_W)`. Two rows of eight rather than one of sixteen,
+/// so that the lanes' rays stay close and need similar numbers of steps.
+const BLOCK_W: usize = 8;
+
+/// Rows of a block.
+const BLOCK_H: usize = WIDTH / BLOCK_W;
+
+/// The pixels of one block's lanes.
+struct Block {
+    /// Per lane: the pixel (a lane past the clip rectangle repeats its nearest pixel).
+    pixel: [(u32, u32); WIDTH],
+    /// Per lane: the pixel's index in `accum`, None past the clip rectangle.
+    index: [Option<usize>; WIDTH],
+}
+
+impl Block {
+    /// The block at `(x0, y0)` inside `clip`, indexed in `rect` (width `w`).
+    #[inline(always)]
+    fn new(clip: Rect, rect: Rect, w: usize, x0: u32, y0: u32) -> Block {
+        let mut pixel = [(0, 0); WIDTH];
+        let mut index = [None; WIDTH];
+        for j in 0..WIDTH {
+            let (x, y) = (x0 + (j % BLOCK_W) as u32, y0 + (j / BLOCK_W) as u32);
+            pixel[j] = (x.min(clip.x1 - 1), y.min(clip.y1 - 1));
+            if x < clip.x1 && y < clip.y1 {
+                index[j] = Some((y - rect.y0) as usize * w + (x - rect.x0) as usize);
+            }
+        }
+        Block { pixel, index }
+    }
+}
+
+/// The f64 set-up of the rays of a block's lanes (module doc: what must be exact), and
+/// whether any of them crosses a plane of the leaf. Lanes past the clip rectangle and rays
+/// that miss the leaf get no crossings. All lanes at once in f64 lanes
+/// ([`LeafPlanes::runs_lanes`]); the numbers are those of the scalar formulas, ray by ray.
 #[inline(always)]
 fn set_up_rays(
     planes: &LeafPlanes,
     view: &View,
     lo: DVec3,
     t_ref: f64,
-    x0: u32,
-    py: u32,
-    lanes: usize,
-    front_alpha: [f32; 8],
+    block: &Block,
+    front_alpha: LaneArray,
 ) -> (RaySetup, bool) {
     let mut setup = RaySetup {
-        q: [[0.0; 8]; 3],
-        t0: [[0.0; 8]; 3],
-        c0: [[0.0; 8]; 3],
-        n: [[0.0; 8]; 3],
+        q: [[0.0; WIDTH]; 3],
+        t0: [[0.0; WIDTH]; 3],
+        c0: [[0.0; WIDTH]; 3],
+        n: [[0.0; WIDTH]; 3],
         front_alpha,
     };
     let dir = view.ray_dir_grid;
-    let mut o: Origins8 = [[0.0; 8]; 3];
-    let mut hit = [false; 8];
-    for j in 0..8 {
-        // Lanes past `lanes` repeat the last ray (and are dropped below).
-        let (oj, _) = view.grid_ray(x0 + j.min(lanes - 1) as u32, py);
+    let mut o: Origins = [[0.0; WIDTH]; 3];
+    let mut hit = [false; WIDTH];
+    for j in 0..WIDTH {
+        let (oj, _) = view.grid_ray(block.pixel[j].0, block.pixel[j].1);
         for a in 0..3 {
             o[a][j] = oj[a];
         }
-        hit[j] = j < lanes && planes.in_edge_on_slabs(oj);
+        hit[j] = block.index[j].is_some() && planes.in_edge_on_slabs(oj);
     }
-    let miss = planes.misses8(&o);
-    for j in 0..8 {
+    let miss = planes.misses_lanes(&o);
+    for j in 0..WIDTH {
         hit[j] &= !miss[j];
     }
     if !hit.contains(&true) {
         return (setup, false);
     }
     for a in 0..3 {
-        for j in 0..8 {
+        for j in 0..WIDTH {
             // (o - lo) + dir t_ref, as the scalar DVec3 expression.
             setup.q[a][j] = if hit[j] {
                 ((o[a][j] - lo[a]) + dir[a] * t_ref) as f32
@@ -742,9 +768,9 @@ fn set_up_rays(
     }
     let mut any = false;
     for fam in &planes.families {
-        let (first, end) = planes.runs8(fam, &o, dir);
+        let (first, end) = planes.runs_lanes(fam, &o, dir);
         let cell_lo = planes.lo[fam.f];
-        for j in 0..8 {
+        for j in 0..WIDTH {
             let len = if hit[j] {
                 (end[j] - first[j]).max(0.0)
             } else {
@@ -782,7 +808,7 @@ struct ChunkConsts<V> {
     inf: V,
 }
 
-/// Eight rays through the leaf: the merged crossings (DDA over the three families), each
+/// A block's rays through the leaf: the merged crossings (DDA over the three families), each
 /// face value, and the segments between consecutive crossings.
 #[inline(always)]
 fn chunk<V: Lanes>(
@@ -791,7 +817,8 @@ fn chunk<V: Lanes>(
     kind: LaneIntegrator,
     data: &[f32],
     k: ChunkConsts<V>,
-    out: &mut [Rgba],
+    block: &Block,
+    accum: &mut [Rgba],
 ) -> TraverseCounts {
     let zero = V::splat(0.0);
     let one = V::splat(1.0);
@@ -878,11 +905,13 @@ fn chunk<V: Lanes>(
         prev = cur;
         first_step = false;
     }
-    let mut c = [[0.0f32; 8]; 4];
+    let mut c = [[0.0f32; WIDTH]; 4];
     for (dst, lanes) in c.iter_mut().zip(&acc.c) {
         *dst = lanes.to_array();
     }
-    for (j, px) in out.iter_mut().enumerate() {
+    for (j, index) in block.index.iter().enumerate() {
+        let Some(i) = *index else { continue };
+        let px = &mut accum[i];
         let t = 1.0 - px[3];
         for ch in 0..4 {
             px[ch] += t * f64::from(c[ch][j]);
@@ -899,7 +928,7 @@ pub(crate) fn piece_for_tests(
     tau1: Portable,
     c0: [f32; 3],
     c1: [f32; 3],
-) -> [[f32; 8]; 4] {
+) -> [LaneArray; 4] {
     let mut acc = Acc {
         c: [Portable::splat(0.0); 4],
         front_alpha: Portable::splat(0.0),

@@ -155,7 +155,7 @@ fn lanes_agree_with_the_f64_traversal_and_portable_with_simd() {
                     dsimd = dsimd.max(max_diff(&portable, &simd));
                 }
                 // The stress function (extinction 25 per world unit next to a jump) magnifies
-                // f32 rounding of depths and values by its steepness: measured 8.4e-6 there,
+                // f32 rounding of depths and values by its steepness: measured 1.8e-5 there,
                 // 4e-7 for the others.
                 let bound = if tf.max_tau() > 10.0 { 2e-5 } else { 1e-6 };
                 assert!(d64 < bound, "{rotate:?} {kind:?}: f32 lanes off by {d64}");
@@ -191,7 +191,7 @@ fn f32_weights_match_the_f64_closed_form() {
             cases.push((l, tf_, tb));
         }
     }
-    for chunk in cases.chunks(8) {
+    for chunk in cases.chunks(super::lanes::WIDTH) {
         let lane = |i: usize, f: &dyn Fn(&(f64, f64, f64)) -> f64| -> f32 {
             chunk.get(i).map_or(0.0, |c| f(c) as f32)
         };
