@@ -42,7 +42,7 @@ pub fn parse_vtk_function(text: &str, stride: usize) -> Result<Vec<Vec<f64>>, St
                 .ok_or_else(|| format!("{w:?} is not a finite number"))
         })
         .collect::<Result<Vec<f64>, String>>()?;
-    if count == 0 || count % stride != 0 || numbers.len() != count {
+    if count == 0 || !count.is_multiple_of(stride) || numbers.len() != count {
         return Err(format!(
             "the count {count} must be a positive multiple of {stride} and match the {} numbers after it",
             numbers.len()
