@@ -218,7 +218,7 @@ pub(crate) fn sweep_leaf_classified(
     let lane_kind = match kind {
         EndValueKind::Linear => Some(LaneIntegrator::Linear),
         EndValueKind::Exact => Some(LaneIntegrator::Exact),
-        EndValueKind::Average => None,
+        EndValueKind::Average => Some(LaneIntegrator::Average),
     };
     if let (Engine::Traverse, Some(kind)) = (engine, lane_kind) {
         let leaf = LaneLeaf {

@@ -152,9 +152,15 @@ impl<E: ListEntry> PixelLists<E> {
         &mut self.accum
     }
 
-    /// The smallest alpha over the rectangle (1 for an empty rectangle).
-    pub fn min_alpha(&self) -> f64 {
-        self.accum.iter().fold(1.0, |m, c| m.min(c[3]))
+    /// Whether every pixel of the rectangle has alpha at least `opaque`, scanning on from
+    /// pixel `*from` (those before it are known to have it) and leaving `*from` at the first
+    /// that has not. Alphas only grow while a tile is walked, so over a whole walk the scans
+    /// read each pixel about once, however many leaves there are.
+    pub fn opaque_from(&self, from: &mut usize, opaque: f64) -> bool {
+        while *from < self.accum.len() && self.accum[*from][3] >= opaque {
+            *from += 1;
+        }
+        *from == self.accum.len()
     }
 
     #[inline]

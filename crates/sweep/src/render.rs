@@ -282,6 +282,7 @@ fn walk_tile<E: ListEntry>(
         Engine::Traverse => lists.reset_colors(tile),
     }
     let mut opaque = false;
+    let mut first_not_opaque = 0;
     for plan in plans {
         let clip = plan.rect.intersect(&tile);
         if clip.is_empty() {
@@ -297,7 +298,7 @@ fn walk_tile<E: ListEntry>(
         stats.faces_projected += work.faces;
         stats.crossings += work.crossings;
         source.release(plan.id);
-        opaque = lists.min_alpha() >= OPAQUE_ALPHA;
+        opaque = lists.opaque_from(&mut first_not_opaque, OPAQUE_ALPHA);
     }
     stats.segments += std::mem::take(&mut lists.segments);
     stats.longest_list = stats.longest_list.max(lists.longest as u64);

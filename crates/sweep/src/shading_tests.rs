@@ -327,9 +327,12 @@ fn neutral_shading_gives_the_unshaded_image_exactly() {
                 let plain = render(&vol, &v, &t, &o(None)).unwrap();
                 let shaded = render(&vol, &v, &t, &o(Some(neutral))).unwrap();
                 let lanes = engine == Engine::Traverse
-                    && matches!(kind, IntegratorKind::Exact | IntegratorKind::Linear);
+                    && matches!(
+                        kind,
+                        IntegratorKind::Exact | IntegratorKind::Linear | IntegratorKind::Average
+                    );
                 if lanes {
-                    // The traversal's unshaded exact and linear run in f32 lanes, its shaded
+                    // The traversal's unshaded end-value integrators run in f32 lanes, its shaded
                     // ones in f64: equal to rounding only.
                     let d = plain
                         .image

@@ -8,7 +8,7 @@
 //! rule of [`crate::lattice`] in f64 with the rasterizer's formula), the face value is the
 //! same clamped bilinear value, and each segment between consecutive crossings of a leaf is
 //! integrated by the same segment functions ([`scalar`], every integrator and shading).
-//! The unshaded `exact` and `linear` renders run sixteen pixels at a time in f32 lanes
+//! The unshaded `exact`, `linear` and `average` renders run sixteen pixels at a time in f32 lanes
 //! ([`simd`], AVX-512 or AVX2+FMA where the CPU has them; its module doc says what stays
 //! f64).
 

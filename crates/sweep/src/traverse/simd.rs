@@ -1,4 +1,4 @@
-//! The traversal of [`super::scalar`] for the unshaded `exact` and `linear` integrators,
+//! The traversal of [`super::scalar`] for the unshaded `exact`, `linear` and `average` integrators,
 //! sixteen pixels at a time (a block of 8 x 2) in f32 lanes ([`Lanes`]: AVX-512 or
 //! AVX2+FMA when the CPU has them, plain arrays otherwise, the same bits on every one).
 //!
@@ -55,6 +55,10 @@ pub(crate) enum LaneIntegrator {
     Linear,
     /// `exact`: split at the control points crossed.
     Exact,
+    /// `average` (Shirley–Tuchman): the mean colour and mean extinction over the segment,
+    /// which is the linear closed form with both ends at the means (constant colour and
+    /// extinction: `alpha = 1 - exp(-l tau)`, colour `c alpha`).
+    Average,
 }
 
 /// A transfer function as f32 tables for the lanes: per control point and per interval
@@ -430,6 +434,13 @@ fn segment<V: Lanes>(
     }
     if kind == LaneIntegrator::Linear {
         acc.piece(need, length, (f.rgb, f.tau), (b.rgb, b.tau));
+        return;
+    }
+    if kind == LaneIntegrator::Average {
+        let half = V::splat(0.5);
+        let rgb = [0, 1, 2].map(|i| f.rgb[i].add(b.rgb[i]).mul(half));
+        let tau = f.tau.add(b.tau).mul(half);
+        acc.piece(need, length, (rgb, tau), (rgb, tau));
         return;
     }
     // The control points strictly between the ends: start..end (integrate/exact.rs).

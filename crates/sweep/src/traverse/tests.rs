@@ -7,7 +7,7 @@ use super::simd::{traverse_leaf_lanes, LaneIntegrator, LaneIsa, LaneLeaf, LaneTf
 use crate::camera::{Camera, View};
 use crate::classified::{ClassifiedSegments, TfTable};
 use crate::integrate::linear::linear_weights;
-use crate::integrate::{Exact, Linear, Rgba};
+use crate::integrate::{Average, Exact, Linear, Rgba};
 use crate::raster::Rect;
 use crate::render::leaf_screen_rect;
 use crate::segments::{LeafSamples, Support};
@@ -67,6 +67,14 @@ fn image_by(
                         let mut seg = ClassifiedSegments {
                             tf,
                             integrator: Linear,
+                            support,
+                        };
+                        traverse_leaf(view, &samples, clip, rect, &mut accum, &mut seg, &mut make);
+                    }
+                    LaneIntegrator::Average => {
+                        let mut seg = ClassifiedSegments {
+                            tf,
+                            integrator: Average,
                             support,
                         };
                         traverse_leaf(view, &samples, clip, rect, &mut accum, &mut seg, &mut make);
@@ -144,7 +152,11 @@ fn lanes_agree_with_the_f64_traversal_and_portable_with_simd() {
     ] {
         let view = view_of(&vol, 41, rotate);
         for tf in lane_tfs() {
-            for kind in [LaneIntegrator::Exact, LaneIntegrator::Linear] {
+            for kind in [
+                LaneIntegrator::Exact,
+                LaneIntegrator::Linear,
+                LaneIntegrator::Average,
+            ] {
                 let scalar = image_by(&vol, &view, &tf, kind, Path::Scalar);
                 let portable = image_by(&vol, &view, &tf, kind, Path::Lanes(LaneIsa::Portable));
                 let d64 = max_diff(&scalar, &portable);
@@ -230,7 +242,11 @@ fn lanes_agree_on_a_linear_field_whose_vertices_sit_on_control_points() {
     ]);
     for rotate in [[30.0, 60.0, 10.0], [-20.0, 135.0, 70.0], [0.0, 0.0, 0.0]] {
         let view = view_of(&vol, 36, rotate);
-        for kind in [LaneIntegrator::Exact, LaneIntegrator::Linear] {
+        for kind in [
+            LaneIntegrator::Exact,
+            LaneIntegrator::Linear,
+            LaneIntegrator::Average,
+        ] {
             let scalar = image_by(&vol, &view, &t, kind, Path::Scalar);
             let lanes = image_by(&vol, &view, &t, kind, Path::Lanes(LaneIsa::best()));
             let d = max_diff(&scalar, &lanes);
