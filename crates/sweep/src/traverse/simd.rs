@@ -1,6 +1,6 @@
-//! The traversal of [`super::scalar`] for the unshaded `exact` and `linear` integrators,
-//! eight pixels at a time in f32 lanes ([`Lanes`]: AVX2+FMA when the CPU has it, plain
-//! arrays otherwise, the same bits either way).
+//! The traversal of [`super::scalar`] for the unshaded `exact`, `linear` and `average` integrators,
+//! sixteen pixels at a time (a block of 8 x 2) in f32 lanes ([`Lanes`]: AVX-512 or
+//! AVX2+FMA when the CPU has them, plain arrays otherwise, the same bits on every one).
 //!
 //! # What is f64 and why
 //!
@@ -17,7 +17,7 @@
 //! the transfer function and the integral. An error of `e` in a depth changes a segment's
 //! optical depth by `tau e`; with leaf-relative depths `e` is about 1e-6 of a cell, and the
 //! image agrees with the f64 sweep to about 1e-6 (measured in the tests: 4e-7 on smooth
-//! fields, 1.1e-6 across integrators and views, 3e-6 on a linear field, 8e-6 with an
+//! fields, 1.1e-6 across integrators and views, 3e-6 on a linear field, 1.8e-5 with an
 //! extinction of 25 per world unit next to a jump in the transfer function).
 //!
 //! # The integral in f32
@@ -36,13 +36,12 @@
 //! at 1e30 per world unit in the f32 tables (opaque within 1e-30 of a unit either way), so
 //! that no optical depth overflows f32.
 
-use super::lanes::{Lanes, Portable};
-use super::rays::LeafPlanes;
+use super::lanes::{LaneArray, Lanes, Portable, WIDTH};
+use super::rays::{LeafPlanes, Origins};
 use super::scalar::TraverseCounts;
 use crate::camera::View;
 use crate::integrate::thin::COEF;
 use crate::integrate::Rgba;
-use crate::lattice::plane_crossing;
 use crate::raster::Rect;
 use crate::segments::LeafSamples;
 use crate::transfer::TransferFunction;
@@ -56,6 +55,10 @@ pub(crate) enum LaneIntegrator {
     Linear,
     /// `exact`: split at the control points crossed.
     Exact,
+    /// `average` (Shirley–Tuchman): the mean colour and mean extinction over the segment,
+    /// which is the linear closed form with both ends at the means (constant colour and
+    /// extinction: `alpha = 1 - exp(-l tau)`, colour `c alpha`).
+    Average,
 }
 
 /// A transfer function as f32 tables for the lanes: per control point and per interval
@@ -66,9 +69,10 @@ pub struct LaneTf {
     n: usize,
     first: f32,
     last: f32,
-    /// Per point: v, r, g, b, tau (padded to at least 8 entries).
+    /// Per point: v, r, g, b, tau (padded to at least [`WIDTH`] entries).
     points: [Vec<f32>; 5],
-    /// Per interval: v0, 1 / width, r0, dr, g0, dg, b0, db, tau0, dtau (at least 8).
+    /// Per interval: v0, 1 / width, r0, dr, g0, dg, b0, db, tau0, dtau (at least
+    /// [`WIDTH`]).
     intervals: [Vec<f32>; 10],
 }
 
@@ -77,7 +81,7 @@ impl LaneTf {
     pub fn new(tf: &TransferFunction) -> LaneTf {
         let pts = tf.points();
         let pad = |mut v: Vec<f32>| {
-            let len = v.len().max(8);
+            let len = v.len().max(WIDTH);
             v.resize(len, 0.0);
             v
         };
@@ -134,7 +138,8 @@ struct Ends<V> {
     hi: V,
 }
 
-/// The transfer-function tables in registers (8 entries) or, for longer functions, gathered.
+/// The transfer-function tables in registers (up to 8 points) or, for longer functions,
+/// gathered.
 struct TfLanes<'a, V> {
     tf: &'a LaneTf,
     small: bool,
@@ -147,14 +152,14 @@ impl<'a, V: Lanes> TfLanes<'a, V> {
     fn new(tf: &'a LaneTf) -> Self {
         let mut point_regs = [V::splat(0.0); 5];
         let mut interval_regs = [V::splat(0.0); 10];
-        let mut first8 = [0.0f32; 8];
+        let mut first = [0.0f32; WIDTH];
         for (reg, table) in point_regs.iter_mut().zip(&tf.points) {
-            first8.copy_from_slice(&table[..8]);
-            *reg = V::from_array(first8);
+            first.copy_from_slice(&table[..WIDTH]);
+            *reg = V::from_array(first);
         }
         for (reg, table) in interval_regs.iter_mut().zip(&tf.intervals) {
-            first8.copy_from_slice(&table[..8]);
-            *reg = V::from_array(first8);
+            first.copy_from_slice(&table[..WIDTH]);
+            *reg = V::from_array(first);
         }
         TfLanes {
             tf,
@@ -263,9 +268,9 @@ fn lerp<V: Lanes>(x0: V, x1: V, w: V) -> V {
     x1.sub(x0).fma(w, x0)
 }
 
-/// The largest of eight lanes.
+/// The largest lane.
 #[inline(always)]
-fn hmax(a: [f32; 8]) -> f32 {
+fn hmax(a: LaneArray) -> f32 {
     let mut m = a[0];
     for &x in &a[1..] {
         m = if x > m { x } else { m };
@@ -308,14 +313,13 @@ impl Tier {
     /// `mask` (all at most 1/4).
     #[inline(always)]
     fn of<V: Lanes>(mask: V, bound: V) -> Tier {
-        // (No closure: it would not inherit the caller's target features.)
+        // Mask tests (one compare and move-mask each), not a horizontal maximum.
         let m = mask.select(bound, V::splat(0.0));
-        let biggest = hmax(m.to_array());
-        if biggest > 1.0 / 16.0 {
+        if V::splat(1.0 / 16.0).lt(m).any() {
             Tier::D4
-        } else if biggest > 1.0 / 64.0 {
+        } else if V::splat(1.0 / 64.0).lt(m).any() {
             Tier::D16
-        } else if biggest > 1.0 / 256.0 {
+        } else if V::splat(1.0 / 256.0).lt(m).any() {
             Tier::D64
         } else {
             Tier::D256
@@ -323,7 +327,7 @@ impl Tier {
     }
 }
 
-/// The leaf's accumulators of the eight lanes (premultiplied, the leaf alone) and the alpha
+/// The leaf's accumulators of the lanes (premultiplied, the leaf alone) and the alpha
 /// in front of the leaf.
 struct Acc<V> {
     c: [V; 4],
@@ -432,6 +436,13 @@ fn segment<V: Lanes>(
         acc.piece(need, length, (f.rgb, f.tau), (b.rgb, b.tau));
         return;
     }
+    if kind == LaneIntegrator::Average {
+        let half = V::splat(0.5);
+        let rgb = [0, 1, 2].map(|i| f.rgb[i].add(b.rgb[i]).mul(half));
+        let tau = f.tau.add(b.tau).mul(half);
+        acc.piece(need, length, (rgb, tau), (rgb, tau));
+        return;
+    }
     // The control points strictly between the ends: start..end (integrate/exact.rs).
     let n = tfl.tf.n;
     let forward = f.s.le(b.s);
@@ -515,20 +526,74 @@ pub(crate) struct LaneLeaf<'a> {
     pub rect: Rect,
 }
 
-/// The traversal of one leaf in lanes, compositing behind `accum`: AVX2+FMA when the CPU
-/// has them, else (or with `portable`) the same kernel on plain arrays.
+/// Which instruction set runs the lanes. Every one gives the same bits (module doc of
+/// [`super::lanes`]): they differ only in speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum LaneIsa {
+    /// Plain arrays, any machine.
+    Portable,
+    /// AVX2 + FMA: the sixteen lanes in two registers.
+    Avx2,
+    /// AVX-512 F and DQ: the sixteen lanes in one register.
+    Avx512,
+}
+
+impl LaneIsa {
+    /// Every instruction set this CPU runs, slowest first.
+    pub(crate) fn available() -> Vec<LaneIsa> {
+        let mut v = vec![LaneIsa::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                v.push(LaneIsa::Avx2);
+                if std::is_x86_feature_detected!("avx512f")
+                    && std::is_x86_feature_detected!("avx512vl")
+                    && std::is_x86_feature_detected!("avx512dq")
+                    && std::is_x86_feature_detected!("avx512bw")
+                {
+                    v.push(LaneIsa::Avx512);
+                }
+            }
+        }
+        v
+    }
+
+    /// The fastest available one, unless `PRZSWEEP_LANES` (`portable`, `avx2`, `avx512`)
+    /// asks for a slower one (a diagnostic switch for measurements; an unavailable or unknown
+    /// name is ignored).
+    pub(crate) fn best() -> LaneIsa {
+        static BEST: std::sync::OnceLock<LaneIsa> = std::sync::OnceLock::new();
+        *BEST.get_or_init(|| {
+            let avail = LaneIsa::available();
+            let wanted = std::env::var("PRZSWEEP_LANES").ok().and_then(|n| {
+                let isa = match n.as_str() {
+                    "portable" => LaneIsa::Portable,
+                    "avx2" => LaneIsa::Avx2,
+                    "avx512" => LaneIsa::Avx512,
+                    _ => return None,
+                };
+                avail.contains(&isa).then_some(isa)
+            });
+            wanted.unwrap_or(avail[avail.len() - 1])
+        })
+    }
+}
+
+/// The traversal of one leaf in lanes, compositing behind `accum`, on `isa` (which must be
+/// one of [`LaneIsa::available`]).
 pub(crate) fn traverse_leaf_lanes(
     leaf: &LaneLeaf,
     accum: &mut [Rgba],
-    portable: bool,
+    isa: LaneIsa,
 ) -> TraverseCounts {
-    #[cfg(target_arch = "x86_64")]
-    if !portable && std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2 and FMA (just checked).
-        return unsafe { leaf_avx(leaf, accum) };
+    match isa {
+        // SAFETY: `isa` is available, so the CPU has the features each function enables.
+        #[cfg(target_arch = "x86_64")]
+        LaneIsa::Avx2 => unsafe { leaf_avx(leaf, accum) },
+        #[cfg(target_arch = "x86_64")]
+        LaneIsa::Avx512 => unsafe { leaf_avx512(leaf, accum) },
+        _ => leaf_kernel::<Portable>(leaf, accum),
     }
-    let _ = portable;
-    leaf_kernel::<Portable>(leaf, accum)
 }
 
 /// [`leaf_kernel`] compiled for AVX2+FMA.
@@ -538,18 +603,25 @@ unsafe fn leaf_avx(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts {
     leaf_kernel::<super::lanes::Avx>(leaf, accum)
 }
 
-/// Per-lane f64 set-up of eight rays (module doc: what must be exact).
+/// [`leaf_kernel`] compiled for AVX-512 ([`LaneIsa::Avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl,avx512dq,avx512bw")]
+unsafe fn leaf_avx512(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts {
+    leaf_kernel::<super::lanes::Avx512>(leaf, accum)
+}
+
+/// Per-lane f64 set-up of a block's rays (module doc: what must be exact).
 struct RaySetup {
     /// Ray position at `t_ref` minus `cell_lo`, per axis.
-    q: [[f32; 8]; 3],
+    q: [LaneArray; 3],
     /// Per axis family: depth of the first crossing minus `t_ref`.
-    t0: [[f32; 8]; 3],
+    t0: [LaneArray; 3],
     /// Per axis family: the first crossing's plane minus `cell_lo`.
-    c0: [[f32; 8]; 3],
+    c0: [LaneArray; 3],
     /// Per axis family: number of crossings.
-    n: [[f32; 8]; 3],
+    n: [LaneArray; 3],
     /// Alpha already in front (from `accum`).
-    front_alpha: [f32; 8],
+    front_alpha: LaneArray,
 }
 
 #[inline(always)]
@@ -593,46 +665,12 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
     }
     let mut counts = TraverseCounts::default();
     let w = rect.width() as usize;
-    for py in clip.y0..clip.y1 {
-        let mut x0 = clip.x0;
-        while x0 < clip.x1 {
-            let lanes = (clip.x1 - x0).min(8) as usize;
-            let row = (py - rect.y0) as usize * w + (x0 - rect.x0) as usize;
-            let mut setup = RaySetup {
-                q: [[0.0; 8]; 3],
-                t0: [[0.0; 8]; 3],
-                c0: [[0.0; 8]; 3],
-                n: [[0.0; 8]; 3],
-                front_alpha: [1.0; 8],
-            };
-            let mut any = false;
-            for j in 0..lanes {
-                let (o, dir) = view.grid_ray(x0 + j as u32, py);
-                setup.front_alpha[j] = accum[row + j][3] as f32;
-                if !planes.in_edge_on_slabs(o) || planes.misses(o) {
-                    continue;
-                }
-                let q = (o - lo) + dir * t_ref;
-                for a in 0..3 {
-                    setup.q[a][j] = q[a] as f32;
-                }
-                for fam in &planes.families {
-                    let run = planes.run(fam, o, dir);
-                    if run.len() == 0 {
-                        continue;
-                    }
-                    let c = if fam.inv > 0.0 {
-                        run.first
-                    } else {
-                        run.end - 1
-                    };
-                    let t = plane_crossing(o, dir, fam.inv, fam.f, c as f64).0;
-                    setup.t0[fam.f][j] = (t - t_ref) as f32;
-                    setup.c0[fam.f][j] = (c - l.cell_lo[fam.f] as i64) as f32;
-                    setup.n[fam.f][j] = run.len() as f32;
-                    any = true;
-                }
-            }
+    for y0 in (clip.y0..clip.y1).step_by(BLOCK_H) {
+        for x0 in (clip.x0..clip.x1).step_by(BLOCK_W) {
+            let block = Block::new(clip, rect, w, x0, y0);
+            let front_alpha =
+                std::array::from_fn(|j| block.index[j].map_or(1.0, |i| accum[i][3] as f32));
+            let (setup, any) = set_up_rays(&planes, view, lo, t_ref, &block, front_alpha);
             if any {
                 counts += chunk::<V>(
                     &setup,
@@ -650,13 +688,121 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
                         py_dim,
                         inf,
                     },
-                    &mut accum[row..row + lanes],
+                    &block,
+                    accum,
                 );
             }
-            x0 += lanes as u32;
         }
     }
     counts
+}
+
+/// Columns of a block of pixels traversed together: lane `j` is pixel
+/// `(x0 + j % BLOCK_W, y0 + j / BLOCK_W)`. Two rows of eight rather than one of sixteen,
+/// so that the lanes' rays stay close and need similar numbers of steps.
+const BLOCK_W: usize = 8;
+
+/// Rows of a block.
+const BLOCK_H: usize = WIDTH / BLOCK_W;
+
+/// The pixels of one block's lanes.
+struct Block {
+    /// Per lane: the pixel (a lane past the clip rectangle repeats its nearest pixel).
+    pixel: [(u32, u32); WIDTH],
+    /// Per lane: the pixel's index in `accum`, None past the clip rectangle.
+    index: [Option<usize>; WIDTH],
+}
+
+impl Block {
+    /// The block at `(x0, y0)` inside `clip`, indexed in `rect` (width `w`).
+    #[inline(always)]
+    fn new(clip: Rect, rect: Rect, w: usize, x0: u32, y0: u32) -> Block {
+        let mut pixel = [(0, 0); WIDTH];
+        let mut index = [None; WIDTH];
+        for j in 0..WIDTH {
+            let (x, y) = (x0 + (j % BLOCK_W) as u32, y0 + (j / BLOCK_W) as u32);
+            pixel[j] = (x.min(clip.x1 - 1), y.min(clip.y1 - 1));
+            if x < clip.x1 && y < clip.y1 {
+                index[j] = Some((y - rect.y0) as usize * w + (x - rect.x0) as usize);
+            }
+        }
+        Block { pixel, index }
+    }
+}
+
+/// The f64 set-up of the rays of a block's lanes (module doc: what must be exact), and
+/// whether any of them crosses a plane of the leaf. Lanes past the clip rectangle and rays
+/// that miss the leaf get no crossings. All lanes at once in f64 lanes
+/// ([`LeafPlanes::runs_lanes`]); the numbers are those of the scalar formulas, ray by ray.
+#[inline(always)]
+fn set_up_rays(
+    planes: &LeafPlanes,
+    view: &View,
+    lo: DVec3,
+    t_ref: f64,
+    block: &Block,
+    front_alpha: LaneArray,
+) -> (RaySetup, bool) {
+    let mut setup = RaySetup {
+        q: [[0.0; WIDTH]; 3],
+        t0: [[0.0; WIDTH]; 3],
+        c0: [[0.0; WIDTH]; 3],
+        n: [[0.0; WIDTH]; 3],
+        front_alpha,
+    };
+    let dir = view.ray_dir_grid;
+    let mut o: Origins = [[0.0; WIDTH]; 3];
+    let mut hit = [false; WIDTH];
+    for j in 0..WIDTH {
+        let (oj, _) = view.grid_ray(block.pixel[j].0, block.pixel[j].1);
+        for a in 0..3 {
+            o[a][j] = oj[a];
+        }
+        hit[j] = block.index[j].is_some() && planes.in_edge_on_slabs(oj);
+    }
+    let miss = planes.misses_lanes(&o);
+    for j in 0..WIDTH {
+        hit[j] &= !miss[j];
+    }
+    if !hit.contains(&true) {
+        return (setup, false);
+    }
+    for a in 0..3 {
+        for j in 0..WIDTH {
+            // (o - lo) + dir t_ref, as the scalar DVec3 expression.
+            setup.q[a][j] = if hit[j] {
+                ((o[a][j] - lo[a]) + dir[a] * t_ref) as f32
+            } else {
+                0.0
+            };
+        }
+    }
+    let mut any = false;
+    for fam in &planes.families {
+        let (first, end) = planes.runs_lanes(fam, &o, dir);
+        let cell_lo = planes.lo[fam.f];
+        for j in 0..WIDTH {
+            let len = if hit[j] {
+                (end[j] - first[j]).max(0.0)
+            } else {
+                0.0
+            };
+            // The first crossing in depth order: the lowest plane when d_f > 0.
+            let c = if fam.inv > 0.0 {
+                first[j]
+            } else {
+                end[j] - 1.0
+            };
+            // plane_crossing's t = (c - o_f) / d_f.
+            let t = (c - o[fam.f][j]) * fam.inv;
+            let keep = len > 0.0;
+            setup.t0[fam.f][j] = if keep { (t - t_ref) as f32 } else { 0.0 };
+            setup.c0[fam.f][j] = if keep { (c - cell_lo) as f32 } else { 0.0 };
+            setup.n[fam.f][j] = len as f32;
+            any |= keep;
+        }
+    }
+    (setup, any)
 }
 
 /// Per-leaf constants of [`chunk`].
@@ -673,7 +819,7 @@ struct ChunkConsts<V> {
     inf: V,
 }
 
-/// Eight rays through the leaf: the merged crossings (DDA over the three families), each
+/// A block's rays through the leaf: the merged crossings (DDA over the three families), each
 /// face value, and the segments between consecutive crossings.
 #[inline(always)]
 fn chunk<V: Lanes>(
@@ -682,7 +828,8 @@ fn chunk<V: Lanes>(
     kind: LaneIntegrator,
     data: &[f32],
     k: ChunkConsts<V>,
-    out: &mut [Rgba],
+    block: &Block,
+    accum: &mut [Rgba],
 ) -> TraverseCounts {
     let zero = V::splat(0.0);
     let one = V::splat(1.0);
@@ -769,11 +916,13 @@ fn chunk<V: Lanes>(
         prev = cur;
         first_step = false;
     }
-    let mut c = [[0.0f32; 8]; 4];
+    let mut c = [[0.0f32; WIDTH]; 4];
     for (dst, lanes) in c.iter_mut().zip(&acc.c) {
         *dst = lanes.to_array();
     }
-    for (j, px) in out.iter_mut().enumerate() {
+    for (j, index) in block.index.iter().enumerate() {
+        let Some(i) = *index else { continue };
+        let px = &mut accum[i];
         let t = 1.0 - px[3];
         for ch in 0..4 {
             px[ch] += t * f64::from(c[ch][j]);
@@ -790,7 +939,7 @@ pub(crate) fn piece_for_tests(
     tau1: Portable,
     c0: [f32; 3],
     c1: [f32; 3],
-) -> [[f32; 8]; 4] {
+) -> [LaneArray; 4] {
     let mut acc = Acc {
         c: [Portable::splat(0.0); 4],
         front_alpha: Portable::splat(0.0),
