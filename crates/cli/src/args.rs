@@ -25,6 +25,17 @@ pub enum Command {
     Render(Box<RenderArgs>),
     /// Check every leaf of a store against its checksum and the tables (exit 0 only if all hold).
     Verify(VerifyArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell) to stdout.
+    Completions(CompletionsArgs),
+    /// Print the manual page (roff, for `man -l -`) to stdout.
+    Man,
+}
+
+/// `przsweep completions`.
+#[derive(Debug, Args)]
+pub struct CompletionsArgs {
+    /// The shell.
+    pub shell: clap_complete::Shell,
 }
 
 /// `przsweep verify`.

@@ -39,6 +39,8 @@ fn main() -> ExitCode {
         Command::Generate(a) => commands::generate(&a),
         Command::Render(a) => commands::render(&a),
         Command::Verify(a) => commands::verify(&a),
+        Command::Completions(a) => commands::completions(a.shell),
+        Command::Man => commands::man(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
