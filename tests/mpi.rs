@@ -1,6 +1,8 @@
 //! `mpirun -n N przsweep render` end to end (SPEC.md section 7): the image is the single-process
 //! image for 1-4 ranks and both schedules, and a corrupt leaf ends the job with one `error:` line
 //! naming a rank and the checksum problem, within a bounded time and with no image left behind.
+//! Through the binary's fault-injection hook (`PRZSWEEP_FAULT`) a worker stuck inside an item, a
+//! frozen worker and a killed one each end the job without an image, and the first two are named.
 //!
 //! Skips (with a printed message) when `mpirun` is not on PATH or when the binary was built
 //! without the `mpi` feature — detected by a probe run under `mpirun -n 2` whose --stats says
@@ -65,13 +67,27 @@ struct Run {
 
 /// `mpirun -n ranks przsweep ARGS` in `dir`, killed (and failed) after [`HANG`].
 fn mpirun(dir: &Path, ranks: usize, args: &[&str]) -> Run {
+    mpirun_with(dir, &[], &[], ranks, args)
+}
+
+/// `mpirun LAUNCHER_FLAGS -n ranks przsweep ARGS` with `env` added, in `dir`, killed (and
+/// failed) after [`HANG`].
+fn mpirun_with(
+    dir: &Path,
+    launcher: &[&str],
+    env: &[(&str, &str)],
+    ranks: usize,
+    args: &[&str],
+) -> Run {
     let out_path = dir.join(format!(".mpirun-{ranks}.out"));
     let err_path = dir.join(format!(".mpirun-{ranks}.err"));
     let mut child = Command::new("mpirun")
+        .args(launcher)
         .arg("-n")
         .arg(ranks.to_string())
         .arg(bin())
         .args(args)
+        .envs(env.iter().copied())
         .current_dir(dir)
         .stdin(Stdio::null())
         .stdout(std::fs::File::create(&out_path).unwrap())
@@ -336,5 +352,125 @@ fn rays_in_a_leaf_boundary_plane_count_once_on_every_rank_count() {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0f32, f32::max);
         assert!(diff <= 1e-5, "mpirun -n 3 {schedule}: {diff}");
+    }
+}
+
+/// The `error:` lines of a run's stderr.
+fn error_lines(run: &Run) -> Vec<&str> {
+    run.stderr
+        .lines()
+        .filter(|l| l.starts_with("error:"))
+        .collect()
+}
+
+/// A render of ml.przs to `image` with `fault` injected (`PRZSWEEP_FAULT`, a test hook of the
+/// binary) and a 2-second stall limit, on 3 ranks; the run and how long it took.
+fn faulty_render(
+    dir: &Path,
+    launcher: &[&str],
+    fault: &str,
+    image: &str,
+    strategy: [&str; 2],
+) -> (Run, Duration) {
+    let mut args = vec![
+        "render",
+        "ml.przs",
+        "-o",
+        image,
+        "--assignment",
+        strategy[0],
+        "--compositing",
+        strategy[1],
+    ];
+    args.extend(VIEW);
+    let env = [("PRZSWEEP_FAULT", fault), ("PRZSWEEP_STALL_SECONDS", "2")];
+    let start = Instant::now();
+    let run = mpirun_with(dir, launcher, &env, 3, &args);
+    (run, start.elapsed())
+}
+
+#[test]
+fn a_worker_stuck_inside_an_item_is_named_within_the_stall_limit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir, "ml.przs");
+    if !mpi_usable(dir) {
+        return;
+    }
+    // Static assignment with direct-send: rank 2 owes rank 0 only its region at the end, so
+    // only its own watchdog (or its missing heartbeats) can tell that it is stuck.
+    for strategy in [["static", "direct-send"], ["dynamic", "gather"]] {
+        let (run, took) = faulty_render(dir, &[], "stall:2", "stuck.exr", strategy);
+        assert!(!run.status.success(), "{strategy:?}: exit status 0");
+        let errors = error_lines(&run);
+        assert_eq!(errors.len(), 1, "{strategy:?}: {:?}", run.stderr);
+        assert!(
+            errors[0].starts_with("error: rank 2: stuck inside work item "),
+            "{strategy:?}: {}",
+            errors[0]
+        );
+        assert!(
+            took < Duration::from_secs(30),
+            "{strategy:?}: took {took:?}"
+        );
+        assert!(
+            !dir.join("stuck.exr").exists(),
+            "{strategy:?}: image written"
+        );
+    }
+}
+
+#[test]
+fn a_frozen_worker_is_named_by_rank_0() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir, "ml.przs");
+    if !mpi_usable(dir) {
+        return;
+    }
+    // SIGSTOP inside its first item: rank 1 sends nothing more, not even heartbeats, and the
+    // launcher sees no exit. Gather, so that no other worker waits on a send to it.
+    let (run, took) = faulty_render(dir, &[], "freeze:1", "frozen.exr", ["dynamic", "gather"]);
+    assert!(!run.status.success(), "exit status 0");
+    let errors = error_lines(&run);
+    assert_eq!(errors.len(), 1, "{:?}", run.stderr);
+    assert!(
+        errors[0].starts_with("error: rank 1: sent nothing for ") && errors[0].contains("lost"),
+        "{}",
+        errors[0]
+    );
+    assert!(took < Duration::from_secs(30), "took {took:?}");
+    assert!(!dir.join("frozen.exr").exists(), "image written");
+}
+
+#[test]
+fn a_killed_worker_ends_the_job_without_an_image_and_any_error_names_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir, "ml.przs");
+    if !mpi_usable(dir) {
+        return;
+    }
+    // SIGKILL inside rank 1's first item. MPICH's launcher then ends the other ranks itself,
+    // with or without -disable-auto-cleanup (README, "Lost ranks"), so rank 0 may have no
+    // chance to speak; whatever it says must name rank 1, and the job must end, in bounded
+    // time, with no image.
+    for launcher in [&[][..], &["-disable-auto-cleanup"][..]] {
+        let (run, took) =
+            faulty_render(dir, launcher, "kill:1", "killed.exr", ["dynamic", "gather"]);
+        assert!(!run.status.success(), "{launcher:?}: exit status 0");
+        let errors = error_lines(&run);
+        assert!(errors.len() <= 1, "{launcher:?}: {:?}", run.stderr);
+        if let Some(line) = errors.first() {
+            assert!(line.starts_with("error: rank 1: "), "{launcher:?}: {line}");
+        }
+        assert!(
+            took < Duration::from_secs(30),
+            "{launcher:?}: took {took:?}"
+        );
+        assert!(
+            !dir.join("killed.exr").exists(),
+            "{launcher:?}: image written"
+        );
     }
 }

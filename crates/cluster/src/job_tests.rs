@@ -368,34 +368,78 @@ fn a_failing_renderer_ends_the_job_with_the_rank_and_cause() {
 
 #[test]
 fn a_worker_stuck_inside_an_item_ends_the_job_naming_it() {
-    for (assignment, compositing) in [
-        (Assignment::Dynamic, Compositing::DirectSend),
-        (Assignment::Static, Compositing::Gather),
-    ] {
-        let mut plan = tiles_plan(assignment, compositing);
-        // Rank 0 renders nothing, so the stuck item is a worker's; the others take
-        // milliseconds, so the limit is the floor of 300 ms.
-        plan.master_renders = false;
-        plan.stall_limit = Some(Duration::from_millis(300));
-        let renderer = FakeRenderer {
-            stall_on: Some((plan.items[1].id(), Duration::from_secs(3))),
-            ..FakeRenderer::default()
-        };
-        let start = std::time::Instant::now();
-        let (out, _) = run_bounded(3, plan, renderer);
-        let err = out.unwrap_err();
-        assert!(
-            (err.starts_with("rank 1: ") || err.starts_with("rank 2: "))
-                && err.contains("sent nothing for"),
-            "{err}"
-        );
-        // Ended by the limit, well before the stuck item would have finished... plus the
-        // time the test harness waits for the stuck thread to return.
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "{:?}",
-            start.elapsed()
-        );
+    for assignment in [Assignment::Static, Assignment::Dynamic] {
+        for compositing in [Compositing::Gather, Compositing::DirectSend] {
+            let mut plan = tiles_plan(assignment, compositing);
+            // Rank 0 renders nothing, so the stuck item is a worker's; the others take
+            // milliseconds, so the limit is the floor of 300 ms.
+            plan.master_renders = false;
+            plan.stall_limit = Some(Duration::from_millis(300));
+            let stuck_id = plan.items[1].id();
+            let renderer = FakeRenderer {
+                stall_on: Some((stuck_id, Duration::from_secs(3))),
+                ..FakeRenderer::default()
+            };
+            let start = std::time::Instant::now();
+            let (out, _) = run_bounded(3, plan, renderer);
+            let err = out.unwrap_err();
+            // Under static assignment plan position 1 goes to worker 1 + 1 % 2 = 2.
+            let who = if assignment == Assignment::Static {
+                "rank 2: "
+            } else {
+                "rank "
+            };
+            assert!(
+                err.starts_with(who)
+                    && err.contains(&format!("stuck inside work item {stuck_id} for")),
+                "{assignment:?} {compositing:?}: {err}"
+            );
+            // Ended by the limit, well before the stuck item would have finished... plus the
+            // time the test harness waits for the stuck thread to return.
+            assert!(
+                start.elapsed() < Duration::from_secs(10),
+                "{:?}",
+                start.elapsed()
+            );
+        }
+    }
+}
+
+#[test]
+fn a_silent_worker_is_called_lost_under_every_strategy() {
+    // A worker whose heartbeats stop (a frozen process) is named by rank 0's silence check;
+    // here rank 2 never answers: it joins the job and then sends nothing at all.
+    for assignment in [Assignment::Static, Assignment::Dynamic] {
+        for compositing in [Compositing::Gather, Compositing::DirectSend] {
+            let mut plan = tiles_plan(assignment, compositing);
+            plan.master_renders = false;
+            plan.stall_limit = Some(Duration::from_millis(300));
+            let start = std::time::Instant::now();
+            let results = run_in_process(3, |t| {
+                if t.rank() == 2 {
+                    t.send(0, Message::Ready.tag(), Message::Ready.encode())
+                        .unwrap();
+                    // Frozen: holds its transport (so no Gone) without a word until rank 0
+                    // stops the job (or 5 s pass).
+                    let until = std::time::Instant::now() + Duration::from_secs(5);
+                    while std::time::Instant::now() < until {
+                        if let Ok(Some(Received::Message(m))) = t.recv_timeout(POLL) {
+                            if m.tag == Message::Stop.tag() {
+                                break;
+                            }
+                        }
+                    }
+                    return Ok(None);
+                }
+                run_job(t, &FakeRenderer::default(), &plan)
+            });
+            let err = results[0].clone().unwrap().unwrap_err();
+            assert!(
+                err.starts_with("rank 2: sent nothing for") && err.contains("lost or frozen"),
+                "{assignment:?} {compositing:?}: {err}"
+            );
+            assert!(start.elapsed() < Duration::from_secs(10));
+        }
     }
 }
 

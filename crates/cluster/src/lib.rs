@@ -27,7 +27,10 @@ pub use mpi::MpiTransport;
 pub use protocol::{
     load_balance, Counters, DecodeError, ItemResult, Message, PixelRect, RankStats, WorkItem,
 };
-pub use schedule::{Assignment, Compositing, JobPlan, Schedule, DEFAULT_STALL_LIMIT, STALL_FACTOR};
+pub use schedule::{
+    heartbeat_interval, Assignment, Compositing, JobPlan, Schedule, DEFAULT_STALL_LIMIT,
+    HEARTBEAT_MAX, STALL_FACTOR,
+};
 pub use sweep_job::{plan_job, SweepRenderer, SUB_TILE};
 pub use threads::{run_in_process, ThreadTransport};
 pub use transport::{Envelope, Received, Transport};

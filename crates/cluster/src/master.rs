@@ -174,7 +174,11 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
         } else {
             POLL
         };
-        let envelope = match cx.transport.recv_timeout(wait)? {
+        let received = cx
+            .transport
+            .recv_timeout(wait)
+            .map_err(|e| format!("rank 0: {e}"))?;
+        let envelope = match received {
             None if may_render => {
                 let position = if dynamic {
                     next_item += 1;
@@ -246,6 +250,7 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
                 region_in[from] = true;
             }
             Message::Done(stats) if done[from].is_none() => done[from] = Some(stats),
+            Message::Alive => {}
             Message::Error(cause) => return Err(format!("rank {from}: {cause}")),
             other => {
                 return Err(format!(
@@ -280,11 +285,9 @@ fn stalled(
     longest_gap: Duration,
     done: &[Option<crate::protocol::RankStats>],
 ) -> Option<String> {
+    // Workers with work send rank 0 at least a heartbeat now and then (worker.rs), so silence
+    // means a stuck or lost rank under every assignment and compositing.
     let floor = plan.stall_limit?;
-    // Only where every finished item sends rank 0 a message can silence mean a stuck rank.
-    if plan.assignment != Assignment::Dynamic && plan.compositing != Compositing::Gather {
-        return None;
-    }
     let limit = floor.max(longest_gap * STALL_FACTOR);
     let (rank, silent) = (1..heard.len())
         .filter(|&r| done.get(r).is_some_and(|d| d.is_none()))
@@ -293,9 +296,9 @@ fn stalled(
     (silent > limit)
         .then(|| {
             format!(
-                "sent nothing for {:.1} s while it still had work (the longest wait between two \
-             messages of a worker so far was {:.1} s): stuck inside an item, or lost; \
-             ending the job",
+                "sent nothing for {:.1} s while it still had work, not even a heartbeat (the \
+                 longest wait between two messages of a worker so far was {:.1} s): the rank \
+                 is lost or frozen; ending the job",
                 silent.as_secs_f64(),
                 longest_gap.as_secs_f64()
             )
@@ -307,9 +310,19 @@ fn stalled(
 fn start_handshake(cx: &mut RankContext) -> Result<(), String> {
     let size = cx.transport.size();
     let mut ready = vec![false; size];
+    let start = Instant::now();
     while (1..size).any(|r| !ready[r]) {
         match cx.transport.recv_timeout(POLL)? {
-            None => {}
+            None => {
+                let limit = cx.plan.stall_limit.filter(|&l| start.elapsed() > l);
+                if let (Some(limit), Some(rank)) = (limit, (1..size).find(|&r| !ready[r])) {
+                    return Err(format!(
+                        "rank {rank}: has not joined the job after {:.1} s (the stall limit): \
+                         lost, or its setup is stuck; ending the job",
+                        limit.as_secs_f64()
+                    ));
+                }
+            }
             Some(Received::Gone(rank)) => {
                 return Err(format!("rank {rank}: exited before the job started"))
             }

@@ -1,46 +1,137 @@
-//! The MPI transport (rsmpi over `MPI_COMM_WORLD`).
+//! The MPI transport (rsmpi's environment over `MPI_COMM_WORLD`, point-to-point calls through
+//! checked `mpi-sys` FFI).
 //!
 //! Sends are non-blocking (`MPI_Isend`) and, while one waits to complete, incoming messages are
 //! received into a local inbox: two ranks that send large messages to each other at the same
 //! time therefore never deadlock, whatever the MPI library's eager limit.
+//!
+//! Errors are returned, not fatal: [`MpiTransport::initialize`] sets `MPI_ERRORS_RETURN` on the
+//! world communicator (rsmpi 0.8 has no call for it), and every probe, receive, send and test
+//! checks its return code, so a failed peer surfaces as an `Err` naming it where the MPI
+//! library reports the failure instead of ending the process. rsmpi's own point-to-point calls
+//! ignore return codes, which is why this module calls `mpi-sys` directly. A send that has not
+//! completed within the send limit ([`MpiTransport::set_send_limit`]) is an `Err` too: a peer
+//! that is gone without the library noticing never receives it.
 
 use crate::transport::{Envelope, Received, Transport};
 use mpi::environment::Universe;
-use mpi::point_to_point::{Destination, MatchedReceiveVec, Source};
+use mpi::ffi;
+use mpi::raw::AsRaw;
 use mpi::topology::{Communicator, SimpleCommunicator};
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::collections::VecDeque;
+use std::os::raw::{c_char, c_int, c_void};
 use std::time::{Duration, Instant};
 
 /// One rank's endpoint of an MPI job; owns the MPI environment (finalized on drop).
 pub struct MpiTransport {
     world: SimpleCommunicator,
     inbox: RefCell<VecDeque<Envelope>>,
+    send_limit: Cell<Option<Duration>>,
     _universe: Universe,
 }
 
+/// The text of an MPI error code (`MPI_Error_string`).
+fn error_text(code: c_int) -> String {
+    let mut buf = vec![0 as c_char; ffi::MPI_MAX_ERROR_STRING as usize + 1];
+    let mut len: c_int = 0;
+    // SAFETY: `buf` holds MPI_MAX_ERROR_STRING characters plus a terminator, as the call needs;
+    // `len` is a valid out-pointer.
+    let rc = unsafe { ffi::MPI_Error_string(code, buf.as_mut_ptr(), &mut len) };
+    if rc != ffi::MPI_SUCCESS as c_int {
+        return format!("MPI error code {code}");
+    }
+    let len = (len.max(0) as usize).min(buf.len());
+    let bytes: Vec<u8> = buf[..len].iter().map(|&c| c as u8).collect();
+    String::from_utf8_lossy(&bytes).trim().to_string()
+}
+
+/// `Ok` for `MPI_SUCCESS`, else `Err("WHAT failed: TEXT")` with `what()` naming the call.
+fn check(code: c_int, what: impl FnOnce() -> String) -> Result<(), String> {
+    if code == ffi::MPI_SUCCESS as c_int {
+        Ok(())
+    } else {
+        Err(format!("{} failed: {}", what(), error_text(code)))
+    }
+}
+
+/// A zeroed status for the library to fill in.
+fn empty_status() -> ffi::MPI_Status {
+    // SAFETY: MPI_Status is a plain C struct of integers; all zeros is a valid value.
+    unsafe { std::mem::zeroed() }
+}
+
 impl MpiTransport {
-    /// Initializes MPI (once per process) and returns this rank's endpoint.
+    /// Initializes MPI (once per process), makes errors on `MPI_COMM_WORLD` returned rather than
+    /// fatal, and returns this rank's endpoint (no send limit).
     pub fn initialize() -> Result<MpiTransport, String> {
         let universe = mpi::initialize().ok_or("MPI is already initialized in this process")?;
         let world = universe.world();
+        // SAFETY: the world communicator is valid while `universe` lives (it is kept below) and
+        // RSMPI_ERRORS_RETURN is the library's predefined handler.
+        let rc = unsafe { ffi::MPI_Comm_set_errhandler(world.as_raw(), ffi::RSMPI_ERRORS_RETURN) };
+        check(rc, || "MPI_Comm_set_errhandler".to_string())?;
         Ok(MpiTransport {
             world,
             inbox: RefCell::new(VecDeque::new()),
+            send_limit: Cell::new(None),
             _universe: universe,
         })
     }
 
+    /// How long one send may wait for its receiver before it fails (`None`: forever). A
+    /// receiver that is alive receives within a poll interval, unless its main thread is stuck.
+    pub fn set_send_limit(&self, limit: Option<Duration>) {
+        self.send_limit.set(limit);
+    }
+
     /// Receives every message that has already arrived into the inbox.
-    fn pull_arrived(&self) {
-        while let Some(matched) = self.world.any_process().immediate_matched_probe() {
-            let (bytes, status) = matched.matched_receive_vec::<u8>();
-            let envelope = Envelope {
-                from: status.source_rank() as usize,
-                tag: status.tag() as u32,
-                bytes,
+    fn pull_arrived(&self) -> Result<(), String> {
+        loop {
+            let mut flag: c_int = 0;
+            // SAFETY: RSMPI_MESSAGE_NULL is a plain handle value.
+            let mut message = unsafe { ffi::RSMPI_MESSAGE_NULL };
+            let mut status = empty_status();
+            // SAFETY: valid communicator and out-pointers that live across the call.
+            let rc = unsafe {
+                ffi::MPI_Improbe(
+                    ffi::RSMPI_ANY_SOURCE,
+                    ffi::RSMPI_ANY_TAG,
+                    self.world.as_raw(),
+                    &mut flag,
+                    &mut message,
+                    &mut status,
+                )
             };
-            self.inbox.borrow_mut().push_back(envelope);
+            check(rc, || "MPI_Improbe (a peer may be lost)".to_string())?;
+            if flag == 0 {
+                return Ok(());
+            }
+            let from = status.MPI_SOURCE;
+            let mut count: c_int = 0;
+            // SAFETY: `status` was filled in by the matched probe above.
+            let rc = unsafe { ffi::MPI_Get_count(&status, ffi::RSMPI_UINT8_T, &mut count) };
+            check(rc, || {
+                format!("MPI_Get_count of a message from rank {from}")
+            })?;
+            let mut bytes = vec![0u8; count.max(0) as usize];
+            let mut recv_status = empty_status();
+            // SAFETY: `bytes` has room for `count` bytes; `message` is the matched message.
+            let rc = unsafe {
+                ffi::MPI_Mrecv(
+                    bytes.as_mut_ptr() as *mut c_void,
+                    count,
+                    ffi::RSMPI_UINT8_T,
+                    &mut message,
+                    &mut recv_status,
+                )
+            };
+            check(rc, || format!("MPI_Mrecv from rank {from}"))?;
+            self.inbox.borrow_mut().push_back(Envelope {
+                from: from as usize,
+                tag: status.MPI_TAG as u32,
+                bytes,
+            });
         }
     }
 }
@@ -57,31 +148,65 @@ impl Transport for MpiTransport {
             return Err(format!("no rank {to} among {} ranks", self.size()));
         }
         let tag = i32::try_from(tag).map_err(|_| format!("tag {tag} is too large for MPI"))?;
-        let destination = self.world.process_at_rank(to as i32);
-        mpi::request::scope(|scope| {
-            let mut request = destination.immediate_send_with_tag(scope, &bytes[..], tag);
-            let mut spins = 0u32;
-            loop {
-                match request.test() {
-                    Ok(_) => break,
-                    Err(pending) => request = pending,
-                }
-                self.pull_arrived();
-                spins += 1;
-                if spins > 100 {
-                    std::thread::sleep(Duration::from_micros(50));
-                } else {
-                    std::thread::yield_now();
-                }
+        let count = c_int::try_from(bytes.len())
+            .map_err(|_| format!("a message of {} bytes is too large for MPI", bytes.len()))?;
+        // SAFETY: RSMPI_REQUEST_NULL is a plain handle value.
+        let mut request = unsafe { ffi::RSMPI_REQUEST_NULL };
+        // SAFETY: `bytes` is not touched (nor freed: see below) until the request completes.
+        let rc = unsafe {
+            ffi::MPI_Isend(
+                bytes.as_ptr() as *const c_void,
+                count,
+                ffi::RSMPI_UINT8_T,
+                to as c_int,
+                tag,
+                self.world.as_raw(),
+                &mut request,
+            )
+        };
+        check(rc, || format!("MPI_Isend to rank {to}"))?;
+        let start = Instant::now();
+        let mut spins = 0u32;
+        loop {
+            let mut done: c_int = 0;
+            let mut status = empty_status();
+            // SAFETY: `request` is the live request of the Isend above.
+            let rc = unsafe { ffi::MPI_Test(&mut request, &mut done, &mut status) };
+            let outcome = check(rc, || format!("MPI_Test of a send to rank {to}"))
+                .and_then(|()| self.pull_arrived().map(|()| done != 0));
+            let error = match outcome {
+                Ok(true) => return Ok(()),
+                Err(e) => Some(e),
+                Ok(false) => self
+                    .send_limit
+                    .get()
+                    .filter(|&limit| start.elapsed() > limit)
+                    .map(|limit| {
+                        format!(
+                            "rank {to} has not received a message for {:.1} s (the send limit): lost",
+                            limit.as_secs_f64()
+                        )
+                    }),
+            };
+            if let Some(error) = error {
+                // The library may still read the buffer of a request that did not complete:
+                // it is leaked, not freed (the job is ending anyway).
+                std::mem::forget(bytes);
+                return Err(error);
             }
-        });
-        Ok(())
+            spins += 1;
+            if spins > 100 {
+                std::thread::sleep(Duration::from_micros(50));
+            } else {
+                std::thread::yield_now();
+            }
+        }
     }
     fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, String> {
         let deadline = Instant::now() + timeout;
         let mut pause = Duration::from_micros(20);
         loop {
-            self.pull_arrived();
+            self.pull_arrived()?;
             if let Some(envelope) = self.inbox.borrow_mut().pop_front() {
                 return Ok(Some(Received::Message(envelope)));
             }

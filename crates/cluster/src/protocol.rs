@@ -181,6 +181,9 @@ pub enum Message {
     Ready,
     /// Master to workers: every rank is ready; start working.
     Go,
+    /// Worker to master: a heartbeat, sent when the worker has sent rank 0 nothing else for a
+    /// while (it is alive; its current item is still within the stall limit).
+    Alive,
 }
 
 const MAGIC: [u8; 4] = *b"PRZC";
@@ -203,6 +206,7 @@ impl Message {
             Message::Stop => 9,
             Message::Ready => 10,
             Message::Go => 11,
+            Message::Alive => 12,
         }
     }
 
@@ -214,7 +218,8 @@ impl Message {
             | Message::NoMoreWork
             | Message::Stop
             | Message::Ready
-            | Message::Go => {}
+            | Message::Go
+            | Message::Alive => {}
             Message::Assign(item) => payload.item(item),
             Message::Result { item_id, result } => {
                 payload.u32(*item_id);
@@ -321,6 +326,7 @@ impl Message {
             9 => Message::Stop,
             10 => Message::Ready,
             11 => Message::Go,
+            12 => Message::Alive,
             other => return Err(DecodeError(format!("unknown message kind {other}"))),
         };
         if !r.0.is_empty() {
@@ -444,6 +450,7 @@ mod tests {
             Message::Stop,
             Message::Ready,
             Message::Go,
+            Message::Alive,
         ]
     }
 
@@ -496,7 +503,7 @@ mod tests {
         }
 
         #[test]
-        fn arbitrary_payload_behind_a_valid_header_never_panics(kind in 1u8..12, payload in proptest::collection::vec(any::<u8>(), 0..200)) {
+        fn arbitrary_payload_behind_a_valid_header_never_panics(kind in 1u8..13, payload in proptest::collection::vec(any::<u8>(), 0..200)) {
             let mut frame = MAGIC.to_vec();
             frame.extend_from_slice(&[VERSION, kind, 0, 0]);
             frame.extend_from_slice(&(payload.len() as u64).to_le_bytes());
@@ -506,7 +513,7 @@ mod tests {
         }
 
         #[test]
-        fn flipping_any_bit_is_detected(which in 0usize..12, byte in any::<prop::sample::Index>(), bit in 0u8..8) {
+        fn flipping_any_bit_is_detected(which in 0usize..13, byte in any::<prop::sample::Index>(), bit in 0u8..8) {
             let m = samples()[which].clone();
             let mut frame = m.encode();
             let i = byte.index(frame.len());

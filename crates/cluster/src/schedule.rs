@@ -3,6 +3,7 @@
 
 use crate::protocol::{PixelRect, WorkItem};
 use std::collections::HashMap;
+use std::time::Duration;
 
 /// What a work item is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -50,21 +51,35 @@ pub struct JobPlan {
     /// Whether rank 0 also renders items when there are workers (between serving messages);
     /// `plan_job` turns it on. With one rank, rank 0 always renders everything.
     pub master_renders: bool,
-    /// How long rank 0 lets a worker that still has work send it nothing before it ends the
-    /// job naming that rank (stuck inside an item, or lost): at least this, and at least
-    /// [`STALL_FACTOR`] times the longest wait between two messages of one worker seen so
-    /// far. `None`: never. It applies where every finished item sends rank 0 a message
-    /// (dynamic assignment, or gather compositing).
-    pub stall_limit: Option<std::time::Duration>,
+    /// The deadline that ends a job whose worker is stuck or lost, naming that rank. A worker
+    /// inside one item for longer than this (and than [`STALL_FACTOR`] times its longest item
+    /// so far) reports itself stuck; a worker that still has work and has sent rank 0 nothing
+    /// for longer than this (and than [`STALL_FACTOR`] times the longest wait between two
+    /// messages of one worker so far) is called lost by rank 0. Workers send rank 0 a
+    /// heartbeat ([`heartbeat_interval`]) when they have sent it nothing else for a while, so
+    /// both checks hold under every assignment and compositing. Rank 0 also waits at most this
+    /// long for every worker to join the job. `None`: never.
+    pub stall_limit: Option<Duration>,
 }
 
 /// How many times the longest wait seen between two messages of a worker a silence must last
 /// before rank 0 calls that worker stuck.
 pub const STALL_FACTOR: u32 = 20;
 
+/// The longest wait between two heartbeats of a worker.
+pub const HEARTBEAT_MAX: Duration = Duration::from_secs(10);
+
+/// How long a worker that has sent rank 0 nothing waits before it sends a heartbeat: the
+/// stall limit over `2 * STALL_FACTOR` (so that heartbeat gaps alone never stretch rank 0's
+/// silence limit past the stall limit), at most [`HEARTBEAT_MAX`]; `None` without a stall limit.
+pub fn heartbeat_interval(plan: &JobPlan) -> Option<Duration> {
+    plan.stall_limit
+        .map(|limit| (limit / (2 * STALL_FACTOR)).min(HEARTBEAT_MAX))
+}
+
 /// The `stall_limit` of [`crate::plan_job`]: 30 minutes (an item is a tile or a few leaves,
 /// seconds of work even on large volumes).
-pub const DEFAULT_STALL_LIMIT: std::time::Duration = std::time::Duration::from_secs(30 * 60);
+pub const DEFAULT_STALL_LIMIT: Duration = Duration::from_secs(30 * 60);
 
 /// What every rank derives from a validated plan for a given number of ranks.
 pub(crate) struct Layout {

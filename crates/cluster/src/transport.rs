@@ -1,7 +1,7 @@
 //! The `Transport` trait: point-to-point byte messages between numbered ranks, with timeouts.
 
 use std::cell::Cell;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// One message as it arrived: who sent it, its tag, its bytes.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -45,6 +45,7 @@ pub(crate) struct CountingTransport<'a> {
     inner: &'a dyn Transport,
     bytes: Cell<u64>,
     messages: Cell<u64>,
+    last_to_master: Cell<Instant>,
 }
 
 impl<'a> CountingTransport<'a> {
@@ -54,6 +55,7 @@ impl<'a> CountingTransport<'a> {
             inner,
             bytes: Cell::new(0),
             messages: Cell::new(0),
+            last_to_master: Cell::new(Instant::now()),
         }
     }
 
@@ -65,6 +67,11 @@ impl<'a> CountingTransport<'a> {
     /// Messages sent so far.
     pub(crate) fn messages_sent(&self) -> u64 {
         self.messages.get()
+    }
+
+    /// Time since this rank last sent rank 0 a message (or since it was wrapped).
+    pub(crate) fn since_sent_to_master(&self) -> Duration {
+        self.last_to_master.get().elapsed()
     }
 }
 
@@ -78,6 +85,9 @@ impl Transport for CountingTransport<'_> {
     fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), String> {
         self.bytes.set(self.bytes.get() + bytes.len() as u64);
         self.messages.set(self.messages.get() + 1);
+        if to == 0 {
+            self.last_to_master.set(Instant::now());
+        }
         self.inner.send(to, tag, bytes)
     }
     fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, String> {

@@ -3,16 +3,23 @@
 
 use crate::composite::RegionCompositor;
 use crate::protocol::{Counters, Message, PixelRect, WorkItem};
-use crate::schedule::{clip_rows, static_share, Assignment, Compositing};
+use crate::schedule::{
+    clip_rows, heartbeat_interval, static_share, Assignment, Compositing, JobPlan, STALL_FACTOR,
+};
 use crate::threads::panic_text;
 use crate::transport::{Received, Transport};
 use crate::{RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 /// Requests a worker keeps outstanding under dynamic assignment (one item in hand, one queued).
 pub(crate) const REQUESTS_AHEAD: usize = 2;
+
+/// How long a worker waits for a message while its render thread has an item, before it
+/// looks for the item's result again.
+const ITEM_POLL: Duration = Duration::from_millis(1);
 
 /// Renders one item, catching panics, timing it and checking the result's shape, and adds
 /// it to this rank's statistics.
@@ -121,15 +128,38 @@ pub(crate) fn run_worker(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> R
         started: false,
         stopped: false,
     };
-    match state.work(cx, renderer) {
-        Ok(()) => Ok(()),
-        Err(cause) => match cx.send(0, &Message::Error(cause.clone())) {
+    let plan = cx.plan;
+    // Items render on a second thread, so that this one keeps receiving (a peer's large send
+    // completes only when this rank receives it), sends heartbeats and watches the item's time.
+    std::thread::scope(|scope| {
+        let (to_thread, items) = mpsc::channel::<WorkItem>();
+        let (results, from_thread) = mpsc::channel();
+        scope.spawn(move || {
+            for item in items {
+                let outcome = render_checked(renderer, &item, plan.width, plan.height);
+                if results.send(outcome).is_err() {
+                    break;
+                }
+            }
+        });
+        let thread = RenderThread {
+            to_thread,
+            from_thread,
+        };
+        let outcome = state.work(cx, &thread);
+        // The report goes out before the scope joins the render thread, which may be stuck
+        // inside an item (rank 0 then ends the job, and under MPI this process with it).
+        drop(thread);
+        match outcome {
             Ok(()) => Ok(()),
-            // The master already ended the job (and told us so): nothing is wrong here.
-            Err(_) if stop_was_sent(cx) => Ok(()),
-            Err(_) => Err(format!("rank {rank}: {cause}")),
-        },
-    }
+            Err(cause) => match cx.send(0, &Message::Error(cause.clone())) {
+                Ok(()) => Ok(()),
+                // The master already ended the job (and told us so): nothing is wrong here.
+                Err(_) if stop_was_sent(cx) => Ok(()),
+                Err(_) => Err(format!("rank {rank}: {cause}")),
+            },
+        }
+    })
 }
 
 /// Whether a `Stop` from the master is among the messages already received.
@@ -146,6 +176,21 @@ fn stop_was_sent(cx: &RankContext) -> bool {
     false
 }
 
+/// What a worker's render thread sends back: the item's outcome and seconds.
+type ThreadOutcome = (Result<(PixelRect, Counters), String>, f64);
+
+/// A worker's render thread: items go in, outcomes come back in the same order.
+struct RenderThread {
+    to_thread: mpsc::Sender<WorkItem>,
+    from_thread: mpsc::Receiver<ThreadOutcome>,
+}
+
+/// The item on the render thread: its id and when it went there.
+struct InHand {
+    id: u32,
+    since: Instant,
+}
+
 struct WorkerState<'a> {
     queue: VecDeque<WorkItem>,
     no_more_work: bool,
@@ -154,13 +199,25 @@ struct WorkerState<'a> {
     stopped: bool,
 }
 
+/// The cause that ends the job when the item in hand has run past the plan's stall limit
+/// (and past [`STALL_FACTOR`] times the longest item of this rank so far).
+fn stuck(plan: &JobPlan, item: &InHand, longest: Duration) -> Option<String> {
+    let limit = plan.stall_limit?.max(longest * STALL_FACTOR);
+    let inside = item.since.elapsed();
+    (inside > limit).then(|| {
+        format!(
+            "stuck inside work item {} for {:.1} s (the stall limit is {:.1} s); ending the job",
+            item.id,
+            inside.as_secs_f64(),
+            limit.as_secs_f64()
+        )
+    })
+}
+
 impl<'a> WorkerState<'a> {
-    fn work(
-        &mut self,
-        cx: &mut RankContext<'a>,
-        renderer: &dyn WorkRenderer,
-    ) -> Result<(), String> {
+    fn work(&mut self, cx: &mut RankContext<'a>, thread: &RenderThread) -> Result<(), String> {
         let dynamic = cx.plan.assignment == Assignment::Dynamic;
+        let heartbeat = heartbeat_interval(cx.plan);
         // Start handshake: no rank sends job messages to a worker before it is in the job.
         cx.send(0, &Message::Ready)?;
         while !self.started && !self.stopped {
@@ -175,6 +232,8 @@ impl<'a> WorkerState<'a> {
                 cx.send(0, &Message::Request)?;
             }
         }
+        let mut in_hand: Option<InHand> = None;
+        let mut longest_item = Duration::ZERO;
         loop {
             while !self.stopped {
                 let Some(event) = cx.transport.recv_timeout(Duration::ZERO)? else {
@@ -185,17 +244,46 @@ impl<'a> WorkerState<'a> {
             if self.stopped {
                 return Ok(());
             }
-            if let Some(item) = self.queue.pop_front() {
-                let pixels = render_item(cx, renderer, &item)?;
-                self.deliver(cx, item.id(), pixels)?;
-                if dynamic && !self.no_more_work {
-                    cx.send(0, &Message::Request)?;
+            if let Some(item) = &in_hand {
+                match thread.from_thread.try_recv() {
+                    Ok((outcome, seconds)) => {
+                        let id = item.id;
+                        longest_item = longest_item.max(item.since.elapsed());
+                        in_hand = None;
+                        let pixels = record(cx, outcome, seconds)?;
+                        self.deliver(cx, id, pixels)?;
+                        if dynamic && !self.no_more_work {
+                            cx.send(0, &Message::Request)?;
+                        }
+                        continue;
+                    }
+                    Err(mpsc::TryRecvError::Empty) => {
+                        if let Some(cause) = stuck(cx.plan, item, longest_item) {
+                            return Err(cause);
+                        }
+                    }
+                    Err(mpsc::TryRecvError::Disconnected) => {
+                        return Err("its render thread has exited".into())
+                    }
                 }
+            } else if let Some(item) = self.queue.pop_front() {
+                in_hand = Some(InHand {
+                    id: item.id(),
+                    since: Instant::now(),
+                });
+                thread
+                    .to_thread
+                    .send(item)
+                    .map_err(|_| "its render thread has exited".to_string())?;
                 continue;
             }
+            if heartbeat.is_some_and(|every| cx.transport.since_sent_to_master() >= every) {
+                cx.send(0, &Message::Alive)?;
+            }
             let region_pending = self.compositor.as_ref().is_some_and(|c| !c.is_complete());
-            if !self.no_more_work || region_pending {
-                if let Some(event) = cx.transport.recv_timeout(POLL)? {
+            if in_hand.is_some() || !self.no_more_work || region_pending {
+                let wait = if in_hand.is_some() { ITEM_POLL } else { POLL };
+                if let Some(event) = cx.transport.recv_timeout(wait)? {
                     self.handle(cx, event)?;
                 }
                 continue;

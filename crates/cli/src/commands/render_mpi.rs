@@ -2,6 +2,9 @@
 //! renders work items of the cluster job (crates/cluster over MPI); rank 0 composites, writes
 //! the image and --stats, and is the only rank that prints an `error:` line.
 
+#[path = "render_mpi_faults.rs"]
+mod faults;
+
 use super::render::{
     background, commit_outputs, common_stats, insert_peak_rss, peak_rss_bytes, prepare,
     rayon_threads, Prepared, Strategy,
@@ -64,7 +67,22 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         .threads
         .unwrap_or_else(|| (rayon_threads() / local_ranks()).max(1));
     let (plans, skipped_empty) = plan_leaves(p.source.as_ref(), &p.view, &p.tf);
-    let job = job_plan(&p, &p.strategy, &plans);
+    let mut job = job_plan(&p, &p.strategy, &plans);
+    let from_env = faults::stall_limit_from_env().and_then(|limit| {
+        let fault = faults::fault_from_env(rank)?;
+        Ok((limit, fault))
+    });
+    let fault = match from_env {
+        Ok((limit, fault)) => {
+            if limit.is_some() {
+                job.stall_limit = limit;
+            }
+            fault
+        }
+        Err(e) => fail_setup(&transport, &Error::new("environment", e)),
+    };
+    // A send that a live rank has not received within the stall limit is to a lost rank.
+    transport.set_send_limit(job.stall_limit);
     let renderer = match SweepRenderer::new(
         p.source.as_ref(),
         &p.view,
@@ -76,7 +94,8 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         Ok(r) => r.with_shading(p.scene.shading).with_engine(p.scene.engine),
         Err(e) => fail_setup(&transport, &e),
     };
-    let out = match run_job(&transport, &renderer, &job) {
+    let faulty = faults::FaultyRenderer::new(&renderer, fault);
+    let out = match run_job(&transport, &faulty, &job) {
         Ok(Some(out)) => out,
         // A worker: rank 0 has the image (or the error) now.
         Ok(None) => return Ok(()),

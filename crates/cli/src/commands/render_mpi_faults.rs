@@ -1,0 +1,130 @@
+//! The two environment variables of an MPI render that tests use: `PRZSWEEP_STALL_SECONDS`
+//! (the job's stall limit, normally 30 minutes) and the fault-injection hook `PRZSWEEP_FAULT`,
+//! which makes one rank misbehave inside its first work item so that the failure paths can be
+//! tested under a real launcher. The hook is compiled into every build and does nothing unless
+//! the variable is set.
+
+use przsweep_cluster::{ItemResult, WorkItem, WorkRenderer};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// The variable that sets the stall limit, in seconds.
+pub const STALL_VAR: &str = "PRZSWEEP_STALL_SECONDS";
+
+/// The fault-injection variable: `stall:RANK`, `freeze:RANK` or `kill:RANK`.
+pub const FAULT_VAR: &str = "PRZSWEEP_FAULT";
+
+/// What the faulty rank does inside its first item.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fault {
+    /// The item never returns; the rest of the process goes on (a hung read).
+    Stall,
+    /// The whole process stops (SIGSTOP: a frozen node); it sends nothing more.
+    Freeze,
+    /// The process is killed (SIGKILL: a lost node).
+    Kill,
+}
+
+/// The stall limit the environment asks for, if any; `Err` names the variable.
+pub fn stall_limit_from_env() -> Result<Option<Duration>, String> {
+    let Ok(text) = std::env::var(STALL_VAR) else {
+        return Ok(None);
+    };
+    match text.trim().parse::<f64>() {
+        Ok(s) if s.is_finite() && s > 0.0 && s <= 1e9 => Ok(Some(Duration::from_secs_f64(s))),
+        _ => Err(format!(
+            "{STALL_VAR}={text:?} is not a number of seconds in (0, 1e9]"
+        )),
+    }
+}
+
+/// The fault the environment asks rank `rank` to inject, if any; `Err` names the variable.
+pub fn fault_from_env(rank: usize) -> Result<Option<Fault>, String> {
+    let Ok(text) = std::env::var(FAULT_VAR) else {
+        return Ok(None);
+    };
+    let bad = || format!("{FAULT_VAR}={text:?} is not stall:RANK, freeze:RANK or kill:RANK");
+    let (action, target) = text.trim().split_once(':').ok_or_else(bad)?;
+    let target: usize = target.parse().map_err(|_| bad())?;
+    let fault = match action {
+        "stall" => Fault::Stall,
+        "freeze" => Fault::Freeze,
+        "kill" => Fault::Kill,
+        _ => return Err(bad()),
+    };
+    Ok((target == rank).then_some(fault))
+}
+
+/// A renderer that injects `fault` (if any) on its first item and otherwise renders as `inner`.
+pub struct FaultyRenderer<'a> {
+    inner: &'a dyn WorkRenderer,
+    fault: Option<Fault>,
+    fired: AtomicBool,
+}
+
+impl<'a> FaultyRenderer<'a> {
+    /// Wraps `inner`; with `fault == None` it only forwards.
+    pub fn new(inner: &'a dyn WorkRenderer, fault: Option<Fault>) -> Self {
+        FaultyRenderer {
+            inner,
+            fault,
+            fired: AtomicBool::new(false),
+        }
+    }
+}
+
+impl WorkRenderer for FaultyRenderer<'_> {
+    fn render(&self, item: &WorkItem) -> Result<ItemResult, String> {
+        if let Some(fault) = self.fault {
+            if !self.fired.swap(true, Ordering::SeqCst) {
+                inject(fault);
+            }
+        }
+        self.inner.render(item)
+    }
+}
+
+/// Does what `fault` says to this thread or process.
+fn inject(fault: Fault) {
+    let signal = match fault {
+        Fault::Stall => loop {
+            std::thread::sleep(Duration::from_secs(3600));
+        },
+        Fault::Freeze => libc::SIGSTOP,
+        Fault::Kill => libc::SIGKILL,
+    };
+    // SAFETY: raise() with a valid signal number has no memory-safety preconditions.
+    unsafe {
+        libc::raise(signal);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fault_specs_parse_and_only_hit_their_rank() {
+        // The variables are read by one test only, so setting them here races with nothing.
+        std::env::set_var(FAULT_VAR, "stall:2");
+        assert_eq!(fault_from_env(2), Ok(Some(Fault::Stall)));
+        assert_eq!(fault_from_env(1), Ok(None));
+        for bad in ["stall", "nap:1", "kill:x", ""] {
+            std::env::set_var(FAULT_VAR, bad);
+            assert!(fault_from_env(0).unwrap_err().contains(FAULT_VAR), "{bad}");
+        }
+        std::env::remove_var(FAULT_VAR);
+        assert_eq!(fault_from_env(0), Ok(None));
+        std::env::set_var(STALL_VAR, "1.5");
+        assert_eq!(
+            stall_limit_from_env(),
+            Ok(Some(Duration::from_millis(1500)))
+        );
+        for bad in ["0", "-1", "inf", "soon"] {
+            std::env::set_var(STALL_VAR, bad);
+            assert!(stall_limit_from_env().is_err(), "{bad}");
+        }
+        std::env::remove_var(STALL_VAR);
+        assert_eq!(stall_limit_from_env(), Ok(None));
+    }
+}
