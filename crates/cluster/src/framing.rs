@@ -1,213 +1,118 @@
-//! The byte-level framing helpers of the protocol: a little-endian writer, a bounds-checked
-//! reader that returns `Err` instead of panicking, and the payload checksum.
+//! The checked frame around every message: a fixed header that is verified (magic, protocol
+//! version, kind, length, xxh3 checksum) before a payload byte is decoded.
+//!
+//! A frame is `magic "PRZC" | version u8 | kind u8 | reserved u16 | payload length u64 |
+//! checksum u64 | payload`, integers little-endian, the checksum the 64-bit XXH3 of the
+//! payload. The payload is the message in postcard's binary encoding (protocol.rs).
 
-use crate::protocol::{Counters, DecodeError, PixelRect, RankStats, WorkItem};
+use crate::protocol::DecodeError;
 
-/// FNV-1a (Fowler, Noll, Vo) applied to 64-bit little-endian words, then to the tail bytes:
-/// a cheap integrity check of the payload, not a cryptographic one.
+/// The first four bytes of every frame.
+pub(crate) const MAGIC: [u8; 4] = *b"PRZC";
+
+/// The protocol version this build speaks; a frame of another version is refused.
+pub const PROTOCOL_VERSION: u8 = 2;
+
+/// Size of the frame header in bytes.
+pub const HEADER_BYTES: usize = 24;
+
+/// The payload checksum: XXH3, 64 bits (an integrity check, not a cryptographic one).
 pub(crate) fn checksum(bytes: &[u8]) -> u64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-    let mut hash = OFFSET;
-    let mut words = bytes.chunks_exact(8);
-    for word in &mut words {
-        let mut w = [0u8; 8];
-        w.copy_from_slice(word);
-        hash = (hash ^ u64::from_le_bytes(w)).wrapping_mul(PRIME);
-    }
-    for &b in words.remainder() {
-        hash = (hash ^ u64::from(b)).wrapping_mul(PRIME);
-    }
-    hash
+    xxhash_rust::xxh3::xxh3_64(bytes)
 }
 
-#[derive(Default)]
-pub(crate) struct Writer(pub(crate) Vec<u8>);
-
-impl Writer {
-    pub(crate) fn u32(&mut self, v: u32) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    pub(crate) fn u64(&mut self, v: u64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    pub(crate) fn f64(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    pub(crate) fn bytes(&mut self, b: &[u8]) {
-        self.u64(b.len() as u64);
-        self.0.extend_from_slice(b);
-    }
-    pub(crate) fn item(&mut self, item: &WorkItem) {
-        match item {
-            WorkItem::Tile { id, x0, y0, x1, y1 } => {
-                self.0.push(0);
-                for v in [*id, *x0, *y0, *x1, *y1] {
-                    self.u32(v);
-                }
-            }
-            WorkItem::Leaves { id, order, leaves } => {
-                self.0.push(1);
-                self.u32(*id);
-                self.u32(*order);
-                self.u64(leaves.len() as u64);
-                for &leaf in leaves {
-                    self.u32(leaf);
-                }
-            }
-        }
-    }
-    pub(crate) fn counters(&mut self, c: &Counters) {
-        for v in [
-            c.leaves_loaded,
-            c.bytes_read,
-            c.faces_projected,
-            c.crossings,
-            c.segments,
-            c.gradient_evaluations,
-        ] {
-            self.u64(v);
-        }
-        self.f64(c.busy_seconds);
-    }
-    pub(crate) fn pixels(&mut self, x0: u32, y0: u32, width: u32, height: u32, rgba: &[[f32; 4]]) {
-        for v in [x0, y0, width, height] {
-            self.u32(v);
-        }
-        self.u64(rgba.len() as u64);
-        self.0.reserve(rgba.len() * 16);
-        for px in rgba {
-            for c in px {
-                self.0.extend_from_slice(&c.to_le_bytes());
-            }
-        }
-    }
-    pub(crate) fn rect(&mut self, p: &PixelRect) {
-        self.pixels(p.x0, p.y0, p.width, p.height, &p.rgba);
-    }
-    pub(crate) fn stats(&mut self, s: &RankStats) {
-        self.u32(s.rank);
-        self.u32(s.items_rendered);
-        self.f64(s.render_seconds);
-        self.f64(s.composite_seconds);
-        self.u64(s.bytes_sent);
-        self.u64(s.messages_sent);
-        self.counters(&s.counters);
-    }
+/// A header for a payload still to come: `kind`, zero length and checksum (see [`seal`]).
+pub(crate) fn open_frame(kind: u8, payload_hint: usize) -> Vec<u8> {
+    let mut frame = Vec::with_capacity(HEADER_BYTES + payload_hint);
+    frame.extend_from_slice(&MAGIC);
+    frame.push(PROTOCOL_VERSION);
+    frame.push(kind);
+    frame.extend_from_slice(&[0; 2 + 8 + 8]);
+    frame
 }
 
-pub(crate) struct Reader<'a>(pub(crate) &'a [u8]);
+/// Writes the length and checksum of the payload that follows the header of `frame`.
+pub(crate) fn seal(frame: &mut [u8]) {
+    let (header, payload) = frame.split_at_mut(HEADER_BYTES);
+    header[8..16].copy_from_slice(&(payload.len() as u64).to_le_bytes());
+    header[16..24].copy_from_slice(&checksum(payload).to_le_bytes());
+}
 
-impl<'a> Reader<'a> {
-    pub(crate) fn take(&mut self, n: usize) -> Result<&'a [u8], DecodeError> {
-        if self.0.len() < n {
-            return Err(DecodeError(format!(
-                "needs {n} more bytes, {} left",
-                self.0.len()
-            )));
-        }
-        let (head, tail) = self.0.split_at(n);
-        self.0 = tail;
-        Ok(head)
+/// Checks the header of `frame`, received under transport tag `tag`, and the payload's length
+/// and checksum; the kind and the payload.
+pub(crate) fn unframe(tag: u32, frame: &[u8]) -> Result<(u8, &[u8]), DecodeError> {
+    if frame.len() < HEADER_BYTES {
+        return Err(DecodeError(format!(
+            "frame of {} bytes is shorter than its {HEADER_BYTES}-byte header",
+            frame.len()
+        )));
     }
-    pub(crate) fn u8(&mut self) -> Result<u8, DecodeError> {
-        Ok(self.take(1)?[0])
+    let (header, payload) = frame.split_at(HEADER_BYTES);
+    if header[0..4] != MAGIC {
+        return Err(DecodeError("bad magic".into()));
     }
-    pub(crate) fn u32(&mut self) -> Result<u32, DecodeError> {
-        let mut b = [0u8; 4];
-        b.copy_from_slice(self.take(4)?);
-        Ok(u32::from_le_bytes(b))
+    if header[4] != PROTOCOL_VERSION {
+        return Err(DecodeError(format!(
+            "protocol version {} from the sender, but this build speaks version \
+             {PROTOCOL_VERSION}: every rank must run the same przsweep",
+            header[4]
+        )));
     }
-    pub(crate) fn u64(&mut self) -> Result<u64, DecodeError> {
+    let kind = header[5];
+    if header[6..8] != [0, 0] {
+        return Err(DecodeError("reserved header bytes are not zero".into()));
+    }
+    if u32::from(kind) != tag {
+        return Err(DecodeError(format!("kind {kind} does not match tag {tag}")));
+    }
+    let word = |at: usize| {
         let mut b = [0u8; 8];
-        b.copy_from_slice(self.take(8)?);
-        Ok(u64::from_le_bytes(b))
+        b.copy_from_slice(&header[at..at + 8]);
+        u64::from_le_bytes(b)
+    };
+    let length = word(8);
+    if length != payload.len() as u64 {
+        return Err(DecodeError(format!(
+            "payload length {length} but {} bytes follow the header",
+            payload.len()
+        )));
     }
-    pub(crate) fn f64(&mut self) -> Result<f64, DecodeError> {
-        Ok(f64::from_bits(self.u64()?))
+    if checksum(payload) != word(16) {
+        return Err(DecodeError("checksum mismatch".into()));
     }
-    /// A count of `unit`-byte elements that must fit in the remaining bytes.
-    pub(crate) fn count(&mut self, unit: usize) -> Result<usize, DecodeError> {
-        let n = self.u64()?;
-        let fits = usize::try_from(n)
-            .ok()
-            .and_then(|n| n.checked_mul(unit))
-            .is_some_and(|b| b <= self.0.len());
-        if !fits {
-            return Err(DecodeError(format!(
-                "count {n} exceeds the {} bytes left",
-                self.0.len()
-            )));
-        }
-        Ok(n as usize)
+    Ok((kind, payload))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sealed_frame_unframes_to_its_kind_and_payload() {
+        let mut frame = open_frame(7, 3);
+        frame.extend_from_slice(b"abc");
+        seal(&mut frame);
+        assert_eq!(frame.len(), HEADER_BYTES + 3);
+        assert_eq!(unframe(7, &frame), Ok((7, &b"abc"[..])));
     }
-    pub(crate) fn bytes(&mut self) -> Result<&'a [u8], DecodeError> {
-        let n = self.count(1)?;
-        self.take(n)
+
+    #[test]
+    fn another_protocol_version_is_named_with_ours() {
+        let mut frame = open_frame(9, 0);
+        seal(&mut frame);
+        frame[4] = 1;
+        let err = unframe(9, &frame).unwrap_err().to_string();
+        assert!(
+            err.contains("protocol version 1 from the sender")
+                && err.contains(&format!("speaks version {PROTOCOL_VERSION}")),
+            "{err}"
+        );
     }
-    pub(crate) fn item(&mut self) -> Result<WorkItem, DecodeError> {
-        match self.u8()? {
-            0 => Ok(WorkItem::Tile {
-                id: self.u32()?,
-                x0: self.u32()?,
-                y0: self.u32()?,
-                x1: self.u32()?,
-                y1: self.u32()?,
-            }),
-            1 => {
-                let id = self.u32()?;
-                let order = self.u32()?;
-                let n = self.count(4)?;
-                let leaves = (0..n).map(|_| self.u32()).collect::<Result<Vec<_>, _>>()?;
-                Ok(WorkItem::Leaves { id, order, leaves })
-            }
-            other => Err(DecodeError(format!("unknown work item kind {other}"))),
-        }
-    }
-    pub(crate) fn counters(&mut self) -> Result<Counters, DecodeError> {
-        Ok(Counters {
-            leaves_loaded: self.u64()?,
-            bytes_read: self.u64()?,
-            faces_projected: self.u64()?,
-            crossings: self.u64()?,
-            segments: self.u64()?,
-            gradient_evaluations: self.u64()?,
-            busy_seconds: self.f64()?,
-        })
-    }
-    pub(crate) fn rect(&mut self) -> Result<PixelRect, DecodeError> {
-        let (x0, y0, width, height) = (self.u32()?, self.u32()?, self.u32()?, self.u32()?);
-        let n = self.count(16)?;
-        if u64::from(width) * u64::from(height) != n as u64 {
-            return Err(DecodeError(format!(
-                "{width}x{height} rectangle carries {n} pixels"
-            )));
-        }
-        let raw = self.take(n * 16)?;
-        let rgba = raw
-            .chunks_exact(16)
-            .map(|px| {
-                let c = |i: usize| f32::from_le_bytes([px[i], px[i + 1], px[i + 2], px[i + 3]]);
-                [c(0), c(4), c(8), c(12)]
-            })
-            .collect();
-        Ok(PixelRect {
-            x0,
-            y0,
-            width,
-            height,
-            rgba,
-        })
-    }
-    pub(crate) fn stats(&mut self) -> Result<RankStats, DecodeError> {
-        Ok(RankStats {
-            rank: self.u32()?,
-            items_rendered: self.u32()?,
-            render_seconds: self.f64()?,
-            composite_seconds: self.f64()?,
-            bytes_sent: self.u64()?,
-            messages_sent: self.u64()?,
-            counters: self.counters()?,
-        })
+
+    #[test]
+    fn checksum_is_xxh3_64() {
+        // The XXH3-64 of the empty input (seed 0), from the reference implementation.
+        assert_eq!(checksum(b""), 0x2d06_8005_38d3_94c2);
+        assert_ne!(checksum(b"a"), checksum(b"b"));
     }
 }

@@ -22,6 +22,7 @@ mod worker;
 mod job_tests;
 
 pub use composite::over;
+pub use framing::{HEADER_BYTES, PROTOCOL_VERSION};
 #[cfg(feature = "mpi")]
 pub use mpi::MpiTransport;
 pub use protocol::{

@@ -1,15 +1,17 @@
-//! Work items, results and the messages between ranks, with their hand-written byte framing.
+//! Work items, results and the messages between ranks, and their wire format: serde types in
+//! postcard's compact binary encoding inside the checked frame of framing.rs (magic, protocol
+//! version, kind, length, xxh3 checksum).
 //!
-//! A frame is `magic "PRZC" | version u8 | kind u8 | reserved u16 | payload length u64 |
-//! checksum u64 | payload`, all little-endian. Decoding checks every length and the checksum and
-//! returns `Err` on any malformed input; it never panics and never allocates more than the
-//! frame's own size.
+//! Decoding checks the frame, then decodes the payload and checks what the types cannot say
+//! (a rectangle's pixel count, nothing left over); any malformed input is an `Err`, never a
+//! panic, and a hostile length allocates at most postcard's cautious bound, not the length.
 
-use crate::framing::{checksum, Reader, Writer};
+use crate::framing::{open_frame, seal, unframe};
+use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// One unit of work handed to a rank: a tile of the image or a group of leaves.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum WorkItem {
     /// The image rectangle `[x0, x1) x [y0, y1)`.
     Tile {
@@ -45,7 +47,7 @@ impl WorkItem {
 }
 
 /// Work counters reported by a renderer for one item (and summed over items and ranks).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Counters {
     /// Leaves loaded from the store.
     pub leaves_loaded: u64,
@@ -77,7 +79,7 @@ impl Counters {
 }
 
 /// A rectangle of premultiplied RGBA f32 pixels at (x0, y0) of the image, plus counters.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ItemResult {
     /// Left column of the rectangle in the image.
     pub x0: u32,
@@ -94,7 +96,7 @@ pub struct ItemResult {
 }
 
 /// A rectangle of premultiplied RGBA pixels placed at (x0, y0) of the image.
-#[derive(Clone, Debug, PartialEq, Default)]
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 pub struct PixelRect {
     /// Left column in the image.
     pub x0: u32,
@@ -109,7 +111,7 @@ pub struct PixelRect {
 }
 
 /// What one rank did during a job.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RankStats {
     /// The rank these numbers belong to.
     pub rank: u32,
@@ -146,7 +148,7 @@ pub fn load_balance(ranks: &[RankStats]) -> f64 {
 }
 
 /// A message between two ranks.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Message {
     /// Worker to master: give me my next item (dynamic assignment).
     Request,
@@ -186,11 +188,6 @@ pub enum Message {
     Alive,
 }
 
-const MAGIC: [u8; 4] = *b"PRZC";
-const VERSION: u8 = 1;
-/// Size of the frame header in bytes.
-pub const HEADER_BYTES: usize = 24;
-
 impl Message {
     /// The message's kind code, also used as the transport tag.
     pub fn tag(&self) -> u32 {
@@ -212,128 +209,58 @@ impl Message {
 
     /// Encodes the message as one frame.
     pub fn encode(&self) -> Vec<u8> {
-        let mut payload = Writer::default();
-        match self {
-            Message::Request
-            | Message::NoMoreWork
-            | Message::Stop
-            | Message::Ready
-            | Message::Go
-            | Message::Alive => {}
-            Message::Assign(item) => payload.item(item),
-            Message::Result { item_id, result } => {
-                payload.u32(*item_id);
-                payload.counters(&result.counters);
-                payload.pixels(
-                    result.x0,
-                    result.y0,
-                    result.width,
-                    result.height,
-                    &result.rgba,
-                );
-            }
-            Message::Piece { item_id, pixels } => {
-                payload.u32(*item_id);
-                payload.rect(pixels);
-            }
-            Message::Region(pixels) => payload.rect(pixels),
-            Message::Done(stats) => payload.stats(stats),
-            Message::Error(cause) => payload.bytes(cause.as_bytes()),
-        }
-        let payload = payload.0;
-        let mut frame = Vec::with_capacity(HEADER_BYTES + payload.len());
-        frame.extend_from_slice(&MAGIC);
-        frame.push(VERSION);
-        frame.push(self.tag() as u8);
-        frame.extend_from_slice(&[0, 0]);
-        frame.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-        frame.extend_from_slice(&checksum(&payload).to_le_bytes());
-        frame.extend_from_slice(&payload);
+        let mut frame = open_frame(self.tag() as u8, self.payload_hint());
+        frame = match postcard::to_extend(self, frame) {
+            Ok(frame) => frame,
+            // postcard fails only on types it cannot represent (sequences of unknown length,
+            // u128 in some modes); these plain structs and vectors are not among them.
+            Err(e) => unreachable!("postcard cannot encode a message: {e}"),
+        };
+        seal(&mut frame);
         frame
+    }
+
+    /// About how many payload bytes the message takes (for the frame's first allocation).
+    fn payload_hint(&self) -> usize {
+        match self {
+            Message::Result { result, .. } => 96 + result.rgba.len() * 16,
+            Message::Piece { pixels, .. } | Message::Region(pixels) => 32 + pixels.rgba.len() * 16,
+            Message::Assign(WorkItem::Leaves { leaves, .. }) => 16 + leaves.len() * 5,
+            Message::Error(cause) => 8 + cause.len(),
+            _ => 128,
+        }
     }
 
     /// Decodes one frame received under transport tag `tag`; any inconsistency is an `Err`.
     pub fn decode(tag: u32, frame: &[u8]) -> Result<Message, DecodeError> {
-        if frame.len() < HEADER_BYTES {
-            return Err(DecodeError(format!(
-                "frame of {} bytes is shorter than its header",
-                frame.len()
-            )));
-        }
-        if frame[0..4] != MAGIC {
-            return Err(DecodeError("bad magic".into()));
-        }
-        if frame[4] != VERSION {
-            return Err(DecodeError(format!(
-                "unknown protocol version {}",
-                frame[4]
-            )));
-        }
-        let kind = frame[5];
-        if frame[6..8] != [0, 0] {
-            return Err(DecodeError("reserved header bytes are not zero".into()));
-        }
-        if u32::from(kind) != tag {
-            return Err(DecodeError(format!("kind {kind} does not match tag {tag}")));
-        }
-        let mut header = Reader(&frame[8..HEADER_BYTES]);
-        let length = header.u64()?;
-        let expected_sum = header.u64()?;
-        let payload = &frame[HEADER_BYTES..];
-        if length != payload.len() as u64 {
-            return Err(DecodeError(format!(
-                "payload length {length} but {} bytes follow the header",
-                payload.len()
-            )));
-        }
-        if checksum(payload) != expected_sum {
-            return Err(DecodeError("checksum mismatch".into()));
-        }
-        let mut r = Reader(payload);
-        let message = match kind {
-            1 => Message::Request,
-            2 => Message::Assign(r.item()?),
-            3 => Message::NoMoreWork,
-            4 => {
-                let item_id = r.u32()?;
-                let counters = r.counters()?;
-                let p = r.rect()?;
-                Message::Result {
-                    item_id,
-                    result: ItemResult {
-                        x0: p.x0,
-                        y0: p.y0,
-                        width: p.width,
-                        height: p.height,
-                        rgba: p.rgba,
-                        counters,
-                    },
-                }
-            }
-            5 => Message::Piece {
-                item_id: r.u32()?,
-                pixels: r.rect()?,
-            },
-            6 => Message::Region(r.rect()?),
-            7 => Message::Done(r.stats()?),
-            8 => {
-                let raw = r.bytes()?;
-                Message::Error(
-                    String::from_utf8(raw.to_vec())
-                        .map_err(|_| DecodeError("error text is not UTF-8".into()))?,
-                )
-            }
-            9 => Message::Stop,
-            10 => Message::Ready,
-            11 => Message::Go,
-            12 => Message::Alive,
-            other => return Err(DecodeError(format!("unknown message kind {other}"))),
-        };
-        if !r.0.is_empty() {
+        let (kind, payload) = unframe(tag, frame)?;
+        let (message, rest): (Message, _) = postcard::take_from_bytes(payload)
+            .map_err(|e| DecodeError(format!("payload of kind {kind}: {e}")))?;
+        if !rest.is_empty() {
             return Err(DecodeError(format!(
                 "{} trailing bytes after the message",
-                r.0.len()
+                rest.len()
             )));
+        }
+        if message.tag() != u32::from(kind) {
+            return Err(DecodeError(format!(
+                "a message of kind {} in a frame of kind {kind}",
+                message.tag()
+            )));
+        }
+        let rect = match &message {
+            Message::Result { result: r, .. } => Some((r.width, r.height, r.rgba.len())),
+            Message::Piece { pixels: p, .. } | Message::Region(p) => {
+                Some((p.width, p.height, p.rgba.len()))
+            }
+            _ => None,
+        };
+        if let Some((width, height, n)) = rect {
+            if u64::from(width) * u64::from(height) != n as u64 {
+                return Err(DecodeError(format!(
+                    "{width}x{height} rectangle carries {n} pixels"
+                )));
+            }
         }
         Ok(message)
     }
@@ -354,6 +281,7 @@ impl std::error::Error for DecodeError {}
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::framing::{open_frame, seal, HEADER_BYTES, PROTOCOL_VERSION};
 
     fn busy(rank: u32, s: f64) -> RankStats {
         RankStats {
@@ -478,6 +406,62 @@ mod tests {
         }
     }
 
+    /// `payload` behind a valid header of `kind`.
+    fn framed(kind: u8, payload: &[u8]) -> Vec<u8> {
+        let mut frame = open_frame(kind, payload.len());
+        frame.extend_from_slice(payload);
+        seal(&mut frame);
+        frame
+    }
+
+    /// `v` as postcard's unsigned varint (seven bits a byte, least significant first).
+    fn varint(mut v: u64) -> Vec<u8> {
+        let mut out = Vec::new();
+        while v >= 0x80 {
+            out.push((v as u8) | 0x80);
+            v >>= 7;
+        }
+        out.push(v as u8);
+        out
+    }
+
+    #[test]
+    fn the_payload_is_postcard_as_written_by_hand() {
+        // Assign (variant 1) of a tile (variant 0) with id 4, x0 1, y0 2, x1 300, y1 40:
+        // varints, 300 = 0b10_0101100 in two bytes.
+        let m = Message::Assign(WorkItem::Tile {
+            id: 4,
+            x0: 1,
+            y0: 2,
+            x1: 300,
+            y1: 40,
+        });
+        let frame = m.encode();
+        assert_eq!(&frame[HEADER_BYTES..], &[1, 0, 4, 1, 2, 0xac, 0x02, 40]);
+        assert_eq!(frame, framed(2, &[1, 0, 4, 1, 2, 0xac, 0x02, 40]));
+    }
+
+    #[test]
+    fn a_message_of_another_kind_than_its_frame_is_rejected() {
+        // A Stop payload (variant 8) in a frame of kind Go.
+        let err = Message::decode(11, &framed(11, &[8])).unwrap_err();
+        assert!(err.0.contains("kind 9 in a frame of kind 11"), "{err}");
+        assert_eq!(Message::decode(11, &framed(11, &[10])), Ok(Message::Go));
+    }
+
+    #[test]
+    fn another_protocol_version_is_a_clear_error() {
+        let mut frame = Message::Ready.encode();
+        frame[4] = PROTOCOL_VERSION + 1;
+        let err = Message::decode(Message::Ready.tag(), &frame).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains(&format!("protocol version {}", PROTOCOL_VERSION + 1))
+                && text.contains(&format!("speaks version {PROTOCOL_VERSION}")),
+            "{text}"
+        );
+    }
+
     #[test]
     fn wrong_tag_is_rejected() {
         let frame = Message::Stop.encode();
@@ -504,12 +488,19 @@ mod tests {
 
         #[test]
         fn arbitrary_payload_behind_a_valid_header_never_panics(kind in 1u8..13, payload in proptest::collection::vec(any::<u8>(), 0..200)) {
-            let mut frame = MAGIC.to_vec();
-            frame.extend_from_slice(&[VERSION, kind, 0, 0]);
-            frame.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-            frame.extend_from_slice(&checksum(&payload).to_le_bytes());
-            frame.extend_from_slice(&payload);
-            let _ = Message::decode(u32::from(kind), &frame);
+            let _ = Message::decode(u32::from(kind), &framed(kind, &payload));
+        }
+
+        #[test]
+        fn hostile_lengths_fail_without_allocating_them(claim in (1u64 << 32)..u64::MAX, tail in proptest::collection::vec(any::<u8>(), 0..64)) {
+            // A Region (variant 5) of 1x1 claiming `claim` pixels, an Error (variant 7)
+            // claiming `claim` bytes, leaves (Assign = variant 1, Leaves = 1) claiming `claim`
+            // ids: allocating any claim up front would abort the process.
+            for (kind, mut payload) in [(6u8, vec![5, 0, 0, 1, 1]), (8, vec![7]), (2, vec![1, 1, 3, 4])] {
+                payload.extend(varint(claim));
+                payload.extend_from_slice(&tail);
+                prop_assert!(Message::decode(u32::from(kind), &framed(kind, &payload)).is_err());
+            }
         }
 
         #[test]
