@@ -220,7 +220,10 @@ fn fuzz_protocol_frames() {
     use przsweep_cluster::{Counters, ItemResult, Message, PixelRect};
     let seeds: Vec<(u32, Vec<u8>)> = [
         Message::Request,
-        Message::Error("rank 1: bad".into()),
+        Message::Error {
+            item: Some(1),
+            message: "rank 1: bad".into(),
+        },
         Message::Region(PixelRect {
             x0: 1,
             y0: 2,

@@ -208,7 +208,8 @@ fn run() -> Result<(), String> {
                     // One warm-up run (page cache, thread start-up), then the timed ones.
                     for repeat in 0..=f.repeats {
                         let start = Instant::now();
-                        let out = run_job(&transport, &renderer, &plan)?;
+                        let out =
+                            run_job(&transport, &renderer, &plan).map_err(|e| e.to_string())?;
                         if repeat > 0 {
                             times.push(start.elapsed().as_secs_f64());
                         }

@@ -145,7 +145,7 @@ fn main() {
     let outcome = run_job(&transport, &Fake { fail_on: Some(5) }, &plan);
     if rank == 0 {
         match outcome {
-            Err(e) if e.ends_with("brick of item 5 is truncated") => {
+            Err(e) if e.to_string().ends_with("brick of item 5 is truncated") => {
                 println!("failure reported: {e}: ok")
             }
             other => {

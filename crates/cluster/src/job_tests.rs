@@ -242,7 +242,9 @@ fn run_bounded(
 ) -> (Result<JobOutput, String>, Vec<RankOutcome>) {
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
-        let mut results = run_in_process(ranks, |t| run_job(t, &renderer, &plan));
+        let mut results = run_in_process(ranks, |t| {
+            run_job(t, &renderer, &plan).map_err(|e| e.to_string())
+        });
         let first = results.remove(0);
         let others: Vec<_> = results.into_iter().map(|r| r.and_then(|x| x)).collect();
         let _ = tx.send((
@@ -435,7 +437,8 @@ fn a_silent_worker_is_called_lost_under_every_strategy() {
             });
             let err = results[0].clone().unwrap().unwrap_err();
             assert!(
-                err.starts_with("rank 2: sent nothing for") && err.contains("lost or frozen"),
+                matches!(&err, JobError::Lost { rank: 2, message }
+                    if message.starts_with("sent nothing for") && message.contains("lost or frozen")),
                 "{assignment:?} {compositing:?}: {err}"
             );
             assert!(start.elapsed() < Duration::from_secs(10));
@@ -481,7 +484,7 @@ fn a_worker_that_dies_silently_is_an_error_not_a_hang() {
         .expect("the job hung")
         .unwrap()
         .unwrap_err();
-    assert!(err.starts_with("rank 2: "), "{err}");
+    assert!(matches!(err, JobError::Lost { rank: 2, .. }), "{err:?}");
 }
 
 #[test]
@@ -504,7 +507,10 @@ fn a_worker_that_sends_garbage_is_named() {
         .expect("the job hung")
         .unwrap()
         .unwrap_err();
-    assert!(err.starts_with("rank 1: malformed message"), "{err}");
+    assert!(
+        matches!(&err, JobError::Failed { rank: 1, message } if message.starts_with("malformed message")),
+        "{err:?}"
+    );
 }
 
 #[test]
@@ -526,7 +532,7 @@ fn a_renderer_result_outside_the_image_is_an_error() {
         let mut plan = leaves_plan(Assignment::Static, Compositing::Gather);
         plan.master_renders = master_renders;
         let results = run_in_process(2, |t| run_job(t, &Outside, &plan));
-        let err = results[0].clone().unwrap().unwrap_err();
+        let err = results[0].clone().unwrap().unwrap_err().to_string();
         // Only the worker renders unless the master does too; then either may fail first.
         let ranks: &[u32] = if master_renders { &[0, 1] } else { &[1] };
         assert!(
@@ -544,7 +550,9 @@ fn an_invalid_plan_is_an_error_on_every_rank() {
     plan.width = 0;
     let results = run_in_process(2, |t| run_job(t, &FakeRenderer::default(), &plan));
     for r in results {
-        assert!(r.unwrap().unwrap_err().contains("invalid job plan"));
+        let err = r.unwrap().unwrap_err();
+        assert!(matches!(err, JobError::Plan { .. }), "{err:?}");
+        assert!(err.to_string().contains("invalid job plan"), "{err}");
     }
 }
 

@@ -7,6 +7,7 @@
 //! Ranks 1.. are workers.
 
 mod composite;
+mod error;
 mod framing;
 mod master;
 #[cfg(feature = "mpi")]
@@ -22,6 +23,7 @@ mod worker;
 mod job_tests;
 
 pub use composite::over;
+pub use error::JobError;
 pub use framing::{HEADER_BYTES, PROTOCOL_VERSION};
 #[cfg(feature = "mpi")]
 pub use mpi::MpiTransport;
@@ -74,10 +76,10 @@ impl JobOutput {
 /// Runs this rank's part of the job described by `plan` (the same plan on every rank).
 ///
 /// Returns `Ok(Some(output))` on rank 0 and `Ok(None)` on the other ranks. When any rank fails
-/// (its renderer returns `Err` or panics, it exits early, or it sends garbage), rank 0 stops the
-/// other ranks and returns `Err("rank R: cause")`; a failed worker reports to rank 0 and returns
-/// `Ok(None)`, so only rank 0 needs to print the error. A worker returns `Err` only when it cannot
-/// reach rank 0. Under MPI, a caller whose rank 0 got `Err` may end the job with
+/// (its renderer returns `Err` or panics, it is stuck, lost or exits early, or it sends
+/// garbage), rank 0 stops the other ranks and returns the [`JobError`] naming that rank (its
+/// text is `rank R: cause`); a failed worker reports to rank 0 and returns `Ok(None)`, so only
+/// rank 0 needs to print the error. A worker returns `Err` only when it cannot reach rank 0. Under MPI, a caller whose rank 0 got `Err` may end the job with
 /// [`Transport::abort`] after printing it.
 ///
 /// Each job starts and ends with a handshake through rank 0, so consecutive jobs on one
@@ -86,10 +88,10 @@ pub fn run_job(
     transport: &dyn Transport,
     renderer: &dyn WorkRenderer,
     plan: &JobPlan,
-) -> Result<Option<JobOutput>, String> {
+) -> Result<Option<JobOutput>, JobError> {
     let rank = transport.rank();
-    let layout = Layout::new(plan, transport.size())
-        .map_err(|e| format!("rank {rank}: invalid job plan: {e}"))?;
+    let layout =
+        Layout::new(plan, transport.size()).map_err(|message| JobError::Plan { rank, message })?;
     let mut cx = RankContext {
         transport: CountingTransport::new(transport),
         plan,

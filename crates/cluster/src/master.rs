@@ -8,7 +8,7 @@ use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
 use crate::transport::{Received, Transport};
 use crate::worker::{record, render_checked, render_item, REQUESTS_AHEAD};
-use crate::{JobOutput, RankContext, WorkRenderer, POLL};
+use crate::{JobError, JobOutput, RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -16,13 +16,13 @@ use std::time::{Duration, Instant};
 /// How often rank 0 looks for its render thread's result while it waits for messages.
 const LOCAL_POLL: Duration = Duration::from_millis(1);
 
-/// Runs rank 0 to the end: the image on success, `Err("rank R: cause")` on any rank's failure.
+/// Runs rank 0 to the end: the image on success, the failure of the rank at fault otherwise.
 pub(crate) fn run_master(
     cx: &mut RankContext,
     renderer: &dyn WorkRenderer,
-) -> Result<JobOutput, String> {
+) -> Result<JobOutput, JobError> {
     if cx.transport.size() == 1 {
-        return run_alone(cx, renderer).map_err(|cause| format!("rank 0: {cause}"));
+        return run_alone(cx, renderer);
     }
     let outcome = serve(cx, renderer);
     if outcome.is_err() {
@@ -35,13 +35,16 @@ pub(crate) fn run_master(
 }
 
 /// With one rank the master renders and composites every item itself, in plan order.
-fn run_alone(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput, String> {
+fn run_alone(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput, JobError> {
     let whole = (0, 0, cx.plan.width, cx.plan.height);
     let mut compositor = RegionCompositor::new(whole, cx.plan.schedule, &cx.layout.slot_of);
     for item in &cx.plan.items {
-        let pixels = render_item(cx, renderer, item)?;
+        let pixels = render_item(cx, renderer, item)
+            .map_err(|e| JobError::reported(0, Some(item.id()), e))?;
         let start = Instant::now();
-        compositor.accept(item.id(), pixels)?;
+        compositor
+            .accept(item.id(), pixels)
+            .map_err(|e| JobError::reported(0, Some(item.id()), e))?;
         cx.stats.composite_seconds += start.elapsed().as_secs_f64();
     }
     let stats = cx.final_stats();
@@ -69,7 +72,7 @@ fn output(
 /// The master's receive loop when there are workers. With `plan.master_renders` it also
 /// renders items of its own, on a second thread, so that this thread keeps receiving (under
 /// MPI a worker's large send completes only when rank 0 receives it).
-fn serve(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput, String> {
+fn serve(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput, JobError> {
     if !cx.plan.master_renders {
         return serve_with(cx, None);
     }
@@ -109,7 +112,10 @@ struct LocalRenderer {
 }
 
 /// [`serve`] with or without a render thread.
-fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<JobOutput, String> {
+fn serve_with(
+    cx: &mut RankContext,
+    mut local: Option<LocalRenderer>,
+) -> Result<JobOutput, JobError> {
     let size = cx.transport.size();
     let (width, height) = (cx.plan.width, cx.plan.height);
     let direct = cx.plan.compositing == Compositing::DirectSend;
@@ -155,7 +161,8 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
         if let Some(l) = local.as_mut().filter(|l| l.busy) {
             if let Ok((item_id, (outcome, seconds))) = l.from_thread.try_recv() {
                 l.busy = false;
-                let pixels = record(cx, outcome, seconds).map_err(|e| format!("rank 0: {e}"))?;
+                let pixels = record(cx, outcome, seconds)
+                    .map_err(|e| JobError::reported(0, Some(item_id), e))?;
                 deliver_own(cx, &mut compositor, item_id, pixels)?;
                 continue;
             }
@@ -177,7 +184,7 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
         let received = cx
             .transport
             .recv_timeout(wait)
-            .map_err(|e| format!("rank 0: {e}"))?;
+            .map_err(|e| JobError::failed(0, e))?;
         let envelope = match received {
             None if may_render => {
                 let position = if dynamic {
@@ -189,14 +196,14 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
                 if let Some(l) = local.as_mut() {
                     l.to_thread
                         .send(position)
-                        .map_err(|_| "rank 0: its render thread has exited".to_string())?;
+                        .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
                     l.busy = true;
                 }
                 continue;
             }
             None => continue,
             Some(Received::Gone(rank)) if done[rank].is_none() => {
-                return Err(format!("rank {rank}: exited before finishing its work"));
+                return Err(JobError::lost(rank, "exited before finishing its work"));
             }
             Some(Received::Gone(_)) => continue,
             Some(Received::Message(envelope)) => envelope,
@@ -207,7 +214,7 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
             *at = Instant::now();
         }
         let message = Message::decode(envelope.tag, &envelope.bytes)
-            .map_err(|e| format!("rank {from}: {e}"))?;
+            .map_err(|e| JobError::failed(from, e))?;
         match message {
             Message::Request if dynamic => {
                 asked[from] += 1;
@@ -229,21 +236,22 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
                 };
                 compositor
                     .accept(item_id, pixels)
-                    .map_err(|e| format!("rank {from}: {e}"))?;
+                    .map_err(|e| JobError::failed(from, e))?;
                 cx.stats.composite_seconds += start.elapsed().as_secs_f64();
             }
             Message::Piece { item_id, pixels } if direct => {
                 let start = Instant::now();
                 compositor
                     .accept(item_id, pixels)
-                    .map_err(|e| format!("rank {from}: {e}"))?;
+                    .map_err(|e| JobError::failed(from, e))?;
                 cx.stats.composite_seconds += start.elapsed().as_secs_f64();
             }
             Message::Region(pixels) if direct && !region_in[from] => {
                 let (x0, y0, w, h) = cx.layout.region_rect(from, width);
                 if (pixels.x0, pixels.y0, pixels.width, pixels.height) != (x0, y0, w, h) {
-                    return Err(format!(
-                        "rank {from}: sent a region that is not the one it owns"
+                    return Err(JobError::failed(
+                        from,
+                        "sent a region that is not the one it owns",
                     ));
                 }
                 place(&mut image, width, &pixels);
@@ -251,11 +259,13 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
             }
             Message::Done(stats) if done[from].is_none() => done[from] = Some(stats),
             Message::Alive => {}
-            Message::Error(cause) => return Err(format!("rank {from}: {cause}")),
+            Message::Error { item, message } => {
+                return Err(JobError::reported(from, item, message))
+            }
             other => {
-                return Err(format!(
-                    "rank {from}: sent an unexpected message of kind {}",
-                    other.tag()
+                return Err(JobError::failed(
+                    from,
+                    format!("sent an unexpected message of kind {}", other.tag()),
                 ))
             }
         }
@@ -271,7 +281,7 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
     // End handshake: the workers wait for this before they return.
     for rank in 1..size {
         cx.send(rank, &Message::Stop)
-            .map_err(|e| format!("rank {rank}: {e}"))?;
+            .map_err(|e| JobError::failed(rank, e))?;
     }
     ranks.extend(done.into_iter().skip(1).flatten());
     Ok(output(cx, rgba, ranks))
@@ -284,7 +294,7 @@ fn stalled(
     heard: &[Instant],
     longest_gap: Duration,
     done: &[Option<crate::protocol::RankStats>],
-) -> Option<String> {
+) -> Option<JobError> {
     // Workers with work send rank 0 at least a heartbeat now and then (worker.rs), so silence
     // means a stuck or lost rank under every assignment and compositing.
     let floor = plan.stall_limit?;
@@ -303,40 +313,52 @@ fn stalled(
                 longest_gap.as_secs_f64()
             )
         })
-        .map(|cause| format!("rank {rank}: {cause}"))
+        .map(|cause| JobError::lost(rank, cause))
 }
 
 /// Start handshake: every worker is in this job before anyone sends it job messages.
-fn start_handshake(cx: &mut RankContext) -> Result<(), String> {
+fn start_handshake(cx: &mut RankContext) -> Result<(), JobError> {
     let size = cx.transport.size();
     let mut ready = vec![false; size];
     let start = Instant::now();
     while (1..size).any(|r| !ready[r]) {
-        match cx.transport.recv_timeout(POLL)? {
+        let received = cx
+            .transport
+            .recv_timeout(POLL)
+            .map_err(|e| JobError::failed(0, e))?;
+        match received {
             None => {
                 let limit = cx.plan.stall_limit.filter(|&l| start.elapsed() > l);
                 if let (Some(limit), Some(rank)) = (limit, (1..size).find(|&r| !ready[r])) {
-                    return Err(format!(
-                        "rank {rank}: has not joined the job after {:.1} s (the stall limit): \
-                         lost, or its setup is stuck; ending the job",
-                        limit.as_secs_f64()
+                    return Err(JobError::lost(
+                        rank,
+                        format!(
+                            "has not joined the job after {:.1} s (the stall limit): lost, or \
+                             its setup is stuck; ending the job",
+                            limit.as_secs_f64()
+                        ),
                     ));
                 }
             }
             Some(Received::Gone(rank)) => {
-                return Err(format!("rank {rank}: exited before the job started"))
+                return Err(JobError::lost(rank, "exited before the job started"))
             }
             Some(Received::Message(envelope)) => {
                 let from = envelope.from;
                 match Message::decode(envelope.tag, &envelope.bytes)
-                    .map_err(|e| format!("rank {from}: {e}"))?
+                    .map_err(|e| JobError::failed(from, e))?
                 {
                     Message::Ready if !ready[from] => ready[from] = true,
-                    Message::Error(cause) => return Err(format!("rank {from}: {cause}")),
+                    Message::Error { item, message } => {
+                        return Err(JobError::reported(from, item, message))
+                    }
                     other => {
-                        return Err(format!(
-                            "rank {from}: sent a message of kind {} before the job started",
-                            other.tag()
+                        return Err(JobError::failed(
+                            from,
+                            format!(
+                                "sent a message of kind {} before the job started",
+                                other.tag()
+                            ),
                         ))
                     }
                 }
@@ -356,12 +378,12 @@ fn deliver_own(
     compositor: &mut RegionCompositor,
     item_id: u32,
     pixels: PixelRect,
-) -> Result<(), String> {
+) -> Result<(), JobError> {
     if cx.plan.compositing == Compositing::Gather {
         let start = Instant::now();
         compositor
             .accept(item_id, pixels)
-            .map_err(|e| format!("rank 0: {e}"))?;
+            .map_err(|e| JobError::reported(0, Some(item_id), e))?;
         cx.stats.composite_seconds += start.elapsed().as_secs_f64();
         return Ok(());
     }
@@ -371,7 +393,7 @@ fn deliver_own(
             let start = Instant::now();
             compositor
                 .accept(item_id, piece)
-                .map_err(|e| format!("rank 0: {e}"))?;
+                .map_err(|e| JobError::reported(0, Some(item_id), e))?;
             cx.stats.composite_seconds += start.elapsed().as_secs_f64();
         } else {
             let message = Message::Piece {
@@ -387,7 +409,7 @@ fn deliver_own(
 /// Sends `message` to `to`; if that fails, the error names the cause a worker reported before
 /// it exited (a failing worker sends `Error` first, so it is already in the inbox), else the
 /// failed send.
-fn send_or_cause(cx: &RankContext, to: usize, message: &Message) -> Result<(), String> {
+fn send_or_cause(cx: &RankContext, to: usize, message: &Message) -> Result<(), JobError> {
     let Err(send_error) = cx.send(to, message) else {
         return Ok(());
     };
@@ -397,12 +419,14 @@ fn send_or_cause(cx: &RankContext, to: usize, message: &Message) -> Result<(), S
         .recv_timeout(deadline.saturating_duration_since(Instant::now()))
     {
         if let Received::Message(envelope) = event {
-            if let Ok(Message::Error(cause)) = Message::decode(envelope.tag, &envelope.bytes) {
-                return Err(format!("rank {}: {cause}", envelope.from));
+            if let Ok(Message::Error { item, message }) =
+                Message::decode(envelope.tag, &envelope.bytes)
+            {
+                return Err(JobError::reported(envelope.from, item, message));
             }
         }
     }
-    Err(format!("rank {to}: {send_error}"))
+    Err(JobError::lost(to, send_error))
 }
 
 #[cfg(test)]
@@ -485,8 +509,29 @@ mod tests {
             let plan = plan(Assignment::Static, compositing, true);
             let results = run_in_process(2, |t| run_job(t, &Flat { fail_on: Some(9) }, &plan));
             let err = results[0].clone().unwrap().unwrap_err();
-            assert_eq!(err, "rank 0: tile 9 failed");
+            assert_eq!(err.to_string(), "rank 0: tile 9 failed");
+            assert_eq!((err.rank(), err.item()), (0, Some(9)));
             assert_eq!(results[1], Ok(Ok(None)));
+        }
+    }
+
+    #[test]
+    fn a_workers_failure_carries_its_rank_and_item() {
+        for compositing in [Compositing::Gather, Compositing::DirectSend] {
+            // Static on 3 ranks: the master takes tiles 7..10, the workers deal 0..7 in turn,
+            // so tile 1 is rank 2's.
+            let plan = plan(Assignment::Static, compositing, true);
+            let results = run_in_process(3, |t| run_job(t, &Flat { fail_on: Some(1) }, &plan));
+            let err = results[0].clone().unwrap().unwrap_err();
+            assert_eq!(
+                err,
+                JobError::Item {
+                    rank: 2,
+                    item: 1,
+                    message: "tile 1 failed".into()
+                },
+                "{compositing:?}"
+            );
         }
     }
 

@@ -175,8 +175,13 @@ pub enum Message {
     Region(PixelRect),
     /// Worker to master: this rank is finished; its statistics.
     Done(RankStats),
-    /// Worker to master: this rank failed; the cause.
-    Error(String),
+    /// Any rank to the master: this rank failed; the cause.
+    Error {
+        /// The work item to blame, if one is.
+        item: Option<u32>,
+        /// What went wrong.
+        message: String,
+    },
     /// Master to workers: the job is over (finished or failed); return now.
     Stop,
     /// Worker to master at the start of a job: I am in this job and can receive its messages.
@@ -199,7 +204,7 @@ impl Message {
             Message::Piece { .. } => 5,
             Message::Region(_) => 6,
             Message::Done(_) => 7,
-            Message::Error(_) => 8,
+            Message::Error { .. } => 8,
             Message::Stop => 9,
             Message::Ready => 10,
             Message::Go => 11,
@@ -226,7 +231,7 @@ impl Message {
             Message::Result { result, .. } => 96 + result.rgba.len() * 16,
             Message::Piece { pixels, .. } | Message::Region(pixels) => 32 + pixels.rgba.len() * 16,
             Message::Assign(WorkItem::Leaves { leaves, .. }) => 16 + leaves.len() * 5,
-            Message::Error(cause) => 8 + cause.len(),
+            Message::Error { message, .. } => 16 + message.len(),
             _ => 128,
         }
     }
@@ -374,7 +379,14 @@ mod tests {
                 messages_sent: 4,
                 counters,
             }),
-            Message::Error("leaf 3: truncated brick".into()),
+            Message::Error {
+                item: Some(3),
+                message: "leaf 3: truncated brick".into(),
+            },
+            Message::Error {
+                item: None,
+                message: String::new(),
+            },
             Message::Stop,
             Message::Ready,
             Message::Go,
@@ -493,10 +505,10 @@ mod tests {
 
         #[test]
         fn hostile_lengths_fail_without_allocating_them(claim in (1u64 << 32)..u64::MAX, tail in proptest::collection::vec(any::<u8>(), 0..64)) {
-            // A Region (variant 5) of 1x1 claiming `claim` pixels, an Error (variant 7)
-            // claiming `claim` bytes, leaves (Assign = variant 1, Leaves = 1) claiming `claim`
+            // A Region (variant 5) of 1x1 claiming `claim` pixels, an Error (variant 7, no
+            // item) claiming `claim` bytes, leaves (Assign = variant 1, Leaves = 1) claiming `claim`
             // ids: allocating any claim up front would abort the process.
-            for (kind, mut payload) in [(6u8, vec![5, 0, 0, 1, 1]), (8, vec![7]), (2, vec![1, 1, 3, 4])] {
+            for (kind, mut payload) in [(6u8, vec![5, 0, 0, 1, 1]), (8, vec![7, 0]), (2, vec![1, 1, 3, 4])] {
                 payload.extend(varint(claim));
                 payload.extend_from_slice(&tail);
                 prop_assert!(Message::decode(u32::from(kind), &framed(kind, &payload)).is_err());
@@ -504,7 +516,7 @@ mod tests {
         }
 
         #[test]
-        fn flipping_any_bit_is_detected(which in 0usize..13, byte in any::<prop::sample::Index>(), bit in 0u8..8) {
+        fn flipping_any_bit_is_detected(which in 0usize..14, byte in any::<prop::sample::Index>(), bit in 0u8..8) {
             let m = samples()[which].clone();
             let mut frame = m.encode();
             let i = byte.index(frame.len());

@@ -81,7 +81,7 @@ fn run_engine(
             .unwrap()
             .with_sub_tile(sub_tile)
             .with_engine(engine);
-        run_job(t, &r, plan)
+        run_job(t, &r, plan).map_err(|e| e.to_string())
     });
     let mut results = results.into_iter();
     let first = results.next().unwrap()?;
@@ -314,7 +314,7 @@ fn a_failing_leaf_read_ends_the_job_with_its_rank_and_cause() {
                 .unwrap();
                 run_job(t, &r, &plan)
             });
-            let err = results[0].clone().unwrap().unwrap_err();
+            let err = results[0].clone().unwrap().unwrap_err().to_string();
             let cause = format!("store.przs: leaf {bad_leaf}: checksum mismatch");
             assert!(err.ends_with(&cause), "{err}");
             let rank: usize = err

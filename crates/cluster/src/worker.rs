@@ -8,7 +8,7 @@ use crate::schedule::{
 };
 use crate::threads::panic_text;
 use crate::transport::{Received, Transport};
-use crate::{RankContext, WorkRenderer, POLL};
+use crate::{JobError, RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::mpsc;
@@ -96,7 +96,10 @@ pub(crate) fn render_checked(
 
 /// Runs a worker rank to the end; a failure is reported to the master and is `Ok` here unless
 /// even the report cannot be sent.
-pub(crate) fn run_worker(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<(), String> {
+pub(crate) fn run_worker(
+    cx: &mut RankContext,
+    renderer: &dyn WorkRenderer,
+) -> Result<(), JobError> {
     let rank = cx.transport.rank();
     let region = cx.layout.region_rect(rank, cx.plan.width);
     let compositor = match cx.plan.compositing {
@@ -150,14 +153,18 @@ pub(crate) fn run_worker(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> R
         // The report goes out before the scope joins the render thread, which may be stuck
         // inside an item (rank 0 then ends the job, and under MPI this process with it).
         drop(thread);
-        match outcome {
+        let Err(Cause { item, message }) = outcome else {
+            return Ok(());
+        };
+        let report = Message::Error {
+            item,
+            message: message.clone(),
+        };
+        match cx.send(0, &report) {
             Ok(()) => Ok(()),
-            Err(cause) => match cx.send(0, &Message::Error(cause.clone())) {
-                Ok(()) => Ok(()),
-                // The master already ended the job (and told us so): nothing is wrong here.
-                Err(_) if stop_was_sent(cx) => Ok(()),
-                Err(_) => Err(format!("rank {rank}: {cause}")),
-            },
+            // The master already ended the job (and told us so): nothing is wrong here.
+            Err(_) if stop_was_sent(cx) => Ok(()),
+            Err(_) => Err(JobError::reported(rank, item, message)),
         }
     })
 }
@@ -183,6 +190,31 @@ type ThreadOutcome = (Result<(PixelRect, Counters), String>, f64);
 struct RenderThread {
     to_thread: mpsc::Sender<WorkItem>,
     from_thread: mpsc::Receiver<ThreadOutcome>,
+}
+
+/// Why a worker stopped: the cause, and the work item to blame if one is.
+struct Cause {
+    item: Option<u32>,
+    message: String,
+}
+
+impl Cause {
+    /// A cause that blames work item `item`.
+    fn item(item: u32, message: String) -> Cause {
+        Cause {
+            item: Some(item),
+            message,
+        }
+    }
+}
+
+impl From<String> for Cause {
+    fn from(message: String) -> Cause {
+        Cause {
+            item: None,
+            message,
+        }
+    }
 }
 
 /// The item on the render thread: its id and when it went there.
@@ -215,7 +247,7 @@ fn stuck(plan: &JobPlan, item: &InHand, longest: Duration) -> Option<String> {
 }
 
 impl<'a> WorkerState<'a> {
-    fn work(&mut self, cx: &mut RankContext<'a>, thread: &RenderThread) -> Result<(), String> {
+    fn work(&mut self, cx: &mut RankContext<'a>, thread: &RenderThread) -> Result<(), Cause> {
         let dynamic = cx.plan.assignment == Assignment::Dynamic;
         let heartbeat = heartbeat_interval(cx.plan);
         // Start handshake: no rank sends job messages to a worker before it is in the job.
@@ -250,8 +282,10 @@ impl<'a> WorkerState<'a> {
                         let id = item.id;
                         longest_item = longest_item.max(item.since.elapsed());
                         in_hand = None;
-                        let pixels = record(cx, outcome, seconds)?;
-                        self.deliver(cx, id, pixels)?;
+                        let pixels =
+                            record(cx, outcome, seconds).map_err(|e| Cause::item(id, e))?;
+                        self.deliver(cx, id, pixels)
+                            .map_err(|e| Cause::item(id, e))?;
                         if dynamic && !self.no_more_work {
                             cx.send(0, &Message::Request)?;
                         }
@@ -259,11 +293,11 @@ impl<'a> WorkerState<'a> {
                     }
                     Err(mpsc::TryRecvError::Empty) => {
                         if let Some(cause) = stuck(cx.plan, item, longest_item) {
-                            return Err(cause);
+                            return Err(Cause::item(item.id, cause));
                         }
                     }
                     Err(mpsc::TryRecvError::Disconnected) => {
-                        return Err("its render thread has exited".into())
+                        return Err(String::from("its render thread has exited").into())
                     }
                 }
             } else if let Some(item) = self.queue.pop_front() {

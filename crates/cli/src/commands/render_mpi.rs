@@ -173,7 +173,10 @@ fn fail_setup(transport: &MpiTransport, e: &Error) -> ! {
         eprintln!("error: rank 0: {e}");
         abort_job(transport);
     }
-    let report = Message::Error(e.to_string());
+    let report = Message::Error {
+        item: None,
+        message: e.to_string(),
+    };
     if transport.send(0, report.tag(), report.encode()).is_ok() {
         let deadline = Instant::now() + FAILED_RANK_WAIT;
         while Instant::now() < deadline {
