@@ -429,18 +429,33 @@ fn a_frozen_worker_is_named_by_rank_0() {
         return;
     }
     // SIGSTOP inside its first item: rank 1 sends nothing more, not even heartbeats, and the
-    // launcher sees no exit. Gather, so that no other worker waits on a send to it.
-    let (run, took) = faulty_render(dir, &[], "freeze:1", "frozen.exr", ["dynamic", "gather"]);
-    assert!(!run.status.success(), "exit status 0");
-    let errors = error_lines(&run);
-    assert_eq!(errors.len(), 1, "{:?}", run.stderr);
-    assert!(
-        errors[0].starts_with("error: rank 1: sent nothing for ") && errors[0].contains("lost"),
-        "{}",
-        errors[0]
-    );
-    assert!(took < Duration::from_secs(30), "took {took:?}");
-    assert!(!dir.join("frozen.exr").exists(), "image written");
+    // launcher sees no exit. Under gather rank 0's silence check names it; under direct-send
+    // rank 2's piece for rank 1's region may go unreceived first, and rank 2 names rank 1.
+    for strategy in [["dynamic", "gather"], ["static", "direct-send"]] {
+        let (run, took) = faulty_render(dir, &[], "freeze:1", "frozen.exr", strategy);
+        assert!(!run.status.success(), "{strategy:?}: exit status 0");
+        let errors = error_lines(&run);
+        assert_eq!(errors.len(), 1, "{strategy:?}: {:?}", run.stderr);
+        let line = errors[0];
+        assert!(
+            line.starts_with("error: rank 1: ") && line.contains("lost"),
+            "{strategy:?}: {line}"
+        );
+        if strategy[1] == "gather" {
+            assert!(
+                line.starts_with("error: rank 1: sent nothing for "),
+                "{line}"
+            );
+        }
+        assert!(
+            took < Duration::from_secs(30),
+            "{strategy:?}: took {took:?}"
+        );
+        assert!(
+            !dir.join("frozen.exr").exists(),
+            "{strategy:?}: image written"
+        );
+    }
 }
 
 #[test]

@@ -152,7 +152,7 @@ fn item_set(renderer: &SweepRenderer, plan: &JobPlan, label: &str) -> Result<Str
 
 fn run() -> Result<(), String> {
     let f = flags()?;
-    let transport = MpiTransport::initialize()?;
+    let transport = MpiTransport::initialize().map_err(|e| e.to_string())?;
     let (rank, size) = (transport.rank(), transport.size());
     let source = open_source(&f)?;
     let info = source.info().clone();

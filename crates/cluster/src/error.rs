@@ -1,5 +1,38 @@
 //! Why a job failed: [`JobError`], the one error of [`crate::run_job`], naming the rank (and the
-//! work item, where one is to blame); its text is the one `error:` line a caller prints.
+//! work item, where one is to blame); its text is the one `error:` line a caller prints. And
+//! why a transport call failed: [`TransportError`].
+
+/// A failed transport call.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum TransportError {
+    /// The destination is not a rank of the job.
+    #[error("no rank {rank} among {size} ranks")]
+    NoSuchRank {
+        /// The rank asked for.
+        rank: usize,
+        /// How many ranks there are.
+        size: usize,
+    },
+    /// The peer is gone: it exited, or a message to it was not received within the send limit.
+    #[error("rank {rank} {message}")]
+    PeerLost {
+        /// The lost rank.
+        rank: usize,
+        /// How it was found lost ("has exited", ...).
+        message: String,
+    },
+    /// Every other rank has exited.
+    #[error("every other rank has exited")]
+    Alone,
+    /// The MPI library returned an error (or cannot carry the message).
+    #[error("{call} failed: {message}")]
+    Mpi {
+        /// The call, with the peer where there is one.
+        call: String,
+        /// The library's text.
+        message: String,
+    },
+}
 
 /// A failed job. Every variant names the rank at fault; the text is `rank R: cause`.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -79,6 +112,15 @@ impl JobError {
         JobError::Failed {
             rank,
             message: cause.to_string(),
+        }
+    }
+
+    /// The failure of `rank` whose transport call failed with `e`: the peer is named lost when
+    /// `e` says it is, else `rank` failed.
+    pub(crate) fn transport(rank: usize, e: TransportError) -> JobError {
+        match e {
+            TransportError::PeerLost { rank, message } => JobError::Lost { rank, message },
+            other => JobError::failed(rank, other),
         }
     }
 

@@ -23,7 +23,7 @@ mod worker;
 mod job_tests;
 
 pub use composite::over;
-pub use error::JobError;
+pub use error::{JobError, TransportError};
 pub use framing::{HEADER_BYTES, PROTOCOL_VERSION};
 #[cfg(feature = "mpi")]
 pub use mpi::MpiTransport;
@@ -122,7 +122,7 @@ pub(crate) struct RankContext<'a> {
 
 impl RankContext<'_> {
     /// Encodes and sends `message` to rank `to`.
-    pub fn send(&self, to: usize, message: &Message) -> Result<(), String> {
+    pub fn send(&self, to: usize, message: &Message) -> Result<(), TransportError> {
         self.transport.send(to, message.tag(), message.encode())
     }
 

@@ -262,6 +262,7 @@ fn serve_with(
             Message::Error { item, message } => {
                 return Err(JobError::reported(from, item, message))
             }
+            Message::Lost { rank, message } => return Err(JobError::lost(rank as usize, message)),
             other => {
                 return Err(JobError::failed(
                     from,
@@ -281,7 +282,7 @@ fn serve_with(
     // End handshake: the workers wait for this before they return.
     for rank in 1..size {
         cx.send(rank, &Message::Stop)
-            .map_err(|e| JobError::failed(rank, e))?;
+            .map_err(|e| JobError::transport(rank, e))?;
     }
     ranks.extend(done.into_iter().skip(1).flatten());
     Ok(output(cx, rgba, ranks))
@@ -352,6 +353,9 @@ fn start_handshake(cx: &mut RankContext) -> Result<(), JobError> {
                     Message::Error { item, message } => {
                         return Err(JobError::reported(from, item, message))
                     }
+                    Message::Lost { rank, message } => {
+                        return Err(JobError::lost(rank as usize, message))
+                    }
                     other => {
                         return Err(JobError::failed(
                             from,
@@ -419,14 +423,18 @@ fn send_or_cause(cx: &RankContext, to: usize, message: &Message) -> Result<(), J
         .recv_timeout(deadline.saturating_duration_since(Instant::now()))
     {
         if let Received::Message(envelope) = event {
-            if let Ok(Message::Error { item, message }) =
-                Message::decode(envelope.tag, &envelope.bytes)
-            {
-                return Err(JobError::reported(envelope.from, item, message));
+            match Message::decode(envelope.tag, &envelope.bytes) {
+                Ok(Message::Error { item, message }) => {
+                    return Err(JobError::reported(envelope.from, item, message))
+                }
+                Ok(Message::Lost { rank, message }) => {
+                    return Err(JobError::lost(rank as usize, message))
+                }
+                _ => {}
             }
         }
     }
-    Err(JobError::lost(to, send_error))
+    Err(JobError::transport(to, send_error))
 }
 
 #[cfg(test)]

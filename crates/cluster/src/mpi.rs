@@ -13,6 +13,7 @@
 //! completed within the send limit ([`MpiTransport::set_send_limit`]) is an `Err` too: a peer
 //! that is gone without the library noticing never receives it.
 
+use crate::error::TransportError;
 use crate::transport::{Envelope, Received, Transport};
 use mpi::environment::Universe;
 use mpi::ffi;
@@ -46,12 +47,15 @@ fn error_text(code: c_int) -> String {
     String::from_utf8_lossy(&bytes).trim().to_string()
 }
 
-/// `Ok` for `MPI_SUCCESS`, else `Err("WHAT failed: TEXT")` with `what()` naming the call.
-fn check(code: c_int, what: impl FnOnce() -> String) -> Result<(), String> {
+/// `Ok` for `MPI_SUCCESS`, else the error of the call that `what()` names.
+fn check(code: c_int, what: impl FnOnce() -> String) -> Result<(), TransportError> {
     if code == ffi::MPI_SUCCESS as c_int {
         Ok(())
     } else {
-        Err(format!("{} failed: {}", what(), error_text(code)))
+        Err(TransportError::Mpi {
+            call: what(),
+            message: error_text(code),
+        })
     }
 }
 
@@ -64,8 +68,11 @@ fn empty_status() -> ffi::MPI_Status {
 impl MpiTransport {
     /// Initializes MPI (once per process), makes errors on `MPI_COMM_WORLD` returned rather than
     /// fatal, and returns this rank's endpoint (no send limit).
-    pub fn initialize() -> Result<MpiTransport, String> {
-        let universe = mpi::initialize().ok_or("MPI is already initialized in this process")?;
+    pub fn initialize() -> Result<MpiTransport, TransportError> {
+        let universe = mpi::initialize().ok_or_else(|| TransportError::Mpi {
+            call: "MPI_Init".into(),
+            message: "MPI is already initialized in this process".into(),
+        })?;
         let world = universe.world();
         // SAFETY: the world communicator is valid while `universe` lives (it is kept below) and
         // RSMPI_ERRORS_RETURN is the library's predefined handler.
@@ -86,7 +93,7 @@ impl MpiTransport {
     }
 
     /// Receives every message that has already arrived into the inbox.
-    fn pull_arrived(&self) -> Result<(), String> {
+    fn pull_arrived(&self) -> Result<(), TransportError> {
         loop {
             let mut flag: c_int = 0;
             // SAFETY: RSMPI_MESSAGE_NULL is a plain handle value.
@@ -143,13 +150,20 @@ impl Transport for MpiTransport {
     fn size(&self) -> usize {
         self.world.size() as usize
     }
-    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), String> {
+    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), TransportError> {
         if to >= self.size() {
-            return Err(format!("no rank {to} among {} ranks", self.size()));
+            return Err(TransportError::NoSuchRank {
+                rank: to,
+                size: self.size(),
+            });
         }
-        let tag = i32::try_from(tag).map_err(|_| format!("tag {tag} is too large for MPI"))?;
+        let too_large = |what: String| TransportError::Mpi {
+            call: format!("MPI_Isend to rank {to}"),
+            message: format!("{what} is too large for MPI"),
+        };
+        let tag = i32::try_from(tag).map_err(|_| too_large(format!("tag {tag}")))?;
         let count = c_int::try_from(bytes.len())
-            .map_err(|_| format!("a message of {} bytes is too large for MPI", bytes.len()))?;
+            .map_err(|_| too_large(format!("a message of {} bytes", bytes.len())))?;
         // SAFETY: RSMPI_REQUEST_NULL is a plain handle value.
         let mut request = unsafe { ffi::RSMPI_REQUEST_NULL };
         // SAFETY: `bytes` is not touched (nor freed: see below) until the request completes.
@@ -181,11 +195,12 @@ impl Transport for MpiTransport {
                     .send_limit
                     .get()
                     .filter(|&limit| start.elapsed() > limit)
-                    .map(|limit| {
-                        format!(
-                            "rank {to} has not received a message for {:.1} s (the send limit): lost",
+                    .map(|limit| TransportError::PeerLost {
+                        rank: to,
+                        message: format!(
+                            "has not received a message for {:.1} s (the send limit): lost",
                             limit.as_secs_f64()
-                        )
+                        ),
                     }),
             };
             if let Some(error) = error {
@@ -202,7 +217,7 @@ impl Transport for MpiTransport {
             }
         }
     }
-    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, String> {
+    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError> {
         let deadline = Instant::now() + timeout;
         let mut pause = Duration::from_micros(20);
         loop {

@@ -188,6 +188,13 @@ pub enum Message {
     Ready,
     /// Master to workers: every rank is ready; start working.
     Go,
+    /// Worker to master: rank `rank` is lost (a message to it was not received in time).
+    Lost {
+        /// The lost rank.
+        rank: u32,
+        /// How it was found lost, and by whom.
+        message: String,
+    },
     /// Worker to master: a heartbeat, sent when the worker has sent rank 0 nothing else for a
     /// while (it is alive; its current item is still within the stall limit).
     Alive,
@@ -209,6 +216,7 @@ impl Message {
             Message::Ready => 10,
             Message::Go => 11,
             Message::Alive => 12,
+            Message::Lost { .. } => 13,
         }
     }
 
@@ -231,7 +239,7 @@ impl Message {
             Message::Result { result, .. } => 96 + result.rgba.len() * 16,
             Message::Piece { pixels, .. } | Message::Region(pixels) => 32 + pixels.rgba.len() * 16,
             Message::Assign(WorkItem::Leaves { leaves, .. }) => 16 + leaves.len() * 5,
-            Message::Error { message, .. } => 16 + message.len(),
+            Message::Error { message, .. } | Message::Lost { message, .. } => 16 + message.len(),
             _ => 128,
         }
     }
@@ -391,6 +399,10 @@ mod tests {
             Message::Ready,
             Message::Go,
             Message::Alive,
+            Message::Lost {
+                rank: 2,
+                message: "has not received a message for 2.0 s".into(),
+            },
         ]
     }
 
@@ -494,12 +506,12 @@ mod tests {
 
     proptest! {
         #[test]
-        fn decoding_arbitrary_bytes_never_panics(tag in 0u32..14, bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
+        fn decoding_arbitrary_bytes_never_panics(tag in 0u32..16, bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
             let _ = Message::decode(tag, &bytes);
         }
 
         #[test]
-        fn arbitrary_payload_behind_a_valid_header_never_panics(kind in 1u8..13, payload in proptest::collection::vec(any::<u8>(), 0..200)) {
+        fn arbitrary_payload_behind_a_valid_header_never_panics(kind in 1u8..15, payload in proptest::collection::vec(any::<u8>(), 0..200)) {
             let _ = Message::decode(u32::from(kind), &framed(kind, &payload));
         }
 
@@ -516,7 +528,7 @@ mod tests {
         }
 
         #[test]
-        fn flipping_any_bit_is_detected(which in 0usize..14, byte in any::<prop::sample::Index>(), bit in 0u8..8) {
+        fn flipping_any_bit_is_detected(which in 0usize..15, byte in any::<prop::sample::Index>(), bit in 0u8..8) {
             let m = samples()[which].clone();
             let mut frame = m.encode();
             let i = byte.index(frame.len());

@@ -1,5 +1,6 @@
 //! The in-process transport: N ranks as N threads connected by `std::sync::mpsc` channels.
 
+use crate::error::TransportError;
 use crate::transport::{Envelope, Received, Transport};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError, Sender};
@@ -38,23 +39,26 @@ impl Transport for ThreadTransport {
     fn size(&self) -> usize {
         self.peers.len()
     }
-    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), String> {
-        let peer = self
-            .peers
-            .get(to)
-            .ok_or_else(|| format!("no rank {to} among {} ranks", self.peers.len()))?;
+    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), TransportError> {
+        let peer = self.peers.get(to).ok_or(TransportError::NoSuchRank {
+            rank: to,
+            size: self.peers.len(),
+        })?;
         peer.send(Received::Message(Envelope {
             from: self.rank,
             tag,
             bytes,
         }))
-        .map_err(|_| format!("rank {to} has exited"))
+        .map_err(|_| TransportError::PeerLost {
+            rank: to,
+            message: "has exited".into(),
+        })
     }
-    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, String> {
+    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError> {
         match self.inbox.recv_timeout(timeout) {
             Ok(event) => Ok(Some(event)),
             Err(RecvTimeoutError::Timeout) => Ok(None),
-            Err(RecvTimeoutError::Disconnected) => Err("every other rank has exited".into()),
+            Err(RecvTimeoutError::Disconnected) => Err(TransportError::Alone),
         }
     }
 }

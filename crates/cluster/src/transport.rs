@@ -1,5 +1,6 @@
 //! The `Transport` trait: point-to-point byte messages between numbered ranks, with timeouts.
 
+use crate::error::TransportError;
 use std::cell::Cell;
 use std::time::{Duration, Instant};
 
@@ -30,9 +31,9 @@ pub trait Transport {
     /// Number of ranks.
     fn size(&self) -> usize;
     /// Sends `bytes` with `tag` to rank `to`; does not wait for the receiver to receive it.
-    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), String>;
+    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), TransportError>;
     /// Waits up to `timeout` for the next message from any rank; `Ok(None)` on timeout.
-    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, String>;
+    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError>;
     /// Ends every rank of the job at once with exit code `code` (MPI_Abort); a no-op where
     /// ranks are threads of one process.
     fn abort(&self, code: i32) {
@@ -82,7 +83,7 @@ impl Transport for CountingTransport<'_> {
     fn size(&self) -> usize {
         self.inner.size()
     }
-    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), String> {
+    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), TransportError> {
         self.bytes.set(self.bytes.get() + bytes.len() as u64);
         self.messages.set(self.messages.get() + 1);
         if to == 0 {
@@ -90,7 +91,7 @@ impl Transport for CountingTransport<'_> {
         }
         self.inner.send(to, tag, bytes)
     }
-    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, String> {
+    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError> {
         self.inner.recv_timeout(timeout)
     }
     fn abort(&self, code: i32) {

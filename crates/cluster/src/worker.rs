@@ -8,7 +8,7 @@ use crate::schedule::{
 };
 use crate::threads::panic_text;
 use crate::transport::{Received, Transport};
-use crate::{JobError, RankContext, WorkRenderer, POLL};
+use crate::{JobError, RankContext, TransportError, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::mpsc;
@@ -153,18 +153,36 @@ pub(crate) fn run_worker(
         // The report goes out before the scope joins the render thread, which may be stuck
         // inside an item (rank 0 then ends the job, and under MPI this process with it).
         drop(thread);
-        let Err(Cause { item, message }) = outcome else {
+        let Err(Cause {
+            item,
+            lost,
+            message,
+        }) = outcome
+        else {
             return Ok(());
         };
-        let report = Message::Error {
-            item,
-            message: message.clone(),
+        let (report, error) = match lost {
+            Some(peer) => {
+                let message = format!("{message} (found by rank {rank})");
+                let report = Message::Lost {
+                    rank: peer as u32,
+                    message: message.clone(),
+                };
+                (report, JobError::lost(peer, message))
+            }
+            None => {
+                let report = Message::Error {
+                    item,
+                    message: message.clone(),
+                };
+                (report, JobError::reported(rank, item, message))
+            }
         };
         match cx.send(0, &report) {
             Ok(()) => Ok(()),
             // The master already ended the job (and told us so): nothing is wrong here.
             Err(_) if stop_was_sent(cx) => Ok(()),
-            Err(_) => Err(JobError::reported(rank, item, message)),
+            Err(_) => Err(error),
         }
     })
 }
@@ -192,18 +210,20 @@ struct RenderThread {
     from_thread: mpsc::Receiver<ThreadOutcome>,
 }
 
-/// Why a worker stopped: the cause, and the work item to blame if one is.
+/// Why a worker stopped: the cause, the work item to blame if one is, and the peer found
+/// lost if that is the cause.
 struct Cause {
     item: Option<u32>,
+    lost: Option<usize>,
     message: String,
 }
 
 impl Cause {
-    /// A cause that blames work item `item`.
-    fn item(item: u32, message: String) -> Cause {
+    /// A cause that blames work item `item` (unless a lost peer is the cause).
+    fn item(item: u32, cause: Cause) -> Cause {
         Cause {
-            item: Some(item),
-            message,
+            item: cause.lost.is_none().then_some(item).or(cause.item),
+            ..cause
         }
     }
 }
@@ -212,7 +232,21 @@ impl From<String> for Cause {
     fn from(message: String) -> Cause {
         Cause {
             item: None,
+            lost: None,
             message,
+        }
+    }
+}
+
+impl From<TransportError> for Cause {
+    fn from(e: TransportError) -> Cause {
+        match e {
+            TransportError::PeerLost { rank, message } => Cause {
+                item: None,
+                lost: Some(rank),
+                message,
+            },
+            other => other.to_string().into(),
         }
     }
 }
@@ -283,7 +317,7 @@ impl<'a> WorkerState<'a> {
                         longest_item = longest_item.max(item.since.elapsed());
                         in_hand = None;
                         let pixels =
-                            record(cx, outcome, seconds).map_err(|e| Cause::item(id, e))?;
+                            record(cx, outcome, seconds).map_err(|e| Cause::item(id, e.into()))?;
                         self.deliver(cx, id, pixels)
                             .map_err(|e| Cause::item(id, e))?;
                         if dynamic && !self.no_more_work {
@@ -293,7 +327,7 @@ impl<'a> WorkerState<'a> {
                     }
                     Err(mpsc::TryRecvError::Empty) => {
                         if let Some(cause) = stuck(cx.plan, item, longest_item) {
-                            return Err(Cause::item(item.id, cause));
+                            return Err(Cause::item(item.id, cause.into()));
                         }
                     }
                     Err(mpsc::TryRecvError::Disconnected) => {
@@ -345,7 +379,7 @@ impl<'a> WorkerState<'a> {
         cx: &mut RankContext<'a>,
         item_id: u32,
         pixels: PixelRect,
-    ) -> Result<(), String> {
+    ) -> Result<(), Cause> {
         let Some(compositor) = self.compositor.as_mut() else {
             let result = crate::protocol::ItemResult {
                 x0: pixels.x0,
@@ -355,7 +389,7 @@ impl<'a> WorkerState<'a> {
                 rgba: pixels.rgba,
                 counters: Default::default(),
             };
-            return cx.send(0, &Message::Result { item_id, result });
+            return Ok(cx.send(0, &Message::Result { item_id, result })?);
         };
         let me = cx.transport.rank();
         for (owner, &(y0, y1)) in cx.layout.regions.iter().enumerate() {
@@ -377,9 +411,11 @@ impl<'a> WorkerState<'a> {
         Ok(())
     }
 
-    fn handle(&mut self, cx: &mut RankContext<'a>, event: Received) -> Result<(), String> {
+    fn handle(&mut self, cx: &mut RankContext<'a>, event: Received) -> Result<(), Cause> {
         let envelope = match event {
-            Received::Gone(0) if !self.stopped => return Err("the master (rank 0) exited".into()),
+            Received::Gone(0) if !self.stopped => {
+                return Err(String::from("the master (rank 0) exited").into())
+            }
             Received::Gone(_) => return Ok(()),
             Received::Message(envelope) => envelope,
         };
@@ -395,7 +431,8 @@ impl<'a> WorkerState<'a> {
                 let Some(compositor) = self.compositor.as_mut() else {
                     return Err(format!(
                         "unexpected piece of work item {item_id} from rank {from}"
-                    ));
+                    )
+                    .into());
                 };
                 let start = Instant::now();
                 compositor
@@ -407,7 +444,8 @@ impl<'a> WorkerState<'a> {
                 return Err(format!(
                     "unexpected message of kind {} from rank {from}",
                     other.tag()
-                ))
+                )
+                .into())
             }
         }
         Ok(())
