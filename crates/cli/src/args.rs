@@ -149,6 +149,18 @@ pub struct RenderArgs {
     /// Zoom factor.
     #[arg(long)]
     pub zoom: Option<f64>,
+    /// A named view of RAS data: anterior, posterior, left, right, superior, inferior (3D
+    /// Slicer's); --rotate then turns it about the image's axes.
+    #[arg(long, value_name = "NAME")]
+    pub view: Option<String>,
+    /// Zoom and focus so that the visible part of the volume (where the transfer function's
+    /// extinction is non-zero, found from the leaves' value ranges) fills the image.
+    #[arg(long)]
+    pub fit: bool,
+    /// Render N frames turning about the image's vertical axis, written as IMAGE with the
+    /// frame number before the extension (out.png: out_0000.png, out_0001.png, ...).
+    #[arg(long, value_name = "N")]
+    pub orbit: Option<u64>,
     /// Segment integrator: average, linear, exact, trilinear.
     #[arg(long)]
     pub integrator: Option<String>,
@@ -213,6 +225,10 @@ pub struct LookArgs {
     /// volume's value range).
     #[arg(long, value_name = "NAME")]
     pub tf_preset: Option<String>,
+    /// Added to the preset's control-point values (3D Slicer's Shift): `--tf-shift 1024` fits a
+    /// Hounsfield-unit preset to CT data stored as HU + 1024.
+    #[arg(long, value_name = "V", allow_hyphen_values = true)]
+    pub tf_shift: Option<f64>,
     /// A colour map over the volume's value range with an opacity ramp: grayscale, viridis,
     /// magma, inferno, plasma, cool-to-warm.
     #[arg(long, value_name = "NAME")]
