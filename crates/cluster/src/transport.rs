@@ -1,7 +1,8 @@
 //! The `Transport` trait: point-to-point byte messages between numbered ranks, with timeouts.
 
+use crate::error::TransportError;
 use std::cell::Cell;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// One message as it arrived: who sent it, its tag, its bytes.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -30,9 +31,9 @@ pub trait Transport {
     /// Number of ranks.
     fn size(&self) -> usize;
     /// Sends `bytes` with `tag` to rank `to`; does not wait for the receiver to receive it.
-    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), String>;
+    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), TransportError>;
     /// Waits up to `timeout` for the next message from any rank; `Ok(None)` on timeout.
-    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, String>;
+    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError>;
     /// Ends every rank of the job at once with exit code `code` (MPI_Abort); a no-op where
     /// ranks are threads of one process.
     fn abort(&self, code: i32) {
@@ -45,6 +46,7 @@ pub(crate) struct CountingTransport<'a> {
     inner: &'a dyn Transport,
     bytes: Cell<u64>,
     messages: Cell<u64>,
+    last_to_master: Cell<Instant>,
 }
 
 impl<'a> CountingTransport<'a> {
@@ -54,6 +56,7 @@ impl<'a> CountingTransport<'a> {
             inner,
             bytes: Cell::new(0),
             messages: Cell::new(0),
+            last_to_master: Cell::new(Instant::now()),
         }
     }
 
@@ -66,6 +69,11 @@ impl<'a> CountingTransport<'a> {
     pub(crate) fn messages_sent(&self) -> u64 {
         self.messages.get()
     }
+
+    /// Time since this rank last sent rank 0 a message (or since it was wrapped).
+    pub(crate) fn since_sent_to_master(&self) -> Duration {
+        self.last_to_master.get().elapsed()
+    }
 }
 
 impl Transport for CountingTransport<'_> {
@@ -75,12 +83,15 @@ impl Transport for CountingTransport<'_> {
     fn size(&self) -> usize {
         self.inner.size()
     }
-    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), String> {
+    fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), TransportError> {
         self.bytes.set(self.bytes.get() + bytes.len() as u64);
         self.messages.set(self.messages.get() + 1);
+        if to == 0 {
+            self.last_to_master.set(Instant::now());
+        }
         self.inner.send(to, tag, bytes)
     }
-    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, String> {
+    fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError> {
         self.inner.recv_timeout(timeout)
     }
     fn abort(&self, code: i32) {

@@ -3,6 +3,9 @@
 //! the image and --stats, and is the only rank that prints an `error:` line. With --orbit,
 //! every rank loops over the frames (one job per frame) and rank 0 writes each frame.
 
+#[path = "render_mpi_faults.rs"]
+mod faults;
+
 use super::render::{
     background, commit_outputs, common_stats, insert_peak_rss, peak_rss_bytes, prepare,
     rayon_threads, Prepared, Strategy,
@@ -11,7 +14,7 @@ use super::render_orbit::{orbit_stats, FrameFiles};
 use crate::args::RenderArgs;
 use przsweep_cluster::{
     load_balance, plan_job, run_job, JobOutput, Message, MpiTransport, RankStats,
-    Schedule as JobSchedule, SweepRenderer, Transport,
+    Schedule as JobSchedule, SweepRenderer, Transport, DEFAULT_STALL_LIMIT,
 };
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
@@ -66,10 +69,16 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     let threads = a
         .threads
         .unwrap_or_else(|| (rayon_threads() / local_ranks()).max(1));
+    let faults = match Faults::from_env(rank) {
+        Ok(faults) => faults,
+        Err(e) => fail_setup(&transport, &Error::new("environment", e)),
+    };
+    // A send that a live rank has not received within the stall limit is to a lost rank.
+    transport.set_send_limit(Some(faults.stall_limit));
     if let Some(frames) = p.orbit {
-        return render_orbit(a, &transport, &p, threads, frames);
+        return render_orbit(a, &transport, &p, threads, frames, &faults);
     }
-    let frame = match run_frame(&transport, &p, &p.view, threads) {
+    let frame = match run_frame(&transport, &p, &p.view, threads, &faults) {
         Ok(Some(frame)) => frame,
         // A worker: rank 0 has the image (or the error) now.
         Ok(None) => return Ok(()),
@@ -108,6 +117,24 @@ struct FrameOutput {
     work_items: usize,
 }
 
+/// What the environment says about failures: the stall limit and the fault to inject.
+struct Faults {
+    /// The jobs' stall limit (`PRZSWEEP_STALL_SECONDS`, else the default).
+    stall_limit: Duration,
+    /// The fault this rank injects (`PRZSWEEP_FAULT`), if any.
+    fault: Option<faults::Fault>,
+}
+
+impl Faults {
+    /// Reads both variables for rank `rank`; `Err` names the bad one.
+    fn from_env(rank: usize) -> std::result::Result<Faults, String> {
+        Ok(Faults {
+            stall_limit: faults::stall_limit_from_env()?.unwrap_or(DEFAULT_STALL_LIMIT),
+            fault: faults::fault_from_env(rank)?,
+        })
+    }
+}
+
 /// Renders `view` as one cluster job on every rank: rank 0 gets the image (`Some`), the
 /// workers `None`. On a failure rank 0 gets the error line to print before it ends the job
 /// (`Err`); a worker that fails reports to rank 0 and never returns.
@@ -116,10 +143,12 @@ fn run_frame(
     p: &Prepared,
     view: &View,
     threads: usize,
+    faults: &Faults,
 ) -> std::result::Result<Option<FrameOutput>, String> {
     let rank = transport.rank();
     let (plans, skipped_empty) = plan_leaves(p.source.as_ref(), view, &p.tf);
-    let job = job_plan(view, &p.strategy, &plans);
+    let mut job = job_plan(view, &p.strategy, &plans);
+    job.stall_limit = Some(faults.stall_limit);
     let renderer = match SweepRenderer::new(
         p.source.as_ref(),
         view,
@@ -132,6 +161,7 @@ fn run_frame(
         Err(e) if rank == 0 => return Err(format!("rank 0: {e}")),
         Err(e) => fail_setup(transport, &e),
     };
+    let renderer = faults::FaultyRenderer::new(&renderer, faults.fault);
     match run_job(transport, &renderer, &job) {
         Ok(Some(out)) => Ok(Some(FrameOutput {
             out,
@@ -140,7 +170,7 @@ fn run_frame(
         })),
         Ok(None) => Ok(None),
         // Rank 0 names the failing rank.
-        Err(cause) if rank == 0 => Err(cause),
+        Err(cause) if rank == 0 => Err(cause.to_string()),
         // A worker fails here only when rank 0 is gone.
         Err(_) => abort_job(transport),
     }
@@ -155,6 +185,7 @@ fn render_orbit(
     p: &Prepared,
     threads: usize,
     frames: u32,
+    faults: &Faults,
 ) -> Result<()> {
     let rank = transport.rank();
     let mut files = FrameFiles::new(a, frames);
@@ -164,7 +195,7 @@ fn render_orbit(
     for f in 0..frames {
         let view = p.frame_view(f);
         let start = Instant::now();
-        let frame = match run_frame(transport, p, &view, threads) {
+        let frame = match run_frame(transport, p, &view, threads, faults) {
             Ok(Some(frame)) => frame,
             Ok(None) => continue,
             Err(line) => {
@@ -295,7 +326,10 @@ fn fail_setup(transport: &MpiTransport, e: &Error) -> ! {
         eprintln!("error: rank 0: {e}");
         abort_job(transport);
     }
-    let report = Message::Error(e.to_string());
+    let report = Message::Error {
+        item: None,
+        message: e.to_string(),
+    };
     if transport.send(0, report.tag(), report.encode()).is_ok() {
         let deadline = Instant::now() + FAILED_RANK_WAIT;
         while Instant::now() < deadline {
