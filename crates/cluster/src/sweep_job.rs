@@ -10,7 +10,7 @@ use przsweep_sweep::camera::View;
 use przsweep_sweep::integrate::{over, IntegratorKind, Rgba};
 use przsweep_sweep::raster::Rect;
 use przsweep_sweep::render::{
-    render_leaf_partial_shaded, render_tile_shaded, Engine, LeafPlan, RenderScratch,
+    render_leaf_partial, render_tile, Engine, LeafPlan, RenderContext, RenderScratch,
 };
 use przsweep_sweep::scene::Shading;
 use przsweep_sweep::stats::RenderStats;
@@ -101,6 +101,18 @@ impl<'a> SweepRenderer<'a> {
         self
     }
 
+    /// The render settings as one value.
+    fn context(&self) -> RenderContext<'_> {
+        RenderContext {
+            source: self.source,
+            view: self.view,
+            tf: self.tf,
+            integrator: self.integrator,
+            engine: self.engine,
+            shading: self.shading.as_ref(),
+        }
+    }
+
     /// The leaves this renderer draws, front to back.
     pub fn plans(&self) -> &[LeafPlan] {
         &self.plans
@@ -125,18 +137,7 @@ impl<'a> SweepRenderer<'a> {
         let sequential = self.threads == 1 || subs.len() == 1;
         let render_one = |scratch: &mut RenderScratch, sub: &Rect| {
             let mut st = RenderStats::default();
-            let px = render_tile_shaded(
-                self.source,
-                self.view,
-                self.tf,
-                self.integrator,
-                self.engine,
-                self.shading.as_ref(),
-                &self.plans,
-                *sub,
-                scratch,
-                &mut st,
-            )?;
+            let px = render_tile(&self.context(), &self.plans, *sub, scratch, &mut st)?;
             Ok::<_, Error>((*sub, px, st))
         };
         let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = if sequential {
@@ -187,17 +188,7 @@ impl<'a> SweepRenderer<'a> {
         };
         let render_one = |scratch: &mut RenderScratch, plan: &LeafPlan| {
             let mut st = RenderStats::default();
-            let part = render_leaf_partial_shaded(
-                self.source,
-                self.view,
-                self.tf,
-                self.integrator,
-                self.engine,
-                self.shading.as_ref(),
-                plan,
-                scratch,
-                &mut st,
-            )?;
+            let part = render_leaf_partial(&self.context(), plan, scratch, &mut st)?;
             Ok::<_, Error>((part, st))
         };
         let parts: Vec<_> = if self.threads == 1 || group.len() == 1 {

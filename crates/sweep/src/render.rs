@@ -304,49 +304,79 @@ fn walk_tile<E: ListEntry>(
     Ok(lists.colors().to_vec())
 }
 
+/// Everything a render reads besides its buffers and the work split: the volume, the view,
+/// the transfer function and how to integrate, as one value that travels through the driver,
+/// the cluster's renderer and the per-leaf functions.
+#[derive(Clone, Copy)]
+pub struct RenderContext<'a> {
+    /// The volume's leaves.
+    pub source: &'a dyn BrickSource,
+    /// The camera.
+    pub view: &'a View,
+    /// The transfer function.
+    pub tf: &'a TransferFunction,
+    /// The segment integrator.
+    pub integrator: IntegratorKind,
+    /// The per-leaf engine.
+    pub engine: Engine,
+    /// Gradient shading; `None` costs nothing.
+    pub shading: Option<&'a Shading>,
+}
+
+impl<'a> RenderContext<'a> {
+    /// The context of `opts` for `source`, `view` and `tf`.
+    pub fn new(
+        source: &'a dyn BrickSource,
+        view: &'a View,
+        tf: &'a TransferFunction,
+        opts: &'a RenderOptions,
+    ) -> RenderContext<'a> {
+        RenderContext {
+            source,
+            view,
+            tf,
+            integrator: opts.integrator,
+            engine: opts.engine,
+            shading: opts.shading.as_ref(),
+        }
+    }
+
+    /// An unshaded context with the default engine (for tests and tools).
+    pub fn plain(
+        source: &'a dyn BrickSource,
+        view: &'a View,
+        tf: &'a TransferFunction,
+        integrator: IntegratorKind,
+    ) -> RenderContext<'a> {
+        RenderContext {
+            source,
+            view,
+            tf,
+            integrator,
+            engine: Engine::default(),
+            shading: None,
+        }
+    }
+}
+
 /// Renders the pixels of `tile`: walks `plans` (front to back) and sweeps every leaf whose
 /// rectangle meets the tile, until the tile is opaque. Returns the tile's premultiplied RGBA
-/// (f64, rows top to bottom). Unshaded; see [`render_tile_shaded`].
-#[allow(clippy::too_many_arguments)]
+/// (f64, rows top to bottom). The integrand and list type are chosen here, once for the tile.
 pub fn render_tile(
-    source: &dyn BrickSource,
-    view: &View,
-    tf: &TransferFunction,
-    integrator: IntegratorKind,
+    cx: &RenderContext,
     plans: &[LeafPlan],
     tile: Rect,
     scratch: &mut RenderScratch,
     stats: &mut RenderStats,
 ) -> Result<Vec<Rgba>, Error> {
-    render_tile_shaded(
+    let RenderContext {
         source,
         view,
         tf,
         integrator,
-        Engine::default(),
-        None,
-        plans,
-        tile,
-        scratch,
-        stats,
-    )
-}
-
-/// [`render_tile`] by `engine` with optional gradient `shading` (chosen here, once for the
-/// tile).
-#[allow(clippy::too_many_arguments)]
-pub fn render_tile_shaded(
-    source: &dyn BrickSource,
-    view: &View,
-    tf: &TransferFunction,
-    integrator: IntegratorKind,
-    engine: Engine,
-    shading: Option<&Shading>,
-    plans: &[LeafPlan],
-    tile: Rect,
-    scratch: &mut RenderScratch,
-    stats: &mut RenderStats,
-) -> Result<Vec<Rgba>, Error> {
+        engine,
+        shading,
+    } = *cx;
     let RenderScratch {
         sweep,
         lists,
@@ -426,54 +456,13 @@ pub fn render_tile_shaded(
 
 /// Sweeps leaf `plan.id` alone over its own rectangle into a partial image.
 pub fn render_leaf_partial(
-    source: &dyn BrickSource,
-    view: &View,
-    tf: &TransferFunction,
-    integrator: IntegratorKind,
-    plan: &LeafPlan,
-    scratch: &mut RenderScratch,
-    stats: &mut RenderStats,
-) -> Result<PartialImage, Error> {
-    render_leaf_partial_shaded(
-        source,
-        view,
-        tf,
-        integrator,
-        Engine::default(),
-        None,
-        plan,
-        scratch,
-        stats,
-    )
-}
-
-/// [`render_leaf_partial`] by `engine` with optional gradient `shading` (chosen here, once
-/// for the leaf).
-#[allow(clippy::too_many_arguments)]
-pub fn render_leaf_partial_shaded(
-    source: &dyn BrickSource,
-    view: &View,
-    tf: &TransferFunction,
-    integrator: IntegratorKind,
-    engine: Engine,
-    shading: Option<&Shading>,
+    cx: &RenderContext,
     plan: &LeafPlan,
     scratch: &mut RenderScratch,
     stats: &mut RenderStats,
 ) -> Result<PartialImage, Error> {
     // A leaf partial is a one-leaf walk over the leaf's own rectangle (never opaque before).
-    let pixels = render_tile_shaded(
-        source,
-        view,
-        tf,
-        integrator,
-        engine,
-        shading,
-        std::slice::from_ref(plan),
-        plan.rect,
-        scratch,
-        stats,
-    )?;
+    let pixels = render_tile(cx, std::slice::from_ref(plan), plan.rect, scratch, stats)?;
     Ok(PartialImage {
         leaf: plan.id,
         rect: plan.rect,
@@ -529,6 +518,7 @@ pub fn render(
             p.fetch_add(1, Ordering::Relaxed);
         }
     };
+    let cx = RenderContext::new(source, view, tf, opts);
     let run = || -> Result<RenderOutput, Error> {
         let (plans, skipped_empty) = plan_leaves(source, view, tf);
         let (w, h) = (view.width, view.height);
@@ -545,18 +535,7 @@ pub fn render(
                     .par_iter()
                     .map_init(RenderScratch::new, |scratch, &tile| {
                         let mut st = RenderStats::default();
-                        let px = render_tile_shaded(
-                            source,
-                            view,
-                            tf,
-                            opts.integrator,
-                            opts.engine,
-                            opts.shading.as_ref(),
-                            &plans,
-                            tile,
-                            scratch,
-                            &mut st,
-                        )?;
+                        let px = render_tile(&cx, &plans, tile, scratch, &mut st)?;
                         tick();
                         Ok((tile, px, st))
                     })
@@ -580,17 +559,7 @@ pub fn render(
                         .par_iter()
                         .map_init(RenderScratch::new, |scratch, plan| {
                             let mut st = RenderStats::default();
-                            let part = render_leaf_partial_shaded(
-                                source,
-                                view,
-                                tf,
-                                opts.integrator,
-                                opts.engine,
-                                opts.shading.as_ref(),
-                                plan,
-                                scratch,
-                                &mut st,
-                            )?;
+                            let part = render_leaf_partial(&cx, plan, scratch, &mut st)?;
                             tick();
                             Ok((part, st))
                         })

@@ -196,17 +196,8 @@ fn render_with_order(
         y1: v.height,
     };
     let mut stats = RenderStats::default();
-    render_tile(
-        vol,
-        v,
-        t,
-        IntegratorKind::Exact,
-        &plans,
-        tile,
-        &mut scratch,
-        &mut stats,
-    )
-    .unwrap()
+    let cx = RenderContext::plain(vol, v, t, IntegratorKind::Exact);
+    render_tile(&cx, &plans, tile, &mut scratch, &mut stats).unwrap()
 }
 
 #[test]
