@@ -85,6 +85,7 @@ fn make_inputs(dir: &Path) {
         "garbage.przs",
         b"this is not a store at all, just some bytes that go on for a while",
     );
+    write(dir, "bad-mode.toml", b"[render]\nmode = \"brightest\"\n");
     write(
         dir,
         "unknown-key.toml",
@@ -289,6 +290,8 @@ fn bad_input_gives_one_error_line_and_no_output() {
         (vec!["render", "flipped.przs", "--tf", TF], "flipped.przs"),
         (vec!["render", "truncated.przs"], "truncated.przs"),
         (scene_render("unknown-key.toml"), "unknown-key.toml"),
+        (scene_render("bad-mode.toml"), "bad-mode.toml"),
+        (vec!["render", "ml.przs", "--mode", "brightest"], "--mode"),
         (scene_render("unsorted.toml"), "unsorted.toml"),
         (scene_render("nan-tf.toml"), "nan-tf.toml"),
         (scene_render("negative.toml"), "negative.toml"),

@@ -10,6 +10,7 @@ use przsweep_octree::generate::{Generator, Synthetic};
 use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::integrate::IntegratorKind;
+use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::render::{render, Engine, RenderOptions, Schedule};
 use przsweep_sweep::scene::{transfer_from_rows, Shading};
 use przsweep_sweep::transfer::TransferFunction;
@@ -195,6 +196,56 @@ fn a_constant_field_gives_the_chord_through_both_engines() {
         }
     }
     assert!(checked > 10_000, "{checked} pixels checked");
+}
+
+/// The render modes (`mip`, `minip`, `mean`) through both engines: the same crossings and
+/// the same field models give the same statistic per pixel, on every integrator, both
+/// schedules, two leaf sizes and general views.
+#[test]
+fn traverse_and_sweep_agree_in_every_render_mode() {
+    let dims = [41, 41, 41];
+    let tf = tf();
+    let mut worst = 0.0f64;
+    for leaf in [8, 16] {
+        let vol = volume(dims, leaf);
+        for rotate in [[0.0, 90.0, 0.0], [30.0, 45.0, 0.0], [-20.0, 130.0, 65.0]] {
+            let cam = Camera {
+                size: [61, 61],
+                rotate,
+                zoom: 1.0,
+            };
+            let view = View::new(&cam, vol.info().dims, vol.info().axes);
+            for mode in [RenderMode::Mip, RenderMode::Minip, RenderMode::Mean] {
+                for schedule in [Schedule::Tiles, Schedule::Leaves] {
+                    for integrator in [
+                        IntegratorKind::Exact,
+                        IntegratorKind::Average,
+                        IntegratorKind::Trilinear { subdivide: 3 },
+                    ] {
+                        let opts = |engine| RenderOptions {
+                            integrator,
+                            engine,
+                            schedule,
+                            mode,
+                            tile_size: 24,
+                            threads: 2,
+                            ..RenderOptions::default()
+                        };
+                        let (a, crossings, _) = image(&vol, &view, &tf, &opts(Engine::Traverse));
+                        let (b, _, faces) = image(&vol, &view, &tf, &opts(Engine::Sweep));
+                        let d = max_diff(&a, &b);
+                        let what =
+                            format!("leaf {leaf} {rotate:?} {mode} {schedule:?} {integrator}");
+                        assert!(d < 1e-5, "{what}: engines differ by {d}");
+                        assert!(a.iter().any(|p| p[3] == 1.0), "{what}: empty image");
+                        assert!(crossings > 0 && faces > 0, "{what}: counters");
+                        worst = worst.max(d);
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("render modes, traverse vs sweep: max difference {worst:e}");
 }
 
 #[path = "common/mod.rs"]

@@ -226,6 +226,73 @@ fn every_rank_count_and_schedule_gives_the_single_process_image() {
     }
 }
 
+/// The render modes under MPI: partial states (largest, smallest value, or value and length
+/// sums) combine across ranks in any order, and the colour is applied once on rank 0, so
+/// every rank count, schedule and compositing gives the single-process image.
+#[test]
+fn render_modes_give_the_single_process_image_on_every_rank_count() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir, "ml.przs");
+    if !mpi_usable(dir) {
+        return;
+    }
+    let strategies = [
+        ("dynamic", "direct-send"),
+        ("static", "gather"),
+        ("dynamic", "gather"),
+        ("static", "direct-send"),
+    ];
+    let mut case = 0;
+    for mode in ["mip", "minip", "mean"] {
+        let single = format!("single-{mode}.exr");
+        let mut args = vec!["render", "ml.przs", "-o", &single, "--mode", mode];
+        args.extend(VIEW);
+        run_ok(dir, &args);
+        let (w, h, want) = read_exr(&dir.join(&single));
+        let opaque = want.chunks(4).filter(|p| p[3] == 1.0).count();
+        assert!(
+            opaque > want.len() / 40,
+            "{mode}: the reference image is nearly empty"
+        );
+        for ranks in [2, 3] {
+            for schedule in ["tiles", "leaves"] {
+                let (assignment, compositing) = strategies[case % strategies.len()];
+                case += 1;
+                let image = format!("out-{mode}-{ranks}-{schedule}.exr");
+                let mut args = vec![
+                    "render",
+                    "ml.przs",
+                    "-o",
+                    &image,
+                    "--mode",
+                    mode,
+                    "--schedule",
+                    schedule,
+                    "--assignment",
+                    assignment,
+                    "--compositing",
+                    compositing,
+                ];
+                args.extend(VIEW);
+                let what = format!(
+                    "{mode}: mpirun -n {ranks} --schedule {schedule} {assignment} {compositing}"
+                );
+                let run = mpirun(dir, ranks, &args);
+                assert!(run.status.success(), "{what}: {}", run.stderr);
+                let (gw, gh, got) = read_exr(&dir.join(&image));
+                assert_eq!((gw, gh), (w, h), "{what}");
+                let diff = got
+                    .iter()
+                    .zip(&want)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max);
+                assert!(diff <= 1e-5, "{what}: max abs difference {diff}");
+            }
+        }
+    }
+}
+
 #[test]
 fn a_corrupt_leaf_ends_the_job_with_one_error_naming_a_rank() {
     let tmp = tempfile::tempdir().unwrap();

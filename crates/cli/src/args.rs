@@ -165,6 +165,11 @@ pub struct RenderArgs {
     /// vertex sweep with per-pixel lists); overrides the scene's `[render] engine`.
     #[arg(long)]
     pub engine: Option<String>,
+    /// Render mode: composite (emission-absorption, the default), mip, minip or mean (the
+    /// colour of the largest, smallest or mean value on each ray); overrides the scene's
+    /// `[render] mode`.
+    #[arg(long)]
+    pub mode: Option<String>,
     /// Worker threads per process (default: all cores, shared among the ranks on a node).
     #[arg(long)]
     pub threads: Option<usize>,

@@ -85,6 +85,7 @@ fn plan(schedule: Schedule, assignment: Assignment, compositing: Compositing) ->
         compositing,
         master_renders: true,
         stall_limit: Some(przsweep_cluster::DEFAULT_STALL_LIMIT),
+        mode: przsweep_sweep::modes::RenderMode::Composite,
     }
 }
 

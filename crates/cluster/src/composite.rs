@@ -3,6 +3,7 @@
 
 use crate::protocol::PixelRect;
 use crate::schedule::Schedule;
+use przsweep_sweep::modes::RenderMode;
 use std::collections::{BTreeMap, HashMap};
 
 /// Front-to-back premultiplied "over" (Porter and Duff 1984, with `src` behind `acc`):
@@ -19,6 +20,7 @@ pub fn over(acc: &mut [f32; 4], src: &[f32; 4]) {
 pub(crate) struct RegionCompositor<'a> {
     target: PixelRect,
     schedule: Schedule,
+    mode: RenderMode,
     slot_of: &'a HashMap<u32, usize>,
     received: Vec<bool>,
     n_received: usize,
@@ -44,12 +46,20 @@ impl<'a> RegionCompositor<'a> {
         RegionCompositor {
             target,
             schedule,
+            mode: RenderMode::Composite,
             slot_of,
             received: vec![false; slot_of.len()],
             n_received: 0,
             next_slot: 0,
             early: BTreeMap::new(),
         }
+    }
+
+    /// The same compositor combining leaf-group pieces under render `mode` (default
+    /// compositing): a per-ray statistic combines in any order ([`RenderMode::combine`]).
+    pub fn with_mode(mut self, mode: RenderMode) -> Self {
+        self.mode = mode;
+        self
     }
 
     /// Takes the piece of item `item_id`; checks that it is expected and fits the target.
@@ -114,7 +124,15 @@ impl<'a> RegionCompositor<'a> {
             let src = &piece.rgba[row * piece.width as usize..(row + 1) * piece.width as usize];
             match self.schedule {
                 Schedule::Tiles => dst.copy_from_slice(src),
-                Schedule::Leaves => dst.iter_mut().zip(src).for_each(|(d, s)| over(d, s)),
+                Schedule::Leaves if self.mode.is_composite() => {
+                    dst.iter_mut().zip(src).for_each(|(d, s)| over(d, s))
+                }
+                Schedule::Leaves => {
+                    let mode = self.mode;
+                    dst.iter_mut()
+                        .zip(src)
+                        .for_each(|(d, s)| mode.combine_f32(d, s))
+                }
             }
         }
     }
@@ -177,6 +195,27 @@ mod tests {
             for ch in 0..4 {
                 assert!((px[ch] - expected[ch]).abs() < 1e-6, "{arrival:?}: {px:?}");
             }
+        }
+    }
+
+    #[test]
+    fn mode_pieces_combine_in_any_arrival_order() {
+        let slot_of: HashMap<u32, usize> = [(7, 0), (8, 1), (9, 2)].into_iter().collect();
+        // mip states [m, 0, 0, seen]; the unseen piece (value 9, seen 0) must not count.
+        let pieces = [
+            [3.0, 0.0, 0.0, 1.0],
+            [9.0, 0.0, 0.0, 0.0],
+            [5.0, 0.0, 0.0, 1.0],
+        ];
+        for arrival in [[7u32, 8, 9], [9, 8, 7], [8, 9, 7]] {
+            let mut c = RegionCompositor::new((0, 0, 1, 1), Schedule::Leaves, &slot_of)
+                .with_mode(RenderMode::Mip);
+            for id in arrival {
+                c.accept(id, solid(0, 0, 1, 1, pieces[(id - 7) as usize]))
+                    .unwrap();
+            }
+            assert!(c.is_complete());
+            assert_eq!(c.into_pixels().rgba[0], [5.0, 0.0, 0.0, 1.0], "{arrival:?}");
         }
     }
 

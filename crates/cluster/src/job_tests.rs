@@ -152,6 +152,7 @@ fn tiles_plan(assignment: Assignment, compositing: Compositing) -> JobPlan {
         compositing,
         master_renders: true,
         stall_limit: None,
+        mode: przsweep_sweep::modes::RenderMode::Composite,
     }
 }
 
@@ -183,6 +184,7 @@ fn leaves_plan(assignment: Assignment, compositing: Compositing) -> JobPlan {
         compositing,
         master_renders: true,
         stall_limit: None,
+        mode: przsweep_sweep::modes::RenderMode::Composite,
     }
 }
 

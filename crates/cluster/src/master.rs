@@ -37,7 +37,8 @@ pub(crate) fn run_master(
 /// With one rank the master renders and composites every item itself, in plan order.
 fn run_alone(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput, String> {
     let whole = (0, 0, cx.plan.width, cx.plan.height);
-    let mut compositor = RegionCompositor::new(whole, cx.plan.schedule, &cx.layout.slot_of);
+    let mut compositor =
+        RegionCompositor::new(whole, cx.plan.schedule, &cx.layout.slot_of).with_mode(cx.plan.mode);
     for item in &cx.plan.items {
         let pixels = render_item(cx, renderer, item)?;
         let start = Instant::now();
@@ -119,7 +120,8 @@ fn serve_with(cx: &mut RankContext, mut local: Option<LocalRenderer>) -> Result<
     } else {
         (0, 0, width, height)
     };
-    let mut compositor = RegionCompositor::new(target, cx.plan.schedule, &cx.layout.slot_of);
+    let mut compositor =
+        RegionCompositor::new(target, cx.plan.schedule, &cx.layout.slot_of).with_mode(cx.plan.mode);
     let mut image = if direct {
         vec![[0.0f32; 4]; width as usize * height as usize]
     } else {
@@ -441,6 +443,7 @@ mod tests {
             compositing,
             master_renders,
             stall_limit: None,
+            mode: przsweep_sweep::modes::RenderMode::Composite,
         }
     }
 

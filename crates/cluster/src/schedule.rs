@@ -2,6 +2,7 @@
 //! validation, each item's compositing slot, the static round-robin deal and direct-send regions.
 
 use crate::protocol::{PixelRect, WorkItem};
+use przsweep_sweep::modes::RenderMode;
 use std::collections::HashMap;
 
 /// What a work item is.
@@ -56,6 +57,9 @@ pub struct JobPlan {
     /// far. `None`: never. It applies where every finished item sends rank 0 a message
     /// (dynamic assignment, or gather compositing).
     pub stall_limit: Option<std::time::Duration>,
+    /// The render mode, which decides how pieces combine: composited front to back, or (a
+    /// per-ray statistic) in any order, the colour applied once on the finished image.
+    pub mode: RenderMode,
 }
 
 /// How many times the longest wait seen between two messages of a worker a silence must last
@@ -222,6 +226,7 @@ mod tests {
             compositing: Compositing::Gather,
             master_renders: true,
             stall_limit: None,
+            mode: RenderMode::Composite,
         }
     }
 

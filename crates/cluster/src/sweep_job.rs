@@ -7,7 +7,8 @@ use crate::WorkRenderer;
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
 use przsweep_sweep::camera::View;
-use przsweep_sweep::integrate::{over, IntegratorKind, Rgba};
+use przsweep_sweep::integrate::{IntegratorKind, Rgba};
+use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::raster::Rect;
 use przsweep_sweep::render::{
     render_leaf_partial, render_tile, Engine, LeafPlan, RenderContext, RenderScratch,
@@ -33,6 +34,8 @@ pub struct SweepRenderer<'a> {
     engine: Engine,
     /// Gradient shading (None: no gradient is computed).
     shading: Option<Shading>,
+    /// Compositing or a per-ray statistic.
+    mode: RenderMode,
     plans: Vec<LeafPlan>,
     /// Leaf id to its position in `plans`.
     plan_of: HashMap<usize, usize>,
@@ -74,6 +77,7 @@ impl<'a> SweepRenderer<'a> {
             integrator,
             engine: Engine::default(),
             shading: None,
+            mode: RenderMode::Composite,
             plans,
             plan_of,
             threads,
@@ -95,6 +99,26 @@ impl<'a> SweepRenderer<'a> {
         self
     }
 
+    /// The same renderer in render `mode` (default compositing); the job's plan must carry
+    /// the same mode ([`JobPlan::mode`]).
+    pub fn with_mode(mut self, mode: RenderMode) -> SweepRenderer<'a> {
+        self.mode = mode;
+        self
+    }
+
+    /// Turns the job's finished pixels into colours: for a non-composite mode the state of
+    /// each pixel becomes `c(m)` ([`RenderMode::finish`]); a composited image is unchanged.
+    pub fn finish(&self, rgba: &mut [[f32; 4]]) {
+        if !self.mode.is_composite() {
+            for p in rgba.iter_mut() {
+                *p = self
+                    .mode
+                    .finish(self.tf, p.map(f64::from))
+                    .map(|v| v as f32);
+            }
+        }
+    }
+
     /// The same renderer drawing leaves with `engine` (default [`Engine::Traverse`]).
     pub fn with_engine(mut self, engine: Engine) -> SweepRenderer<'a> {
         self.engine = engine;
@@ -110,6 +134,7 @@ impl<'a> SweepRenderer<'a> {
             integrator: self.integrator,
             engine: self.engine,
             shading: self.shading.as_ref(),
+            mode: self.mode,
         }
     }
 
@@ -215,8 +240,9 @@ impl<'a> SweepRenderer<'a> {
             for (row, y) in (r.y0..r.y1).enumerate() {
                 let at = (y - union.y0) as usize * w + (r.x0 - union.x0) as usize;
                 for (col, p) in part.pixels[row * pw..(row + 1) * pw].iter().enumerate() {
-                    // Front-to-back `over` (SPEC.md section 4): later leaves lie behind.
-                    over(&mut pixels[at + col], p.map(f64::from));
+                    // Front-to-back `over` (SPEC.md section 4): later leaves lie behind; a
+                    // per-ray statistic combines in any order.
+                    self.mode.combine(&mut pixels[at + col], p.map(f64::from));
                 }
             }
         }
@@ -352,6 +378,7 @@ pub fn plan_job(
         compositing,
         master_renders: true,
         stall_limit: Some(crate::schedule::DEFAULT_STALL_LIMIT),
+        mode: RenderMode::Composite,
     }
 }
 

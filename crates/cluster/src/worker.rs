@@ -94,11 +94,10 @@ pub(crate) fn run_worker(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> R
     let region = cx.layout.region_rect(rank, cx.plan.width);
     let compositor = match cx.plan.compositing {
         Compositing::Gather => None,
-        Compositing::DirectSend => Some(RegionCompositor::new(
-            region,
-            cx.plan.schedule,
-            &cx.layout.slot_of,
-        )),
+        Compositing::DirectSend => Some(
+            RegionCompositor::new(region, cx.plan.schedule, &cx.layout.slot_of)
+                .with_mode(cx.plan.mode),
+        ),
     };
     let dynamic = cx.plan.assignment == Assignment::Dynamic;
     let queue = if dynamic {

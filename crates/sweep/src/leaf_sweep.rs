@@ -7,6 +7,7 @@ use crate::camera::View;
 use crate::classified::{ClassifiedSegments, TfEntry, TfTable};
 use crate::integrate::{Average, Exact, IntegratorKind, Linear};
 use crate::lists::{Entry, ListEntry, MakeEntry, PixelLists, PlainEntries, SegmentFn};
+use crate::modes::{ModeLinear, ModeTrilinear, RenderMode};
 use crate::raster::{raster_face_uv, Rect};
 use crate::segments::{LeafSamples, Support, TrilinearCuts};
 use crate::shading::{
@@ -270,6 +271,56 @@ pub(crate) fn sweep_leaf_classified(
                 engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
+    }
+}
+
+/// [`sweep_leaf`] (or the traversal) for a non-composite render `mode`
+/// ([`crate::modes`]): plain crossings, the field linear between them for the end-value
+/// integrators and through the cuts of `trilinear`. Shading does not apply.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn sweep_leaf_mode(
+    engine: Engine,
+    view: &View,
+    mode: RenderMode,
+    integrator: IntegratorKind,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists<Entry>,
+    values: &mut Vec<f64>,
+) -> LeafWork {
+    match integrator {
+        IntegratorKind::Trilinear { subdivide } => {
+            let mut seg = ModeTrilinear {
+                mode,
+                view,
+                samples: *samples,
+                pieces: subdivide,
+                values: std::mem::take(values),
+            };
+            let work = run_leaf(
+                engine,
+                view,
+                samples,
+                clip,
+                sweep,
+                lists,
+                &mut seg,
+                &mut PlainEntries,
+            );
+            *values = seg.values;
+            work
+        }
+        _ => run_leaf(
+            engine,
+            view,
+            samples,
+            clip,
+            sweep,
+            lists,
+            &mut ModeLinear { mode },
+            &mut PlainEntries,
+        ),
     }
 }
 

@@ -71,6 +71,19 @@ impl MakeEntry<Entry> for PlainEntries {
 pub trait SegmentFn<E = Entry> {
     /// Premultiplied colour and opacity of the segment from `front` to `back` alone.
     fn segment(&mut self, px: u32, py: u32, front: E, back: E) -> Rgba;
+
+    /// Adds the segment to the pixel's accumulated `acc` and says whether it was integrated:
+    /// by default composited behind with `over`, unless `acc` is already opaque. (A render
+    /// mode, [`crate::modes`], combines its states here instead.)
+    #[inline(always)]
+    fn accumulate(&mut self, px: u32, py: u32, front: E, back: E, acc: &mut Rgba) -> bool {
+        if acc[3] < 1.0 {
+            over(acc, self.segment(px, py, front, back));
+            true
+        } else {
+            false
+        }
+    }
 }
 
 /// The lists and the composited colour of every pixel of one rectangle.
@@ -177,9 +190,8 @@ impl<E: ListEntry> PixelLists<E> {
         let n = self.len[p] as usize;
         let mut acc = self.accum[p];
         for i in 0..k {
-            if acc[3] < 1.0 {
-                let s = seg.segment(px, py, self.entries[base + i], self.entries[base + i + 1]);
-                over(&mut acc, s);
+            let (front, back) = (self.entries[base + i], self.entries[base + i + 1]);
+            if seg.accumulate(px, py, front, back, &mut acc) {
                 self.segments += 1;
             }
         }

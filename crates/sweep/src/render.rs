@@ -5,23 +5,23 @@
 use crate::camera::View;
 use crate::classified::{TfEntry, TfTable};
 use crate::image_out::Image;
-use crate::integrate::{over, IntegratorKind, Rgba};
+use crate::integrate::{IntegratorKind, Rgba};
 use crate::leaf_sweep::{
-    sweep_leaf_classified, sweep_leaf_shaded, sweep_leaf_trilinear, LeafWork, PlainIntegrand,
-    ShadedScratch,
+    sweep_leaf_classified, sweep_leaf_mode, sweep_leaf_shaded, sweep_leaf_trilinear, LeafWork,
+    PlainIntegrand, ShadedScratch,
 };
 use crate::lists::{ListEntry, PixelLists};
-use crate::raster::{Rect, BOX_MARGIN};
+use crate::modes::RenderMode;
+use crate::raster::Rect;
 use crate::scene::Shading;
 use crate::segments::LeafSamples;
 use crate::shading::{LeafGradients, Shade, ShadedEntry, ShadingModel};
 use crate::stats::RenderStats;
-use crate::sweep::{vertex_screen, SweepScratch};
+use crate::sweep::SweepScratch;
 use crate::transfer::TransferFunction;
 pub use crate::traverse::Engine;
 use crate::traverse::LaneTf;
 use przsweep_octree::bricks::BrickSource;
-use przsweep_octree::layout::Leaf;
 use przsweep_octree::Error;
 use rayon::prelude::*;
 use std::str::FromStr;
@@ -86,6 +86,8 @@ pub struct RenderOptions {
     pub schedule: Schedule,
     /// Gradient shading (the scene's `[shading]` table); `None` costs nothing.
     pub shading: Option<Shading>,
+    /// Compositing, or a statistic of the field per ray ([`crate::modes`]).
+    pub mode: RenderMode,
     /// Incremented by one per finished tile ([`Schedule::Tiles`]) or leaf
     /// ([`Schedule::Leaves`]); the total is [`work_units`].
     pub progress: Option<Arc<AtomicU64>>,
@@ -100,6 +102,7 @@ impl Default for RenderOptions {
             threads: 0,
             schedule: Schedule::Tiles,
             shading: None,
+            mode: RenderMode::Composite,
             progress: None,
         }
     }
@@ -130,7 +133,9 @@ pub fn work_units(
 ) -> u64 {
     match opts.schedule {
         Schedule::Tiles => image_tiles(view.width, view.height, opts.tile_size).len() as u64,
-        Schedule::Leaves => plan_leaves(source, view, tf).0.len() as u64,
+        Schedule::Leaves => plan_leaves_in(&RenderContext::new(source, view, tf, opts))
+            .plans
+            .len() as u64,
     }
 }
 
@@ -143,14 +148,8 @@ pub struct RenderOutput {
     pub stats: RenderStats,
 }
 
-/// A non-empty leaf to render and the pixels its projection may cover.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct LeafPlan {
-    /// Leaf id in the layout.
-    pub id: usize,
-    /// Pixels whose centres may lie in the leaf's projection (clipped to the image).
-    pub rect: Rect,
-}
+use crate::plan::mode_settled;
+pub use crate::plan::{leaf_screen_rect, plan_leaves, plan_leaves_in, LeafPlan, LeafPlanning};
 
 /// A leaf's contribution alone: premultiplied RGBA over its rectangle, rows top to bottom.
 #[derive(Debug, Clone, PartialEq)]
@@ -188,62 +187,6 @@ impl RenderScratch {
     }
 }
 
-/// The pixels whose centres may lie in the projection of `leaf` (the 8 corners' bounding box,
-/// widened by [`BOX_MARGIN`]).
-pub fn leaf_screen_rect(view: &View, leaf: &Leaf) -> Rect {
-    let (mut xmin, mut xmax, mut ymin, mut ymax) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for c in 0..8 {
-        let g: [u32; 3] = std::array::from_fn(|a| {
-            if (c >> a) & 1 == 1 {
-                leaf.cell_hi[a]
-            } else {
-                leaf.cell_lo[a]
-            }
-        });
-        let s = vertex_screen(&view.grid_to_screen, view.screen_offset, g);
-        (xmin, xmax, ymin, ymax) = (xmin.min(s.x), xmax.max(s.x), ymin.min(s.y), ymax.max(s.y));
-    }
-    let image = Rect {
-        x0: 0,
-        y0: 0,
-        x1: view.width,
-        y1: view.height,
-    };
-    // Widened like a face's box (raster.rs): a pixel centre on the leaf's outline may belong
-    // to it by the boundary rule even where rounding puts the corner a hair beyond it.
-    let m = BOX_MARGIN;
-    Rect::covering(xmin - m, xmax + m, ymin - m, ymax + m, &image)
-}
-
-/// The non-empty leaves in front-to-back order with their screen rectangles, and the number
-/// of leaves skipped because the transfer function is zero on their value range.
-pub fn plan_leaves(
-    source: &dyn BrickSource,
-    view: &View,
-    tf: &TransferFunction,
-) -> (Vec<LeafPlan>, u64) {
-    let layout = source.layout();
-    let mut skipped = 0;
-    let mut plans = Vec::new();
-    for id in layout.leaves_front_to_back(view.ray_dir_grid.to_array()) {
-        let (lo, hi) = source.leaf_range(id);
-        if tf.is_zero_on(lo as f64, hi as f64) {
-            skipped += 1;
-            continue;
-        }
-        let rect = leaf_screen_rect(view, layout.leaf(id));
-        if !rect.is_empty() {
-            plans.push(LeafPlan { id, rect });
-        }
-    }
-    (plans, skipped)
-}
-
 /// Reads leaf `id` into `buf` and checks its size.
 fn load_leaf<'a>(
     source: &dyn BrickSource,
@@ -268,6 +211,8 @@ fn load_leaf<'a>(
 #[allow(clippy::too_many_arguments)]
 fn walk_tile<E: ListEntry>(
     engine: Engine,
+    mode: RenderMode,
+    view: &View,
     source: &dyn BrickSource,
     plans: &[LeafPlan],
     tile: Rect,
@@ -291,13 +236,17 @@ fn walk_tile<E: ListEntry>(
             stats.leaves_skipped_opaque += 1;
             continue;
         }
+        if mode_settled(mode, source, view, plan.id, clip, lists) {
+            stats.leaves_skipped_mode += 1;
+            continue;
+        }
         let leaf_samples = load_leaf(source, plan.id, samples)?;
         stats.leaves_rendered += 1;
         let work = sweep_one(&leaf_samples, clip, lists, stats);
         stats.faces_projected += work.faces;
         stats.crossings += work.crossings;
         source.release(plan.id);
-        opaque = lists.min_alpha() >= OPAQUE_ALPHA;
+        opaque = mode.is_composite() && lists.min_alpha() >= OPAQUE_ALPHA;
     }
     stats.segments += std::mem::take(&mut lists.segments);
     stats.longest_list = stats.longest_list.max(lists.longest as u64);
@@ -319,8 +268,10 @@ pub struct RenderContext<'a> {
     pub integrator: IntegratorKind,
     /// The per-leaf engine.
     pub engine: Engine,
-    /// Gradient shading; `None` costs nothing.
+    /// Gradient shading; `None` costs nothing (and a non-composite mode ignores it).
     pub shading: Option<&'a Shading>,
+    /// Compositing, or a statistic of the field per ray.
+    pub mode: RenderMode,
 }
 
 impl<'a> RenderContext<'a> {
@@ -338,6 +289,7 @@ impl<'a> RenderContext<'a> {
             integrator: opts.integrator,
             engine: opts.engine,
             shading: opts.shading.as_ref(),
+            mode: opts.mode,
         }
     }
 
@@ -355,6 +307,7 @@ impl<'a> RenderContext<'a> {
             integrator,
             engine: Engine::default(),
             shading: None,
+            mode: RenderMode::Composite,
         }
     }
 }
@@ -376,6 +329,7 @@ pub fn render_tile(
         integrator,
         engine,
         shading,
+        mode,
     } = *cx;
     let RenderScratch {
         sweep,
@@ -389,6 +343,22 @@ pub fn render_tile(
         gradients,
         cuts,
     } = scratch;
+    if !mode.is_composite() {
+        return walk_tile(
+            engine,
+            mode,
+            view,
+            source,
+            plans,
+            tile,
+            lists,
+            samples,
+            stats,
+            |ls, clip, l, _| {
+                sweep_leaf_mode(engine, view, mode, integrator, ls, clip, sweep, l, values)
+            },
+        );
+    }
     match shading {
         None => match PlainIntegrand::of(integrator) {
             PlainIntegrand::EndValues(kind) => {
@@ -403,6 +373,8 @@ pub fn render_tile(
                 };
                 walk_tile(
                     engine,
+                    mode,
+                    view,
                     source,
                     plans,
                     tile,
@@ -416,6 +388,8 @@ pub fn render_tile(
             }
             PlainIntegrand::Trilinear(pieces) => walk_tile(
                 engine,
+                mode,
+                view,
                 source,
                 plans,
                 tile,
@@ -432,6 +406,8 @@ pub fn render_tile(
             let dims = source.info().dims;
             walk_tile(
                 engine,
+                mode,
+                view,
                 source,
                 plans,
                 tile,
@@ -472,15 +448,29 @@ pub fn render_leaf_partial(
 
 /// Composites `partial` behind what `accum` (an image `width` pixels wide) already holds.
 pub fn composite_partial(accum: &mut [Rgba], width: u32, partial: &PartialImage) {
+    combine_partial(RenderMode::Composite, accum, width, partial);
+}
+
+/// Combines `partial` into `accum` (an image `width` pixels wide) under `mode`
+/// ([`RenderMode::combine`]: behind it when compositing, in any order otherwise).
+pub fn combine_partial(mode: RenderMode, accum: &mut [Rgba], width: u32, partial: &PartialImage) {
     let r = partial.rect;
     for (row, y) in (r.y0..r.y1).enumerate() {
         for (col, x) in (r.x0..r.x1).enumerate() {
             let p = partial.pixels[row * r.width() as usize + col];
-            over(
+            mode.combine(
                 &mut accum[y as usize * width as usize + x as usize],
                 p.map(|v| v as f64),
             );
         }
+    }
+}
+
+/// Turns the accumulated states of a non-composite render into colours
+/// ([`RenderMode::finish`]); a composite image is left as it is.
+pub fn finish_pixels(mode: RenderMode, tf: &TransferFunction, accum: &mut [Rgba]) {
+    if !mode.is_composite() {
+        accum.iter_mut().for_each(|p| *p = mode.finish(tf, *p));
     }
 }
 
@@ -520,7 +510,10 @@ pub fn render(
     };
     let cx = RenderContext::new(source, view, tf, opts);
     let run = || -> Result<RenderOutput, Error> {
-        let (plans, skipped_empty) = plan_leaves(source, view, tf);
+        let LeafPlanning {
+            plans,
+            skipped_empty,
+        } = plan_leaves_in(&cx);
         let (w, h) = (view.width, view.height);
         let mut accum = vec![[0.0; 4]; w as usize * h as usize];
         let mut stats = RenderStats {
@@ -566,11 +559,12 @@ pub fn render(
                         .collect::<Result<_, Error>>()?;
                     for (part, st) in parts {
                         stats.merge(&st);
-                        composite_partial(&mut accum, w, &part);
+                        combine_partial(opts.mode, &mut accum, w, &part);
                     }
                 }
             }
         }
+        finish_pixels(opts.mode, tf, &mut accum);
         Ok(RenderOutput {
             image: to_image(w, h, &accum),
             stats,

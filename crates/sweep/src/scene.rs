@@ -3,6 +3,7 @@
 
 use crate::camera::Camera;
 use crate::integrate::IntegratorKind;
+use crate::modes::RenderMode;
 use crate::transfer::{ControlPoint, TransferFunction};
 use crate::transfer_spec::TransferSpec;
 use crate::traverse::Engine;
@@ -63,6 +64,8 @@ pub struct Scene {
     pub background: [f64; 3],
     /// `[render] engine` (default `traverse`).
     pub engine: Engine,
+    /// `[render] mode` (default `composite`).
+    pub mode: RenderMode,
     /// Gradient shading, present only when the scene has a `[shading]` table.
     pub shading: Option<Shading>,
     /// `[camera] focus`: the world point at the image centre (default: the grid centre).
@@ -85,6 +88,7 @@ impl Default for Scene {
             subdivide: None,
             background: [0.0; 3],
             engine: Engine::default(),
+            mode: RenderMode::default(),
             shading: None,
             focus: None,
             transfer_spec: None,
@@ -118,6 +122,7 @@ struct RenderTable {
     subdivide: Option<u32>,
     background: Option<Vec<f64>>,
     engine: Option<String>,
+    mode: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -231,6 +236,11 @@ impl Scene {
                 scene.engine = name
                     .parse()
                     .map_err(|m| bad(format!("[render] engine: {m}")))?;
+            }
+            if let Some(name) = r.mode {
+                scene.mode = name
+                    .parse()
+                    .map_err(|m| bad(format!("[render] mode: {m}")))?;
             }
             if let Some(bg) = r.background {
                 let bg: [f64; 3] = fixed(bg, "[render] background").map_err(bad)?;
@@ -437,6 +447,24 @@ background = [0.0, 0.1, 0.2]
         assert_eq!(s.focus, Some([1.0, -2.5, 30.0]));
         assert!(parse("[camera]\nfocus = [1.0, 2.0]\n").is_err());
         assert!(parse("[camera]\nfocus = [1.0, 2.0, nan]\n").is_err());
+    }
+
+    #[test]
+    fn mode_key_parses_and_rejects_unknown_names() {
+        assert_eq!(parse("").unwrap().mode, RenderMode::Composite);
+        for (name, mode) in [
+            ("mip", RenderMode::Mip),
+            ("minip", RenderMode::Minip),
+            ("mean", RenderMode::Mean),
+        ] {
+            let s = parse(&format!("[render]\nmode = \"{name}\"\n")).unwrap();
+            assert_eq!(s.mode, mode);
+        }
+        let e = err("[render]\nmode = \"max\"\n");
+        assert!(
+            e.contains("[render] mode") && e.contains("unknown mode"),
+            "{e}"
+        );
     }
 
     #[test]

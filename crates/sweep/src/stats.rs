@@ -21,6 +21,10 @@ pub struct RenderStats {
     pub leaves_skipped_empty: u64,
     /// Leaf visits skipped because every pixel of the tile was already opaque.
     pub leaves_skipped_opaque: u64,
+    /// Leaf visits skipped in a `mip` / `minip` render because no pixel of the tile under
+    /// the leaf could change (its maximum already at least the leaf's largest value, or its
+    /// minimum at most the smallest).
+    pub leaves_skipped_mode: u64,
     /// Gradient evaluations (shading; 0 until shading exists).
     pub gradient_evaluations: u64,
     /// Render wall time in seconds.
@@ -38,6 +42,7 @@ impl RenderStats {
         self.leaves_rendered += other.leaves_rendered;
         self.leaves_skipped_empty += other.leaves_skipped_empty;
         self.leaves_skipped_opaque += other.leaves_skipped_opaque;
+        self.leaves_skipped_mode += other.leaves_skipped_mode;
         self.gradient_evaluations += other.gradient_evaluations;
     }
 }

@@ -75,6 +75,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
             .tile_size
             .unwrap_or(RenderOptions::default().tile_size),
         shading: p.scene.shading,
+        mode: p.scene.mode,
         progress: Some(Arc::new(AtomicU64::new(0))),
     };
     let out = render_with_bar(&p, &opts, !a.quiet)?;
@@ -100,6 +101,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
                 "longest_list": out.stats.longest_list,
                 "leaves_skipped_empty": out.stats.leaves_skipped_empty,
                 "leaves_skipped_opaque": out.stats.leaves_skipped_opaque,
+                "leaves_skipped_mode": out.stats.leaves_skipped_mode,
                 "gradient_evaluations": out.stats.gradient_evaluations,
                 "tile_size": opts.tile_size,
             })
@@ -310,6 +312,7 @@ pub(super) fn common_stats(
         "schedule": p.strategy.schedule.name(),
         "integrator": p.scene.integrator.name(),
         "engine": p.scene.engine.name(),
+        "mode": p.scene.mode.name(),
         "subdivide": match p.scene.integrator { IntegratorKind::Trilinear { subdivide } => subdivide, _ => 0 },
         "size": p.scene.camera.size,
         "rotate": p.scene.camera.rotate,
@@ -355,6 +358,11 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
         scene.engine = name
             .parse()
             .map_err(|m: String| Error::new(&a.volume, format!("--engine: {m}")))?;
+    }
+    if let Some(name) = &a.mode {
+        scene.mode = name
+            .parse()
+            .map_err(|m: String| Error::new(&a.volume, format!("--mode: {m}")))?;
     }
     if let Some(n) = a.subdivide {
         if !(1..=MAX_SUBDIVIDE).contains(&n) {

@@ -13,7 +13,7 @@ use przsweep_cluster::{
 };
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::image_out::Image;
-use przsweep_sweep::render::{plan_leaves, Schedule};
+use przsweep_sweep::render::{plan_leaves_in, LeafPlanning, RenderContext, Schedule};
 use std::time::{Duration, Instant};
 
 /// Tile edge of a work item under MPI when --tile-size is not given.
@@ -63,8 +63,21 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     let threads = a
         .threads
         .unwrap_or_else(|| (rayon_threads() / local_ranks()).max(1));
-    let (plans, skipped_empty) = plan_leaves(p.source.as_ref(), &p.view, &p.tf);
-    let job = job_plan(&p, &p.strategy, &plans);
+    let cx = RenderContext {
+        source: p.source.as_ref(),
+        view: &p.view,
+        tf: &p.tf,
+        integrator: p.scene.integrator,
+        engine: p.scene.engine,
+        shading: p.scene.shading.as_ref(),
+        mode: p.scene.mode,
+    };
+    let LeafPlanning {
+        plans,
+        skipped_empty,
+    } = plan_leaves_in(&cx);
+    let mut job = job_plan(&p, &p.strategy, &plans);
+    job.mode = p.scene.mode;
     let renderer = match SweepRenderer::new(
         p.source.as_ref(),
         &p.view,
@@ -73,10 +86,13 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         plans,
         threads,
     ) {
-        Ok(r) => r.with_shading(p.scene.shading).with_engine(p.scene.engine),
+        Ok(r) => r
+            .with_shading(p.scene.shading)
+            .with_engine(p.scene.engine)
+            .with_mode(p.scene.mode),
         Err(e) => fail_setup(&transport, &e),
     };
-    let out = match run_job(&transport, &renderer, &job) {
+    let mut out = match run_job(&transport, &renderer, &job) {
         Ok(Some(out)) => out,
         // A worker: rank 0 has the image (or the error) now.
         Ok(None) => return Ok(()),
@@ -88,6 +104,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
             abort_job(&transport);
         }
     };
+    renderer.finish(&mut out.rgba);
     let seconds = p.opened.elapsed().as_secs_f64();
     let written = write_outputs(
         a,

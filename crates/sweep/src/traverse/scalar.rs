@@ -6,7 +6,7 @@
 
 use super::rays::{LeafPlanes, Run};
 use crate::camera::View;
-use crate::integrate::{over, Rgba};
+use crate::integrate::Rgba;
 use crate::lattice::plane_crossing;
 use crate::lists::{ListEntry, MakeEntry, SegmentFn};
 use crate::raster::Rect;
@@ -153,8 +153,7 @@ fn traverse_ray<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
         make.face(&face.corners());
         let entry = make.entry(t, value, u, v);
         if let Some(front) = prev {
-            if acc[3] < 1.0 {
-                over(acc, seg.segment(px, py, front, entry));
+            if seg.accumulate(px, py, front, entry, acc) {
                 counts.segments += 1;
             }
         }
