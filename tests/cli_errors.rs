@@ -88,6 +88,11 @@ fn make_inputs(dir: &Path) {
     write(dir, "bad-mode.toml", b"[render]\nmode = \"brightest\"\n");
     write(
         dir,
+        "bad-clip.toml",
+        b"[clip]\nbox = [[5, 0, 0], [1, 1, 1]]\n",
+    );
+    write(
+        dir,
         "unknown-key.toml",
         b"[camera]\nsize = [32, 32]\nfov = 30\n",
     );
@@ -291,6 +296,7 @@ fn bad_input_gives_one_error_line_and_no_output() {
         (vec!["render", "truncated.przs"], "truncated.przs"),
         (scene_render("unknown-key.toml"), "unknown-key.toml"),
         (scene_render("bad-mode.toml"), "bad-mode.toml"),
+        (scene_render("bad-clip.toml"), "bad-clip.toml"),
         (vec!["render", "ml.przs", "--mode", "brightest"], "--mode"),
         (scene_render("unsorted.toml"), "unsorted.toml"),
         (scene_render("nan-tf.toml"), "nan-tf.toml"),

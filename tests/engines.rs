@@ -9,6 +9,7 @@ use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::generate::{Generator, Synthetic};
 use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::clip::{ClipRegion, ClipSpec};
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::render::{render, Engine, RenderOptions, Schedule};
@@ -246,6 +247,75 @@ fn traverse_and_sweep_agree_in_every_render_mode() {
         }
     }
     eprintln!("render modes, traverse vs sweep: max difference {worst:e}");
+}
+
+/// Clipping through both engines: segments cut at a box and an oblique plane give the same
+/// image on every integrator, shaded or not, in every mode, both schedules.
+#[test]
+fn traverse_and_sweep_agree_on_clipped_renders() {
+    let dims = [41, 41, 41];
+    let tf = tf();
+    let spec = ClipSpec {
+        boxed: Some([[5.0, 3.0, 4.0], [33.0, 36.0, 30.0]]),
+        planes: vec![[0.5, -0.7, 0.3, 9.0]],
+    };
+    let mut worst = 0.0f64;
+    let vol = volume(dims, 8);
+    for rotate in [[30.0, 45.0, 0.0], [-20.0, 130.0, 65.0]] {
+        let cam = Camera {
+            size: [61, 61],
+            rotate,
+            zoom: 1.0,
+        };
+        let view = View::new(&cam, vol.info().dims, vol.info().axes);
+        let region = ClipRegion::new(&spec, view.axes);
+        for schedule in [Schedule::Tiles, Schedule::Leaves] {
+            let mut runs: Vec<(IntegratorKind, Option<Shading>, RenderMode)> = [
+                IntegratorKind::Exact,
+                IntegratorKind::Linear,
+                IntegratorKind::Average,
+                IntegratorKind::Trilinear { subdivide: 3 },
+            ]
+            .into_iter()
+            .flat_map(|k| {
+                [
+                    (k, None, RenderMode::Composite),
+                    (k, Some(Shading::default()), RenderMode::Composite),
+                ]
+            })
+            .collect();
+            runs.push((IntegratorKind::Exact, None, RenderMode::Mip));
+            runs.push((
+                IntegratorKind::Trilinear { subdivide: 3 },
+                None,
+                RenderMode::Mean,
+            ));
+            for (integrator, shading, mode) in runs {
+                let opts = |engine| RenderOptions {
+                    integrator,
+                    engine,
+                    schedule,
+                    shading,
+                    mode,
+                    clip: Some(region.clone()),
+                    tile_size: 24,
+                    threads: 2,
+                    ..RenderOptions::default()
+                };
+                let (a, _, _) = image(&vol, &view, &tf, &opts(Engine::Traverse));
+                let (b, _, _) = image(&vol, &view, &tf, &opts(Engine::Sweep));
+                let d = max_diff(&a, &b);
+                let what = format!(
+                    "{rotate:?} {schedule:?} {integrator} {mode} shaded {}",
+                    shading.is_some()
+                );
+                assert!(d < 1e-5, "{what}: engines differ by {d}");
+                assert!(a.iter().any(|p| p[3] > 0.05), "{what}: empty image");
+                worst = worst.max(d);
+            }
+        }
+    }
+    eprintln!("clipped, traverse vs sweep: max difference {worst:e}");
 }
 
 #[path = "common/mod.rs"]

@@ -293,6 +293,80 @@ fn render_modes_give_the_single_process_image_on_every_rank_count() {
     }
 }
 
+/// A scene with `[clip]` under MPI: every rank plans the same clipped leaves and cuts the
+/// same segments, so the image (composite and mip) is the single-process one, and --stats
+/// counts the leaves never read.
+#[test]
+fn a_clipped_scene_gives_the_single_process_image_on_every_rank_count() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir, "ml.przs");
+    if !mpi_usable(dir) {
+        return;
+    }
+    std::fs::write(
+        dir.join("clip.toml"),
+        "[clip]\nbox = [[4, 2, 3], [40, 30, 33]]\nplanes = [[0.6, -0.5, 0.3, 14]]\n",
+    )
+    .unwrap();
+    let mut case = 0;
+    for mode in ["composite", "mip"] {
+        let single = format!("single-{mode}.exr");
+        let mut args = vec![
+            "render",
+            "ml.przs",
+            "--scene",
+            "clip.toml",
+            "--mode",
+            mode,
+            "-o",
+            &single,
+            "--stats",
+            "single.json",
+        ];
+        args.extend(VIEW);
+        run_ok(dir, &args);
+        let (w, h, want) = read_exr(&dir.join(&single));
+        let stats: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("single.json")).unwrap())
+                .unwrap();
+        assert!(stats["leaves_clipped"].as_u64().unwrap() > 0, "{stats}");
+        for ranks in [2, 3] {
+            for schedule in ["tiles", "leaves"] {
+                let compositing = ["gather", "direct-send"][case % 2];
+                case += 1;
+                let image = format!("out-{mode}-{ranks}-{schedule}.exr");
+                let mut args = vec![
+                    "render",
+                    "ml.przs",
+                    "--scene",
+                    "clip.toml",
+                    "--mode",
+                    mode,
+                    "-o",
+                    &image,
+                    "--schedule",
+                    schedule,
+                    "--compositing",
+                    compositing,
+                ];
+                args.extend(VIEW);
+                let what = format!("{mode}: mpirun -n {ranks} --schedule {schedule} {compositing}");
+                let run = mpirun(dir, ranks, &args);
+                assert!(run.status.success(), "{what}: {}", run.stderr);
+                let (gw, gh, got) = read_exr(&dir.join(&image));
+                assert_eq!((gw, gh), (w, h), "{what}");
+                let diff = got
+                    .iter()
+                    .zip(&want)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max);
+                assert!(diff <= 1e-5, "{what}: max abs difference {diff}");
+            }
+        }
+    }
+}
+
 #[test]
 fn a_corrupt_leaf_ends_the_job_with_one_error_naming_a_rank() {
     let tmp = tempfile::tempdir().unwrap();

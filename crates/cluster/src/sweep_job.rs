@@ -7,6 +7,7 @@ use crate::WorkRenderer;
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
 use przsweep_sweep::camera::View;
+use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::integrate::{IntegratorKind, Rgba};
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::raster::Rect;
@@ -36,6 +37,8 @@ pub struct SweepRenderer<'a> {
     shading: Option<Shading>,
     /// Compositing or a per-ray statistic.
     mode: RenderMode,
+    /// The clip region in grid coordinates.
+    clip: Option<ClipRegion>,
     plans: Vec<LeafPlan>,
     /// Leaf id to its position in `plans`.
     plan_of: HashMap<usize, usize>,
@@ -78,6 +81,7 @@ impl<'a> SweepRenderer<'a> {
             engine: Engine::default(),
             shading: None,
             mode: RenderMode::Composite,
+            clip: None,
             plans,
             plan_of,
             threads,
@@ -103,6 +107,13 @@ impl<'a> SweepRenderer<'a> {
     /// the same mode ([`JobPlan::mode`]).
     pub fn with_mode(mut self, mode: RenderMode) -> SweepRenderer<'a> {
         self.mode = mode;
+        self
+    }
+
+    /// The same renderer keeping only the clip region `clip` (grid coordinates; the leaves
+    /// given must be planned with it, [`przsweep_sweep::render::plan_leaves_in`]).
+    pub fn with_clip(mut self, clip: Option<ClipRegion>) -> SweepRenderer<'a> {
+        self.clip = clip;
         self
     }
 
@@ -135,6 +146,7 @@ impl<'a> SweepRenderer<'a> {
             engine: self.engine,
             shading: self.shading.as_ref(),
             mode: self.mode,
+            clip: self.clip.as_ref(),
         }
     }
 

@@ -5,6 +5,7 @@
 
 use crate::camera::View;
 use crate::classified::{ClassifiedSegments, TfEntry, TfTable};
+use crate::clip::{ClipRegion, Clipped, CutSegment};
 use crate::integrate::{Average, Exact, IntegratorKind, Linear};
 use crate::lists::{Entry, ListEntry, MakeEntry, PixelLists, PlainEntries, SegmentFn};
 use crate::modes::{ModeLinear, ModeTrilinear, RenderMode};
@@ -30,10 +31,42 @@ pub(crate) struct LeafWork {
     pub(crate) crossings: u64,
 }
 
+/// One leaf by `engine` with its segments cut to the clip `region` if there is one
+/// ([`Clipped`]), else as they are ([`run_leaf_with`]).
+#[allow(clippy::too_many_arguments)]
+fn run_leaf<E: ListEntry, S: CutSegment<E>, M: MakeEntry<E>>(
+    engine: Engine,
+    region: Option<&ClipRegion>,
+    view: &View,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists<E>,
+    seg: &mut S,
+    make: &mut M,
+) -> LeafWork {
+    match region {
+        None => run_leaf_with(engine, view, samples, clip, sweep, lists, seg, make),
+        Some(r) => {
+            let mut clipped = Clipped::new(seg, r, view);
+            run_leaf_with(
+                engine,
+                view,
+                samples,
+                clip,
+                sweep,
+                lists,
+                &mut clipped,
+                make,
+            )
+        }
+    }
+}
+
 /// One leaf by `engine`: [`sweep_leaf`], or [`traverse_leaf`] compositing into the lists'
 /// colours (the lists themselves stay empty).
 #[allow(clippy::too_many_arguments)]
-fn run_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
+fn run_leaf_with<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     engine: Engine,
     view: &View,
     samples: &LeafSamples,
@@ -170,6 +203,7 @@ impl PlainIntegrand {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_trilinear(
     engine: Engine,
+    region: Option<&ClipRegion>,
     view: &View,
     tf: &TransferFunction,
     pieces: u32,
@@ -188,6 +222,7 @@ pub(crate) fn sweep_leaf_trilinear(
     };
     let work = run_leaf(
         engine,
+        region,
         view,
         samples,
         clip,
@@ -207,6 +242,7 @@ pub(crate) fn sweep_leaf_trilinear(
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_classified(
     engine: Engine,
+    region: Option<&ClipRegion>,
     view: &View,
     table: &TfTable,
     lane_tf: &LaneTf,
@@ -221,7 +257,8 @@ pub(crate) fn sweep_leaf_classified(
         EndValueKind::Exact => Some(LaneIntegrator::Exact),
         EndValueKind::Average => None,
     };
-    if let (Engine::Traverse, Some(kind)) = (engine, lane_kind) {
+    // A clipped render takes the scalar traversal (the lanes do not cut segments).
+    if let (Engine::Traverse, Some(kind), None) = (engine, lane_kind, region) {
         let leaf = LaneLeaf {
             view,
             samples,
@@ -248,7 +285,7 @@ pub(crate) fn sweep_leaf_classified(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
         EndValueKind::Linear => {
@@ -258,7 +295,7 @@ pub(crate) fn sweep_leaf_classified(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
         EndValueKind::Exact => {
@@ -268,7 +305,7 @@ pub(crate) fn sweep_leaf_classified(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
     }
@@ -280,6 +317,7 @@ pub(crate) fn sweep_leaf_classified(
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_mode(
     engine: Engine,
+    region: Option<&ClipRegion>,
     view: &View,
     mode: RenderMode,
     integrator: IntegratorKind,
@@ -300,6 +338,7 @@ pub(crate) fn sweep_leaf_mode(
             };
             let work = run_leaf(
                 engine,
+                region,
                 view,
                 samples,
                 clip,
@@ -313,6 +352,7 @@ pub(crate) fn sweep_leaf_mode(
         }
         _ => run_leaf(
             engine,
+            region,
             view,
             samples,
             clip,
@@ -329,6 +369,7 @@ pub(crate) fn sweep_leaf_mode(
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_shaded(
     engine: Engine,
+    region: Option<&ClipRegion>,
     view: &View,
     tf: &TransferFunction,
     integrator: IntegratorKind,
@@ -361,7 +402,7 @@ pub(crate) fn sweep_leaf_shaded(
                 cuts: std::mem::take(cuts),
             };
             let work = run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             );
             *cuts = seg.cuts;
             work
@@ -373,7 +414,7 @@ pub(crate) fn sweep_leaf_shaded(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             )
         }
         IntegratorKind::Linear => {
@@ -383,7 +424,7 @@ pub(crate) fn sweep_leaf_shaded(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             )
         }
         IntegratorKind::Exact => {
@@ -393,7 +434,7 @@ pub(crate) fn sweep_leaf_shaded(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             )
         }
     }

@@ -16,6 +16,8 @@
 pub mod auto_transfer;
 pub mod camera;
 pub mod classified;
+pub mod clip;
+mod clip_cuts;
 pub mod colormap_data;
 pub mod colormaps;
 pub mod image_out;

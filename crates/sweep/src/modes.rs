@@ -359,4 +359,34 @@ mod tests {
         assert!(!RenderMode::Minip.settled(&s, 2.0, 9.0));
         assert!(!RenderMode::Mean.settled(&s, 0.0, 0.0));
     }
+
+    fn scene_err(text: &str) -> String {
+        let e = crate::scene::Scene::from_toml_str(text, std::path::Path::new("scene.toml"))
+            .unwrap_err();
+        let s = e.to_string();
+        assert!(s.contains("scene.toml") && !s.contains('\n'), "{s}");
+        s
+    }
+
+    fn scene(text: &str) -> crate::scene::Scene {
+        crate::scene::Scene::from_toml_str(text, std::path::Path::new("scene.toml")).unwrap()
+    }
+
+    #[test]
+    fn mode_key_parses_and_rejects_unknown_names() {
+        assert_eq!(scene("").mode, RenderMode::Composite);
+        for (name, mode) in [
+            ("mip", RenderMode::Mip),
+            ("minip", RenderMode::Minip),
+            ("mean", RenderMode::Mean),
+        ] {
+            let s = scene(&format!("[render]\nmode = \"{name}\"\n"));
+            assert_eq!(s.mode, mode);
+        }
+        let e = scene_err("[render]\nmode = \"max\"\n");
+        assert!(
+            e.contains("[render] mode") && e.contains("unknown mode"),
+            "{e}"
+        );
+    }
 }

@@ -1,7 +1,7 @@
 //! Which leaves a render reads and over which pixels: the leaves in front-to-back visibility
 //! order with their screen rectangles, less those that cannot contribute (the transfer
 //! function's extinction is zero on their value range, or, in a `mip` / `minip` render, no
-//! pixel under them can change).
+//! pixel under them can change, or they lie outside the clip region).
 
 use crate::camera::View;
 use crate::integrate::IntegratorKind;
@@ -81,6 +81,8 @@ pub struct LeafPlanning {
     /// range (compositing only: a `mip` pixel shows the colour of the largest value even
     /// where that colour is zero).
     pub skipped_empty: u64,
+    /// Leaves left out because they lie entirely outside the clip region.
+    pub clipped: u64,
 }
 
 /// The leaves of a render of `cx` in front-to-back order (see [`LeafPlanning`]).
@@ -89,12 +91,19 @@ pub fn plan_leaves_in(cx: &RenderContext) -> LeafPlanning {
     let layout = source.layout();
     let mut out = LeafPlanning::default();
     for id in layout.leaves_front_to_back(view.ray_dir_grid.to_array()) {
+        let leaf = layout.leaf(id);
+        if let Some(region) = cx.clip {
+            if region.box_outside(leaf.cell_lo.map(f64::from), leaf.cell_hi.map(f64::from)) {
+                out.clipped += 1;
+                continue;
+            }
+        }
         let (lo, hi) = source.leaf_range(id);
         if cx.mode.is_composite() && cx.tf.is_zero_on(lo as f64, hi as f64) {
             out.skipped_empty += 1;
             continue;
         }
-        let rect = leaf_screen_rect(view, layout.leaf(id));
+        let rect = leaf_screen_rect(view, leaf);
         if !rect.is_empty() {
             out.plans.push(LeafPlan { id, rect });
         }

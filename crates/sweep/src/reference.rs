@@ -162,6 +162,21 @@ pub fn reference_ray_shaded(
     py: u32,
     step: f64,
 ) -> Rgba {
+    let all = (f64::NEG_INFINITY, f64::INFINITY);
+    reference_ray_window(volume, view, tf, shading, (px, py), step, all)
+}
+
+/// [`reference_ray_shaded`] on the part of the ray with depth in `window` only (a clip
+/// region's interval): the chord in the grid is cut to it before marching.
+pub fn reference_ray_window(
+    volume: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    shading: Option<&Shading>,
+    (px, py): (u32, u32),
+    step: f64,
+    window: (f64, f64),
+) -> Rgba {
     // Light and half vector in world space: l = R^T normalize(light), towards the viewer
     // R^T z (rays travel along -z of view space).
     let rt = view.rotation.transpose();
@@ -186,6 +201,11 @@ pub fn reference_ray_shaded(
     let Some((t_in, t_out)) = clip_to_box(origin, dir, extent) else {
         return [0.0; 4];
     };
+    let (t_in, t_out) = (t_in.max(window.0), t_out.min(window.1));
+    // Empty (or NaN) after the window: nothing.
+    if t_in.is_nan() || t_out.is_nan() || t_out <= t_in {
+        return [0.0; 4];
+    }
     let chord = t_out - t_in;
     // A non-positive or non-finite step would never finish: take the whole chord as one step.
     let steps = if step > 0.0 && step.is_finite() {

@@ -1,5 +1,11 @@
-//! The slow reference for the render modes ([`crate::modes`]): a fine fixed-step march of
-//! the true trilinear field along each ray, independent of the engines' crossings.
+//! The slow reference for the render modes ([`crate::modes`]) and for clipping
+//! ([`crate::clip`]): a fine fixed-step march of the true trilinear field along each ray,
+//! independent of the engines' crossings.
+//!
+//! Clipping: the depths where a ray is inside the clip region are found in world
+//! coordinates ([`world_clip_window`]: the ray `p(t) = A (o + t dir)`, the box by the slab
+//! method, each plane `n . p(t) <= d` solved for `t`), not through the engines' grid-space
+//! half-spaces, and the chord in the grid is cut to that window before marching.
 //!
 //! The ray's part inside the grid, `[t_in, t_out]`, comes from the slab method of
 //! [`clip_to_box`] and is cut into `m = ceil(chord / step)` equal steps of `h`. The field
@@ -15,9 +21,11 @@
 //! here: the transfer function's colour at `m`, or `(0, 0, 0, 0)` where the chord is empty.
 
 use crate::camera::View;
+use crate::clip::ClipSpec;
 use crate::integrate::Rgba;
 use crate::modes::RenderMode;
-use crate::reference::{clip_to_box, trilinear_at};
+use crate::reference::{clip_to_box, reference_ray_window, trilinear_at};
+use crate::scene::Shading;
 use crate::transfer::TransferFunction;
 use glam::DVec3;
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
@@ -33,10 +41,24 @@ pub fn reference_statistic(
     py: u32,
     step: f64,
 ) -> Option<f64> {
+    let all = (f64::NEG_INFINITY, f64::INFINITY);
+    reference_statistic_in(volume, view, mode, (px, py), step, all)
+}
+
+/// [`reference_statistic`] on the part of the ray with depth in `window` only.
+pub fn reference_statistic_in(
+    volume: &InCoreVolume,
+    view: &View,
+    mode: RenderMode,
+    (px, py): (u32, u32),
+    step: f64,
+    window: (f64, f64),
+) -> Option<f64> {
     let info = volume.info();
     let extent = DVec3::from_array(info.dims.map(|n| (n - 1) as f64));
     let (origin, dir) = view.grid_ray(px, py);
     let (t_in, t_out) = clip_to_box(origin, dir, extent)?;
+    let (t_in, t_out) = (t_in.max(window.0), t_out.min(window.1));
     let chord = t_out - t_in;
     if chord.is_nan() || chord <= 0.0 || mode.is_composite() {
         return None;
@@ -98,6 +120,78 @@ pub fn render_reference_mode(
     image.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
         for (px, pixel) in row.iter_mut().enumerate() {
             let v = reference_ray_mode(volume, view, tf, mode, px as u32, py as u32, step);
+            *pixel = v.map(|x| x as f32);
+        }
+    });
+    image
+}
+
+/// The depths `(t_in, t_out)` where pixel `(px, py)`'s ray is inside the world clip region
+/// `spec` (see the module doc); `t_in >= t_out` when it never is.
+pub fn world_clip_window(view: &View, spec: &ClipSpec, px: u32, py: u32) -> (f64, f64) {
+    let (o, d) = view.grid_ray(px, py);
+    let (p0, w) = (view.axes * o, view.axes * d);
+    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+    if let Some([lo, hi]) = spec.boxed {
+        for a in 0..3 {
+            if w[a] == 0.0 {
+                if p0[a] < lo[a] || p0[a] > hi[a] {
+                    return (f64::INFINITY, f64::NEG_INFINITY);
+                }
+            } else {
+                let (u, v) = ((lo[a] - p0[a]) / w[a], (hi[a] - p0[a]) / w[a]);
+                t0 = t0.max(u.min(v));
+                t1 = t1.min(u.max(v));
+            }
+        }
+    }
+    for p in &spec.planes {
+        let n = DVec3::new(p[0], p[1], p[2]);
+        let (k, c) = (n.dot(w), p[3] - n.dot(p0));
+        if k > 0.0 {
+            t1 = t1.min(c / k);
+        } else if k < 0.0 {
+            t0 = t0.max(c / k);
+        } else if c < 0.0 {
+            return (f64::INFINITY, f64::NEG_INFINITY);
+        }
+    }
+    (t0, t1)
+}
+
+/// The reference image of any mode, optionally shaded (compositing) and clipped to `clip`:
+/// [`reference_ray_window`] or [`reference_statistic_in`] per pixel, rows top to bottom.
+pub fn render_reference_clipped(
+    volume: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    (mode, shading): (RenderMode, Option<&Shading>),
+    clip: Option<&ClipSpec>,
+    step: f64,
+) -> Vec<[f32; 4]> {
+    let (w, h) = (view.width as usize, view.height as usize);
+    let mut image = vec![[0.0f32; 4]; w * h];
+    if w == 0 {
+        return image;
+    }
+    image.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
+        for (px, pixel) in row.iter_mut().enumerate() {
+            let (px, py) = (px as u32, py as u32);
+            let window = match clip {
+                Some(c) => world_clip_window(view, c, px, py),
+                None => (f64::NEG_INFINITY, f64::INFINITY),
+            };
+            let v = if mode.is_composite() {
+                reference_ray_window(volume, view, tf, shading, (px, py), step, window)
+            } else {
+                match reference_statistic_in(volume, view, mode, (px, py), step, window) {
+                    Some(m) => {
+                        let c = tf.eval(m).0;
+                        [c[0], c[1], c[2], 1.0]
+                    }
+                    None => [0.0; 4],
+                }
+            };
             *pixel = v.map(|x| x as f32);
         }
     });

@@ -4,6 +4,7 @@
 
 use crate::camera::View;
 use crate::classified::{TfEntry, TfTable};
+use crate::clip::ClipRegion;
 use crate::image_out::Image;
 use crate::integrate::{IntegratorKind, Rgba};
 use crate::leaf_sweep::{
@@ -88,6 +89,8 @@ pub struct RenderOptions {
     pub shading: Option<Shading>,
     /// Compositing, or a statistic of the field per ray ([`crate::modes`]).
     pub mode: RenderMode,
+    /// The clip region in grid coordinates (`[clip]`); `None` keeps everything.
+    pub clip: Option<ClipRegion>,
     /// Incremented by one per finished tile ([`Schedule::Tiles`]) or leaf
     /// ([`Schedule::Leaves`]); the total is [`work_units`].
     pub progress: Option<Arc<AtomicU64>>,
@@ -103,6 +106,7 @@ impl Default for RenderOptions {
             schedule: Schedule::Tiles,
             shading: None,
             mode: RenderMode::Composite,
+            clip: None,
             progress: None,
         }
     }
@@ -272,6 +276,8 @@ pub struct RenderContext<'a> {
     pub shading: Option<&'a Shading>,
     /// Compositing, or a statistic of the field per ray.
     pub mode: RenderMode,
+    /// The clip region; `None` keeps everything (and an unclipped render pays nothing).
+    pub clip: Option<&'a ClipRegion>,
 }
 
 impl<'a> RenderContext<'a> {
@@ -290,6 +296,7 @@ impl<'a> RenderContext<'a> {
             engine: opts.engine,
             shading: opts.shading.as_ref(),
             mode: opts.mode,
+            clip: opts.clip.as_ref(),
         }
     }
 
@@ -308,6 +315,7 @@ impl<'a> RenderContext<'a> {
             engine: Engine::default(),
             shading: None,
             mode: RenderMode::Composite,
+            clip: None,
         }
     }
 }
@@ -330,6 +338,7 @@ pub fn render_tile(
         engine,
         shading,
         mode,
+        clip: region,
     } = *cx;
     let RenderScratch {
         sweep,
@@ -355,7 +364,9 @@ pub fn render_tile(
             samples,
             stats,
             |ls, clip, l, _| {
-                sweep_leaf_mode(engine, view, mode, integrator, ls, clip, sweep, l, values)
+                sweep_leaf_mode(
+                    engine, region, view, mode, integrator, ls, clip, sweep, l, values,
+                )
             },
         );
     }
@@ -382,7 +393,9 @@ pub fn render_tile(
                     samples,
                     stats,
                     |ls, clip, l, _| {
-                        sweep_leaf_classified(engine, view, table, lanes, kind, ls, clip, sweep, l)
+                        sweep_leaf_classified(
+                            engine, region, view, table, lanes, kind, ls, clip, sweep, l,
+                        )
                     },
                 )
             }
@@ -397,7 +410,9 @@ pub fn render_tile(
                 samples,
                 stats,
                 |ls, clip, l, _| {
-                    sweep_leaf_trilinear(engine, view, tf, pieces, ls, clip, sweep, l, values)
+                    sweep_leaf_trilinear(
+                        engine, region, view, tf, pieces, ls, clip, sweep, l, values,
+                    )
                 },
             ),
         },
@@ -422,7 +437,7 @@ pub fn render_tile(
                         cuts,
                     };
                     sweep_leaf_shaded(
-                        engine, view, tf, integrator, &model, dims, ls, clip, scratch, st,
+                        engine, region, view, tf, integrator, &model, dims, ls, clip, scratch, st,
                     )
                 },
             )
@@ -513,12 +528,14 @@ pub fn render(
         let LeafPlanning {
             plans,
             skipped_empty,
+            clipped,
         } = plan_leaves_in(&cx);
         let (w, h) = (view.width, view.height);
         let mut accum = vec![[0.0; 4]; w as usize * h as usize];
         let mut stats = RenderStats {
             leaves_total: source.layout().leaves().len() as u64,
             leaves_skipped_empty: skipped_empty,
+            leaves_clipped: clipped,
             ..Default::default()
         };
         match opts.schedule {

@@ -2,6 +2,7 @@
 //! and the optional `[shading]` table, read from TOML with every problem a one-line error.
 
 use crate::camera::Camera;
+use crate::clip::ClipSpec;
 use crate::integrate::IntegratorKind;
 use crate::modes::RenderMode;
 use crate::transfer::{ControlPoint, TransferFunction};
@@ -66,6 +67,8 @@ pub struct Scene {
     pub engine: Engine,
     /// `[render] mode` (default `composite`).
     pub mode: RenderMode,
+    /// The `[clip]` table (world coordinates), if any.
+    pub clip: Option<ClipSpec>,
     /// Gradient shading, present only when the scene has a `[shading]` table.
     pub shading: Option<Shading>,
     /// `[camera] focus`: the world point at the image centre (default: the grid centre).
@@ -89,6 +92,7 @@ impl Default for Scene {
             background: [0.0; 3],
             engine: Engine::default(),
             mode: RenderMode::default(),
+            clip: None,
             shading: None,
             focus: None,
             transfer_spec: None,
@@ -104,6 +108,15 @@ struct SceneFile {
     transfer: Option<crate::transfer_spec::TransferTable>,
     render: Option<RenderTable>,
     shading: Option<ShadingTable>,
+    clip: Option<ClipTable>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClipTable {
+    #[serde(rename = "box")]
+    boxed: Option<Vec<Vec<f64>>>,
+    planes: Option<Vec<Vec<f64>>>,
 }
 
 #[derive(Deserialize)]
@@ -251,6 +264,9 @@ impl Scene {
                 }
                 scene.background = bg;
             }
+        }
+        if let Some(c) = file.clip {
+            scene.clip = Some(ClipSpec::from_rows(c.boxed, c.planes).map_err(bad)?);
         }
         if let Some(s) = file.shading {
             let d = Shading::default();
@@ -447,24 +463,6 @@ background = [0.0, 0.1, 0.2]
         assert_eq!(s.focus, Some([1.0, -2.5, 30.0]));
         assert!(parse("[camera]\nfocus = [1.0, 2.0]\n").is_err());
         assert!(parse("[camera]\nfocus = [1.0, 2.0, nan]\n").is_err());
-    }
-
-    #[test]
-    fn mode_key_parses_and_rejects_unknown_names() {
-        assert_eq!(parse("").unwrap().mode, RenderMode::Composite);
-        for (name, mode) in [
-            ("mip", RenderMode::Mip),
-            ("minip", RenderMode::Minip),
-            ("mean", RenderMode::Mean),
-        ] {
-            let s = parse(&format!("[render]\nmode = \"{name}\"\n")).unwrap();
-            assert_eq!(s.mode, mode);
-        }
-        let e = err("[render]\nmode = \"max\"\n");
-        assert!(
-            e.contains("[render] mode") && e.contains("unknown mode"),
-            "{e}"
-        );
     }
 
     #[test]

@@ -25,6 +25,8 @@ pub struct RenderStats {
     /// the leaf could change (its maximum already at least the leaf's largest value, or its
     /// minimum at most the smallest).
     pub leaves_skipped_mode: u64,
+    /// Leaves never read because they lie entirely outside the clip region.
+    pub leaves_clipped: u64,
     /// Gradient evaluations (shading; 0 until shading exists).
     pub gradient_evaluations: u64,
     /// Render wall time in seconds.
@@ -43,6 +45,7 @@ impl RenderStats {
         self.leaves_skipped_empty += other.leaves_skipped_empty;
         self.leaves_skipped_opaque += other.leaves_skipped_opaque;
         self.leaves_skipped_mode += other.leaves_skipped_mode;
+        self.leaves_clipped += other.leaves_clipped;
         self.gradient_evaluations += other.gradient_evaluations;
     }
 }

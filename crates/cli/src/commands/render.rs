@@ -11,6 +11,7 @@ use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::store::{OpenOptions, Store, DEFAULT_LEAF_SIZE};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
+use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{
     render as render_volume, work_units, RenderOptions, RenderOutput, Schedule,
@@ -39,6 +40,16 @@ pub(super) struct Prepared {
     pub opened: Instant,
     /// Where `tf` came from: default, preset, file, scene or command line.
     pub tf_source: &'static str,
+}
+
+impl Prepared {
+    /// The scene's `[clip]` region in the volume's grid coordinates.
+    pub fn clip_region(&self) -> Option<ClipRegion> {
+        self.scene
+            .clip
+            .as_ref()
+            .map(|c| ClipRegion::new(c, self.view.axes))
+    }
 }
 
 /// The work-split flags: --schedule, --assignment, --compositing, --tile-size, --group-size.
@@ -76,6 +87,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
             .unwrap_or(RenderOptions::default().tile_size),
         shading: p.scene.shading,
         mode: p.scene.mode,
+        clip: p.clip_region(),
         progress: Some(Arc::new(AtomicU64::new(0))),
     };
     let out = render_with_bar(&p, &opts, !a.quiet)?;
@@ -102,6 +114,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
                 "leaves_skipped_empty": out.stats.leaves_skipped_empty,
                 "leaves_skipped_opaque": out.stats.leaves_skipped_opaque,
                 "leaves_skipped_mode": out.stats.leaves_skipped_mode,
+                "leaves_clipped": out.stats.leaves_clipped,
                 "gradient_evaluations": out.stats.gradient_evaluations,
                 "tile_size": opts.tile_size,
             })

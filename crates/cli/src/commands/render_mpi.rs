@@ -63,6 +63,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     let threads = a
         .threads
         .unwrap_or_else(|| (rayon_threads() / local_ranks()).max(1));
+    let clip = p.clip_region();
     let cx = RenderContext {
         source: p.source.as_ref(),
         view: &p.view,
@@ -71,10 +72,12 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         engine: p.scene.engine,
         shading: p.scene.shading.as_ref(),
         mode: p.scene.mode,
+        clip: clip.as_ref(),
     };
     let LeafPlanning {
         plans,
         skipped_empty,
+        clipped,
     } = plan_leaves_in(&cx);
     let mut job = job_plan(&p, &p.strategy, &plans);
     job.mode = p.scene.mode;
@@ -89,7 +92,8 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         Ok(r) => r
             .with_shading(p.scene.shading)
             .with_engine(p.scene.engine)
-            .with_mode(p.scene.mode),
+            .with_mode(p.scene.mode)
+            .with_clip(clip.clone()),
         Err(e) => fail_setup(&transport, &e),
     };
     let mut out = match run_job(&transport, &renderer, &job) {
@@ -112,7 +116,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         &out,
         seconds,
         threads,
-        skipped_empty,
+        (skipped_empty, clipped),
         job.items.len(),
     );
     if let Err(e) = written {
@@ -189,7 +193,7 @@ fn write_outputs(
     out: &JobOutput,
     seconds: f64,
     threads: usize,
-    skipped_empty: u64,
+    (skipped_empty, clipped): (u64, u64),
     work_items: usize,
 ) -> Result<()> {
     // Rank 0's own peak (the ranks' stats do not carry theirs), before the image writer's.
@@ -220,6 +224,7 @@ fn write_outputs(
             "segments": out.counters.segments,
             "gradient_evaluations": out.counters.gradient_evaluations,
             "leaves_skipped_empty": skipped_empty,
+            "leaves_clipped": clipped,
             "bytes_sent": out.bytes_sent(),
             "load_balance": load_balance(&out.ranks),
             "per_rank": per_rank,
