@@ -1,7 +1,9 @@
 //! One leaf swept into per-pixel lists (RZSweep, ALGORITHM.md steps 2-5) or traversed per
 //! pixel ([`crate::traverse`]), plain or shaded: the segment function and the list entry type
 //! are chosen here by type, once per leaf, so the inner loops carry no per-sample branch and
-//! an unshaded render no shading payload.
+//! an unshaded render no shading payload. A render mode ([`crate::modes`]) brings its own
+//! segment functions, and a clip region wraps whichever is chosen in
+//! [`crate::clip::Clipped`] (an unclipped render runs them unwrapped).
 
 use crate::camera::View;
 use crate::classified::{ClassifiedSegments, TfEntry, TfTable};

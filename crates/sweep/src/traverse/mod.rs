@@ -8,7 +8,8 @@
 //! rule of [`crate::lattice`] in f64 with the rasterizer's formula), the face value is the
 //! same clamped bilinear value, and each segment between consecutive crossings of a leaf is
 //! integrated by the same segment functions ([`scalar`], every integrator and shading).
-//! The unshaded `exact` and `linear` renders run eight pixels at a time in f32 lanes
+//! The unshaded, unclipped composite `exact` and `linear` renders run eight pixels at a time
+//! in f32 lanes
 //! ([`simd`], AVX2+FMA where the CPU has it, its module doc says what stays f64).
 
 pub(crate) mod lanes;
