@@ -372,3 +372,34 @@ fn the_engine_flag_and_scene_key_choose_the_engine_and_stats_name_it() {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(!d.join("bad.png").exists());
 }
+
+#[test]
+fn the_mode_flag_overrides_the_scene_and_stats_name_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    common::run_ok(
+        d,
+        &["generate", "ml", "--dims", "20,20,20", "--output", "v.przs"],
+    );
+    let stats = |name: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(name)).unwrap()).unwrap()
+    };
+    std::fs::write(d.join("s.toml"), "[render]\nmode = \"mean\"\n").unwrap();
+    let base = [
+        "render", "v.przs", "--size", "40x40", "--rotate", "30,45,0", "--quiet", "--scene",
+        "s.toml",
+    ];
+    let mut args = base.to_vec();
+    args.extend(["--output", "a.png", "--stats", "a.json"]);
+    common::run_ok(d, &args);
+    assert_eq!(stats("a.json")["mode"], "mean");
+    let mut args = base.to_vec();
+    args.extend(["--mode", "mip", "--output", "b.png", "--stats", "b.json"]);
+    common::run_ok(d, &args);
+    let b = stats("b.json");
+    assert_eq!(b["mode"], "mip");
+    assert!(
+        b["leaves_skipped_mode"].is_u64() && b["leaves_clipped"] == 0,
+        "{b}"
+    );
+}
