@@ -9,7 +9,9 @@ use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::generate::{Generator, Synthetic};
 use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::clip::{ClipRegion, ClipSpec};
 use przsweep_sweep::integrate::IntegratorKind;
+use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::render::{render, Engine, RenderOptions, Schedule};
 use przsweep_sweep::scene::{transfer_from_rows, Shading};
 use przsweep_sweep::transfer::TransferFunction;
@@ -197,6 +199,125 @@ fn a_constant_field_gives_the_chord_through_both_engines() {
     assert!(checked > 10_000, "{checked} pixels checked");
 }
 
+/// The render modes (`mip`, `minip`, `mean`) through both engines: the same crossings and
+/// the same field models give the same statistic per pixel, on every integrator, both
+/// schedules, two leaf sizes and general views.
+#[test]
+fn traverse_and_sweep_agree_in_every_render_mode() {
+    let dims = [41, 41, 41];
+    let tf = tf();
+    let mut worst = 0.0f64;
+    for leaf in [8, 16] {
+        let vol = volume(dims, leaf);
+        for rotate in [[0.0, 90.0, 0.0], [30.0, 45.0, 0.0], [-20.0, 130.0, 65.0]] {
+            let cam = Camera {
+                size: [61, 61],
+                rotate,
+                zoom: 1.0,
+            };
+            let view = View::new(&cam, vol.info().dims, vol.info().axes);
+            for mode in [RenderMode::Mip, RenderMode::Minip, RenderMode::Mean] {
+                for schedule in [Schedule::Tiles, Schedule::Leaves] {
+                    for integrator in [
+                        IntegratorKind::Exact,
+                        IntegratorKind::Average,
+                        IntegratorKind::Trilinear { subdivide: 3 },
+                    ] {
+                        let opts = |engine| RenderOptions {
+                            integrator,
+                            engine,
+                            schedule,
+                            mode,
+                            tile_size: 24,
+                            threads: 2,
+                            ..RenderOptions::default()
+                        };
+                        let (a, crossings, _) = image(&vol, &view, &tf, &opts(Engine::Traverse));
+                        let (b, _, faces) = image(&vol, &view, &tf, &opts(Engine::Sweep));
+                        let d = max_diff(&a, &b);
+                        let what =
+                            format!("leaf {leaf} {rotate:?} {mode} {schedule:?} {integrator}");
+                        assert!(d < 1e-5, "{what}: engines differ by {d}");
+                        assert!(a.iter().any(|p| p[3] == 1.0), "{what}: empty image");
+                        assert!(crossings > 0 && faces > 0, "{what}: counters");
+                        worst = worst.max(d);
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("render modes, traverse vs sweep: max difference {worst:e}");
+}
+
+/// Clipping through both engines: segments cut at a box and an oblique plane give the same
+/// image on every integrator, shaded or not, in every mode, both schedules.
+#[test]
+fn traverse_and_sweep_agree_on_clipped_renders() {
+    let dims = [41, 41, 41];
+    let tf = tf();
+    let spec = ClipSpec {
+        boxed: Some([[5.0, 3.0, 4.0], [33.0, 36.0, 30.0]]),
+        planes: vec![[0.5, -0.7, 0.3, 9.0]],
+    };
+    let mut worst = 0.0f64;
+    let vol = volume(dims, 8);
+    for rotate in [[30.0, 45.0, 0.0], [-20.0, 130.0, 65.0]] {
+        let cam = Camera {
+            size: [61, 61],
+            rotate,
+            zoom: 1.0,
+        };
+        let view = View::new(&cam, vol.info().dims, vol.info().axes);
+        let region = ClipRegion::new(&spec, view.axes);
+        for schedule in [Schedule::Tiles, Schedule::Leaves] {
+            let mut runs: Vec<(IntegratorKind, Option<Shading>, RenderMode)> = [
+                IntegratorKind::Exact,
+                IntegratorKind::Linear,
+                IntegratorKind::Average,
+                IntegratorKind::Trilinear { subdivide: 3 },
+            ]
+            .into_iter()
+            .flat_map(|k| {
+                [
+                    (k, None, RenderMode::Composite),
+                    (k, Some(Shading::default()), RenderMode::Composite),
+                ]
+            })
+            .collect();
+            runs.push((IntegratorKind::Exact, None, RenderMode::Mip));
+            runs.push((
+                IntegratorKind::Trilinear { subdivide: 3 },
+                None,
+                RenderMode::Mean,
+            ));
+            for (integrator, shading, mode) in runs {
+                let opts = |engine| RenderOptions {
+                    integrator,
+                    engine,
+                    schedule,
+                    shading,
+                    mode,
+                    clip: Some(region.clone()),
+                    tile_size: 24,
+                    threads: 2,
+                    ..RenderOptions::default()
+                };
+                let (a, _, _) = image(&vol, &view, &tf, &opts(Engine::Traverse));
+                let (b, _, _) = image(&vol, &view, &tf, &opts(Engine::Sweep));
+                let d = max_diff(&a, &b);
+                let what = format!(
+                    "{rotate:?} {schedule:?} {integrator} {mode} shaded {}",
+                    shading.is_some()
+                );
+                assert!(d < 1e-5, "{what}: engines differ by {d}");
+                assert!(a.iter().any(|p| p[3] > 0.05), "{what}: empty image");
+                worst = worst.max(d);
+            }
+        }
+    }
+    eprintln!("clipped, traverse vs sweep: max difference {worst:e}");
+}
+
 #[path = "common/mod.rs"]
 mod common;
 
@@ -250,4 +371,35 @@ fn the_engine_flag_and_scene_key_choose_the_engine_and_stats_name_it() {
     );
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
     assert!(!d.join("bad.png").exists());
+}
+
+#[test]
+fn the_mode_flag_overrides_the_scene_and_stats_name_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    common::run_ok(
+        d,
+        &["generate", "ml", "--dims", "20,20,20", "--output", "v.przs"],
+    );
+    let stats = |name: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(name)).unwrap()).unwrap()
+    };
+    std::fs::write(d.join("s.toml"), "[render]\nmode = \"mean\"\n").unwrap();
+    let base = [
+        "render", "v.przs", "--size", "40x40", "--rotate", "30,45,0", "--quiet", "--scene",
+        "s.toml",
+    ];
+    let mut args = base.to_vec();
+    args.extend(["--output", "a.png", "--stats", "a.json"]);
+    common::run_ok(d, &args);
+    assert_eq!(stats("a.json")["mode"], "mean");
+    let mut args = base.to_vec();
+    args.extend(["--mode", "mip", "--output", "b.png", "--stats", "b.json"]);
+    common::run_ok(d, &args);
+    let b = stats("b.json");
+    assert_eq!(b["mode"], "mip");
+    assert!(
+        b["leaves_skipped_mode"].is_u64() && b["leaves_clipped"] == 0,
+        "{b}"
+    );
 }

@@ -2,6 +2,7 @@
 //! validation, each item's compositing slot, the static round-robin deal and direct-send regions.
 
 use crate::protocol::{PixelRect, WorkItem};
+use przsweep_sweep::modes::RenderMode;
 use std::collections::HashMap;
 use std::time::Duration;
 
@@ -60,6 +61,9 @@ pub struct JobPlan {
     /// both checks hold under every assignment and compositing. Rank 0 also waits at most this
     /// long for every worker to join the job. `None`: never.
     pub stall_limit: Option<Duration>,
+    /// The render mode, which decides how pieces combine: composited front to back, or (a
+    /// per-ray statistic) in any order, the colour applied once on the finished image.
+    pub mode: RenderMode,
 }
 
 /// How many times the longest wait seen between two messages of a worker a silence must last
@@ -237,6 +241,7 @@ mod tests {
             compositing: Compositing::Gather,
             master_renders: true,
             stall_limit: None,
+            mode: RenderMode::Composite,
         }
     }
 

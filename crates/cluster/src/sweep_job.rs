@@ -7,10 +7,12 @@ use crate::WorkRenderer;
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
 use przsweep_sweep::camera::View;
-use przsweep_sweep::integrate::{over, IntegratorKind, Rgba};
+use przsweep_sweep::clip::ClipRegion;
+use przsweep_sweep::integrate::{IntegratorKind, Rgba};
+use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::raster::Rect;
 use przsweep_sweep::render::{
-    render_leaf_partial_shaded, render_tile_shaded, Engine, LeafPlan, RenderScratch,
+    render_leaf_partial, render_tile, Engine, LeafPlan, RenderContext, RenderScratch,
 };
 use przsweep_sweep::scene::Shading;
 use przsweep_sweep::stats::RenderStats;
@@ -33,6 +35,10 @@ pub struct SweepRenderer<'a> {
     engine: Engine,
     /// Gradient shading (None: no gradient is computed).
     shading: Option<Shading>,
+    /// Compositing or a per-ray statistic.
+    mode: RenderMode,
+    /// The clip region in grid coordinates.
+    clip: Option<ClipRegion>,
     plans: Vec<LeafPlan>,
     /// Leaf id to its position in `plans`.
     plan_of: HashMap<usize, usize>,
@@ -74,6 +80,8 @@ impl<'a> SweepRenderer<'a> {
             integrator,
             engine: Engine::default(),
             shading: None,
+            mode: RenderMode::Composite,
+            clip: None,
             plans,
             plan_of,
             threads,
@@ -95,10 +103,51 @@ impl<'a> SweepRenderer<'a> {
         self
     }
 
+    /// The same renderer in render `mode` (default compositing); the job's plan must carry
+    /// the same mode ([`JobPlan::mode`]).
+    pub fn with_mode(mut self, mode: RenderMode) -> SweepRenderer<'a> {
+        self.mode = mode;
+        self
+    }
+
+    /// The same renderer keeping only the clip region `clip` (grid coordinates; the leaves
+    /// given must be planned with it, [`przsweep_sweep::render::plan_leaves_in`]).
+    pub fn with_clip(mut self, clip: Option<ClipRegion>) -> SweepRenderer<'a> {
+        self.clip = clip;
+        self
+    }
+
+    /// Turns the job's finished pixels into colours: for a non-composite mode the state of
+    /// each pixel becomes `c(m)` ([`RenderMode::finish`]); a composited image is unchanged.
+    pub fn finish(&self, rgba: &mut [[f32; 4]]) {
+        if !self.mode.is_composite() {
+            for p in rgba.iter_mut() {
+                *p = self
+                    .mode
+                    .finish(self.tf, p.map(f64::from))
+                    .map(|v| v as f32);
+            }
+        }
+    }
+
     /// The same renderer drawing leaves with `engine` (default [`Engine::Traverse`]).
     pub fn with_engine(mut self, engine: Engine) -> SweepRenderer<'a> {
         self.engine = engine;
         self
+    }
+
+    /// The render settings as one value.
+    fn context(&self) -> RenderContext<'_> {
+        RenderContext {
+            source: self.source,
+            view: self.view,
+            tf: self.tf,
+            integrator: self.integrator,
+            engine: self.engine,
+            shading: self.shading.as_ref(),
+            mode: self.mode,
+            clip: self.clip.as_ref(),
+        }
     }
 
     /// The leaves this renderer draws, front to back.
@@ -125,18 +174,7 @@ impl<'a> SweepRenderer<'a> {
         let sequential = self.threads == 1 || subs.len() == 1;
         let render_one = |scratch: &mut RenderScratch, sub: &Rect| {
             let mut st = RenderStats::default();
-            let px = render_tile_shaded(
-                self.source,
-                self.view,
-                self.tf,
-                self.integrator,
-                self.engine,
-                self.shading.as_ref(),
-                &self.plans,
-                *sub,
-                scratch,
-                &mut st,
-            )?;
+            let px = render_tile(&self.context(), &self.plans, *sub, scratch, &mut st)?;
             Ok::<_, Error>((*sub, px, st))
         };
         let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = if sequential {
@@ -187,17 +225,7 @@ impl<'a> SweepRenderer<'a> {
         };
         let render_one = |scratch: &mut RenderScratch, plan: &LeafPlan| {
             let mut st = RenderStats::default();
-            let part = render_leaf_partial_shaded(
-                self.source,
-                self.view,
-                self.tf,
-                self.integrator,
-                self.engine,
-                self.shading.as_ref(),
-                plan,
-                scratch,
-                &mut st,
-            )?;
+            let part = render_leaf_partial(&self.context(), plan, scratch, &mut st)?;
             Ok::<_, Error>((part, st))
         };
         let parts: Vec<_> = if self.threads == 1 || group.len() == 1 {
@@ -224,8 +252,9 @@ impl<'a> SweepRenderer<'a> {
             for (row, y) in (r.y0..r.y1).enumerate() {
                 let at = (y - union.y0) as usize * w + (r.x0 - union.x0) as usize;
                 for (col, p) in part.pixels[row * pw..(row + 1) * pw].iter().enumerate() {
-                    // Front-to-back `over` (SPEC.md section 4): later leaves lie behind.
-                    over(&mut pixels[at + col], p.map(f64::from));
+                    // Front-to-back `over` (SPEC.md section 4): later leaves lie behind; a
+                    // per-ray statistic combines in any order.
+                    self.mode.combine(&mut pixels[at + col], p.map(f64::from));
                 }
             }
         }
@@ -361,6 +390,7 @@ pub fn plan_job(
         compositing,
         master_renders: true,
         stall_limit: Some(crate::schedule::DEFAULT_STALL_LIMIT),
+        mode: RenderMode::Composite,
     }
 }
 

@@ -1,12 +1,16 @@
 //! One leaf swept into per-pixel lists (RZSweep, ALGORITHM.md steps 2-5) or traversed per
 //! pixel ([`crate::traverse`]), plain or shaded: the segment function and the list entry type
 //! are chosen here by type, once per leaf, so the inner loops carry no per-sample branch and
-//! an unshaded render no shading payload.
+//! an unshaded render no shading payload. A render mode ([`crate::modes`]) brings its own
+//! segment functions, and a clip region wraps whichever is chosen in
+//! [`crate::clip::Clipped`] (an unclipped render runs them unwrapped).
 
 use crate::camera::View;
 use crate::classified::{ClassifiedSegments, TfEntry, TfTable};
+use crate::clip::{ClipRegion, Clipped, CutSegment};
 use crate::integrate::{Average, Exact, IntegratorKind, Linear};
 use crate::lists::{Entry, ListEntry, MakeEntry, PixelLists, PlainEntries, SegmentFn};
+use crate::modes::{ModeLinear, ModeTrilinear, RenderMode};
 use crate::raster::{raster_face_uv, Rect};
 use crate::segments::{LeafSamples, Support, TrilinearCuts};
 use crate::shading::{
@@ -29,10 +33,42 @@ pub(crate) struct LeafWork {
     pub(crate) crossings: u64,
 }
 
+/// One leaf by `engine` with its segments cut to the clip `region` if there is one
+/// ([`Clipped`]), else as they are ([`run_leaf_with`]).
+#[allow(clippy::too_many_arguments)]
+fn run_leaf<E: ListEntry, S: CutSegment<E>, M: MakeEntry<E>>(
+    engine: Engine,
+    region: Option<&ClipRegion>,
+    view: &View,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists<E>,
+    seg: &mut S,
+    make: &mut M,
+) -> LeafWork {
+    match region {
+        None => run_leaf_with(engine, view, samples, clip, sweep, lists, seg, make),
+        Some(r) => {
+            let mut clipped = Clipped::new(seg, r, view);
+            run_leaf_with(
+                engine,
+                view,
+                samples,
+                clip,
+                sweep,
+                lists,
+                &mut clipped,
+                make,
+            )
+        }
+    }
+}
+
 /// One leaf by `engine`: [`sweep_leaf`], or [`traverse_leaf`] compositing into the lists'
 /// colours (the lists themselves stay empty).
 #[allow(clippy::too_many_arguments)]
-fn run_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
+fn run_leaf_with<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     engine: Engine,
     view: &View,
     samples: &LeafSamples,
@@ -169,6 +205,7 @@ impl PlainIntegrand {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_trilinear(
     engine: Engine,
+    region: Option<&ClipRegion>,
     view: &View,
     tf: &TransferFunction,
     pieces: u32,
@@ -187,6 +224,7 @@ pub(crate) fn sweep_leaf_trilinear(
     };
     let work = run_leaf(
         engine,
+        region,
         view,
         samples,
         clip,
@@ -206,6 +244,7 @@ pub(crate) fn sweep_leaf_trilinear(
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_classified(
     engine: Engine,
+    region: Option<&ClipRegion>,
     view: &View,
     table: &TfTable,
     lane_tf: &LaneTf,
@@ -220,7 +259,8 @@ pub(crate) fn sweep_leaf_classified(
         EndValueKind::Exact => Some(LaneIntegrator::Exact),
         EndValueKind::Average => Some(LaneIntegrator::Average),
     };
-    if let (Engine::Traverse, Some(kind)) = (engine, lane_kind) {
+    // A clipped render takes the scalar traversal (the lanes do not cut segments).
+    if let (Engine::Traverse, Some(kind), None) = (engine, lane_kind, region) {
         let leaf = LaneLeaf {
             view,
             samples,
@@ -247,7 +287,7 @@ pub(crate) fn sweep_leaf_classified(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
         EndValueKind::Linear => {
@@ -257,7 +297,7 @@ pub(crate) fn sweep_leaf_classified(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
         EndValueKind::Exact => {
@@ -267,9 +307,62 @@ pub(crate) fn sweep_leaf_classified(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut table,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
+    }
+}
+
+/// [`sweep_leaf`] (or the traversal) for a non-composite render `mode`
+/// ([`crate::modes`]): plain crossings, the field linear between them for the end-value
+/// integrators and through the cuts of `trilinear`. Shading does not apply.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn sweep_leaf_mode(
+    engine: Engine,
+    region: Option<&ClipRegion>,
+    view: &View,
+    mode: RenderMode,
+    integrator: IntegratorKind,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists<Entry>,
+    values: &mut Vec<f64>,
+) -> LeafWork {
+    match integrator {
+        IntegratorKind::Trilinear { subdivide } => {
+            let mut seg = ModeTrilinear {
+                mode,
+                view,
+                samples: *samples,
+                pieces: subdivide,
+                values: std::mem::take(values),
+            };
+            let work = run_leaf(
+                engine,
+                region,
+                view,
+                samples,
+                clip,
+                sweep,
+                lists,
+                &mut seg,
+                &mut PlainEntries,
+            );
+            *values = seg.values;
+            work
+        }
+        _ => run_leaf(
+            engine,
+            region,
+            view,
+            samples,
+            clip,
+            sweep,
+            lists,
+            &mut ModeLinear { mode },
+            &mut PlainEntries,
+        ),
     }
 }
 
@@ -278,6 +371,7 @@ pub(crate) fn sweep_leaf_classified(
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_shaded(
     engine: Engine,
+    region: Option<&ClipRegion>,
     view: &View,
     tf: &TransferFunction,
     integrator: IntegratorKind,
@@ -310,7 +404,7 @@ pub(crate) fn sweep_leaf_shaded(
                 cuts: std::mem::take(cuts),
             };
             let work = run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             );
             *cuts = seg.cuts;
             work
@@ -322,7 +416,7 @@ pub(crate) fn sweep_leaf_shaded(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             )
         }
         IntegratorKind::Linear => {
@@ -332,7 +426,7 @@ pub(crate) fn sweep_leaf_shaded(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             )
         }
         IntegratorKind::Exact => {
@@ -342,7 +436,7 @@ pub(crate) fn sweep_leaf_shaded(
                 support,
             };
             run_leaf(
-                engine, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             )
         }
     }

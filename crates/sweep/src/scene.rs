@@ -2,7 +2,9 @@
 //! and the optional `[shading]` table, read from TOML with every problem a one-line error.
 
 use crate::camera::{Camera, NamedView};
+use crate::clip::ClipSpec;
 use crate::integrate::IntegratorKind;
+use crate::modes::RenderMode;
 use crate::transfer::{ControlPoint, TransferFunction};
 use crate::transfer_spec::TransferSpec;
 use crate::traverse::Engine;
@@ -63,6 +65,10 @@ pub struct Scene {
     pub background: [f64; 3],
     /// `[render] engine` (default `traverse`).
     pub engine: Engine,
+    /// `[render] mode` (default `composite`).
+    pub mode: RenderMode,
+    /// The `[clip]` table (world coordinates), if any.
+    pub clip: Option<ClipSpec>,
     /// Gradient shading, present only when the scene has a `[shading]` table.
     pub shading: Option<Shading>,
     /// `[camera] focus`: the world point at the image centre (default: the grid centre).
@@ -90,6 +96,8 @@ impl Default for Scene {
             subdivide: None,
             background: [0.0; 3],
             engine: Engine::default(),
+            mode: RenderMode::default(),
+            clip: None,
             shading: None,
             focus: None,
             view: None,
@@ -107,6 +115,15 @@ struct SceneFile {
     transfer: Option<crate::transfer_spec::TransferTable>,
     render: Option<RenderTable>,
     shading: Option<ShadingTable>,
+    clip: Option<ClipTable>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClipTable {
+    #[serde(rename = "box")]
+    boxed: Option<Vec<Vec<f64>>>,
+    planes: Option<Vec<Vec<f64>>>,
 }
 
 #[derive(Deserialize)]
@@ -127,6 +144,7 @@ struct RenderTable {
     subdivide: Option<u32>,
     background: Option<Vec<f64>>,
     engine: Option<String>,
+    mode: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -250,6 +268,11 @@ impl Scene {
                     .parse()
                     .map_err(|m| bad(format!("[render] engine: {m}")))?;
             }
+            if let Some(name) = r.mode {
+                scene.mode = name
+                    .parse()
+                    .map_err(|m| bad(format!("[render] mode: {m}")))?;
+            }
             if let Some(bg) = r.background {
                 let bg: [f64; 3] = fixed(bg, "[render] background").map_err(bad)?;
                 if bg.iter().any(|c| !(0.0..=1.0).contains(c)) {
@@ -259,6 +282,9 @@ impl Scene {
                 }
                 scene.background = bg;
             }
+        }
+        if let Some(c) = file.clip {
+            scene.clip = Some(ClipSpec::from_rows(c.boxed, c.planes).map_err(bad)?);
         }
         if let Some(s) = file.shading {
             let d = Shading::default();

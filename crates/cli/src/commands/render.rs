@@ -11,6 +11,7 @@ use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::store::{OpenOptions, Store, DEFAULT_LEAF_SIZE};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::{orbit_rotation, view_rotation, Camera, View};
+use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::fit::{fit_frame, fit_turntable, visible_boxes};
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{
@@ -48,6 +49,16 @@ pub(super) struct Prepared {
     pub opened: Instant,
     /// Where `tf` came from: default, preset, file, scene or command line.
     pub tf_source: &'static str,
+}
+
+impl Prepared {
+    /// The scene's `[clip]` region in the volume's grid coordinates.
+    pub fn clip_region(&self) -> Option<ClipRegion> {
+        self.scene
+            .clip
+            .as_ref()
+            .map(|c| ClipRegion::new(c, self.view.axes))
+    }
 }
 
 /// The work-split flags: --schedule, --assignment, --compositing, --tile-size, --group-size.
@@ -101,6 +112,8 @@ pub fn render(a: &RenderArgs) -> Result<()> {
                 "longest_list": out.stats.longest_list,
                 "leaves_skipped_empty": out.stats.leaves_skipped_empty,
                 "leaves_skipped_opaque": out.stats.leaves_skipped_opaque,
+                "leaves_skipped_mode": out.stats.leaves_skipped_mode,
+                "leaves_clipped": out.stats.leaves_clipped,
                 "gradient_evaluations": out.stats.gradient_evaluations,
                 "tile_size": opts.tile_size,
             })
@@ -127,6 +140,8 @@ pub(super) fn render_options(a: &RenderArgs, p: &Prepared) -> RenderOptions {
             .tile_size
             .unwrap_or(RenderOptions::default().tile_size),
         shading: p.scene.shading,
+        mode: p.scene.mode,
+        clip: p.clip_region(),
         progress: Some(Arc::new(AtomicU64::new(0))),
     }
 }
@@ -394,6 +409,7 @@ pub(super) fn common_stats(
         "schedule": p.strategy.schedule.name(),
         "integrator": p.scene.integrator.name(),
         "engine": p.scene.engine.name(),
+        "mode": p.scene.mode.name(),
         "subdivide": match p.scene.integrator { IntegratorKind::Trilinear { subdivide } => subdivide, _ => 0 },
         "size": p.scene.camera.size,
         "rotate": p.scene.camera.rotate,
@@ -461,6 +477,11 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
         scene.engine = name
             .parse()
             .map_err(|m: String| Error::new(&a.volume, format!("--engine: {m}")))?;
+    }
+    if let Some(name) = &a.mode {
+        scene.mode = name
+            .parse()
+            .map_err(|m: String| Error::new(&a.volume, format!("--mode: {m}")))?;
     }
     if let Some(n) = a.subdivide {
         if !(1..=MAX_SUBDIVIDE).contains(&n) {

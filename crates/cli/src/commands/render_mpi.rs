@@ -19,7 +19,7 @@ use przsweep_cluster::{
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
 use przsweep_sweep::image_out::Image;
-use przsweep_sweep::render::{plan_leaves, Schedule};
+use przsweep_sweep::render::{plan_leaves_in, LeafPlanning, RenderContext, Schedule};
 use std::time::{Duration, Instant};
 
 /// Tile edge of a work item under MPI when --tile-size is not given.
@@ -94,7 +94,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         &frame.out,
         seconds,
         threads,
-        frame.skipped_empty,
+        (frame.skipped_empty, frame.clipped),
         frame.work_items,
     );
     if let Err(e) = written {
@@ -113,6 +113,8 @@ struct FrameOutput {
     out: JobOutput,
     /// Leaves skipped because the transfer function is zero on them.
     skipped_empty: u64,
+    /// Leaves skipped because they lie outside the clip region.
+    clipped: u64,
     /// The job's work items.
     work_items: usize,
 }
@@ -146,9 +148,25 @@ fn run_frame(
     faults: &Faults,
 ) -> std::result::Result<Option<FrameOutput>, String> {
     let rank = transport.rank();
-    let (plans, skipped_empty) = plan_leaves(p.source.as_ref(), view, &p.tf);
+    let clip = p.clip_region();
+    let cx = RenderContext {
+        source: p.source.as_ref(),
+        view,
+        tf: &p.tf,
+        integrator: p.scene.integrator,
+        engine: p.scene.engine,
+        shading: p.scene.shading.as_ref(),
+        mode: p.scene.mode,
+        clip: clip.as_ref(),
+    };
+    let LeafPlanning {
+        plans,
+        skipped_empty,
+        clipped,
+    } = plan_leaves_in(&cx);
     let mut job = job_plan(view, &p.strategy, &plans);
     job.stall_limit = Some(faults.stall_limit);
+    job.mode = p.scene.mode;
     let renderer = match SweepRenderer::new(
         p.source.as_ref(),
         view,
@@ -157,17 +175,26 @@ fn run_frame(
         plans,
         threads,
     ) {
-        Ok(r) => r.with_shading(p.scene.shading).with_engine(p.scene.engine),
+        Ok(r) => r
+            .with_shading(p.scene.shading)
+            .with_engine(p.scene.engine)
+            .with_mode(p.scene.mode)
+            .with_clip(clip.clone()),
         Err(e) if rank == 0 => return Err(format!("rank 0: {e}")),
         Err(e) => fail_setup(transport, &e),
     };
-    let renderer = faults::FaultyRenderer::new(&renderer, faults.fault);
-    match run_job(transport, &renderer, &job) {
-        Ok(Some(out)) => Ok(Some(FrameOutput {
-            out,
-            skipped_empty,
-            work_items: job.items.len(),
-        })),
+    let faulty = faults::FaultyRenderer::new(&renderer, faults.fault);
+    match run_job(transport, &faulty, &job) {
+        Ok(Some(mut out)) => {
+            // A per-ray statistic gets its colour once, on the finished image.
+            renderer.finish(&mut out.rgba);
+            Ok(Some(FrameOutput {
+                out,
+                skipped_empty,
+                clipped,
+                work_items: job.items.len(),
+            }))
+        }
         Ok(None) => Ok(None),
         // Rank 0 names the failing rank.
         Err(cause) if rank == 0 => Err(cause.to_string()),
@@ -217,6 +244,7 @@ fn render_orbit(
             "segments": c.segments,
             "gradient_evaluations": c.gradient_evaluations,
             "leaves_skipped_empty": frame.skipped_empty,
+            "leaves_clipped": frame.clipped,
             "bytes_sent": out.bytes_sent(),
             "load_balance": load_balance(&out.ranks),
             "work_items": frame.work_items,
@@ -347,7 +375,7 @@ fn write_outputs(
     out: &JobOutput,
     seconds: f64,
     threads: usize,
-    skipped_empty: u64,
+    (skipped_empty, clipped): (u64, u64),
     work_items: usize,
 ) -> Result<()> {
     // Rank 0's own peak (the ranks' stats do not carry theirs), before the image writer's.
@@ -369,6 +397,7 @@ fn write_outputs(
             "segments": out.counters.segments,
             "gradient_evaluations": out.counters.gradient_evaluations,
             "leaves_skipped_empty": skipped_empty,
+            "leaves_clipped": clipped,
             "bytes_sent": out.bytes_sent(),
             "load_balance": load_balance(&out.ranks),
             "per_rank": per_rank,
