@@ -79,6 +79,28 @@ fn a_transfer_function_missing_the_data_warns_once_and_still_renders() {
 }
 
 #[test]
+fn a_mip_warns_on_a_black_colour_not_on_zero_extinction() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir);
+    // Zero extinction everywhere: empty as a composite, but a mip shows the colour.
+    let grey = ["--mode", "mip", "--tf", "0:0,0,0,0;255:1,1,1,0"];
+    let (stderr, _) = render(dir, "mip.png", &grey);
+    assert!(stderr.is_empty(), "{stderr}");
+    let (stderr, _) = render(dir, "composite.png", &grey[2..]);
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    // Black over the data range (white only above it): the mip is black.
+    let black = ["--mode", "mip", "--tf", "0:0,0,0,1;255:0,0,0,1;300:1,1,1,1"];
+    let (stderr, _) = render(dir, "black.png", &black);
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "{stderr}");
+    assert!(
+        lines[0].starts_with("warning: ") && lines[0].contains("mip") && lines[0].contains("black"),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn the_default_is_written_to_stats_and_shows_something() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
