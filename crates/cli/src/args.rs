@@ -58,6 +58,10 @@ pub struct InputArgs {
     /// The DICOM series (SeriesInstanceUID) of a directory that holds several.
     #[arg(long)]
     pub series: Option<String>,
+    /// Keep the stored values: do not apply a header's value scaling (NIfTI scl_slope and
+    /// scl_inter, DICOM RescaleSlope and RescaleIntercept).
+    #[arg(long)]
+    pub stored_values: bool,
 }
 
 /// `przsweep preprocess`.

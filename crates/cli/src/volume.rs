@@ -30,6 +30,7 @@ pub fn input_options(path: &Path, a: &InputArgs) -> Result<InputOptions> {
         spacing: a.spacing,
         array: a.array.clone(),
         series: a.series.clone(),
+        stored_values: a.stored_values,
     })
 }
 

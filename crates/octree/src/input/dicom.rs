@@ -83,6 +83,9 @@ pub fn open_dicom(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSourc
     if let Some(s) = opts.spacing {
         source.info.axes = Axes::diagonal(s);
     }
+    if opts.stored_values {
+        source.rescale.fill((1.0, 0.0));
+    }
     check_header_agrees(opts, &source.info)?;
     source.info.check_dims()?;
     source.choose_type()?;

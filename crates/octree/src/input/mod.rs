@@ -1,4 +1,4 @@
-//! Input readers: headerless raw, NRRD, NIfTI-1, MetaImage, VTK image data, TIFF stacks and
+//! Input readers: headerless raw, NRRD, NIfTI-1 and NIfTI-2, MetaImage, VTK image data, TIFF stacks and
 //! DICOM, each a stream of z-slices.
 //!
 //! Every reader streams: it holds at most one slice (plus decoder state) in memory, so
@@ -9,10 +9,12 @@ pub mod dicom;
 pub mod dicom_header;
 pub mod metaimage;
 pub mod nifti;
+pub mod nifti_header;
 pub mod nrrd;
 pub mod nrrd_header;
 pub mod raw;
 mod read_stream;
+pub mod rescale;
 pub mod stats;
 mod stream;
 pub mod tiff_stack;
@@ -21,7 +23,8 @@ mod vti_decode;
 
 pub use dicom::open_dicom;
 pub use metaimage::{open_metaimage, parse_metaimage_header, MetaImageHeader};
-pub use nifti::{open_nifti, parse_nifti_header, NiftiVolumeHeader};
+pub use nifti::open_nifti;
+pub use nifti_header::{parse_nifti_header, NiftiVolumeHeader};
 pub use nrrd::{open_nrrd, read_nrrd_header_bytes};
 pub use nrrd_header::{parse_nrrd_header, NrrdDataFiles, NrrdHeader};
 pub use raw::open_raw;
@@ -152,6 +155,9 @@ pub struct InputOptions {
     pub array: Option<String>,
     /// `--series UID`: the DICOM series of a directory with several.
     pub series: Option<String>,
+    /// `--stored-values`: keep the stored samples, without a header's value scaling
+    /// (NIfTI `scl_slope`/`scl_inter`, DICOM RescaleSlope/RescaleIntercept).
+    pub stored_values: bool,
 }
 
 /// The input formats [`open`] tells apart by file name.
@@ -161,7 +167,8 @@ pub enum InputFormat {
     Raw,
     /// NRRD, attached (`.nrrd`) or detached (`.nhdr`).
     Nrrd,
-    /// NIfTI-1, plain (`.nii`) or gzip (`.nii.gz`).
+    /// NIfTI-1 or NIfTI-2: one file (`.nii`, `.nii.gz`) or a pair (`.hdr` + `.img`, either
+    /// gzip).
     Nifti,
     /// MetaImage, attached (`.mha`) or detached (`.mhd`).
     MetaImage,
@@ -187,7 +194,10 @@ impl InputFormat {
             .unwrap_or_default();
         if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
             InputFormat::Nrrd
-        } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
+        } else if [".nii", ".nii.gz", ".hdr", ".hdr.gz", ".img", ".img.gz"]
+            .iter()
+            .any(|s| name.ends_with(s))
+        {
             InputFormat::Nifti
         } else if name.ends_with(".mha") || name.ends_with(".mhd") {
             InputFormat::MetaImage
@@ -204,7 +214,7 @@ impl InputFormat {
     }
 }
 
-/// Opens `path` by its extension: `.nrrd`/`.nhdr`, `.nii`/`.nii.gz`, else headerless raw
+/// Opens `path` by its extension: `.nrrd`/`.nhdr`, `.nii`/`.nii.gz`/`.hdr`/`.img`, else headerless raw
 /// (which needs `--dims` and `--dtype`). `opts.spacing` replaces a header's axis matrix; for a
 /// header format, `opts.dims` and `opts.dtype`, when given, must agree with the header.
 pub fn open(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource>> {

@@ -116,7 +116,7 @@ pub(crate) fn nifti_file(
         put(76 + 4 * n, &f32b(p));
     }
     put(108, &f32b(352.0));
-    put(112, &f32b(2.0)); // scl_slope: not applied, the stored values are read
+    put(112, &f32b(0.0)); // scl_slope 0: no scaling
     put(344, b"n+1\0");
     h.extend_from_slice(samples);
     h
