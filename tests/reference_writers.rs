@@ -1,7 +1,8 @@
 //! Files written by each format's reference tool (SimpleITK for MetaImage, tifffile for TIFF,
 //! vtk for `.vti`, pydicom for a DICOM series), read back through `input::open` and compared
 //! sample for sample with the raw file the same script wrote, and the axis matrix with the
-//! geometry the script gave. Needs the venv of `scripts/test-venv` (at target/test-venv or
+//! geometry the script gave; NIfTI files written by nibabel, compared with what nibabel reads
+//! from them (physical values after scl_slope/scl_inter, the affine). Needs the venv of `scripts/test-venv` (at target/test-venv or
 //! $PRZSWEEP_TEST_VENV); without it the test says so and passes without checking.
 
 use przsweep_octree::input::{self, InputOptions};
@@ -101,4 +102,100 @@ fn files_written_by_the_reference_tools_read_back_exactly() {
         "DICOM series differs"
     );
     assert_eq!(checked, 51);
+}
+
+/// Runs `tests/reference_writers/NAME` with the venv's python into a fresh folder; `None`
+/// (after saying why) when there is no venv or the script exits 3 (a module it needs is
+/// missing from an older venv).
+fn run_script(name: &str) -> Option<tempfile::TempDir> {
+    let Some(python) = venv_python() else {
+        eprintln!("skipped: no test venv (make it with scripts/test-venv)");
+        return None;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/reference_writers")
+        .join(name);
+    let status = Command::new(python)
+        .arg(&script)
+        .arg(dir.path())
+        .status()
+        .unwrap();
+    if status.code() == Some(3) {
+        eprintln!(
+            "skipped: the test venv lacks a module {name} needs (remake it with scripts/test-venv)"
+        );
+        return None;
+    }
+    assert!(status.success(), "{} failed", script.display());
+    Some(dir)
+}
+
+#[test]
+fn nifti_files_written_by_nibabel_read_as_nibabel_reads_them() {
+    let Some(dir) = run_script("nifti.py") else {
+        return;
+    };
+    let at = |name: &str| dir.path().join(name);
+    // (file, the type przsweep gives the physical values).
+    let mut cases = vec![];
+    for v in [1, 2] {
+        cases.extend([
+            (format!("v{v}_u8_2_m10.nii"), DType::I16),
+            (format!("v{v}_u16_1_m1024.nii"), DType::I32),
+            (format!("v{v}_i16_frac.nii"), DType::F32),
+            (format!("v{v}_i32_1_1.nii"), DType::F64),
+            (format!("v{v}_f32_2_1.nii"), DType::F32),
+            (format!("v{v}_u8_noscale.nii"), DType::U8),
+        ]);
+    }
+    for name in [
+        "n1.nii",
+        "n1gz.nii.gz",
+        "n2.nii",
+        "n2gz.nii.gz",
+        "p1.hdr",
+        "p2.img",
+        "p1gz.hdr.gz",
+    ] {
+        // Float data nibabel stored as int16 with its own fractional slope and intercept.
+        cases.push((name.to_string(), DType::F32));
+    }
+    for (name, dtype) in &cases {
+        let stem = name.split('.').next().unwrap();
+        let (got, info) = read(&at(name));
+        assert_eq!((info.dims, info.dtype), ([7, 5, 3], *dtype), "{name}");
+        let want: Vec<f64> = raw(&at(&format!("{stem}.f64")), DType::F64)
+            .into_iter()
+            // przsweep rounds f32 results once; nibabel keeps f64.
+            .map(|v| {
+                if *dtype == DType::F32 {
+                    v as f32 as f64
+                } else {
+                    v
+                }
+            })
+            .collect();
+        assert!(
+            got == want,
+            "{name}: samples differ from nibabel's get_fdata()"
+        );
+        let affine: Vec<Vec<f64>> = std::fs::read_to_string(at(&format!("{stem}.affine")))
+            .unwrap()
+            .lines()
+            .map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect())
+            .collect();
+        // Column c of A is entry c of the affine's rows 0..3; the origin is its column 3.
+        let mut from_nibabel = [[0.0; 3]; 4];
+        for (r, row) in affine.iter().take(3).enumerate() {
+            for (c, v) in row.iter().enumerate() {
+                from_nibabel[c][r] = *v;
+            }
+        }
+        let ours = info.axes.cols.iter().chain([&info.axes.origin]);
+        for (a, b) in ours.flatten().zip(from_nibabel.iter().flatten()) {
+            assert!((a - b).abs() < 1e-6, "{name}: axes {:?}", info.axes);
+        }
+    }
+    assert_eq!(cases.len(), 19);
 }
