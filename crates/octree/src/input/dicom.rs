@@ -10,10 +10,13 @@
 //!   dose), as the smallest sample type that holds them ([`dicom_header::output_type`]; when
 //!   the stored range the header allows needs a wider type than the stored one, one extra
 //!   streaming pass finds the actual range first).
+//! - RLE with 32-bit samples (which dicom-pixeldata does not decode) is decoded by
+//!   [`super::dicom_rle`].
 //! - A series directory is read one file at a time. A multi-frame file is held in memory as
 //!   dicom-object reads it (the crate reads a whole file), and decoded one frame at a time.
 
 use super::dicom_header::{self, output_type, stack_geometry, ImageAttrs};
+use super::dicom_rle::{decode_rle_frame, RLE_LOSSLESS};
 use super::{check_header_agrees, check_samples, InputOptions, SliceSource, VolumeInfo};
 use crate::{Axes, DType, Error, Result};
 use dicom_dictionary_std::tags;
@@ -316,7 +319,26 @@ impl DicomSource {
                 .transfer_syntax()
                 .trim_end_matches('\0')
                 .to_string();
-            let what = format!("decoding the pixel data (transfer syntax {ts})");
+            let what = format!(
+                "decoding the pixel data (transfer syntax {ts}{})",
+                transfer_syntax_name(&ts)
+            );
+            // dicom-pixeldata decodes RLE of 8 and 16 bits only: 32-bit RLE is decoded here.
+            if ts == RLE_LOSSLESS && self.attrs.bits_allocated == 32 {
+                let fragment = obj
+                    .element(tags::PIXEL_DATA)
+                    .ok()
+                    .and_then(|e| e.value().fragments())
+                    .and_then(|f| f.get(frame as usize))
+                    .ok_or_else(|| {
+                        Error::new(file, format!("{what}: no RLE fragment for frame {frame}"))
+                    })?;
+                let pixels = self.info.dims[0] * self.info.dims[1];
+                let data = decode_rle_frame(fragment, pixels, 4)
+                    .map_err(|m| Error::new(file, format!("{what}: {m}")))?;
+                f(&self.attrs, &data);
+                return Ok(());
+            }
             let px = obj
                 .decode_pixel_data_frame(frame)
                 .map_err(|e| dicom_error(file, &what, e))?;
@@ -348,6 +370,25 @@ impl DicomSource {
             }
             Planes::Frames(obj, order) => run(obj, order[z], &self.info.path),
         }
+    }
+}
+
+/// `", NAME"` for the transfer syntaxes a message may name (PS3.6 Annex A), else `""`.
+fn transfer_syntax_name(uid: &str) -> &'static str {
+    match uid {
+        "1.2.840.10008.1.2" => ", implicit VR little endian",
+        "1.2.840.10008.1.2.1" => ", explicit VR little endian",
+        "1.2.840.10008.1.2.1.99" => ", deflated explicit VR little endian",
+        "1.2.840.10008.1.2.2" => ", explicit VR big endian",
+        "1.2.840.10008.1.2.4.50" => ", JPEG baseline (8-bit)",
+        "1.2.840.10008.1.2.4.51" => ", JPEG extended (12-bit): not supported by this build",
+        "1.2.840.10008.1.2.4.57" | "1.2.840.10008.1.2.4.70" => ", JPEG lossless",
+        "1.2.840.10008.1.2.4.80" => ", JPEG-LS lossless",
+        "1.2.840.10008.1.2.4.81" => ", JPEG-LS near-lossless",
+        "1.2.840.10008.1.2.4.90" => ", JPEG 2000 lossless",
+        "1.2.840.10008.1.2.4.91" => ", JPEG 2000",
+        "1.2.840.10008.1.2.5" => ", RLE lossless",
+        _ => "",
     }
 }
 

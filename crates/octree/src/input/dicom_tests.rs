@@ -35,6 +35,15 @@ fn headsq_series_equals_the_nrrd_after_the_rescale() {
     let b = read_all(nrrd.as_mut()).unwrap();
     assert_eq!(a.len(), b.len());
     assert!(a == b, "the series and the NRRD differ");
+    // --stored-values: the stored u16 samples, 1024 above the rescaled ones.
+    let opts = InputOptions {
+        stored_values: true,
+        ..InputOptions::default()
+    };
+    let mut stored = open(&dir, &opts).unwrap();
+    assert_eq!(stored.info().dtype, DType::U16);
+    let c = read_all(stored.as_mut()).unwrap();
+    assert!(c.iter().zip(&b).all(|(s, v)| *s == v + 1024.0));
 }
 
 #[test]
@@ -62,8 +71,8 @@ fn a_single_slice_is_refused_and_codecs_without_support_are_named() {
     let e = open(&p, &InputOptions::default()).err().unwrap();
     assert!(e.message.contains("single plane"), "{e}");
     // JPEG-LS needs the CharLS C++ library (not enabled: dicom-pixeldata's `charls` feature
-    // builds it with cmake); 32-bit RLE is not decoded by dicom-pixeldata 0.9. Both are
-    // refused naming the file and the transfer syntax.
+    // builds it with cmake); 12-bit JPEG is not decoded by jpeg-decoder. Both are refused
+    // naming the file and the transfer syntax.
     let frame_of = |name: &str| {
         let p = testdata(&format!("dicom/pydicom-test-files/{name}"));
         let src = DicomSource {
@@ -84,23 +93,41 @@ fn a_single_slice_is_refused_and_codecs_without_support_are_named() {
     };
     let e = frame_of("MR_small_jpeg_ls_lossless.dcm").unwrap_err();
     assert!(e.message.contains("1.2.840.10008.1.2.4.80"), "{e}");
-    let e = frame_of("rtdose_rle.dcm").unwrap_err();
-    assert!(
-        e.message.contains("1.2.840.10008.1.2.5") && e.message.contains("BitsAllocated"),
-        "{e}"
-    );
     // 12-bit extended JPEG: jpeg-decoder reads 8-bit (baseline) and lossless JPEG only.
     let e = frame_of("JPEG-lossy.dcm").unwrap_err();
     assert!(
-        e.message.contains("1.2.840.10008.1.2.4.51") && e.message.contains("SamplePrecision(12)"),
+        e.message
+            .contains("1.2.840.10008.1.2.4.51, JPEG extended (12-bit): not supported")
+            && e.message.contains("SamplePrecision(12)"),
         "{e}"
     );
 }
 
 #[test]
+fn our_rle_decoder_agrees_with_dicom_rs_on_16_bit_samples() {
+    let p = testdata("dicom/pydicom-test-files/MR_small_RLE.dcm");
+    let obj = open_file(&p).unwrap();
+    let want = obj
+        .decode_pixel_data()
+        .unwrap()
+        .frame_data(0)
+        .unwrap()
+        .to_vec();
+    let fragment = obj
+        .element(tags::PIXEL_DATA)
+        .unwrap()
+        .value()
+        .fragments()
+        .unwrap()[0]
+        .clone();
+    let got = crate::input::dicom_rle::decode_rle_frame(&fragment, 64 * 64, 2).unwrap();
+    assert_eq!(got, want);
+    assert!(got.iter().any(|&b| b != 0));
+}
+
+#[test]
 fn rt_dose_multi_frame_with_grid_frame_offsets() {
-    {
-        let name = "rtdose.dcm";
+    for name in ["rtdose.dcm", "rtdose_rle.dcm"] {
         let p = testdata(&format!("dicom/pydicom-test-files/{name}"));
         let mut src = open(&p, &InputOptions::default()).unwrap();
         let info = src.info().clone();
@@ -110,8 +137,8 @@ fn rt_dose_multi_frame_with_grid_frame_offsets() {
         assert_eq!(info.axes.cols[2], [0.0, 0.0, 5.0]);
         assert_eq!(info.axes.cols[0], [-10.0, 0.0, 0.0]);
         let got = read_all(src.as_mut()).unwrap();
-        // The same frames decoded directly, scaled by hand.
-        let obj = open_file(&p).unwrap();
+        // The same frames decoded directly from the uncompressed file, scaled by hand.
+        let obj = open_file(testdata("dicom/pydicom-test-files/rtdose.dcm")).unwrap();
         let px = obj.decode_pixel_data().unwrap();
         let raw = px.data();
         let want: Vec<f32> = raw

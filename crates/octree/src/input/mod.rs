@@ -7,6 +7,7 @@
 
 pub mod dicom;
 pub mod dicom_header;
+pub mod dicom_rle;
 pub mod metaimage;
 pub mod nifti;
 pub mod nifti_header;
