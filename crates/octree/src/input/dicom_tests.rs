@@ -60,19 +60,20 @@ fn every_decodable_transfer_syntax_gives_the_same_samples() {
         "MR_small_bigendian.dcm",
         "MR_small_RLE.dcm",
         "MR_small_jp2klossless.dcm",
+        #[cfg(feature = "jpeg-ls")]
+        "MR_small_jpeg_ls_lossless.dcm",
     ] {
         assert_eq!(reference(name), want, "{name}");
     }
 }
 
 #[test]
-fn a_single_slice_is_refused_and_codecs_without_support_are_named() {
+fn a_single_slice_and_12_bit_jpeg_are_refused() {
     let p = testdata("dicom/pydicom-test-files/MR_small.dcm");
     let e = open(&p, &InputOptions::default()).err().unwrap();
     assert!(e.message.contains("single plane"), "{e}");
-    // JPEG-LS needs the CharLS C++ library (not enabled: dicom-pixeldata's `charls` feature
-    // builds it with cmake); 12-bit JPEG is not decoded by jpeg-decoder. Both are refused
-    // naming the file and the transfer syntax.
+    // 12-bit extended JPEG: jpeg-decoder reads 8-bit (baseline) and lossless JPEG only; it is
+    // refused naming the file and the transfer syntax.
     let frame_of = |name: &str| {
         let p = testdata(&format!("dicom/pydicom-test-files/{name}"));
         let src = DicomSource {
@@ -91,9 +92,17 @@ fn a_single_slice_is_refused_and_codecs_without_support_are_named() {
         src.info.dims = [src.attrs.cols, src.attrs.rows, 1];
         src.with_plane(0, |_, _| {})
     };
-    let e = frame_of("MR_small_jpeg_ls_lossless.dcm").unwrap_err();
-    assert!(e.message.contains("1.2.840.10008.1.2.4.80"), "{e}");
     // 12-bit extended JPEG: jpeg-decoder reads 8-bit (baseline) and lossless JPEG only.
+    // Without the `jpeg-ls` feature JPEG-LS is refused the same way.
+    #[cfg(not(feature = "jpeg-ls"))]
+    {
+        let e = frame_of("MR_small_jpeg_ls_lossless.dcm").unwrap_err();
+        assert!(
+            e.message
+                .contains("1.2.840.10008.1.2.4.80, JPEG-LS lossless"),
+            "{e}"
+        );
+    }
     let e = frame_of("JPEG-lossy.dcm").unwrap_err();
     assert!(
         e.message
