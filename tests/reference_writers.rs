@@ -2,7 +2,9 @@
 //! vtk for `.vti`, pydicom for a DICOM series), read back through `input::open` and compared
 //! sample for sample with the raw file the same script wrote, and the axis matrix with the
 //! geometry the script gave; NIfTI files written by nibabel, compared with what nibabel reads
-//! from them (physical values after scl_slope/scl_inter, the affine). Needs the venv of `scripts/test-venv` (at target/test-venv or
+//! from them (physical values after scl_slope/scl_inter, the affine); DICOM decoded by pydicom
+//! (the RT dose grid, plain and 32-bit RLE) or written by it (a 32-bit RLE series, a deflated
+//! one). Needs the venv of `scripts/test-venv` (at target/test-venv or
 //! $PRZSWEEP_TEST_VENV); without it the test says so and passes without checking.
 
 use przsweep_octree::input::{self, InputOptions};
@@ -107,7 +109,7 @@ fn files_written_by_the_reference_tools_read_back_exactly() {
 /// Runs `tests/reference_writers/NAME` with the venv's python into a fresh folder; `None`
 /// (after saying why) when there is no venv or the script exits 3 (a module it needs is
 /// missing from an older venv).
-fn run_script(name: &str) -> Option<tempfile::TempDir> {
+fn run_script(name: &str, args: &[&Path]) -> Option<tempfile::TempDir> {
     let Some(python) = venv_python() else {
         eprintln!("skipped: no test venv (make it with scripts/test-venv)");
         return None;
@@ -119,6 +121,7 @@ fn run_script(name: &str) -> Option<tempfile::TempDir> {
     let status = Command::new(python)
         .arg(&script)
         .arg(dir.path())
+        .args(args)
         .status()
         .unwrap();
     if status.code() == Some(3) {
@@ -133,7 +136,7 @@ fn run_script(name: &str) -> Option<tempfile::TempDir> {
 
 #[test]
 fn nifti_files_written_by_nibabel_read_as_nibabel_reads_them() {
-    let Some(dir) = run_script("nifti.py") else {
+    let Some(dir) = run_script("nifti.py", &[]) else {
         return;
     };
     let at = |name: &str| dir.path().join(name);
@@ -198,4 +201,37 @@ fn nifti_files_written_by_nibabel_read_as_nibabel_reads_them() {
         }
     }
     assert_eq!(cases.len(), 19);
+}
+
+#[test]
+fn dicom_decoded_or_written_by_pydicom_reads_the_same() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("crates/octree/testdata/dicom/pydicom-test-files");
+    let Some(dir) = run_script("dicom.py", &[&data]) else {
+        return;
+    };
+    let at = |name: &str| dir.path().join(name);
+    // The RT dose grid, uncompressed and RLE with 32-bit samples (decoded by przsweep's own
+    // RLE decoder), against pydicom's pixel_array times DoseGridScaling.
+    for name in ["rtdose", "rtdose_rle"] {
+        let (got, info) = read(&data.join(format!("{name}.dcm")));
+        assert_eq!(
+            (info.dims, info.dtype),
+            ([10, 10, 15], DType::F64),
+            "{name}"
+        );
+        assert!(
+            got == raw(&at(&format!("{name}.f64")), DType::F64),
+            "{name}"
+        );
+    }
+    // A series pydicom RLE-compressed with signed 32-bit samples, and a deflated one.
+    for (name, dtype) in [("rle32", DType::I32), ("deflate", DType::I32)] {
+        let (got, info) = read(&at(name));
+        assert_eq!((info.dims, info.dtype), ([9, 6, 4], dtype), "{name}");
+        assert!(
+            got == raw(&at(&format!("{name}.raw")), DType::I32),
+            "{name}"
+        );
+    }
 }
