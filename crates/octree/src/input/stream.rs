@@ -43,7 +43,7 @@ enum SegmentReader {
     /// Uncompressed bytes.
     Plain(BufReader<File>),
     /// gzip members one after another.
-    Gzip(GzMembers),
+    Gzip(Box<GzMembers>),
 }
 
 /// gzip members read one after another, the next one started only where the file goes on.
@@ -238,7 +238,7 @@ fn open_segment(path: &Path, layout: &SegmentLayout) -> Result<SegmentReader> {
         }
         return Ok(SegmentReader::Plain(reader));
     }
-    let mut decoded = SegmentReader::Gzip(GzMembers::new(reader));
+    let mut decoded = SegmentReader::Gzip(Box::new(GzMembers::new(reader)));
     if layout.byte_skip > 0 {
         let copied = io::copy(&mut (&mut decoded).take(layout.byte_skip), &mut io::sink())
             .map_err(|e| Error::io(path, "skipping bytes", e))?;

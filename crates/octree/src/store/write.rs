@@ -1,10 +1,11 @@
 //! Preprocessing: streams a volume slice by slice into a store file of leaf bricks.
 //!
 //! Only a rolling slab of `min(L + 3, nz)` z-slices is held (a leaf layer's `L + 1` vertex
-//! planes plus one ghost plane on each side), plus one padded leaf buffer, so peak memory is
-//! about `(L + 3) * nx * ny * bytes + (L + 3)^3 * bytes` whatever the volume size. When the
-//! last slice a layer of leaves needs arrives, each leaf of that layer is cut out of the slab
-//! with row copies and written with one `pwrite` at its precomputed offset.
+//! planes plus one ghost plane on each side), plus one padded leaf buffer per worker thread, so
+//! peak memory is about `(L + 3) * nx * ny * bytes + threads * (L + 3)^3 * bytes` whatever the
+//! volume size. When the last slice a layer of leaves needs arrives, the leaves of that layer
+//! are cut out of the slab with row copies, checksummed and written with one `pwrite` each at
+//! their precomputed offsets, in parallel (rayon).
 
 use super::atomic::AtomicOutput;
 use super::format::{self, Header, LeafEntry, NodeEntry, FLAG_CONSTANT};
@@ -13,6 +14,7 @@ use crate::bricks::node_ranges_from_leaves;
 use crate::input::SliceSource;
 use crate::layout::{Layout, Leaf};
 use crate::{DType, Error, Result};
+use rayon::prelude::*;
 use std::os::unix::fs::FileExt;
 use std::path::Path;
 
@@ -77,7 +79,12 @@ pub fn write(
         slab_bytes,
     )?;
     let max_leaf = places.iter().map(|p| p.1).max().unwrap_or(0) as usize;
-    let mut leaf_buf = crate::memory::zeroed(&info.path, "one padded leaf", max_leaf)?;
+    // One padded leaf per worker thread (allocated by each task below); checked here once.
+    drop(crate::memory::zeroed(
+        &info.path,
+        "one padded leaf per thread",
+        max_leaf.saturating_mul(rayon::current_num_threads()),
+    )?);
 
     super::atomic::remove_stale_temps(output);
     let out = AtomicOutput::create(output)?;
@@ -108,23 +115,36 @@ pub fn write(
             if (hi + 1).min(dims[2] - 1) != z {
                 break;
             }
-            for ly in 0..grid[1] {
-                for lx in 0..grid[0] {
-                    let id = layout.leaf_at([lx, ly, layer]);
-                    let leaf = layout.leaf(id);
-                    let (offset, length) = places[id];
-                    let buf = &mut leaf_buf[..length as usize];
-                    let (min, max) = cut_leaf(leaf, dims, dtype, &slab, ring, slice_bytes, buf);
-                    file.write_all_at(buf, offset).map_err(werr)?;
-                    entries[id] = LeafEntry {
-                        offset,
-                        length,
-                        checksum: xxhash_rust::xxh3::xxh3_64(buf),
-                        min_bits: min.to_bits(),
-                        max_bits: max.to_bits(),
-                        flags: if min == max { FLAG_CONSTANT } else { 0 },
-                    };
-                }
+            // The layer's leaves are cut, checksummed and written in parallel (each task
+            // its own leaf buffer; `pwrite` at disjoint offsets needs no lock).
+            let layout = &layout;
+            let ids: Vec<usize> = (0..grid[1])
+                .flat_map(|ly| (0..grid[0]).map(move |lx| layout.leaf_at([lx, ly, layer])))
+                .collect();
+            let written: Vec<(usize, LeafEntry)> = ids
+                .par_iter()
+                .map_init(
+                    || vec![0u8; max_leaf],
+                    |leaf_buf, &id| -> Result<(usize, LeafEntry)> {
+                        let leaf = layout.leaf(id);
+                        let (offset, length) = places[id];
+                        let buf = &mut leaf_buf[..length as usize];
+                        let (min, max) = cut_leaf(leaf, dims, dtype, &slab, ring, slice_bytes, buf);
+                        file.write_all_at(buf, offset).map_err(werr)?;
+                        let entry = LeafEntry {
+                            offset,
+                            length,
+                            checksum: xxhash_rust::xxh3::xxh3_64(buf),
+                            min_bits: min.to_bits(),
+                            max_bits: max.to_bits(),
+                            flags: if min == max { FLAG_CONSTANT } else { 0 },
+                        };
+                        Ok((id, entry))
+                    },
+                )
+                .collect::<Result<_>>()?;
+            for (id, entry) in written {
+                entries[id] = entry;
             }
             layer += 1;
         }
