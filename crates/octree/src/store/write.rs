@@ -1,11 +1,14 @@
 //! Preprocessing: streams a volume slice by slice into a store file of leaf bricks.
 //!
-//! Only a rolling slab of `min(L + 3, nz)` z-slices is held (a leaf layer's `L + 1` vertex
-//! planes plus one ghost plane on each side), plus one padded leaf buffer per worker thread, so
-//! peak memory is about `(L + 3) * nx * ny * bytes + threads * (L + 3)^3 * bytes` whatever the
-//! volume size. When the last slice a layer of leaves needs arrives, the leaves of that layer
-//! are cut out of the slab with row copies, checksummed and written with one `pwrite` each at
-//! their precomputed offsets, in parallel (rayon).
+//! Only a rolling ring of `min(2 L + 3, nz)` z-slices is held, plus one padded leaf buffer per
+//! worker thread, so peak memory is about `(2 L + 3) * nx * ny * bytes + threads * (L + 3)^3 *
+//! bytes` whatever the volume size. A leaf layer needs `L + 3` planes (its `L + 1` vertex
+//! planes plus a ghost plane each side); when the last of them is read, the layer goes to a
+//! packer thread, which cuts its leaves out of the ring with row copies, checksums them and
+//! writes each with one `pwrite` at its precomputed offset, the leaves in parallel (rayon),
+//! while the reader goes on with the next layer's `L + 1` planes. Those overwrite only planes
+//! below the packed layer (slice `z` goes to slot `z mod (2 L + 3)`), and the reader waits for
+//! the packed layer before it hands over the next, so at most one layer is in flight.
 
 use super::atomic::AtomicOutput;
 use super::format::{self, Header, LeafEntry, NodeEntry, FLAG_CONSTANT};
@@ -17,6 +20,7 @@ use crate::{DType, Error, Result};
 use rayon::prelude::*;
 use std::os::unix::fs::FileExt;
 use std::path::Path;
+use std::sync::RwLock;
 
 /// The leaf size used when none is given.
 pub const DEFAULT_LEAF_SIZE: usize = 32;
@@ -68,16 +72,28 @@ pub fn write(
         .ok_or_else(|| Error::new(&info.path, "store size overflows"))?;
 
     // The buffers come first: a volume too large for memory fails before any file exists.
+    // The ring holds two leaf layers' planes (module doc): the reader fills one layer while
+    // the packer cuts the previous one.
     let slice_bytes = info.slice_bytes();
-    let ring = opts.leaf_size.saturating_add(3).min(dims[2]);
-    let slab_bytes = ring
-        .checked_mul(slice_bytes)
-        .ok_or_else(|| Error::new(&info.path, "slab size overflows"))?;
-    let mut slab = crate::memory::zeroed(
+    let ring = opts
+        .leaf_size
+        .saturating_mul(2)
+        .saturating_add(3)
+        .min(dims[2]);
+    if ring.checked_mul(slice_bytes).is_none() {
+        return Err(Error::new(&info.path, "slab size overflows"));
+    }
+    crate::memory::check_fits(
         &info.path,
         &format!("preprocessing (a slab of {ring} z-slices)"),
-        slab_bytes,
+        (ring * slice_bytes) as u64,
     )?;
+    let slots: Vec<RwLock<Vec<u8>>> = (0..ring)
+        .map(|_| {
+            crate::memory::zeroed(&info.path, "preprocessing (one z-slice)", slice_bytes)
+                .map(RwLock::new)
+        })
+        .collect::<Result<_>>()?;
     let max_leaf = places.iter().map(|p| p.1).max().unwrap_or(0) as usize;
     // One padded leaf per worker thread (allocated by each task below); checked here once.
     drop(crate::memory::zeroed(
@@ -104,50 +120,76 @@ pub fn write(
     ];
     let grid = layout.grid();
     let bar = crate::progress::bar(dims[2] as u64, "preprocess", opts.progress);
-    let mut layer = 0usize;
-    for z in 0..dims[2] {
-        let at = (z % ring) * slice_bytes;
-        source.read_slice(&mut slab[at..at + slice_bytes])?;
-        bar.inc(1);
-        // Every layer whose last needed plane (its upper ghost, clamped) is z is complete.
-        while layer < grid[2] {
-            let hi = layout.leaf(layout.leaf_at([0, 0, layer])).cell_hi[2] as usize;
-            if (hi + 1).min(dims[2] - 1) != z {
-                break;
+    let packer = LayerPacker {
+        layout: &layout,
+        places: &places,
+        slots: &slots,
+        dims,
+        dtype,
+        max_leaf,
+        file,
+        output,
+    };
+    let packed = std::thread::scope(|scope| -> Result<Vec<(usize, LeafEntry)>> {
+        // Layers go to the packer thread one at a time; each result comes back before the
+        // next layer is sent, so at most one layer is in flight.
+        let (to_pack, layers) = std::sync::mpsc::sync_channel::<usize>(1);
+        let (done, results) = std::sync::mpsc::channel::<Result<Vec<(usize, LeafEntry)>>>();
+        let packer = &packer;
+        let worker = scope.spawn(move || {
+            for layer in layers {
+                let result = packer.pack(layer);
+                let failed = result.is_err();
+                if done.send(result).is_err() || failed {
+                    break;
+                }
             }
-            // The layer's leaves are cut, checksummed and written in parallel (each task
-            // its own leaf buffer; `pwrite` at disjoint offsets needs no lock).
-            let layout = &layout;
-            let ids: Vec<usize> = (0..grid[1])
-                .flat_map(|ly| (0..grid[0]).map(move |lx| layout.leaf_at([lx, ly, layer])))
-                .collect();
-            let written: Vec<(usize, LeafEntry)> = ids
-                .par_iter()
-                .map_init(
-                    || vec![0u8; max_leaf],
-                    |leaf_buf, &id| -> Result<(usize, LeafEntry)> {
-                        let leaf = layout.leaf(id);
-                        let (offset, length) = places[id];
-                        let buf = &mut leaf_buf[..length as usize];
-                        let (min, max) = cut_leaf(leaf, dims, dtype, &slab, ring, slice_bytes, buf);
-                        file.write_all_at(buf, offset).map_err(werr)?;
-                        let entry = LeafEntry {
-                            offset,
-                            length,
-                            checksum: xxhash_rust::xxh3::xxh3_64(buf),
-                            min_bits: min.to_bits(),
-                            max_bits: max.to_bits(),
-                            flags: if min == max { FLAG_CONSTANT } else { 0 },
-                        };
-                        Ok((id, entry))
-                    },
-                )
-                .collect::<Result<_>>()?;
-            for (id, entry) in written {
-                entries[id] = entry;
+        });
+        let mut all = Vec::with_capacity(entries.len());
+        let mut in_flight = false;
+        let wait = |all: &mut Vec<(usize, LeafEntry)>| -> Result<()> {
+            // The worker only hangs up after sending an error, or by panicking (re-raised
+            // by the scope).
+            match results.recv() {
+                Ok(r) => r.map(|v| all.extend(v)),
+                Err(_) => Err(Error::new(output, "the packing thread stopped")),
             }
-            layer += 1;
+        };
+        let mut layer = 0usize;
+        let mut read = || -> Result<()> {
+            for z in 0..dims[2] {
+                {
+                    let mut slot = slots[z % ring].write().expect("slot lock");
+                    source.read_slice(&mut slot)?;
+                }
+                bar.inc(1);
+                // Every layer whose last needed plane (its upper ghost, clamped) is z is
+                // complete.
+                while layer < grid[2] && packer.last_plane(layer) == z {
+                    if in_flight {
+                        wait(&mut all)?;
+                    }
+                    to_pack
+                        .send(layer)
+                        .map_err(|_| Error::new(output, "the packing thread stopped"))?;
+                    in_flight = true;
+                    layer += 1;
+                }
+            }
+            if in_flight {
+                wait(&mut all)?;
+            }
+            Ok(())
+        };
+        let result = read();
+        drop(to_pack);
+        if let Err(panic) = worker.join() {
+            std::panic::resume_unwind(panic);
         }
+        result.map(|_| all)
+    })?;
+    for (id, entry) in packed {
+        entries[id] = entry;
     }
     bar.finish_and_clear();
 
@@ -229,15 +271,13 @@ pub fn estimated_store_bytes(dims: [usize; 3], leaf_size: usize, dtype: DType) -
         )?)
 }
 
-/// Copies leaf `leaf`'s padded samples out of the slab into `buf` and returns the min and max
-/// over its owned vertices. Slice `k` of the volume sits at ring slot `k % ring`.
+/// Copies leaf `leaf`'s padded samples out of the ring of slices into `buf` and returns the
+/// min and max over its owned vertices. Slice `k` of the volume is `slices[k % slices.len()]`.
 fn cut_leaf(
     leaf: &Leaf,
     dims: [usize; 3],
     dtype: DType,
-    slab: &[u8],
-    ring: usize,
-    slice_bytes: usize,
+    slices: &[&[u8]],
     buf: &mut [u8],
 ) -> (f32, f32) {
     let s = dtype.size();
@@ -246,24 +286,101 @@ fn cut_leaf(
     let (x_lo, x_hi) = (leaf.cell_lo[0] as usize, leaf.cell_hi[0] as usize);
     let ghost_lo = x_lo.saturating_sub(1) * s;
     let ghost_hi = (x_hi + 1).min(dims[0] - 1) * s;
+    // Away from the volume's x faces the padded row (ghost, owned, ghost) is one contiguous
+    // run of the volume row: one copy instead of three.
+    let contiguous = ghost_lo + s == x_lo * s && ghost_hi == (x_hi + 1) * s;
     let mut range = MinMax::new(dtype);
     for pk in 0..p[2] {
         let k = leaf.padded_to_volume(2, pk, dims);
-        let slice = &slab[(k % ring) * slice_bytes..][..slice_bytes];
+        let slice = slices[k % slices.len()];
         for pj in 0..p[1] {
             let j = leaf.padded_to_volume(1, pj, dims);
             let row = &slice[j * dims[0] * s..][..dims[0] * s];
             let dst = &mut buf[(pk * p[1] + pj) * row_bytes..][..row_bytes];
             let owned = &row[x_lo * s..(x_hi + 1) * s];
-            dst[..s].copy_from_slice(&row[ghost_lo..ghost_lo + s]);
-            dst[s..row_bytes - s].copy_from_slice(owned);
-            dst[row_bytes - s..].copy_from_slice(&row[ghost_hi..ghost_hi + s]);
+            if contiguous {
+                dst.copy_from_slice(&row[ghost_lo..ghost_hi + s]);
+            } else {
+                dst[..s].copy_from_slice(&row[ghost_lo..ghost_lo + s]);
+                dst[s..row_bytes - s].copy_from_slice(owned);
+                dst[row_bytes - s..].copy_from_slice(&row[ghost_hi..ghost_hi + s]);
+            }
             if pk != 0 && pk != p[2] - 1 && pj != 0 && pj != p[1] - 1 {
                 range.add(owned);
             }
         }
     }
     range.get()
+}
+
+/// Cuts and writes the leaves of one layer, from the ring slots that hold its planes.
+struct LayerPacker<'a> {
+    layout: &'a Layout,
+    places: &'a [(u64, u64)],
+    slots: &'a [RwLock<Vec<u8>>],
+    dims: [usize; 3],
+    dtype: DType,
+    max_leaf: usize,
+    file: &'a std::fs::File,
+    output: &'a Path,
+}
+
+impl LayerPacker<'_> {
+    /// The planes layer `layer` needs: its cells' vertices plus a ghost plane each side,
+    /// clamped to the volume.
+    fn planes(&self, layer: usize) -> (usize, usize) {
+        let leaf = self.layout.leaf(self.layout.leaf_at([0, 0, layer]));
+        let lo = (leaf.cell_lo[2] as usize).saturating_sub(1);
+        let hi = (leaf.cell_hi[2] as usize + 1).min(self.dims[2] - 1);
+        (lo, hi)
+    }
+
+    /// The last plane layer `layer` needs (it is complete once that plane is read).
+    fn last_plane(&self, layer: usize) -> usize {
+        self.planes(layer).1
+    }
+
+    /// Cuts, checksums and writes the leaves of layer `layer` in parallel (each task its own
+    /// leaf buffer; `pwrite` at disjoint offsets needs no lock); returns their table entries.
+    fn pack(&self, layer: usize) -> Result<Vec<(usize, LeafEntry)>> {
+        let (lo, hi) = self.planes(layer);
+        let ring = self.slots.len();
+        let guards: Vec<_> = (lo..=hi)
+            .map(|k| (k % ring, self.slots[k % ring].read().expect("slot lock")))
+            .collect();
+        let mut slices: Vec<&[u8]> = vec![&[]; ring];
+        for (slot, g) in &guards {
+            slices[*slot] = g.as_slice();
+        }
+        let grid = self.layout.grid();
+        let layout = self.layout;
+        let ids: Vec<usize> = (0..grid[1])
+            .flat_map(|ly| (0..grid[0]).map(move |lx| layout.leaf_at([lx, ly, layer])))
+            .collect();
+        ids.par_iter()
+            .map_init(
+                || vec![0u8; self.max_leaf],
+                |leaf_buf, &id| -> Result<(usize, LeafEntry)> {
+                    let (offset, length) = self.places[id];
+                    let buf = &mut leaf_buf[..length as usize];
+                    let leaf = layout.leaf(id);
+                    let (min, max) = cut_leaf(leaf, self.dims, self.dtype, &slices, buf);
+                    self.file
+                        .write_all_at(buf, offset)
+                        .map_err(|e| Error::io(self.output, "writing store", e))?;
+                    let entry = LeafEntry {
+                        offset,
+                        length,
+                        checksum: xxhash_rust::xxh3::xxh3_64(buf),
+                        min_bits: min.to_bits(),
+                        max_bits: max.to_bits(),
+                        flags: if min == max { FLAG_CONSTANT } else { 0 },
+                    };
+                    Ok((id, entry))
+                },
+            )
+            .collect()
+    }
 }
 
 /// A running min and max over little-endian samples of one dtype, kept in the native type.
