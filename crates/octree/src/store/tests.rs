@@ -183,6 +183,27 @@ fn round_trip_every_dtype_and_leaf_size() {
 }
 
 #[test]
+fn deep_stacks_wrap_the_ring_of_planes_many_times() {
+    // The writer's ring holds 2 L + 3 planes while one layer is packed and the next read:
+    // stacks many rings deep, with a last layer shorter than the others, and nz one either
+    // side of the ring size.
+    let dir = tempfile::tempdir().unwrap();
+    for (dims, leaf) in [
+        ([5, 4, 61], 2),
+        ([6, 3, 60], 3),
+        ([4, 5, 59], 5),
+        ([3, 3, 12], 5),
+        ([3, 3, 14], 5),
+        ([3, 3, 13], 5),
+    ] {
+        let mut src = mem_source(dims, DType::I16);
+        let path = write_store(dir.path(), &mut src, leaf);
+        check_round_trip(&path, &src, leaf);
+        std::fs::remove_file(&path).unwrap();
+    }
+}
+
+#[test]
 fn write_returns_the_summary_info_reports() {
     let dir = tempfile::tempdir().unwrap();
     let mut src = mem_source([20, 9, 11], DType::I16);
