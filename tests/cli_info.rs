@@ -214,3 +214,58 @@ fn info_on_an_input_streams_range_percentiles_and_histogram() {
     assert_eq!(json["orientation"], "LPS");
     assert_eq!(json["value_range"], serde_json::json!([0.0, 3926.0]));
 }
+
+/// A little-endian NIfTI-1 file of 4 x 3 x 2 u8 samples 0..24 with `scl_slope` 2 and
+/// `scl_inter` -10 (field offsets from nifti1.h).
+fn scaled_nifti() -> Vec<u8> {
+    let mut h = vec![0u8; 352];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    for (n, d) in [3i16, 4, 3, 2, 1, 1, 1, 1].into_iter().enumerate() {
+        h[40 + 2 * n..42 + 2 * n].copy_from_slice(&d.to_le_bytes());
+    }
+    h[70..72].copy_from_slice(&2i16.to_le_bytes()); // DT_UNSIGNED_CHAR
+    h[72..74].copy_from_slice(&8i16.to_le_bytes());
+    for n in 0..8 {
+        h[76 + 4 * n..80 + 4 * n].copy_from_slice(&1f32.to_le_bytes());
+    }
+    h[108..112].copy_from_slice(&352f32.to_le_bytes());
+    h[112..116].copy_from_slice(&2f32.to_le_bytes());
+    h[116..120].copy_from_slice(&(-10f32).to_le_bytes());
+    h[344..348].copy_from_slice(b"n+1\0");
+    h.extend(0u8..24);
+    h
+}
+
+#[test]
+fn nifti_scaling_is_applied_unless_stored_values_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let nii = write(dir.path(), "scaled.nii", &scaled_nifti());
+    let nii = nii.to_str().unwrap();
+    let info = |extra: &[&str]| -> Value {
+        let mut args = vec!["info", nii, "--json"];
+        args.extend(extra);
+        serde_json::from_str(&run_ok(dir.path(), &args)).unwrap()
+    };
+    // 2 * stored - 10 over stored 0..=23, as the smallest integer type holding 2 * u8 - 10.
+    let physical = info(&[]);
+    assert_eq!(physical["dtype"], "i16");
+    assert_eq!(physical["value_range"], serde_json::json!([-10.0, 36.0]));
+    let stored = info(&["--stored-values"]);
+    assert_eq!(stored["dtype"], "u8");
+    assert_eq!(stored["value_range"], serde_json::json!([0.0, 23.0]));
+    // preprocess keeps what it was told, and info on the store says so.
+    for (flags, dtype, range) in [
+        (vec![], "i16", [-10.0, 36.0]),
+        (vec!["--stored-values"], "u8", [0.0, 23.0]),
+    ] {
+        let store = dir.path().join(format!("s{dtype}.przs"));
+        let store = store.to_str().unwrap();
+        let mut args = vec!["preprocess", nii, "--output", store, "--quiet"];
+        args.extend(flags);
+        run_ok(dir.path(), &args);
+        let json: Value =
+            serde_json::from_str(&run_ok(dir.path(), &["info", store, "--json"])).unwrap();
+        assert_eq!(json["dtype"], dtype);
+        assert_eq!(json["value_range"], serde_json::json!(range));
+    }
+}
