@@ -154,3 +154,7 @@ pub fn open_nifti(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSourc
 #[cfg(test)]
 #[path = "nifti_tests.rs"]
 mod tests;
+
+#[cfg(test)]
+#[path = "nifti2_tests.rs"]
+mod tests2;
