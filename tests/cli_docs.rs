@@ -52,3 +52,14 @@ fn an_unknown_shell_is_one_error_line() {
     assert!(err.starts_with("error:") && err.contains("tcsh"), "{err}");
     assert!(out.stdout.is_empty());
 }
+
+#[test]
+fn the_help_states_the_tile_size_the_code_uses() {
+    let dir = tempfile::tempdir().unwrap();
+    let help = run_ok(dir.path(), &["render", "--help"]);
+    let want = format!(
+        "default {} in one process",
+        przsweep_sweep::render::DEFAULT_TILE_SIZE
+    );
+    assert!(help.contains(&want), "render --help does not say {want:?}");
+}

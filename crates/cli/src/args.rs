@@ -209,7 +209,7 @@ pub struct RenderArgs {
     /// (each rank composites a band of rows, IceT style).
     #[arg(long)]
     pub compositing: Option<String>,
-    /// Tile edge in pixels for --schedule tiles (default 64 in one process; 128 under MPI,
+    /// Tile edge in pixels for --schedule tiles (default 160 in one process; 128 under MPI,
     /// where each tile is one work item, split into 64-pixel sub-tiles for the threads).
     #[arg(long)]
     pub tile_size: Option<u32>,
