@@ -233,3 +233,34 @@ fn stored_values_mask_and_sign_extend_bits_stored() {
     let got: Vec<f64> = stored_values(&a, &raw).collect();
     assert_eq!(got, vec![4095.0, 2048.0, 1.0, 2047.0]);
 }
+
+#[test]
+fn a_baseline_jpeg_series_decodes_as_libjpeg_decodes_it() {
+    // scripts/make-jpeg-dicom: three 8-bit slices, JPEG Baseline (1.2.840.10008.1.2.4.50)
+    // written by Pillow (libjpeg) and pydicom, file names against position order;
+    // expected.raw is libjpeg's decoding. Two JPEG decoders may round the inverse DCT
+    // differently, so samples agree to within 1.
+    let dir = testdata("dicom/jpeg-baseline-series");
+    let mut series = open(&dir, &InputOptions::default()).unwrap();
+    let info = series.info().clone();
+    assert_eq!(info.dims, [40, 32, 3]);
+    assert_eq!(info.dtype, DType::U8);
+    // PixelSpacing 0.5, slices 2 apart, LPS to RAS.
+    assert_eq!(
+        info.axes.cols,
+        [[-0.5, 0.0, 0.0], [0.0, -0.5, 0.0], [0.0, 0.0, 2.0]]
+    );
+    let got = read_all(series.as_mut()).unwrap();
+    let want = std::fs::read(dir.join("expected.raw")).unwrap();
+    assert_eq!(got.len(), want.len());
+    let worst = got
+        .iter()
+        .zip(&want)
+        .map(|(g, &w)| (g - f32::from(w)).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst <= 1.0, "off by {worst}");
+    // Slice 2 is the brightest on average (the pattern adds 2 per slice): the order is by
+    // position, not by file name.
+    let mean = |k: usize| got[k * 1280..(k + 1) * 1280].iter().sum::<f32>() / 1280.0;
+    assert!(mean(0) < mean(2), "{} {}", mean(0), mean(2));
+}
