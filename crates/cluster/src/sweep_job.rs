@@ -12,13 +12,14 @@ use przsweep_sweep::integrate::{IntegratorKind, Rgba};
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::raster::Rect;
 use przsweep_sweep::render::{
-    render_leaf_partial, render_tile, Engine, LeafPlan, RenderContext, RenderScratch,
+    render_leaf_partial, render_tile, Engine, LeafPlan, RenderContext, RenderScratch, TfTables,
 };
 use przsweep_sweep::scene::Shading;
 use przsweep_sweep::stats::RenderStats;
 use przsweep_sweep::transfer::TransferFunction;
 use rayon::prelude::*;
 use std::collections::HashMap;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Edge in pixels of the sub-tiles a tile item is split into for the threads of one rank
@@ -45,6 +46,8 @@ pub struct SweepRenderer<'a> {
     threads: usize,
     sub_tile: u32,
     pool: Option<rayon::ThreadPool>,
+    /// The transfer function's tables, made once and shared by every item and thread.
+    tables: Arc<TfTables>,
 }
 
 impl<'a> SweepRenderer<'a> {
@@ -87,7 +90,17 @@ impl<'a> SweepRenderer<'a> {
             threads,
             sub_tile: SUB_TILE,
             pool,
+            tables: Arc::new(TfTables::new(tf)),
         })
+    }
+
+    /// The same renderer with transfer-function tables made once for several jobs (an
+    /// orbit's frames); tables of another transfer function are ignored.
+    pub fn with_tf_tables(mut self, tables: Arc<TfTables>) -> SweepRenderer<'a> {
+        if tables.tf() == self.tf {
+            self.tables = tables;
+        }
+        self
     }
 
     /// The same renderer splitting tile items into sub-tiles of edge `edge` (default
@@ -178,14 +191,17 @@ impl<'a> SweepRenderer<'a> {
             Ok::<_, Error>((*sub, px, st))
         };
         let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = if sequential {
-            let mut scratch = RenderScratch::new();
+            let mut scratch = RenderScratch::with_tables(Some(self.tables.clone()));
             subs.iter()
                 .map(|sub| render_one(&mut scratch, sub))
                 .collect::<Result<_, Error>>()?
         } else {
             self.on_threads(|| {
                 subs.par_iter()
-                    .map_init(RenderScratch::new, render_one)
+                    .map_init(
+                        || RenderScratch::with_tables(Some(self.tables.clone())),
+                        render_one,
+                    )
                     .collect::<Result<_, Error>>()
             })?
         };
@@ -229,7 +245,7 @@ impl<'a> SweepRenderer<'a> {
             Ok::<_, Error>((part, st))
         };
         let parts: Vec<_> = if self.threads == 1 || group.len() == 1 {
-            let mut scratch = RenderScratch::new();
+            let mut scratch = RenderScratch::with_tables(Some(self.tables.clone()));
             group
                 .iter()
                 .map(|p| render_one(&mut scratch, p))
@@ -238,7 +254,10 @@ impl<'a> SweepRenderer<'a> {
             self.on_threads(|| {
                 group
                     .par_iter()
-                    .map_init(RenderScratch::new, render_one)
+                    .map_init(
+                        || RenderScratch::with_tables(Some(self.tables.clone())),
+                        render_one,
+                    )
                     .collect::<Result<_, Error>>()
             })
         }

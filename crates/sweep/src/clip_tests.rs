@@ -271,3 +271,35 @@ fn modes_on_a_linear_field_see_the_clipped_chord_only() {
     }
     assert!(checked > 2000, "{checked}");
 }
+
+/// A leaf table made once gives every view the planning that view makes alone: the same
+/// leaves in the same order, and the same counts of empty and clipped leaves.
+#[test]
+fn a_leaf_table_made_once_plans_every_view_as_the_view_alone() {
+    use crate::render::{plan_leaves_in, plan_leaves_with, LeafTable, RenderContext};
+    // f = x with zero extinction below 10: the leaves with x <= 8 are empty.
+    let vol = volume([33, 29, 25], [1.0, 0.9, 1.1], 8, |i, _, _| i as f32);
+    let t = tf(&[(10.0, [0.0, 0.0, 0.0], 0.0), (32.0, [1.0, 1.0, 1.0], 2.0)]);
+    let v0 = view([40, 40], [0.0, 0.0, 0.0], &vol);
+    let clip = ClipRegion::new(&box_and_plane(), v0.axes);
+    for region in [None, Some(&clip)] {
+        let o = RenderOptions {
+            clip: region.cloned(),
+            ..opts(IntegratorKind::Exact, Engine::Traverse, Schedule::Tiles)
+        };
+        let table = LeafTable::new(&RenderContext::new(&vol, &v0, &t, &o));
+        for rotate in [[0.0, 0.0, 0.0], [30.0, 45.0, 0.0], [-70.0, 200.0, 15.0]] {
+            let v = view([40, 40], rotate, &vol);
+            let alone = plan_leaves_in(&RenderContext::new(&vol, &v, &t, &o));
+            assert_eq!(plan_leaves_with(&vol, &v, &table), alone, "{rotate:?}");
+            assert!(
+                alone.skipped_empty > 0 && !alone.plans.is_empty(),
+                "{rotate:?}: {} empty, {} planned, {} clipped",
+                alone.skipped_empty,
+                alone.plans.len(),
+                alone.clipped
+            );
+            assert_eq!(alone.clipped > 0, region.is_some());
+        }
+    }
+}

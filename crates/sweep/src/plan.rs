@@ -87,23 +87,65 @@ pub struct LeafPlanning {
 
 /// The leaves of a render of `cx` in front-to-back order (see [`LeafPlanning`]).
 pub fn plan_leaves_in(cx: &RenderContext) -> LeafPlanning {
-    let (source, view) = (cx.source, cx.view);
-    let layout = source.layout();
-    let mut out = LeafPlanning::default();
-    for id in layout.leaves_front_to_back(view.ray_dir_grid.to_array()) {
-        let leaf = layout.leaf(id);
-        if let Some(region) = cx.clip {
-            if region.box_outside(leaf.cell_lo.map(f64::from), leaf.cell_hi.map(f64::from)) {
-                out.clipped += 1;
-                continue;
+    plan_leaves_with(cx.source, cx.view, &LeafTable::new(cx))
+}
+
+/// The part of planning that does not depend on the view: which leaves a render with these
+/// settings (transfer function, mode, clip region) can leave out before reading them. Made
+/// once for a sequence of views of the same settings (an orbit's frames) and used by
+/// [`plan_leaves_with`] for each view.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LeafTable {
+    /// Per leaf id: rendered (not empty, not clipped).
+    keep: Vec<bool>,
+    /// Leaves left out because the transfer function's extinction is zero on their range.
+    skipped_empty: u64,
+    /// Leaves left out because they lie entirely outside the clip region.
+    clipped: u64,
+}
+
+impl LeafTable {
+    /// The table of the settings of `cx` (its view is not used).
+    pub fn new(cx: &RenderContext) -> LeafTable {
+        let layout = cx.source.layout();
+        let n = layout.leaves().len();
+        let mut table = LeafTable {
+            keep: vec![true; n],
+            skipped_empty: 0,
+            clipped: 0,
+        };
+        for (id, keep) in table.keep.iter_mut().enumerate() {
+            let leaf = layout.leaf(id);
+            if let Some(region) = cx.clip {
+                if region.box_outside(leaf.cell_lo.map(f64::from), leaf.cell_hi.map(f64::from)) {
+                    table.clipped += 1;
+                    *keep = false;
+                    continue;
+                }
+            }
+            let (lo, hi) = cx.source.leaf_range(id);
+            if cx.mode.is_composite() && cx.tf.is_zero_on(lo as f64, hi as f64) {
+                table.skipped_empty += 1;
+                *keep = false;
             }
         }
-        let (lo, hi) = source.leaf_range(id);
-        if cx.mode.is_composite() && cx.tf.is_zero_on(lo as f64, hi as f64) {
-            out.skipped_empty += 1;
+        table
+    }
+}
+
+/// The leaves of `table` that `view` sees, front to back, with their screen rectangles.
+pub fn plan_leaves_with(source: &dyn BrickSource, view: &View, table: &LeafTable) -> LeafPlanning {
+    let layout = source.layout();
+    let mut out = LeafPlanning {
+        plans: Vec::new(),
+        skipped_empty: table.skipped_empty,
+        clipped: table.clipped,
+    };
+    for id in layout.leaves_front_to_back(view.ray_dir_grid.to_array()) {
+        if !table.keep.get(id).copied().unwrap_or(false) {
             continue;
         }
-        let rect = leaf_screen_rect(view, leaf);
+        let rect = leaf_screen_rect(view, layout.leaf(id));
         if !rect.is_empty() {
             out.plans.push(LeafPlan { id, rect });
         }

@@ -94,6 +94,12 @@ pub struct RenderOptions {
     /// Incremented by one per finished tile ([`Schedule::Tiles`]) or leaf
     /// ([`Schedule::Leaves`]); the total is [`work_units`].
     pub progress: Option<Arc<AtomicU64>>,
+    /// The leaves these settings leave out, made once by [`LeafTable::new`] for several
+    /// renders of the same settings (an orbit's frames); `None`: made by each render.
+    pub leaf_table: Option<Arc<LeafTable>>,
+    /// The transfer function's tables, made once by [`TfTables::new`] for several renders
+    /// (an orbit's frames); `None`: made by each render.
+    pub tf_tables: Option<Arc<TfTables>>,
 }
 
 impl Default for RenderOptions {
@@ -108,6 +114,8 @@ impl Default for RenderOptions {
             mode: RenderMode::Composite,
             clip: None,
             progress: None,
+            leaf_table: None,
+            tf_tables: None,
         }
     }
 }
@@ -137,7 +145,7 @@ pub fn work_units(
 ) -> u64 {
     match opts.schedule {
         Schedule::Tiles => image_tiles(view.width, view.height, opts.tile_size).len() as u64,
-        Schedule::Leaves => plan_leaves_in(&RenderContext::new(source, view, tf, opts))
+        Schedule::Leaves => planning(&RenderContext::new(source, view, tf, opts), opts)
             .plans
             .len() as u64,
     }
@@ -153,7 +161,18 @@ pub struct RenderOutput {
 }
 
 use crate::plan::mode_settled;
-pub use crate::plan::{leaf_screen_rect, plan_leaves, plan_leaves_in, LeafPlan, LeafPlanning};
+pub use crate::plan::{
+    leaf_screen_rect, plan_leaves, plan_leaves_in, plan_leaves_with, LeafPlan, LeafPlanning,
+    LeafTable,
+};
+
+/// The leaves a render of `cx` visits: from `opts`' prepared [`LeafTable`] if it has one.
+fn planning(cx: &RenderContext, opts: &RenderOptions) -> LeafPlanning {
+    match &opts.leaf_table {
+        Some(table) => plan_leaves_with(cx.source, cx.view, table),
+        None => plan_leaves_in(cx),
+    }
+}
 
 /// A leaf's contribution alone: premultiplied RGBA over its rectangle, rows top to bottom.
 #[derive(Debug, Clone, PartialEq)]
@@ -173,10 +192,9 @@ pub struct RenderScratch {
     sweep: SweepScratch,
     lists: PixelLists,
     classified_lists: PixelLists<TfEntry>,
-    /// The transfer function prepared for classified crossings, kept while it stays the same.
-    tf_table: Option<TfTable>,
-    /// The same as f32 tables for the traversal's lanes.
-    lane_tf: Option<LaneTf>,
+    /// The transfer function prepared for classified crossings and for the traversal's
+    /// lanes, kept while it stays the same (shared by the threads of a render).
+    tf_tables: Option<Arc<TfTables>>,
     samples: Vec<f32>,
     values: Vec<f64>,
     shaded_lists: PixelLists<ShadedEntry>,
@@ -188,6 +206,40 @@ impl RenderScratch {
     /// Empty buffers.
     pub fn new() -> RenderScratch {
         RenderScratch::default()
+    }
+
+    /// Empty buffers and the transfer-function tables `tables`, prepared once for every
+    /// thread (and every frame of an orbit).
+    pub fn with_tables(tables: Option<Arc<TfTables>>) -> RenderScratch {
+        RenderScratch {
+            tf_tables: tables,
+            ..RenderScratch::default()
+        }
+    }
+}
+
+/// A transfer function prepared for rendering: the table for classified crossings
+/// ([`TfTable`]) and the f32 tables of the traversal's lanes ([`LaneTf`]).
+#[derive(Debug, Clone)]
+pub struct TfTables {
+    /// For classified crossings.
+    table: TfTable,
+    /// For the lanes.
+    lanes: LaneTf,
+}
+
+impl TfTables {
+    /// The tables of `tf`.
+    pub fn new(tf: &TransferFunction) -> TfTables {
+        TfTables {
+            table: TfTable::new(tf),
+            lanes: LaneTf::new(tf),
+        }
+    }
+
+    /// The transfer function they are of.
+    pub fn tf(&self) -> &TransferFunction {
+        self.table.tf()
     }
 }
 
@@ -345,8 +397,7 @@ pub fn render_tile(
         sweep,
         lists,
         classified_lists,
-        tf_table,
-        lane_tf,
+        tf_tables,
         samples,
         values,
         shaded_lists,
@@ -374,15 +425,13 @@ pub fn render_tile(
     match shading {
         None => match PlainIntegrand::of(integrator) {
             PlainIntegrand::EndValues(kind) => {
-                // Prepared once per thread and transfer function, not per leaf or tile.
-                let table: &TfTable = match tf_table.take() {
-                    Some(t) if t.tf() == tf => tf_table.insert(t),
-                    _ => tf_table.insert(TfTable::new(tf)),
+                // Prepared once per render (or orbit) and transfer function, not per leaf or
+                // tile: given by the render, else made here once per thread.
+                let tables: &TfTables = match tf_tables.take() {
+                    Some(t) if t.tf() == tf => tf_tables.insert(t),
+                    _ => tf_tables.insert(Arc::new(TfTables::new(tf))),
                 };
-                let lanes: &LaneTf = match lane_tf.take() {
-                    Some(t) if t.tf() == tf => lane_tf.insert(t),
-                    _ => lane_tf.insert(LaneTf::new(tf)),
-                };
+                let (table, lanes) = (&tables.table, &tables.lanes);
                 walk_tile(
                     engine,
                     mode,
@@ -525,12 +574,17 @@ pub fn render(
         }
     };
     let cx = RenderContext::new(source, view, tf, opts);
+    // The transfer-function tables, made once for all threads (or given for an orbit).
+    let tables = match &opts.tf_tables {
+        Some(t) if t.tf() == tf => t.clone(),
+        _ => Arc::new(TfTables::new(tf)),
+    };
     let run = || -> Result<RenderOutput, Error> {
         let LeafPlanning {
             plans,
             skipped_empty,
             clipped,
-        } = plan_leaves_in(&cx);
+        } = planning(&cx, opts);
         let (w, h) = (view.width, view.height);
         let mut accum = vec![[0.0; 4]; w as usize * h as usize];
         let mut stats = RenderStats {
@@ -544,12 +598,15 @@ pub fn render(
                 let tiles = image_tiles(w, h, opts.tile_size);
                 let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = tiles
                     .par_iter()
-                    .map_init(RenderScratch::new, |scratch, &tile| {
-                        let mut st = RenderStats::default();
-                        let px = render_tile(&cx, &plans, tile, scratch, &mut st)?;
-                        tick();
-                        Ok((tile, px, st))
-                    })
+                    .map_init(
+                        || RenderScratch::with_tables(Some(tables.clone())),
+                        |scratch, &tile| {
+                            let mut st = RenderStats::default();
+                            let px = render_tile(&cx, &plans, tile, scratch, &mut st)?;
+                            tick();
+                            Ok((tile, px, st))
+                        },
+                    )
                     .collect::<Result<_, Error>>()?;
                 for (tile, px, st) in done {
                     stats.merge(&st);
@@ -568,12 +625,15 @@ pub fn render(
                 for group in plans.chunks(chunk) {
                     let parts: Vec<(PartialImage, RenderStats)> = group
                         .par_iter()
-                        .map_init(RenderScratch::new, |scratch, plan| {
-                            let mut st = RenderStats::default();
-                            let part = render_leaf_partial(&cx, plan, scratch, &mut st)?;
-                            tick();
-                            Ok((part, st))
-                        })
+                        .map_init(
+                            || RenderScratch::with_tables(Some(tables.clone())),
+                            |scratch, plan| {
+                                let mut st = RenderStats::default();
+                                let part = render_leaf_partial(&cx, plan, scratch, &mut st)?;
+                                tick();
+                                Ok((part, st))
+                            },
+                        )
                         .collect::<Result<_, Error>>()?;
                     for (part, st) in parts {
                         stats.merge(&st);

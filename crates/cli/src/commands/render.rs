@@ -143,6 +143,8 @@ pub(super) fn render_options(a: &RenderArgs, p: &Prepared) -> RenderOptions {
         mode: p.scene.mode,
         clip: p.clip_region(),
         progress: Some(Arc::new(AtomicU64::new(0))),
+        leaf_table: None,
+        tf_tables: None,
     }
 }
 

@@ -19,7 +19,10 @@ use przsweep_cluster::{
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
 use przsweep_sweep::image_out::Image;
-use przsweep_sweep::render::{plan_leaves_in, LeafPlanning, RenderContext, Schedule};
+use przsweep_sweep::render::{
+    plan_leaves_with, LeafPlanning, LeafTable, RenderContext, Schedule, TfTables,
+};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Tile edge of a work item under MPI when --tile-size is not given.
@@ -78,7 +81,15 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     if let Some(frames) = p.orbit {
         return render_orbit(a, &transport, &p, threads, frames, &faults);
     }
-    let frame = match run_frame(&transport, &p, &p.view, threads, &faults) {
+    let prepared = (leaf_table(&p), Arc::new(TfTables::new(&p.tf)));
+    let frame = match run_frame(
+        &transport,
+        &p,
+        &p.view,
+        (&prepared.0, &prepared.1),
+        threads,
+        &faults,
+    ) {
         Ok(Some(frame)) => frame,
         // A worker: rank 0 has the image (or the error) now.
         Ok(None) => return Ok(()),
@@ -144,26 +155,17 @@ fn run_frame(
     transport: &MpiTransport,
     p: &Prepared,
     view: &View,
+    (table, tables): (&LeafTable, &Arc<TfTables>),
     threads: usize,
     faults: &Faults,
 ) -> std::result::Result<Option<FrameOutput>, String> {
     let rank = transport.rank();
     let clip = p.clip_region();
-    let cx = RenderContext {
-        source: p.source.as_ref(),
-        view,
-        tf: &p.tf,
-        integrator: p.scene.integrator,
-        engine: p.scene.engine,
-        shading: p.scene.shading.as_ref(),
-        mode: p.scene.mode,
-        clip: clip.as_ref(),
-    };
     let LeafPlanning {
         plans,
         skipped_empty,
         clipped,
-    } = plan_leaves_in(&cx);
+    } = plan_leaves_with(p.source.as_ref(), view, table);
     let mut job = job_plan(view, &p.strategy, &plans);
     job.stall_limit = Some(faults.stall_limit);
     job.mode = p.scene.mode;
@@ -179,7 +181,8 @@ fn run_frame(
             .with_shading(p.scene.shading)
             .with_engine(p.scene.engine)
             .with_mode(p.scene.mode)
-            .with_clip(clip.clone()),
+            .with_clip(clip.clone())
+            .with_tf_tables(tables.clone()),
         Err(e) if rank == 0 => return Err(format!("rank 0: {e}")),
         Err(e) => fail_setup(transport, &e),
     };
@@ -203,6 +206,21 @@ fn run_frame(
     }
 }
 
+/// The leaves the render's settings leave out (the same for every view).
+fn leaf_table(p: &Prepared) -> LeafTable {
+    let clip = p.clip_region();
+    LeafTable::new(&RenderContext {
+        source: p.source.as_ref(),
+        view: &p.view,
+        tf: &p.tf,
+        integrator: p.scene.integrator,
+        engine: p.scene.engine,
+        shading: p.scene.shading.as_ref(),
+        mode: p.scene.mode,
+        clip: clip.as_ref(),
+    })
+}
+
 /// `--orbit` under MPI: every rank renders every frame as one job; rank 0 writes each frame
 /// to its temp file and commits them all (with --stats) after the last. A failure to write a
 /// frame removes the frames written so far and ends the job.
@@ -219,10 +237,20 @@ fn render_orbit(
     let mut records = Vec::new();
     let mut write_seconds = 0.0;
     let bar = przsweep_octree::progress::bar(u64::from(frames), "orbit", rank == 0 && !a.quiet);
+    // The leaves the settings leave out and the transfer function's tables are made once
+    // for all frames.
+    let prepared = (leaf_table(p), Arc::new(TfTables::new(&p.tf)));
     for f in 0..frames {
         let view = p.frame_view(f);
         let start = Instant::now();
-        let frame = match run_frame(transport, p, &view, threads, faults) {
+        let frame = match run_frame(
+            transport,
+            p,
+            &view,
+            (&prepared.0, &prepared.1),
+            threads,
+            faults,
+        ) {
             Ok(Some(frame)) => frame,
             Ok(None) => continue,
             Err(line) => {

@@ -13,7 +13,9 @@ use crate::args::RenderArgs;
 use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::image_out::{write_image_with, Image, PngOptions};
-use przsweep_sweep::render::{render as render_volume, work_units, RenderOptions};
+use przsweep_sweep::render::{
+    render as render_volume, work_units, LeafTable, RenderContext, RenderOptions, TfTables,
+};
 use serde_json::{Map, Value};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -156,8 +158,13 @@ pub(super) fn render_orbit(
         .progress
         .clone()
         .unwrap_or_else(|| Arc::new(AtomicU64::new(0)));
+    // The leaves the settings leave out and the transfer function's tables are made once
+    // for all frames; each frame only orders the leaves for its view.
+    let table = LeafTable::new(&RenderContext::new(source, &p.view, &p.tf, opts));
     let opts = RenderOptions {
         progress: Some(counter.clone()),
+        leaf_table: Some(Arc::new(table)),
+        tf_tables: Some(Arc::new(TfTables::new(&p.tf))),
         ..opts.clone()
     };
     // One bar over every frame's tiles (or leaves).
