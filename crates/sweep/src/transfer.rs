@@ -104,16 +104,32 @@ impl TransferFunction {
     /// True when the extinction is zero everywhere on `[lo, hi]` (either order), so that
     /// nothing is emitted or absorbed for scalars in that range and it can be skipped.
     pub fn is_zero_on(&self, lo: f64, hi: f64) -> bool {
+        self.vanishes_on(lo, hi, |_, tau| tau == 0.0)
+    }
+
+    /// True when the colour is black everywhere on `[lo, hi]` (either order): a `mip`,
+    /// `minip` or `mean` image, which shows the colour and not the extinction, is black there.
+    pub fn is_black_on(&self, lo: f64, hi: f64) -> bool {
+        self.vanishes_on(lo, hi, |rgb, _| rgb.iter().all(|&c| c == 0.0))
+    }
+
+    /// Whether `zero(rgb, tau)` holds everywhere on `[lo, hi]`: colour and extinction are
+    /// piecewise linear in v, so a property that holds on a segment where it holds at both
+    /// ends (as "this component is zero" does) holds on `[lo, hi]` iff it holds at both ends
+    /// and at every control point strictly between them.
+    fn vanishes_on(&self, lo: f64, hi: f64, zero: impl Fn([f64; 3], f64) -> bool) -> bool {
         let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
-        // tau is piecewise linear in v, so it vanishes on [lo, hi] iff it vanishes at both
-        // ends and at every control point strictly between them.
-        self.eval(lo).1 == 0.0
-            && self.eval(hi).1 == 0.0
+        let at = |v: f64| {
+            let (rgb, tau) = self.eval(v);
+            zero(rgb, tau)
+        };
+        at(lo)
+            && at(hi)
             && self
                 .points
                 .iter()
                 .filter(|p| p.v > lo && p.v < hi)
-                .all(|p| p.tau == 0.0)
+                .all(|p| zero(p.rgb, p.tau))
     }
 
     /// The largest extinction of any control point (the largest anywhere).
@@ -191,6 +207,24 @@ mod tests {
         assert!(err(vec![cp(1.0, [0.0; 3], -0.1)]).contains("negative"));
         assert!(err(vec![cp(f64::NAN, [0.0; 3], 0.0)]).contains("finite"));
         assert!(err(vec![cp(1.0, [0.0; 3], f64::INFINITY)]).contains("finite"));
+    }
+
+    #[test]
+    fn is_black_on_looks_at_the_colour_not_the_extinction() {
+        // Black with extinction up to 40, white from 60: the colour ramps between.
+        let tf = TransferFunction::new(vec![
+            cp(0.0, [0.0; 3], 1.0),
+            cp(40.0, [0.0; 3], 1.0),
+            cp(60.0, [1.0; 3], 0.0),
+        ])
+        .unwrap();
+        assert!(tf.is_black_on(0.0, 40.0));
+        assert!(tf.is_black_on(40.0, 0.0));
+        assert!(!tf.is_black_on(0.0, 40.5));
+        assert!(!tf.is_zero_on(0.0, 40.0));
+        // Outside the points the colour is black, inside a white point is not.
+        assert!(tf.is_black_on(70.0, 90.0));
+        assert!(!tf.is_black_on(30.0, 90.0));
     }
 
     #[test]

@@ -124,7 +124,7 @@ pub(super) fn warn_if_empty(a: &RenderArgs, p: &Prepared) {
                 range.1
             );
         }
-    } else if colour_is_black_on(&p.tf, range) {
+    } else if p.tf.is_black_on(range.0, range.1) {
         // A per-ray statistic shows the colour at the value found; extinction is unused.
         eprintln!(
             "warning: {}: the transfer function's colour is black over the volume's whole value range [{}, {}]; the {} image will be black",
@@ -134,23 +134,6 @@ pub(super) fn warn_if_empty(a: &RenderArgs, p: &Prepared) {
             p.scene.mode.name()
         );
     }
-}
-
-/// Whether the colour of `tf` is black at every value of `[lo, hi]`: it is piecewise linear,
-/// so its values at the range's ends and at the control points inside decide.
-fn colour_is_black_on(
-    tf: &przsweep_sweep::transfer::TransferFunction,
-    (lo, hi): (f64, f64),
-) -> bool {
-    let inside = tf
-        .points()
-        .iter()
-        .map(|q| q.v)
-        .filter(|&v| lo < v && v < hi);
-    [lo, hi]
-        .into_iter()
-        .chain(inside)
-        .all(|v| tf.eval(v).0.iter().all(|&c| c == 0.0))
 }
 
 /// The `transfer_function` object of --stats: its source and its control points
