@@ -191,7 +191,7 @@ impl<'a> SweepRenderer<'a> {
             Ok::<_, Error>((*sub, px, st))
         };
         let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = if sequential {
-            let mut scratch = RenderScratch::with_tables(Some(self.tables.clone()));
+            let mut scratch = RenderScratch::with_tables(self.tables.clone());
             subs.iter()
                 .map(|sub| render_one(&mut scratch, sub))
                 .collect::<Result<_, Error>>()?
@@ -199,7 +199,7 @@ impl<'a> SweepRenderer<'a> {
             self.on_threads(|| {
                 subs.par_iter()
                     .map_init(
-                        || RenderScratch::with_tables(Some(self.tables.clone())),
+                        || RenderScratch::with_tables(self.tables.clone()),
                         render_one,
                     )
                     .collect::<Result<_, Error>>()
@@ -245,7 +245,7 @@ impl<'a> SweepRenderer<'a> {
             Ok::<_, Error>((part, st))
         };
         let parts: Vec<_> = if self.threads == 1 || group.len() == 1 {
-            let mut scratch = RenderScratch::with_tables(Some(self.tables.clone()));
+            let mut scratch = RenderScratch::with_tables(self.tables.clone());
             group
                 .iter()
                 .map(|p| render_one(&mut scratch, p))
@@ -255,7 +255,7 @@ impl<'a> SweepRenderer<'a> {
                 group
                     .par_iter()
                     .map_init(
-                        || RenderScratch::with_tables(Some(self.tables.clone())),
+                        || RenderScratch::with_tables(self.tables.clone()),
                         render_one,
                     )
                     .collect::<Result<_, Error>>()

@@ -210,9 +210,9 @@ impl RenderScratch {
 
     /// Empty buffers and the transfer-function tables `tables`, prepared once for every
     /// thread (and every frame of an orbit).
-    pub fn with_tables(tables: Option<Arc<TfTables>>) -> RenderScratch {
+    pub fn with_tables(tables: Arc<TfTables>) -> RenderScratch {
         RenderScratch {
-            tf_tables: tables,
+            tf_tables: Some(tables),
             ..RenderScratch::default()
         }
     }
@@ -599,7 +599,7 @@ pub fn render(
                 let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = tiles
                     .par_iter()
                     .map_init(
-                        || RenderScratch::with_tables(Some(tables.clone())),
+                        || RenderScratch::with_tables(tables.clone()),
                         |scratch, &tile| {
                             let mut st = RenderStats::default();
                             let px = render_tile(&cx, &plans, tile, scratch, &mut st)?;
@@ -626,7 +626,7 @@ pub fn render(
                     let parts: Vec<(PartialImage, RenderStats)> = group
                         .par_iter()
                         .map_init(
-                            || RenderScratch::with_tables(Some(tables.clone())),
+                            || RenderScratch::with_tables(tables.clone()),
                             |scratch, plan| {
                                 let mut st = RenderStats::default();
                                 let part = render_leaf_partial(&cx, plan, scratch, &mut st)?;

@@ -15,7 +15,8 @@ use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::fit::{fit_frame, fit_turntable, visible_boxes};
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{
-    render as render_volume, work_units, RenderOptions, RenderOutput, Schedule,
+    render as render_volume, work_units, LeafTable, RenderContext, RenderOptions, RenderOutput,
+    Schedule, TfTables,
 };
 use przsweep_sweep::scene::{check_image_size, Scene, MAX_SUBDIVIDE};
 use przsweep_sweep::transfer::TransferFunction;
@@ -129,6 +130,16 @@ pub fn render(a: &RenderArgs) -> Result<()> {
 }
 
 /// The engine options of the flags and scene, with a progress counter.
+/// What every frame of an orbit shares, made once: the leaves the render's settings leave
+/// out (the same for every view) and the transfer function's tables.
+pub(super) fn frame_tables(p: &Prepared, opts: &RenderOptions) -> (Arc<LeafTable>, Arc<TfTables>) {
+    let cx = RenderContext::new(p.source.as_ref(), &p.view, &p.tf, opts);
+    (
+        Arc::new(LeafTable::new(&cx)),
+        Arc::new(TfTables::new(&p.tf)),
+    )
+}
+
 pub(super) fn render_options(a: &RenderArgs, p: &Prepared) -> RenderOptions {
     RenderOptions {
         integrator: p.scene.integrator,

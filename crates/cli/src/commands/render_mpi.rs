@@ -7,8 +7,8 @@
 mod faults;
 
 use super::render::{
-    background, commit_outputs, common_stats, insert_peak_rss, peak_rss_bytes, prepare,
-    rayon_threads, Prepared, Strategy,
+    background, commit_outputs, common_stats, frame_tables, insert_peak_rss, peak_rss_bytes,
+    prepare, rayon_threads, render_options, Prepared, Strategy,
 };
 use super::render_orbit::{orbit_stats, FrameFiles};
 use crate::args::RenderArgs;
@@ -19,9 +19,7 @@ use przsweep_cluster::{
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
 use przsweep_sweep::image_out::Image;
-use przsweep_sweep::render::{
-    plan_leaves_with, LeafPlanning, LeafTable, RenderContext, Schedule, TfTables,
-};
+use przsweep_sweep::render::{plan_leaves_with, LeafPlanning, LeafTable, Schedule, TfTables};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -81,7 +79,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     if let Some(frames) = p.orbit {
         return render_orbit(a, &transport, &p, threads, frames, &faults);
     }
-    let prepared = (leaf_table(&p), Arc::new(TfTables::new(&p.tf)));
+    let prepared = frame_tables(&p, &render_options(a, &p));
     let frame = match run_frame(
         &transport,
         &p,
@@ -206,21 +204,6 @@ fn run_frame(
     }
 }
 
-/// The leaves the render's settings leave out (the same for every view).
-fn leaf_table(p: &Prepared) -> LeafTable {
-    let clip = p.clip_region();
-    LeafTable::new(&RenderContext {
-        source: p.source.as_ref(),
-        view: &p.view,
-        tf: &p.tf,
-        integrator: p.scene.integrator,
-        engine: p.scene.engine,
-        shading: p.scene.shading.as_ref(),
-        mode: p.scene.mode,
-        clip: clip.as_ref(),
-    })
-}
-
 /// `--orbit` under MPI: every rank renders every frame as one job; rank 0 writes each frame
 /// to its temp file and commits them all (with --stats) after the last. A failure to write a
 /// frame removes the frames written so far and ends the job.
@@ -239,7 +222,7 @@ fn render_orbit(
     let bar = przsweep_octree::progress::bar(u64::from(frames), "orbit", rank == 0 && !a.quiet);
     // The leaves the settings leave out and the transfer function's tables are made once
     // for all frames.
-    let prepared = (leaf_table(p), Arc::new(TfTables::new(&p.tf)));
+    let prepared = frame_tables(p, &render_options(a, p));
     for f in 0..frames {
         let view = p.frame_view(f);
         let start = Instant::now();

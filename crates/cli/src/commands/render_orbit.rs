@@ -6,16 +6,14 @@
 //! MPI loop (`render_mpi.rs`) uses the same [`FrameFiles`] and [`orbit_stats`].
 
 use super::render::{
-    background, common_stats, insert_peak_rss, peak_rss_bytes, rayon_threads, stats_output,
-    with_bar, Prepared,
+    background, common_stats, frame_tables, insert_peak_rss, peak_rss_bytes, rayon_threads,
+    stats_output, with_bar, Prepared,
 };
 use crate::args::RenderArgs;
 use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::image_out::{write_image_with, Image, PngOptions};
-use przsweep_sweep::render::{
-    render as render_volume, work_units, LeafTable, RenderContext, RenderOptions, TfTables,
-};
+use przsweep_sweep::render::{render as render_volume, work_units, RenderOptions};
 use serde_json::{Map, Value};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -160,11 +158,11 @@ pub(super) fn render_orbit(
         .unwrap_or_else(|| Arc::new(AtomicU64::new(0)));
     // The leaves the settings leave out and the transfer function's tables are made once
     // for all frames; each frame only orders the leaves for its view.
-    let table = LeafTable::new(&RenderContext::new(source, &p.view, &p.tf, opts));
+    let (leaf_table, tf_tables) = frame_tables(p, opts);
     let opts = RenderOptions {
         progress: Some(counter.clone()),
-        leaf_table: Some(Arc::new(table)),
-        tf_tables: Some(Arc::new(TfTables::new(&p.tf))),
+        leaf_table: Some(leaf_table),
+        tf_tables: Some(tf_tables),
         ..opts.clone()
     };
     // One bar over every frame's tiles (or leaves).
