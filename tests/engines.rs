@@ -2,7 +2,8 @@
 //! and the vertex sweep find the same crossings with the same arithmetic, so their images
 //! agree to float rounding (the traversal's f32 lanes for `exact` and `linear`) on every
 //! integrator, with and without shading, both schedules, three leaf sizes and views that are
-//! axis-aligned, tilted about one axis, or general. Measured: at most 1.1e-6 per channel.
+//! axis-aligned, tilted about one axis, or general, and on the approximate `slices`
+//! (both engines keep its subset of crossings). Measured: at most 1.1e-6 per channel.
 //! And the constant-field chord, `alpha = 1 - exp(-tau chord)`, for both engines.
 
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
@@ -75,6 +76,8 @@ fn traverse_and_sweep_agree_on_every_integrator_schedule_leaf_size_and_view() {
         IntegratorKind::Linear,
         IntegratorKind::Average,
         IntegratorKind::Trilinear { subdivide: 3 },
+        IntegratorKind::Slices { step: 1 },
+        IntegratorKind::Slices { step: 4 },
     ];
     let mut worst = 0.0f64;
     let mut case = 0usize;
@@ -275,6 +278,7 @@ fn traverse_and_sweep_agree_on_clipped_renders() {
                 IntegratorKind::Linear,
                 IntegratorKind::Average,
                 IntegratorKind::Trilinear { subdivide: 3 },
+                IntegratorKind::Slices { step: 2 },
             ]
             .into_iter()
             .flat_map(|k| {
@@ -285,6 +289,7 @@ fn traverse_and_sweep_agree_on_clipped_renders() {
             })
             .collect();
             runs.push((IntegratorKind::Exact, None, RenderMode::Mip));
+            runs.push((IntegratorKind::Slices { step: 2 }, None, RenderMode::Mip));
             runs.push((
                 IntegratorKind::Trilinear { subdivide: 3 },
                 None,
@@ -402,4 +407,66 @@ fn the_mode_flag_overrides_the_scene_and_stats_name_it() {
         b["leaves_skipped_mode"].is_u64() && b["leaves_clipped"] == 0,
         "{b}"
     );
+}
+
+#[test]
+fn the_slices_integrator_and_its_step_come_from_flags_and_scene_and_stats_name_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    common::run_ok(
+        d,
+        &["generate", "ml", "--dims", "40,40,40", "--output", "v.przs"],
+    );
+    let stats = |name: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(name)).unwrap()).unwrap()
+    };
+    let base = [
+        "render", "v.przs", "--size", "40x40", "--rotate", "30,45,0", "--quiet",
+    ];
+    let run = |extra: &[&str], name: &str| {
+        let mut args = base.to_vec();
+        args.extend(extra);
+        args.extend(["--output", "o.png", "--stats", name]);
+        common::run_ok(d, &args);
+        stats(name)
+    };
+    let exact = run(&[], "e.json");
+    let s1 = run(&["--integrator", "slices"], "s1.json");
+    let s4 = run(&["--integrator", "slices", "--slice-step", "4"], "s4.json");
+    assert_eq!(
+        (&s1["integrator"], &s1["slice_step"]),
+        (&"slices".into(), &1.into())
+    );
+    assert_eq!(s4["slice_step"], 4);
+    let n = |s: &serde_json::Value| s["crossings"].as_u64().unwrap();
+    assert!(n(&s4) < n(&s1) && n(&s1) < n(&exact), "{exact} {s1} {s4}");
+    // The scene's step, and the flag over it.
+    std::fs::write(
+        d.join("s.toml"),
+        "[render]\nintegrator = \"slices\"\nslice_step = 4\n",
+    )
+    .unwrap();
+    let sc = run(&["--scene", "s.toml"], "sc.json");
+    assert_eq!((sc["slice_step"].clone(), n(&sc)), (4.into(), n(&s4)));
+    let sc2 = run(&["--scene", "s.toml", "--slice-step", "2"], "sc2.json");
+    assert_eq!(sc2["slice_step"], 2);
+    // Out of range: one error line naming the flag, no image.
+    let mut args = base.to_vec();
+    args.extend([
+        "--integrator",
+        "slices",
+        "--slice-step",
+        "0",
+        "--output",
+        "bad.png",
+    ]);
+    let out = common::run(d, &args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.starts_with("error:") && err.contains("--slice-step"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(!d.join("bad.png").exists());
 }

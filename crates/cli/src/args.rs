@@ -185,6 +185,9 @@ pub struct RenderArgs {
     /// Pieces per segment for `trilinear`.
     #[arg(long)]
     pub subdivide: Option<u32>,
+    /// For `slices`: keep every Nth plane of the axis the view looks most along (default 1).
+    #[arg(long, value_name = "N")]
+    pub slice_step: Option<u32>,
     /// Work split: tiles (image space) or leaves (object space).
     #[arg(long)]
     pub schedule: Option<String>,

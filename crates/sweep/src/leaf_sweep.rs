@@ -22,7 +22,7 @@ use crate::sweep::{clip_box, vertex_screen, SweepScratch};
 use crate::transfer::TransferFunction;
 use crate::traverse::scalar::traverse_leaf;
 use crate::traverse::simd::{traverse_leaf_lanes, LaneIntegrator, LaneIsa, LaneLeaf};
-use crate::traverse::{Engine, LaneTf};
+use crate::traverse::{Crossings, Engine, LaneTf, LeafPass};
 
 /// What one leaf took: faces projected (sweep) and crossings found (traverse).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -37,7 +37,7 @@ pub(crate) struct LeafWork {
 /// ([`Clipped`]), else as they are ([`run_leaf_with`]).
 #[allow(clippy::too_many_arguments)]
 fn run_leaf<E: ListEntry, S: CutSegment<E>, M: MakeEntry<E>>(
-    engine: Engine,
+    pass: LeafPass,
     region: Option<&ClipRegion>,
     view: &View,
     samples: &LeafSamples,
@@ -48,19 +48,10 @@ fn run_leaf<E: ListEntry, S: CutSegment<E>, M: MakeEntry<E>>(
     make: &mut M,
 ) -> LeafWork {
     match region {
-        None => run_leaf_with(engine, view, samples, clip, sweep, lists, seg, make),
+        None => run_leaf_with(pass, view, samples, clip, sweep, lists, seg, make),
         Some(r) => {
             let mut clipped = Clipped::new(seg, r, view);
-            run_leaf_with(
-                engine,
-                view,
-                samples,
-                clip,
-                sweep,
-                lists,
-                &mut clipped,
-                make,
-            )
+            run_leaf_with(pass, view, samples, clip, sweep, lists, &mut clipped, make)
         }
     }
 }
@@ -69,7 +60,7 @@ fn run_leaf<E: ListEntry, S: CutSegment<E>, M: MakeEntry<E>>(
 /// colours (the lists themselves stay empty).
 #[allow(clippy::too_many_arguments)]
 fn run_leaf_with<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
-    engine: Engine,
+    pass: LeafPass,
     view: &View,
     samples: &LeafSamples,
     clip: Rect,
@@ -78,14 +69,15 @@ fn run_leaf_with<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     seg: &mut S,
     make: &mut M,
 ) -> LeafWork {
-    match engine {
+    match pass.engine {
         Engine::Sweep => LeafWork {
-            faces: sweep_leaf(view, samples, clip, sweep, lists, seg, make),
+            faces: sweep_leaf(view, pass.crossings, samples, clip, sweep, lists, seg, make),
             crossings: 0,
         },
         Engine::Traverse => {
             let rect = lists.rect();
-            let c = traverse_leaf(view, samples, clip, rect, lists.colors_mut(), seg, make);
+            let accum = lists.colors_mut();
+            let c = traverse_leaf(view, pass.crossings, samples, clip, rect, accum, seg, make);
             lists.segments += c.segments;
             LeafWork {
                 faces: 0,
@@ -97,9 +89,11 @@ fn run_leaf_with<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
 
 /// Sweeps one leaf (RZSweep, ALGORITHM.md steps 2-5) restricted to the pixels of `clip`
 /// (inside `lists.rect()`), compositing its segments into `lists`, the entries made by
-/// `make`. Returns faces projected.
+/// `make`, from the faces whose crossings `crossings` keeps. Returns faces projected.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     view: &View,
+    crossings: Crossings,
     samples: &LeafSamples,
     clip: Rect,
     sweep: &mut SweepScratch,
@@ -129,6 +123,17 @@ pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
         |_, _| {},
         |face, z| {
             if !visible[face.normal] {
+                return;
+            }
+            let f = face.normal;
+            if crossings != Crossings::All
+                && !crossings.keeps(
+                    f,
+                    i64::from(face.origin[f]),
+                    i64::from(leaf.cell_lo[f]),
+                    i64::from(leaf.cell_hi[f]),
+                )
+            {
                 return;
             }
             // The face lies within (largest face extent) of its first corner, so a first
@@ -195,7 +200,9 @@ impl PlainIntegrand {
         match kind {
             IntegratorKind::Average => PlainIntegrand::EndValues(EndValueKind::Average),
             IntegratorKind::Linear => PlainIntegrand::EndValues(EndValueKind::Linear),
-            IntegratorKind::Exact => PlainIntegrand::EndValues(EndValueKind::Exact),
+            IntegratorKind::Exact | IntegratorKind::Slices { .. } => {
+                PlainIntegrand::EndValues(EndValueKind::Exact)
+            }
             IntegratorKind::Trilinear { subdivide } => PlainIntegrand::Trilinear(subdivide),
         }
     }
@@ -204,7 +211,7 @@ impl PlainIntegrand {
 /// [`sweep_leaf`] (or the traversal) for `trilinear` with `pieces` pieces per segment.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_trilinear(
-    engine: Engine,
+    pass: LeafPass,
     region: Option<&ClipRegion>,
     view: &View,
     tf: &TransferFunction,
@@ -223,7 +230,7 @@ pub(crate) fn sweep_leaf_trilinear(
         values: std::mem::take(values),
     };
     let work = run_leaf(
-        engine,
+        pass,
         region,
         view,
         samples,
@@ -243,7 +250,7 @@ pub(crate) fn sweep_leaf_trilinear(
 /// the transfer function's tables `lane_tf` ([`crate::traverse::simd`]).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_classified(
-    engine: Engine,
+    pass: LeafPass,
     region: Option<&ClipRegion>,
     view: &View,
     table: &TfTable,
@@ -260,12 +267,13 @@ pub(crate) fn sweep_leaf_classified(
         EndValueKind::Average => Some(LaneIntegrator::Average),
     };
     // A clipped render takes the scalar traversal (the lanes do not cut segments).
-    if let (Engine::Traverse, Some(kind), None) = (engine, lane_kind, region) {
+    if let (Engine::Traverse, Some(kind), None) = (pass.engine, lane_kind, region) {
         let leaf = LaneLeaf {
             view,
             samples,
             tf: lane_tf,
             kind,
+            crossings: pass.crossings,
             clip,
             rect: lists.rect(),
         };
@@ -287,7 +295,7 @@ pub(crate) fn sweep_leaf_classified(
                 support,
             };
             run_leaf(
-                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
+                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
         EndValueKind::Linear => {
@@ -297,7 +305,7 @@ pub(crate) fn sweep_leaf_classified(
                 support,
             };
             run_leaf(
-                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
+                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
         EndValueKind::Exact => {
@@ -307,7 +315,7 @@ pub(crate) fn sweep_leaf_classified(
                 support,
             };
             run_leaf(
-                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
+                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
             )
         }
     }
@@ -318,7 +326,7 @@ pub(crate) fn sweep_leaf_classified(
 /// integrators and through the cuts of `trilinear`. Shading does not apply.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_mode(
-    engine: Engine,
+    pass: LeafPass,
     region: Option<&ClipRegion>,
     view: &View,
     mode: RenderMode,
@@ -339,7 +347,7 @@ pub(crate) fn sweep_leaf_mode(
                 values: std::mem::take(values),
             };
             let work = run_leaf(
-                engine,
+                pass,
                 region,
                 view,
                 samples,
@@ -353,7 +361,7 @@ pub(crate) fn sweep_leaf_mode(
             work
         }
         _ => run_leaf(
-            engine,
+            pass,
             region,
             view,
             samples,
@@ -370,7 +378,7 @@ pub(crate) fn sweep_leaf_mode(
 /// `stats.gradient_evaluations`), then shaded entries and segment functions.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_shaded(
-    engine: Engine,
+    pass: LeafPass,
     region: Option<&ClipRegion>,
     view: &View,
     tf: &TransferFunction,
@@ -404,7 +412,7 @@ pub(crate) fn sweep_leaf_shaded(
                 cuts: std::mem::take(cuts),
             };
             let work = run_leaf(
-                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             );
             *cuts = seg.cuts;
             work
@@ -416,7 +424,7 @@ pub(crate) fn sweep_leaf_shaded(
                 support,
             };
             run_leaf(
-                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             )
         }
         IntegratorKind::Linear => {
@@ -426,17 +434,17 @@ pub(crate) fn sweep_leaf_shaded(
                 support,
             };
             run_leaf(
-                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             )
         }
-        IntegratorKind::Exact => {
+        IntegratorKind::Exact | IntegratorKind::Slices { .. } => {
             let mut seg = ShadedEndValuesOf {
                 tf,
                 integrator: Exact,
                 support,
             };
             run_leaf(
-                engine, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
             )
         }
     }

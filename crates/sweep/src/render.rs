@@ -21,7 +21,7 @@ use crate::stats::RenderStats;
 use crate::sweep::SweepScratch;
 use crate::transfer::TransferFunction;
 pub use crate::traverse::Engine;
-use crate::traverse::LaneTf;
+use crate::traverse::{LaneTf, LeafPass};
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
 use rayon::prelude::*;
@@ -404,6 +404,7 @@ pub fn render_tile(
         gradients,
         cuts,
     } = scratch;
+    let pass = LeafPass::new(engine, integrator, view);
     if !mode.is_composite() {
         return walk_tile(
             engine,
@@ -417,7 +418,7 @@ pub fn render_tile(
             stats,
             |ls, clip, l, _| {
                 sweep_leaf_mode(
-                    engine, region, view, mode, integrator, ls, clip, sweep, l, values,
+                    pass, region, view, mode, integrator, ls, clip, sweep, l, values,
                 )
             },
         );
@@ -444,7 +445,7 @@ pub fn render_tile(
                     stats,
                     |ls, clip, l, _| {
                         sweep_leaf_classified(
-                            engine, region, view, table, lanes, kind, ls, clip, sweep, l,
+                            pass, region, view, table, lanes, kind, ls, clip, sweep, l,
                         )
                     },
                 )
@@ -460,9 +461,7 @@ pub fn render_tile(
                 samples,
                 stats,
                 |ls, clip, l, _| {
-                    sweep_leaf_trilinear(
-                        engine, region, view, tf, pieces, ls, clip, sweep, l, values,
-                    )
+                    sweep_leaf_trilinear(pass, region, view, tf, pieces, ls, clip, sweep, l, values)
                 },
             ),
         },
@@ -487,7 +486,7 @@ pub fn render_tile(
                         cuts,
                     };
                     sweep_leaf_shaded(
-                        engine, region, view, tf, integrator, &model, dims, ls, clip, scratch, st,
+                        pass, region, view, tf, integrator, &model, dims, ls, clip, scratch, st,
                     )
                 },
             )

@@ -18,6 +18,8 @@ pub const MAX_IMAGE_SIDE: u32 = 32_768;
 pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
 /// Largest `subdivide` accepted.
 pub const MAX_SUBDIVIDE: u32 = 1024;
+/// Largest `slice_step` accepted (a step wider than a leaf keeps only the leaf's faces).
+pub const MAX_SLICE_STEP: u32 = 1024;
 /// Largest scene file read, in bytes (a scene is a few hundred bytes; a transfer function of
 /// thousands of points still fits).
 pub const MAX_SCENE_BYTES: u64 = 1 << 20;
@@ -61,6 +63,8 @@ pub struct Scene {
     pub integrator: IntegratorKind,
     /// `[render] subdivide` as written, so a command-line `--integrator trilinear` can use it.
     pub subdivide: Option<u32>,
+    /// `[render] slice_step` as written, so a command-line `--integrator slices` can use it.
+    pub slice_step: Option<u32>,
     /// PNG background colour (default black).
     pub background: [f64; 3],
     /// `[render] engine` (default `traverse`).
@@ -94,6 +98,7 @@ impl Default for Scene {
             transfer: None,
             integrator: IntegratorKind::default(),
             subdivide: None,
+            slice_step: None,
             background: [0.0; 3],
             engine: Engine::default(),
             mode: RenderMode::default(),
@@ -142,6 +147,7 @@ struct CameraTable {
 struct RenderTable {
     integrator: Option<String>,
     subdivide: Option<u32>,
+    slice_step: Option<u32>,
     background: Option<Vec<f64>>,
     engine: Option<String>,
     mode: Option<String>,
@@ -253,15 +259,25 @@ impl Scene {
                 }
                 scene.subdivide = Some(n);
             }
+            if let Some(n) = r.slice_step {
+                if !(1..=MAX_SLICE_STEP).contains(&n) {
+                    return Err(bad(format!(
+                        "[render] slice_step: {n} is not in 1..={MAX_SLICE_STEP}"
+                    )));
+                }
+                scene.slice_step = Some(n);
+            }
             if let Some(name) = r.integrator {
                 let kind: IntegratorKind = name
                     .parse()
                     .map_err(|m| bad(format!("[render] integrator: {m}")))?;
-                scene.integrator = kind.with_subdivide(
-                    scene
-                        .subdivide
-                        .unwrap_or(crate::integrate::DEFAULT_SUBDIVIDE),
-                );
+                scene.integrator = kind
+                    .with_subdivide(
+                        scene
+                            .subdivide
+                            .unwrap_or(crate::integrate::DEFAULT_SUBDIVIDE),
+                    )
+                    .with_slice_step(scene.slice_step.unwrap_or(1));
             }
             if let Some(name) = r.engine {
                 scene.engine = name
@@ -516,6 +532,16 @@ background = [0.0, 0.1, 0.2]
         assert_eq!(s, Scene::default());
         assert_eq!(s.integrator, IntegratorKind::Exact);
         assert!(s.transfer.is_none());
+    }
+
+    #[test]
+    fn slices_takes_slice_step() {
+        let s = parse("[render]\nintegrator = \"slices\"\nslice_step = 3\n").unwrap();
+        assert_eq!(s.integrator, IntegratorKind::Slices { step: 3 });
+        let s = parse("[render]\nintegrator = \"slices\"\n").unwrap();
+        assert_eq!(s.integrator, IntegratorKind::Slices { step: 1 });
+        assert!(err("[render]\nslice_step = 0\n").contains("slice_step"));
+        assert!(err("[render]\nslice_step = 5000\n").contains("slice_step"));
     }
 
     #[test]

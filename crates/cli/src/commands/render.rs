@@ -18,7 +18,7 @@ use przsweep_sweep::render::{
     render as render_volume, work_units, LeafTable, RenderContext, RenderOptions, RenderOutput,
     Schedule, TfTables,
 };
-use przsweep_sweep::scene::{check_image_size, Scene, MAX_SUBDIVIDE};
+use przsweep_sweep::scene::{check_image_size, Scene, MAX_SLICE_STEP, MAX_SUBDIVIDE};
 use przsweep_sweep::transfer::TransferFunction;
 use std::io::Write as _;
 use std::path::Path;
@@ -424,6 +424,7 @@ pub(super) fn common_stats(
         "engine": p.scene.engine.name(),
         "mode": p.scene.mode.name(),
         "subdivide": match p.scene.integrator { IntegratorKind::Trilinear { subdivide } => subdivide, _ => 0 },
+        "slice_step": match p.scene.integrator { IntegratorKind::Slices { step } => step, _ => 0 },
         "size": p.scene.camera.size,
         "rotate": p.scene.camera.rotate,
         "view": p.scene.view.map(|v| v.name()),
@@ -481,8 +482,9 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
     }
     if let Some(name) = &a.integrator {
         let kind: IntegratorKind = name.parse().map_err(|m: String| Error::new(&a.volume, m))?;
-        scene.integrator = match (kind, scene.subdivide) {
-            (IntegratorKind::Trilinear { .. }, Some(n)) => kind.with_subdivide(n),
+        scene.integrator = match (kind, scene.subdivide, scene.slice_step) {
+            (IntegratorKind::Trilinear { .. }, Some(n), _) => kind.with_subdivide(n),
+            (IntegratorKind::Slices { .. }, _, Some(n)) => kind.with_slice_step(n),
             _ => kind,
         };
     }
@@ -504,6 +506,15 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
             ));
         }
         scene.integrator = scene.integrator.with_subdivide(n);
+    }
+    if let Some(n) = a.slice_step {
+        if !(1..=MAX_SLICE_STEP).contains(&n) {
+            return Err(Error::new(
+                &a.volume,
+                format!("--slice-step {n} is not in 1..={MAX_SLICE_STEP}"),
+            ));
+        }
+        scene.integrator = scene.integrator.with_slice_step(n);
     }
     Ok(scene)
 }

@@ -41,6 +41,14 @@ pub enum IntegratorKind {
         /// Number of equal pieces per segment (at least 1).
         subdivide: u32,
     },
+    /// `slices`, an approximation: `exact` between fewer crossings, those with the planes of
+    /// the axis the view looks most along and with the leaves' boundary planes
+    /// ([`crate::traverse`]'s `Crossings::Slices`); the scalar is taken linear across the
+    /// planes of the other two axes that it skips.
+    Slices {
+        /// Keep every `step`-th plane of the dominant axis (1: all of them).
+        step: u32,
+    },
 }
 
 /// The default number of pieces for `trilinear` (`--subdivide`, SPEC.md section 4).
@@ -54,16 +62,25 @@ impl IntegratorKind {
             IntegratorKind::Linear => "linear",
             IntegratorKind::Exact => "exact",
             IntegratorKind::Trilinear { .. } => "trilinear",
+            IntegratorKind::Slices { .. } => "slices",
         }
     }
 
     /// All names, for messages.
-    pub const NAMES: [&'static str; 4] = ["average", "linear", "exact", "trilinear"];
+    pub const NAMES: [&'static str; 5] = ["average", "linear", "exact", "trilinear", "slices"];
 
     /// This kind with the `trilinear` piece count replaced (other kinds are unchanged).
     pub fn with_subdivide(self, subdivide: u32) -> IntegratorKind {
         match self {
             IntegratorKind::Trilinear { .. } => IntegratorKind::Trilinear { subdivide },
+            other => other,
+        }
+    }
+
+    /// This kind with the `slices` step replaced (other kinds are unchanged).
+    pub fn with_slice_step(self, step: u32) -> IntegratorKind {
+        match self {
+            IntegratorKind::Slices { .. } => IntegratorKind::Slices { step },
             other => other,
         }
     }
@@ -74,7 +91,9 @@ impl IntegratorKind {
         match self {
             IntegratorKind::Average => &Average,
             IntegratorKind::Linear => &Linear,
-            IntegratorKind::Exact | IntegratorKind::Trilinear { .. } => &Exact,
+            IntegratorKind::Exact
+            | IntegratorKind::Trilinear { .. }
+            | IntegratorKind::Slices { .. } => &Exact,
         }
     }
 }
@@ -97,6 +116,7 @@ impl FromStr for IntegratorKind {
             "trilinear" => Ok(IntegratorKind::Trilinear {
                 subdivide: DEFAULT_SUBDIVIDE,
             }),
+            "slices" => Ok(IntegratorKind::Slices { step: 1 }),
             _ => Err(format!(
                 "unknown integrator {s:?} (expected one of: {})",
                 IntegratorKind::NAMES.join(", ")

@@ -14,6 +14,7 @@
 //! the run's ends, finds it in O(1) evaluations.
 
 use super::lanes::WIDTH;
+use super::Crossings;
 use crate::camera::View;
 use crate::sweep::face_axes;
 use glam::DVec3;
@@ -36,6 +37,9 @@ pub(crate) struct Family {
     /// How far (in planes) an estimate must be from a whole number for its rounding to be
     /// the exact answer without evaluating `g` ([`Axis::estimate`]).
     sure: [f64; 2],
+    /// The step between the planes kept ([`super::Crossings::stride`]): 1, or the leaf's
+    /// width along `f` when only its boundary planes are kept.
+    pub stride: i64,
 }
 
 /// A leaf's planes and cell ranges under a view.
@@ -68,9 +72,27 @@ impl Run {
     }
 }
 
+/// The planes of the run `first..end` of a family whose planes are kept every `stride`
+/// counting from the leaf's lower plane `lo`: the first one in depth order (the lowest when
+/// `increasing`, else the highest) and how many there are. With `stride == 1`, the run itself.
+#[inline(always)]
+pub(crate) fn thin_run(first: f64, end: f64, lo: f64, stride: f64, increasing: bool) -> (f64, f64) {
+    if stride == 1.0 {
+        let len = (end - first).max(0.0);
+        return (if increasing { first } else { end - 1.0 }, len);
+    }
+    // The kept planes lo + m stride inside [first, end): m from ceil((first - lo) / stride)
+    // to floor((end - 1 - lo) / stride) (whole numbers, exact in f64).
+    let m0 = ((first - lo) / stride).ceil();
+    let m1 = ((end - 1.0 - lo) / stride).floor();
+    let len = (m1 - m0 + 1.0).max(0.0);
+    let m = if increasing { m0 } else { m1 };
+    (lo + m * stride, len)
+}
+
 impl LeafPlanes {
-    /// The planes of `leaf` under `view`.
-    pub fn new(view: &View, leaf: &Leaf) -> LeafPlanes {
+    /// The planes of `leaf` under `view` whose crossings `crossings` keeps.
+    pub fn new(view: &View, leaf: &Leaf, crossings: Crossings) -> LeafPlanes {
         let d = view.ray_dir_grid;
         // A bound on the magnitudes in g(c): the leaf's coordinates and the rays' origins
         // (affine in the pixel, so largest at an image corner).
@@ -105,6 +127,7 @@ impl LeafPlanes {
                 inv,
                 est: [ea, eb],
                 sure: [ea, eb].map(|e| SURE_REL * scale * (1.0 + e.abs())),
+                stride: crossings.stride(f, i64::from(leaf.cell_lo[f]), i64::from(leaf.cell_hi[f])),
             });
         }
         LeafPlanes {
@@ -421,7 +444,7 @@ mod tests {
                 zoom: 1.0,
             };
             let view = View::new(&cam, [33, 33, 33], [1.0; 3]);
-            let planes = LeafPlanes::new(&view, &leaf);
+            let planes = LeafPlanes::new(&view, &leaf, Crossings::All);
             for py in 0..67 {
                 for px in 0..67 {
                     let (o, d) = view.grid_ray(px, py);

@@ -4,7 +4,8 @@
 //! ([`MakeEntry`]) the sweep uses, so that both engines see the same crossings, values and
 //! integrands.
 
-use super::rays::{LeafPlanes, Run};
+use super::rays::{thin_run, LeafPlanes, Run};
+use super::Crossings;
 use crate::camera::View;
 use crate::integrate::Rgba;
 use crate::lattice::plane_crossing;
@@ -29,10 +30,12 @@ impl std::ops::AddAssign for TraverseCounts {
 }
 
 /// Traverses one leaf for every pixel of `clip` (inside `rect`, the rectangle of `accum`,
-/// rows top to bottom), compositing its segments behind what `accum` holds.
+/// rows top to bottom), compositing its segments between the crossings `crossings` keeps
+/// behind what `accum` holds.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn traverse_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     view: &View,
+    crossings: Crossings,
     samples: &LeafSamples,
     clip: Rect,
     rect: Rect,
@@ -40,7 +43,7 @@ pub(crate) fn traverse_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     seg: &mut S,
     make: &mut M,
 ) -> TraverseCounts {
-    let planes = LeafPlanes::new(view, samples.leaf());
+    let planes = LeafPlanes::new(view, samples.leaf(), crossings);
     let mut counts = TraverseCounts::default();
     let w = rect.width() as usize;
     for py in clip.y0..clip.y1 {
@@ -87,20 +90,25 @@ fn traverse_ray<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     let nf = planes.families.len();
     for (k, fam) in planes.families.iter().enumerate() {
         let Run { first, end } = planes.run(fam, o, d);
-        if end <= first {
+        // Depth grows with c when d_f > 0 (inv > 0); every `stride`-th plane is kept.
+        let increasing = fam.inv > 0.0;
+        let (c, left) = thin_run(
+            first as f64,
+            end as f64,
+            planes.lo[fam.f],
+            fam.stride as f64,
+            increasing,
+        );
+        if left <= 0.0 {
             continue;
         }
-        // Depth grows with c when d_f > 0 (inv > 0).
-        let (c, step) = if fam.inv > 0.0 {
-            (first, 1)
-        } else {
-            (end - 1, -1)
-        };
+        let c = c as i64;
+        let step = if increasing { fam.stride } else { -fam.stride };
         let t = plane_crossing(o, d, fam.inv, fam.f, c as f64).0;
         cur[k] = Cursor {
             c,
             step,
-            left: end - first,
+            left: left as i64,
             t,
         };
     }

@@ -37,8 +37,9 @@
 //! that no optical depth overflows f32.
 
 use super::lanes::{LaneArray, Lanes, Portable, WIDTH};
-use super::rays::{LeafPlanes, Origins};
+use super::rays::{thin_run, LeafPlanes, Origins};
 use super::scalar::TraverseCounts;
+use super::Crossings;
 use crate::camera::View;
 use crate::integrate::thin::COEF;
 use crate::integrate::Rgba;
@@ -520,6 +521,8 @@ pub(crate) struct LaneLeaf<'a> {
     pub tf: &'a LaneTf,
     /// The integrator.
     pub kind: LaneIntegrator,
+    /// The crossings kept.
+    pub crossings: Crossings,
     /// The pixels to traverse (inside `rect`).
     pub clip: Rect,
     /// The rectangle of `accum`.
@@ -631,11 +634,12 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
         samples,
         tf,
         kind,
+        crossings,
         clip,
         rect,
     } = *leaf;
     let l = samples.leaf();
-    let planes = LeafPlanes::new(view, l);
+    let planes = LeafPlanes::new(view, l, crossings);
     let lo = DVec3::from_array(planes.lo);
     let centre = (lo + DVec3::from_array(planes.hi)) * 0.5;
     let t_ref = view.to_screen(centre).z;
@@ -656,12 +660,13 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
     let g = V::splat(GHOST as f32);
     let (sx, sy) = (V::splat(pd[0] as f32), V::splat((pd[0] * pd[1]) as f32));
     let py_dim = V::splat(pd[1] as f32);
-    // Per axis family: depth step and plane step (0 for edge-on axes).
+    // Per axis family: depth step and plane step between kept planes (0 for edge-on axes).
     let mut step = [zero; 3];
     let mut sgn = [zero; 3];
     for fam in &planes.families {
-        step[fam.f] = V::splat(fam.inv.abs() as f32);
-        sgn[fam.f] = V::splat(if fam.inv > 0.0 { 1.0 } else { -1.0 });
+        let stride = fam.stride as f64;
+        step[fam.f] = V::splat((fam.inv.abs() * stride) as f32);
+        sgn[fam.f] = V::splat(if fam.inv > 0.0 { stride } else { -stride } as f32);
     }
     let mut counts = TraverseCounts::default();
     let w = rect.width() as usize;
@@ -781,18 +786,11 @@ fn set_up_rays(
     for fam in &planes.families {
         let (first, end) = planes.runs_lanes(fam, &o, dir);
         let cell_lo = planes.lo[fam.f];
+        let stride = fam.stride as f64;
         for j in 0..WIDTH {
-            let len = if hit[j] {
-                (end[j] - first[j]).max(0.0)
-            } else {
-                0.0
-            };
-            // The first crossing in depth order: the lowest plane when d_f > 0.
-            let c = if fam.inv > 0.0 {
-                first[j]
-            } else {
-                end[j] - 1.0
-            };
+            // The first kept crossing in depth order (the lowest plane when d_f > 0).
+            let (c, len) = thin_run(first[j], end[j], cell_lo, stride, fam.inv > 0.0);
+            let len = if hit[j] { len } else { 0.0 };
             // plane_crossing's t = (c - o_f) / d_f.
             let t = (c - o[fam.f][j]) * fam.inv;
             let keep = len > 0.0;

@@ -4,6 +4,7 @@
 use super::lanes::{Lanes, Portable};
 use super::scalar::traverse_leaf;
 use super::simd::{traverse_leaf_lanes, LaneIntegrator, LaneIsa, LaneLeaf, LaneTf};
+use super::Crossings;
 use crate::camera::{Camera, View};
 use crate::classified::{ClassifiedSegments, TfTable};
 use crate::integrate::linear::linear_weights;
@@ -30,6 +31,18 @@ fn image_by(
     view: &View,
     tf: &TransferFunction,
     kind: LaneIntegrator,
+    path: Path,
+) -> Vec<Rgba> {
+    image_with(vol, view, tf, kind, Crossings::All, path)
+}
+
+/// [`image_by`] keeping the crossings `crossings` keeps.
+fn image_with(
+    vol: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    kind: LaneIntegrator,
+    crossings: Crossings,
     path: Path,
 ) -> Vec<Rgba> {
     let rect = Rect {
@@ -61,7 +74,9 @@ fn image_by(
                             integrator: Exact,
                             support,
                         };
-                        traverse_leaf(view, &samples, clip, rect, &mut accum, &mut seg, &mut make);
+                        traverse_leaf(
+                            view, crossings, &samples, clip, rect, &mut accum, &mut seg, &mut make,
+                        );
                     }
                     LaneIntegrator::Linear => {
                         let mut seg = ClassifiedSegments {
@@ -69,7 +84,9 @@ fn image_by(
                             integrator: Linear,
                             support,
                         };
-                        traverse_leaf(view, &samples, clip, rect, &mut accum, &mut seg, &mut make);
+                        traverse_leaf(
+                            view, crossings, &samples, clip, rect, &mut accum, &mut seg, &mut make,
+                        );
                     }
                     LaneIntegrator::Average => {
                         let mut seg = ClassifiedSegments {
@@ -77,7 +94,9 @@ fn image_by(
                             integrator: Average,
                             support,
                         };
-                        traverse_leaf(view, &samples, clip, rect, &mut accum, &mut seg, &mut make);
+                        traverse_leaf(
+                            view, crossings, &samples, clip, rect, &mut accum, &mut seg, &mut make,
+                        );
                     }
                 }
             }
@@ -87,6 +106,7 @@ fn image_by(
                     samples: &samples,
                     tf: &lane_tf,
                     kind,
+                    crossings,
                     clip,
                     rect,
                 };
@@ -251,6 +271,56 @@ fn lanes_agree_on_a_linear_field_whose_vertices_sit_on_control_points() {
             let lanes = image_by(&vol, &view, &t, kind, Path::Lanes(LaneIsa::best()));
             let d = max_diff(&scalar, &lanes);
             assert!(d < 1e-6, "{rotate:?} {kind:?}: {d}");
+        }
+    }
+}
+
+#[test]
+fn slices_lanes_agree_with_the_f64_traversal() {
+    // The `slices` subset (every plane of the dominant axis, the leaves' boundary planes of
+    // the others) through both traversals, on views where each axis dominates, an
+    // axis-aligned one (one family) and one edge-on to an axis (two families).
+    let vol = smooth_field([21, 19, 23], 8);
+    for rotate in [
+        [30.0, 45.0, 0.0],
+        [90.0, 30.0, 0.0],
+        [10.0, -70.0, 20.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 30.0, 0.0],
+    ] {
+        let view = view_of(&vol, 41, rotate);
+        let slices = Crossings::of(crate::integrate::IntegratorKind::Slices { step: 1 }, &view);
+        for tf in lane_tfs() {
+            let scalar = image_with(
+                &vol,
+                &view,
+                &tf,
+                LaneIntegrator::Exact,
+                slices,
+                Path::Scalar,
+            );
+            let lanes = image_with(
+                &vol,
+                &view,
+                &tf,
+                LaneIntegrator::Exact,
+                slices,
+                Path::Lanes(LaneIsa::Portable),
+            );
+            let d = max_diff(&scalar, &lanes);
+            let bound = if tf.max_tau() > 10.0 { 2e-5 } else { 1e-6 };
+            assert!(d < bound, "{rotate:?}: slices lanes off by {d}");
+            for isa in LaneIsa::available() {
+                let simd = image_with(
+                    &vol,
+                    &view,
+                    &tf,
+                    LaneIntegrator::Exact,
+                    slices,
+                    Path::Lanes(isa),
+                );
+                assert!(max_diff(&lanes, &simd) == 0.0, "{rotate:?} {isa:?}");
+            }
         }
     }
 }
