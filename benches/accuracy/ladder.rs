@@ -8,7 +8,7 @@ use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::reference::render_reference;
-use przsweep_sweep::render::{render, RenderOptions, Schedule};
+use przsweep_sweep::render::{render, Engine, RenderOptions, Schedule};
 use przsweep_sweep::scene::transfer_from_rows;
 use przsweep_sweep::transfer::TransferFunction;
 use std::path::{Path, PathBuf};
@@ -56,7 +56,7 @@ pub struct Measurement {
     pub volume: String,
     /// Degrees about x, y, z.
     pub rotate: [f64; 3],
-    /// Display name: `average`, `linear`, `exact`, `trilinear-N`.
+    /// Display name: `slices-N`, `average`, `linear`, `exact`, `trilinear-N`, `exact (sweep)`.
     pub integrator: String,
     /// Median wall time of a render in milliseconds.
     pub time_ms: f64,
@@ -87,27 +87,63 @@ pub struct CrossCheck {
     pub time_ms: f64,
 }
 
-/// The integrators of the ladder, cheapest first.
-pub fn ladder(quick: bool) -> Vec<IntegratorKind> {
+/// One rung of the ladder: an integrator on an engine.
+#[derive(Debug, Clone, Copy)]
+pub struct Setting {
+    /// The integrator.
+    pub kind: IntegratorKind,
+    /// The per-leaf engine.
+    pub engine: Engine,
+}
+
+/// The settings of the ladder, roughly cheapest first: the approximate `slices` at steps 4, 2
+/// and 1, the end-value integrators, `trilinear` with more and more pieces (all on the
+/// default engine, the traversal), and `exact` on the vertex sweep (the same image as the
+/// traversal's to about 1e-6, at its own cost).
+pub fn ladder(quick: bool) -> Vec<Setting> {
     let pieces: &[u32] = if quick { &[2, 16] } else { &[2, 4, 8, 16, 32] };
-    let mut kinds = vec![
+    let mut kinds: Vec<IntegratorKind> = [4, 2, 1]
+        .map(|step| IntegratorKind::Slices { step })
+        .to_vec();
+    kinds.extend([
         IntegratorKind::Average,
         IntegratorKind::Linear,
         IntegratorKind::Exact,
-    ];
+    ]);
     kinds.extend(
         pieces
             .iter()
             .map(|&subdivide| IntegratorKind::Trilinear { subdivide }),
     );
-    kinds
+    let mut settings: Vec<Setting> = kinds
+        .into_iter()
+        .map(|kind| Setting {
+            kind,
+            engine: Engine::Traverse,
+        })
+        .collect();
+    settings.push(Setting {
+        kind: IntegratorKind::Exact,
+        engine: Engine::Sweep,
+    });
+    settings
 }
 
-/// The table name of an integrator: its SPEC name, with `-N` for `trilinear`.
+/// The table name of an integrator: its SPEC name, with `-N` for `trilinear`'s pieces and
+/// `slices`' step.
 pub fn display_name(kind: IntegratorKind) -> String {
     match kind {
         IntegratorKind::Trilinear { subdivide } => format!("trilinear-{subdivide}"),
+        IntegratorKind::Slices { step } => format!("slices-{step}"),
         other => other.name().to_string(),
+    }
+}
+
+/// The table name of a setting: [`display_name`], with ` (sweep)` on the vertex sweep.
+pub fn setting_name(s: Setting) -> String {
+    match s.engine {
+        Engine::Traverse => display_name(s.kind),
+        Engine::Sweep => format!("{} (sweep)", display_name(s.kind)),
     }
 }
 
@@ -268,11 +304,12 @@ fn median_depth(image: &[[f32; 4]]) -> f64 {
 fn timed_render(
     case: &VolumeCase,
     view: &View,
-    kind: IntegratorKind,
+    setting: Setting,
     runs: usize,
 ) -> Result<(Vec<[f32; 4]>, f64, f64), String> {
     let opts = RenderOptions {
-        integrator: kind,
+        integrator: setting.kind,
+        engine: setting.engine,
         schedule: Schedule::Tiles,
         ..RenderOptions::default()
     };
@@ -306,16 +343,20 @@ pub fn measure(
     let reference_kind = IntegratorKind::Trilinear {
         subdivide: super::REFERENCE_SUBDIVIDE,
     };
-    let (reference, ref_ms, _) = timed_render(case, &view, reference_kind, 1)?;
+    let reference_setting = Setting {
+        kind: reference_kind,
+        engine: Engine::Traverse,
+    };
+    let (reference, ref_ms, _) = timed_render(case, &view, reference_setting, 1)?;
     let depth = median_depth(&reference);
     let mut rows = Vec::new();
-    for kind in ladder(cfg.quick) {
-        let (image, time_ms, time_min_ms) = timed_render(case, &view, kind, cfg.runs)?;
+    for setting in ladder(cfg.quick) {
+        let (image, time_ms, time_min_ms) = timed_render(case, &view, setting, cfg.runs)?;
         let (rmse, max_error) = errors(&image, &reference);
         rows.push(Measurement {
             volume: case.name.clone(),
             rotate,
-            integrator: display_name(kind),
+            integrator: setting_name(setting),
             time_ms,
             time_min_ms,
             rmse,
