@@ -22,6 +22,7 @@ pub mod colormap_data;
 pub mod colormaps;
 pub mod fit;
 pub mod image_out;
+pub mod in_order;
 pub mod integrate;
 pub mod lattice;
 pub mod leaf_sweep;

@@ -618,27 +618,28 @@ pub fn render(
                 }
             }
             Schedule::Leaves => {
-                // Chunks in visibility order bound the memory held by finished partials;
-                // 16 leaves per thread keep the wait at each chunk's end short.
-                let chunk = 16 * rayon::current_num_threads().max(1);
-                for group in plans.chunks(chunk) {
-                    let parts: Vec<(PartialImage, RenderStats)> = group
-                        .par_iter()
-                        .map_init(
-                            || RenderScratch::with_tables(tables.clone()),
-                            |scratch, plan| {
-                                let mut st = RenderStats::default();
-                                let part = render_leaf_partial(&cx, plan, scratch, &mut st)?;
-                                tick();
-                                Ok((part, st))
-                            },
-                        )
-                        .collect::<Result<_, Error>>()?;
-                    for (part, st) in parts {
+                // Leaves front to back on every thread, each partial composited as soon as
+                // those in front of it are (no barrier); at most 16 per thread wait for an
+                // earlier one, which bounds the memory held by finished partials.
+                let threads = rayon::current_num_threads().max(1);
+                let mode = opts.mode;
+                (accum, stats) = crate::in_order::map_in_order(
+                    &plans,
+                    threads,
+                    16 * threads,
+                    || RenderScratch::with_tables(tables.clone()),
+                    |scratch, _, plan| {
+                        let mut st = RenderStats::default();
+                        let part = render_leaf_partial(&cx, plan, scratch, &mut st)?;
+                        tick();
+                        Ok((part, st))
+                    },
+                    (accum, stats),
+                    |(accum, stats), (part, st): (PartialImage, RenderStats)| {
                         stats.merge(&st);
-                        combine_partial(opts.mode, &mut accum, w, &part);
-                    }
-                }
+                        combine_partial(mode, accum, w, &part);
+                    },
+                )?;
             }
         }
         finish_pixels(opts.mode, tf, &mut accum);
