@@ -9,10 +9,7 @@
 //! of each end travel with the entry, and a piece that ends on a control point takes that
 //! point's own values. `tests` checks all three against the value-based integrators.
 
-use crate::integrate::linear::linear_segment;
-use crate::integrate::{
-    average_segment, positive, split_at_control_points, Average, Exact, Linear, Rgba,
-};
+use crate::integrate::{positive, EndValueIntegrator, Rgba};
 use crate::lists::{ListEntry, MakeEntry, SegmentFn};
 use crate::segments::Support;
 use crate::transfer::TransferFunction;
@@ -199,67 +196,6 @@ impl MakeEntry<TfEntry> for &TfTable {
     }
 }
 
-/// An integrator of SPEC.md section 4 over classified ends.
-pub trait ClassifiedIntegrator {
-    /// Premultiplied colour and opacity of the segment of `length > 0` from `f` to `b`.
-    fn segment(&self, tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba;
-}
-
-impl ClassifiedIntegrator for Average {
-    #[inline]
-    fn segment(&self, _tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba {
-        average_segment(length, f.rgb, f.tau, b.rgb, b.tau)
-    }
-}
-
-impl ClassifiedIntegrator for Linear {
-    #[inline]
-    fn segment(&self, _tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba {
-        linear_segment(length, f.rgb, f.tau, b.rgb, b.tau)
-    }
-}
-
-impl ClassifiedIntegrator for Exact {
-    #[inline]
-    fn segment(&self, tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba {
-        let pts = tf.points();
-        // The common case first: both ends in the same interval strictly inside the range
-        // (1 <= hi < n), so no control point lies between them and the piece is inside.
-        if f.hi == b.hi && f.hi >= 1 && (f.hi as usize) < pts.len() {
-            return linear_segment(length, f.rgb, f.tau, b.rgb, b.tau);
-        }
-        let ends = |e: &TfEntry| (e.value, e.rgb, e.tau);
-        split_at_control_points(
-            tf,
-            length,
-            (f.value, f.hi as usize, ends(f)),
-            (b.value, b.hi as usize, ends(b)),
-            // A piece ending on a control point takes that point's own values.
-            |k, _| (pts[k].v, pts[k].rgb, pts[k].tau),
-            |l, e0, e1| piece(tf, l, e0, e1),
-        )
-    }
-}
-
-/// One piece `(value, colour, extinction)` to `(value, colour, extinction)` with no control
-/// point strictly inside: linear there, or zero if it lies outside `[first.v, last.v]` (the
-/// end on the range boundary then carries the inside limit, so the midpoint decides).
-#[inline]
-fn piece(
-    tf: &TransferFunction,
-    length: f64,
-    (s0, c0, tau0): (f64, [f64; 3], f64),
-    (s1, c1, tau1): (f64, [f64; 3], f64),
-) -> Rgba {
-    let pts = tf.points();
-    let mid = 0.5 * (s0 + s1);
-    let outside = mid < pts[0].v || mid > pts[pts.len() - 1].v;
-    if !positive(length) || (outside && s0 != s1) {
-        return [0.0; 4];
-    }
-    linear_segment(length, c0, tau0, c1, tau1)
-}
-
 /// The segment function of the unshaded `average`, `linear` and `exact` renders over
 /// classified entries (the integrator known at compile time).
 pub struct ClassifiedSegments<'a, I> {
@@ -271,7 +207,7 @@ pub struct ClassifiedSegments<'a, I> {
     pub support: Support,
 }
 
-impl<I: ClassifiedIntegrator> SegmentFn<TfEntry> for ClassifiedSegments<'_, I> {
+impl<I: EndValueIntegrator> SegmentFn<TfEntry> for ClassifiedSegments<'_, I> {
     #[inline]
     fn segment(&mut self, _px: u32, _py: u32, front: TfEntry, back: TfEntry) -> Rgba {
         let length = back.depth - front.depth;
@@ -286,14 +222,14 @@ impl<I: ClassifiedIntegrator> SegmentFn<TfEntry> for ClassifiedSegments<'_, I> {
         {
             return [0.0; 4];
         }
-        self.integrator.segment(self.tf, length, &front, &back)
+        self.integrator.classified(self.tf, length, &front, &back)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::integrate::SegmentIntegrator;
+    use crate::integrate::{Average, EndValueIntegrator, Exact, Linear};
     use crate::transfer::ControlPoint;
 
     fn tfs() -> Vec<TransferFunction> {
@@ -359,9 +295,9 @@ mod tests {
         }
     }
 
-    /// Each classified integrator against its value-based counterpart (integrate/), on every
+    /// Each integrator's classified form against its value-based one (integrate/), on every
     /// pair of test values and three lengths, in both directions.
-    fn agrees<I: ClassifiedIntegrator, J: SegmentIntegrator>(classified: I, by_value: J) {
+    fn agrees<I: EndValueIntegrator>(integrator: I) {
         for tf in tfs() {
             let table = TfTable::new(&tf);
             let vals = values(&tf);
@@ -369,8 +305,8 @@ mod tests {
                 for &b in &vals {
                     for length in [1e-7, 0.8, 40.0] {
                         let (f, k) = (table.entry(0.0, a), table.entry(length, b));
-                        let got = classified.segment(&tf, length, &f, &k);
-                        let want = by_value.segment(&tf, length, a, b);
+                        let got = integrator.classified(&tf, length, &f, &k);
+                        let want = integrator.segment(&tf, length, a, b);
                         assert!(
                             close(got, want),
                             "{a} -> {b}, l {length}: {got:?} vs {want:?}"
@@ -444,17 +380,17 @@ mod tests {
 
     #[test]
     fn average_agrees_with_the_value_integrator() {
-        agrees(Average, Average);
+        agrees(Average);
     }
 
     #[test]
     fn linear_agrees_with_the_value_integrator() {
-        agrees(Linear, Linear);
+        agrees(Linear);
     }
 
     #[test]
     fn exact_agrees_with_the_value_integrator() {
-        agrees(Exact, Exact);
+        agrees(Exact);
     }
 
     #[test]

@@ -8,13 +8,13 @@
 //! midpoint, as at its other cuts ([`crate::segments::fill_cuts`]).
 
 use crate::camera::View;
-use crate::classified::{ClassifiedIntegrator, ClassifiedSegments, TfEntry};
+use crate::classified::{ClassifiedSegments, TfEntry};
 use crate::clip::{cut_weight, lerp_entry, CutSegment};
-use crate::integrate::{SegmentIntegrator, Tint};
+use crate::integrate::{EndValueIntegrator, Tint};
 use crate::lists::Entry;
 use crate::modes::{ModeLinear, ModeTrilinear};
 use crate::segments::{EndValuesOf, LeafSamples, TrilinearCuts};
-use crate::shading::{Shade, ShadedEntry, ShadedIntegrator, ShadedTrilinearCuts};
+use crate::shading::{Shade, ShadedEntry, ShadedTrilinearCuts};
 use glam::DVec3;
 
 /// The grid position of depth `t` on pixel `(px, py)`'s ray and the leaf cell containing the
@@ -32,7 +32,7 @@ fn cut_point(
     (o + d * t, samples.cell_of(o + d * (0.5 * (front + back))))
 }
 
-impl<I: SegmentIntegrator> CutSegment<Entry> for EndValuesOf<'_, I> {
+impl<I: EndValueIntegrator> CutSegment<Entry> for EndValuesOf<'_, I> {
     #[inline]
     fn cut(&mut self, _px: u32, _py: u32, front: Entry, back: Entry, t: f64) -> Entry {
         lerp_entry(front, back, t)
@@ -80,7 +80,7 @@ impl CutSegment<Entry> for ModeTrilinear<'_> {
     }
 }
 
-impl<I: ClassifiedIntegrator> CutSegment<TfEntry> for ClassifiedSegments<'_, I> {
+impl<I: EndValueIntegrator> CutSegment<TfEntry> for ClassifiedSegments<'_, I> {
     #[inline]
     fn cut(&mut self, _px: u32, _py: u32, front: TfEntry, back: TfEntry, t: f64) -> TfEntry {
         let w = cut_weight(front.depth, back.depth, t);
@@ -96,7 +96,7 @@ impl<I: ClassifiedIntegrator> CutSegment<TfEntry> for ClassifiedSegments<'_, I> 
     }
 }
 
-impl<I: ShadedIntegrator> CutSegment<ShadedEntry> for EndValuesOf<'_, I> {
+impl<I: EndValueIntegrator> CutSegment<ShadedEntry> for EndValuesOf<'_, I> {
     #[inline]
     fn cut(
         &mut self,

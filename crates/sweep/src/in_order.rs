@@ -159,7 +159,13 @@ mod tests {
                 threads,
                 8,
                 || (),
-                |_, i, _| if i == 37 { Err(format!("item {i}")) } else { Ok(i) },
+                |_, i, _| {
+                    if i == 37 {
+                        Err(format!("item {i}"))
+                    } else {
+                        Ok(i)
+                    }
+                },
                 Vec::new(),
                 |v: &mut Vec<usize>, i| v.push(i),
             );

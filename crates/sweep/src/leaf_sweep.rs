@@ -8,7 +8,7 @@
 use crate::camera::View;
 use crate::classified::{ClassifiedSegments, TfEntry, TfTable};
 use crate::clip::{ClipRegion, Clipped, CutSegment};
-use crate::integrate::{Average, Exact, IntegratorKind, Linear};
+use crate::integrate::{Average, EndValueIntegrator, Exact, IntegratorKind, Linear};
 use crate::lists::{Entry, ListEntry, MakeEntry, PixelLists, PlainEntries, SegmentFn};
 use crate::modes::{ModeLinear, ModeTrilinear, RenderMode};
 use crate::raster::{raster_face_uv, Rect};
@@ -21,7 +21,7 @@ use crate::stats::RenderStats;
 use crate::sweep::{clip_box, vertex_screen, SweepScratch};
 use crate::transfer::TransferFunction;
 use crate::traverse::scalar::traverse_leaf;
-use crate::traverse::simd::{traverse_leaf_lanes, LaneIntegrator, LaneIsa, LaneLeaf};
+use crate::traverse::simd::{traverse_leaf_lanes, LaneIsa, LaneLeaf};
 use crate::traverse::{Crossings, Engine, LaneTf, LeafPass};
 
 /// What one leaf took: faces projected (sweep) and crossings found (traverse).
@@ -194,6 +194,28 @@ pub(crate) enum EndValueKind {
     Exact,
 }
 
+/// Evaluates `$body` with `$i` bound to the end-value integrator of `$kind`
+/// ([`EndValueKind`]), its type known at compile time: the one place that lists them, so an
+/// integrator's file ([`crate::integrate`]) and one line here add it to every path.
+macro_rules! with_end_value_integrator {
+    ($kind:expr, $i:ident => $body:expr) => {
+        match $kind {
+            EndValueKind::Average => {
+                let $i = Average;
+                $body
+            }
+            EndValueKind::Linear => {
+                let $i = Linear;
+                $body
+            }
+            EndValueKind::Exact => {
+                let $i = Exact;
+                $body
+            }
+        }
+    };
+}
+
 impl PlainIntegrand {
     /// The integrand of `kind`.
     pub(crate) fn of(kind: IntegratorKind) -> PlainIntegrand {
@@ -261,18 +283,35 @@ pub(crate) fn sweep_leaf_classified(
     sweep: &mut SweepScratch,
     lists: &mut PixelLists<TfEntry>,
 ) -> LeafWork {
-    let lane_kind = match kind {
-        EndValueKind::Linear => Some(LaneIntegrator::Linear),
-        EndValueKind::Exact => Some(LaneIntegrator::Exact),
-        EndValueKind::Average => Some(LaneIntegrator::Average),
-    };
+    with_end_value_integrator!(kind, integrator => {
+        classified_leaf(
+            pass, region, view, table, lane_tf, integrator, samples, clip, sweep, lists,
+        )
+    })
+}
+
+/// [`sweep_leaf_classified`] with the integrator's type known.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn classified_leaf<I: EndValueIntegrator>(
+    pass: LeafPass,
+    region: Option<&ClipRegion>,
+    view: &View,
+    table: &TfTable,
+    lane_tf: &LaneTf,
+    integrator: I,
+    samples: &LeafSamples,
+    clip: Rect,
+    sweep: &mut SweepScratch,
+    lists: &mut PixelLists<TfEntry>,
+) -> LeafWork {
     // A clipped render takes the scalar traversal (the lanes do not cut segments).
-    if let (Engine::Traverse, Some(kind), None) = (pass.engine, lane_kind, region) {
+    if let (Engine::Traverse, None) = (pass.engine, region) {
         let leaf = LaneLeaf {
             view,
             samples,
             tf: lane_tf,
-            kind,
+            kind: integrator.lanes(),
             crossings: pass.crossings,
             clip,
             rect: lists.rect(),
@@ -285,40 +324,15 @@ pub(crate) fn sweep_leaf_classified(
         };
     }
     let tf = table.tf();
-    let support = Support::of(tf);
+    let mut seg = ClassifiedSegments {
+        tf,
+        integrator,
+        support: Support::of(tf),
+    };
     let mut table = table;
-    match kind {
-        EndValueKind::Average => {
-            let mut seg = ClassifiedSegments {
-                tf,
-                integrator: Average,
-                support,
-            };
-            run_leaf(
-                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
-            )
-        }
-        EndValueKind::Linear => {
-            let mut seg = ClassifiedSegments {
-                tf,
-                integrator: Linear,
-                support,
-            };
-            run_leaf(
-                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
-            )
-        }
-        EndValueKind::Exact => {
-            let mut seg = ClassifiedSegments {
-                tf,
-                integrator: Exact,
-                support,
-            };
-            run_leaf(
-                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
-            )
-        }
-    }
+    run_leaf(
+        pass, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
+    )
 }
 
 /// [`sweep_leaf`] (or the traversal) for a non-composite render `mode`
@@ -417,35 +431,20 @@ pub(crate) fn sweep_leaf_shaded(
             *cuts = seg.cuts;
             work
         }
-        IntegratorKind::Average => {
-            let mut seg = ShadedEndValuesOf {
-                tf,
-                integrator: Average,
-                support,
+        _ => {
+            let PlainIntegrand::EndValues(kind) = PlainIntegrand::of(integrator) else {
+                unreachable!("trilinear is the arm above")
             };
-            run_leaf(
-                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
-            )
-        }
-        IntegratorKind::Linear => {
-            let mut seg = ShadedEndValuesOf {
-                tf,
-                integrator: Linear,
-                support,
-            };
-            run_leaf(
-                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
-            )
-        }
-        IntegratorKind::Exact | IntegratorKind::Slices { .. } => {
-            let mut seg = ShadedEndValuesOf {
-                tf,
-                integrator: Exact,
-                support,
-            };
-            run_leaf(
-                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
-            )
+            with_end_value_integrator!(kind, integrator => {
+                let mut seg = ShadedEndValuesOf {
+                    tf,
+                    integrator,
+                    support,
+                };
+                run_leaf(
+                    pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
+                )
+            })
         }
     }
 }

@@ -2,7 +2,7 @@
 //! integrators (SPEC.md section 4) behind [`SegmentFn`].
 
 use crate::camera::View;
-use crate::integrate::{integrate_pieces, Rgba, SegmentIntegrator};
+use crate::integrate::{integrate_pieces, EndValueIntegrator, Rgba};
 use crate::lists::{Entry, SegmentFn};
 use crate::transfer::TransferFunction;
 use glam::DVec3;
@@ -151,7 +151,7 @@ impl Support {
 }
 
 /// `average`, `linear` and `exact` behind a trait object: [`EndValuesOf`] with `&dyn`.
-pub type EndValues<'a> = EndValuesOf<'a, &'a dyn SegmentIntegrator>;
+pub type EndValues<'a> = EndValuesOf<'a, &'a dyn EndValueIntegrator>;
 
 /// The segment from its two end values alone (`average`, `linear`, `exact`), with the
 /// integrator known at compile time (static dispatch, so the integrator inlines into the
@@ -183,7 +183,7 @@ impl<I> EndValuesOf<'_, I> {
     }
 }
 
-impl<I: SegmentIntegrator> SegmentFn for EndValuesOf<'_, I> {
+impl<I: EndValueIntegrator> SegmentFn for EndValuesOf<'_, I> {
     #[inline]
     fn segment(&mut self, _px: u32, _py: u32, front: Entry, back: Entry) -> Rgba {
         self.guarded(front, back, |tf, integrator, length| {

@@ -35,10 +35,7 @@
 //! into [`LeafGradients`] (3 f32 per vertex) and the shading factors once per list entry.
 
 use crate::camera::View;
-use crate::integrate::linear::linear_segment;
-use crate::integrate::{
-    average_segment, exact_tinted, integrate_pieces, Average, Exact, Linear, Rgba, Tint,
-};
+use crate::integrate::{integrate_pieces, EndValueIntegrator, Rgba, Tint};
 use crate::lists::{Entry, ListEntry, MakeEntry, SegmentFn};
 use crate::scene::Shading;
 use crate::segments::{fill_cuts, EndValuesOf, LeafSamples};
@@ -310,80 +307,23 @@ pub fn bilinear3(c: &[[f64; 3]; 4], u: f64, v: f64) -> [f64; 3] {
     })
 }
 
-/// An integrator of SPEC.md section 4 with the shading of the module doc: the shaded colour
-/// at the ends of every piece it integrates, the shading linear between the segment's ends.
-pub trait ShadedIntegrator: Sync {
-    /// Premultiplied colour and opacity of a segment of `length` whose scalar goes from
-    /// `s_front` to `s_back` and whose shading goes from `shade_front` to `shade_back`.
-    fn segment_shaded(
-        &self,
-        tf: &TransferFunction,
-        length: f64,
-        s_front: (f64, Shade),
-        s_back: (f64, Shade),
-    ) -> Rgba;
-}
-
-/// The transfer function at `s` with the colour shaded by `shade`: `(c_shaded, tau)`.
-#[inline]
-fn eval_shaded(tf: &TransferFunction, s: f64, shade: Shade) -> ([f64; 3], f64) {
-    let (c, tau) = tf.eval(s);
-    (shade.apply(c), tau)
-}
-
-impl ShadedIntegrator for Average {
-    /// Shirley–Tuchman on the shaded end colours (average.rs).
-    fn segment_shaded(
-        &self,
-        tf: &TransferFunction,
-        length: f64,
-        (s_f, sh_f): (f64, Shade),
-        (s_b, sh_b): (f64, Shade),
-    ) -> Rgba {
-        let (cf, tau_f) = eval_shaded(tf, s_f, sh_f);
-        let (cb, tau_b) = eval_shaded(tf, s_b, sh_b);
-        average_segment(length, cf, tau_f, cb, tau_b)
-    }
-}
-
-impl ShadedIntegrator for Linear {
-    /// The linear closed form (linear.rs) on the shaded end colours.
-    fn segment_shaded(
-        &self,
-        tf: &TransferFunction,
-        length: f64,
-        (s_f, sh_f): (f64, Shade),
-        (s_b, sh_b): (f64, Shade),
-    ) -> Rgba {
-        let (c_f, tau_f) = eval_shaded(tf, s_f, sh_f);
-        let (c_b, tau_b) = eval_shaded(tf, s_b, sh_b);
-        linear_segment(length, c_f, tau_f, c_b, tau_b)
-    }
-}
-
-impl ShadedIntegrator for Exact {
-    /// [`exact_tinted`] with the shading as the tint: the same pieces as [`Exact`], the
-    /// shading interpolated to every control-point crossing and applied at every piece end
-    /// (with `Shade::NONE` the same numbers as `Exact`).
-    fn segment_shaded(
-        &self,
-        tf: &TransferFunction,
-        length: f64,
-        front: (f64, Shade),
-        back: (f64, Shade),
-    ) -> Rgba {
-        exact_tinted(tf, length, front, back)
+impl Shade {
+    /// The transfer function at `s` with the colour shaded: `(c_shaded, tau)`.
+    #[inline]
+    pub fn eval(&self, tf: &TransferFunction, s: f64) -> ([f64; 3], f64) {
+        let (c, tau) = tf.eval(s);
+        (self.apply(c), tau)
     }
 }
 
 /// [`EndValuesOf`] for shaded entries (static dispatch of `I`).
 pub type ShadedEndValuesOf<'a, I> = EndValuesOf<'a, I>;
 
-impl<I: ShadedIntegrator> SegmentFn<ShadedEntry> for EndValuesOf<'_, I> {
+impl<I: EndValueIntegrator> SegmentFn<ShadedEntry> for EndValuesOf<'_, I> {
     #[inline]
     fn segment(&mut self, _px: u32, _py: u32, front: ShadedEntry, back: ShadedEntry) -> Rgba {
         self.guarded(front.entry, back.entry, |tf, integrator, length| {
-            integrator.segment_shaded(
+            integrator.shaded(
                 tf,
                 length,
                 (front.entry.value, front.shade),

@@ -5,7 +5,7 @@
 use super::*;
 use crate::camera::Camera;
 use crate::image_out::Image;
-use crate::integrate::{IntegratorKind, SegmentIntegrator};
+use crate::integrate::{Average, EndValueIntegrator, Exact, IntegratorKind, Linear};
 use crate::reference::render_reference_shaded;
 use crate::render::{plan_leaves, render, work_units, Engine, RenderOptions, Schedule};
 use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume_at_vertices};
@@ -74,15 +74,15 @@ fn no_shade_gives_the_plain_integrators_bit_for_bit() {
         (0.7, 10.0, 29.0),
     ] {
         assert_eq!(
-            Exact.segment_shaded(&t, l, (a, n), (b, n)),
+            Exact.shaded(&t, l, (a, n), (b, n)),
             Exact.segment(&t, l, a, b)
         );
         assert_eq!(
-            Linear.segment_shaded(&t, l, (a, n), (b, n)),
+            Linear.shaded(&t, l, (a, n), (b, n)),
             Linear.segment(&t, l, a, b)
         );
         assert_eq!(
-            Average.segment_shaded(&t, l, (a, n), (b, n)),
+            Average.shaded(&t, l, (a, n), (b, n)),
             Average.segment(&t, l, a, b)
         );
     }
@@ -93,7 +93,7 @@ fn no_shade_gives_the_plain_integrators_bit_for_bit() {
     };
     let (plain, shaded) = (
         Exact.segment(&t, 1.0, 40.0, 70.0),
-        Exact.segment_shaded(&t, 1.0, (40.0, s), (70.0, s)),
+        Exact.shaded(&t, 1.0, (40.0, s), (70.0, s)),
     );
     assert_eq!(plain[3], shaded[3]);
     assert!((shaded[0] - (0.5 * plain[0] + 0.1 * plain[3])).abs() < 1e-12);

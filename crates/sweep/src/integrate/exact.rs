@@ -1,7 +1,9 @@
 //! The `exact` integrator: the linear closed form on each piece between control points.
 
 use super::linear::linear_segment;
-use super::{clamp_between, over, Rgba, SegmentIntegrator, Tint, Untinted};
+use super::{
+    clamp_between, over, EndValueIntegrator, LaneIntegrator, Rgba, Shade, TfEntry, Tint, Untinted,
+};
 use crate::transfer::TransferFunction;
 
 /// Splits the segment at every control point strictly between `s_f` and `s_b` and integrates
@@ -9,9 +11,48 @@ use crate::transfer::TransferFunction;
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Exact;
 
-impl SegmentIntegrator for Exact {
+impl EndValueIntegrator for Exact {
     fn segment(&self, tf: &TransferFunction, length: f64, s_front: f64, s_back: f64) -> Rgba {
         exact_tinted(tf, length, (s_front, Untinted), (s_back, Untinted))
+    }
+
+    /// The split of [`split_at_control_points`] over classified ends: a piece that ends on a
+    /// control point takes that point's own values.
+    #[inline]
+    fn classified(&self, tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba {
+        let pts = tf.points();
+        // The common case first: both ends in the same interval strictly inside the range
+        // (1 <= hi < n), so no control point lies between them and the piece is inside.
+        if f.hi == b.hi && f.hi >= 1 && (f.hi as usize) < pts.len() {
+            return linear_segment(length, f.rgb, f.tau, b.rgb, b.tau);
+        }
+        let ends = |e: &TfEntry| (e.value, e.rgb, e.tau);
+        split_at_control_points(
+            tf,
+            length,
+            (f.value, f.hi as usize, ends(f)),
+            (b.value, b.hi as usize, ends(b)),
+            // A piece ending on a control point takes that point's own values.
+            |k, _| (pts[k].v, pts[k].rgb, pts[k].tau),
+            |l, e0, e1| classified_piece(tf, l, e0, e1),
+        )
+    }
+
+    /// [`exact_tinted`] with the shading as the tint: the same pieces as [`Exact`], the
+    /// shading interpolated to every control-point crossing and applied at every piece end
+    /// (with `Shade::NONE` the same numbers as `Exact`).
+    fn shaded(
+        &self,
+        tf: &TransferFunction,
+        length: f64,
+        front: (f64, Shade),
+        back: (f64, Shade),
+    ) -> Rgba {
+        exact_tinted(tf, length, front, back)
+    }
+
+    fn lanes(&self) -> LaneIntegrator {
+        LaneIntegrator::Exact
     }
 }
 
@@ -105,4 +146,23 @@ fn piece<T: Tint>(
     let (c0, tau0) = tf.eval_located(s0, h0);
     let (c1, tau1) = tf.eval_located(s1, h1);
     linear_segment(length, tint0.apply(c0), tau0, tint1.apply(c1), tau1)
+}
+
+/// One piece `(value, colour, extinction)` to `(value, colour, extinction)` with no control
+/// point strictly inside: linear there, or zero if it lies outside `[first.v, last.v]` (the
+/// end on the range boundary then carries the inside limit, so the midpoint decides).
+#[inline]
+fn classified_piece(
+    tf: &TransferFunction,
+    length: f64,
+    (s0, c0, tau0): (f64, [f64; 3], f64),
+    (s1, c1, tau1): (f64, [f64; 3], f64),
+) -> Rgba {
+    let pts = tf.points();
+    let mid = 0.5 * (s0 + s1);
+    let outside = mid < pts[0].v || mid > pts[pts.len() - 1].v;
+    if !super::positive(length) || (outside && s0 != s1) {
+        return [0.0; 4];
+    }
+    linear_segment(length, c0, tau0, c1, tau1)
 }

@@ -15,11 +15,13 @@ pub mod special;
 pub mod thin;
 
 pub use average::{average_segment, Average};
-pub(crate) use exact::split_at_control_points;
 pub use exact::{exact_tinted, Exact};
 pub use linear::Linear;
 
+pub(crate) use crate::classified::TfEntry;
+pub(crate) use crate::shading::Shade;
 use crate::transfer::TransferFunction;
+pub(crate) use crate::traverse::simd::LaneIntegrator;
 use std::fmt;
 use std::str::FromStr;
 
@@ -86,8 +88,9 @@ impl IntegratorKind {
     }
 
     /// The per-segment integrator for the kinds that work on end values alone (`trilinear`
-    /// integrates each of its pieces with [`Exact`], see [`integrate_pieces`]).
-    pub fn segment_integrator(&self) -> &'static dyn SegmentIntegrator {
+    /// integrates each of its pieces with [`Exact`], see [`integrate_pieces`]; `slices` is
+    /// `exact` between fewer crossings).
+    pub fn segment_integrator(&self) -> &'static dyn EndValueIntegrator {
         match self {
             IntegratorKind::Average => &Average,
             IntegratorKind::Linear => &Linear,
@@ -125,11 +128,35 @@ impl FromStr for IntegratorKind {
     }
 }
 
-/// Integrates one ray segment through the emission-absorption model (SPEC.md section 3).
-pub trait SegmentIntegrator: Sync {
+/// One end-value integrator of the ladder (`average`, `linear`, `exact`; `slices` and
+/// `trilinear` integrate with [`Exact`]): everything about it lives in its own file. In VTK's
+/// terms (vtkUnstructuredGridVolumeRayIntegrator's Initialize / Integrate split) the renderer
+/// prepares each crossing once, as a plain scalar, a classified entry (the transfer function
+/// evaluated: [`TfEntry`]) or a shaded one, and the integrator integrates the segment between
+/// two prepared ends in that form; the batch form, sixteen segments at a time in f32 lanes,
+/// is the kernel [`Self::lanes`] names. Every form integrates the same model (SPEC.md
+/// section 3) and is tested against the plain one.
+pub trait EndValueIntegrator: Sync {
     /// Premultiplied colour and opacity of a segment of `length` world units whose scalar
     /// goes from `s_front` to `s_back`.
     fn segment(&self, tf: &TransferFunction, length: f64, s_front: f64, s_back: f64) -> Rgba;
+
+    /// [`Self::segment`] between classified ends (`length > 0`).
+    fn classified(&self, tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba;
+
+    /// [`Self::segment`] with the shading of [`crate::shading`]: the shaded colour at the ends
+    /// of every piece it integrates, the shading linear between the segment's ends.
+    fn shaded(
+        &self,
+        tf: &TransferFunction,
+        length: f64,
+        front: (f64, Shade),
+        back: (f64, Shade),
+    ) -> Rgba;
+
+    /// The batch form: which kernel of the f32 lanes ([`crate::traverse::simd`]) integrates
+    /// sixteen segments at a time as this integrator does.
+    fn lanes(&self) -> LaneIntegrator;
 }
 
 /// `x > 0`, false for NaN: the guard for lengths and extinctions that carry no light.
@@ -189,11 +216,31 @@ impl<T: Tint> TintedValue for (f64, T) {
     }
 }
 
-/// A reference integrates as what it points to (so `&dyn SegmentIntegrator` is one).
-impl<I: SegmentIntegrator + ?Sized> SegmentIntegrator for &I {
+/// A reference integrates as what it points to (so `&dyn EndValueIntegrator` is one).
+impl<I: EndValueIntegrator + ?Sized> EndValueIntegrator for &I {
     #[inline]
     fn segment(&self, tf: &TransferFunction, length: f64, s_front: f64, s_back: f64) -> Rgba {
         (**self).segment(tf, length, s_front, s_back)
+    }
+
+    #[inline]
+    fn classified(&self, tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba {
+        (**self).classified(tf, length, f, b)
+    }
+
+    #[inline]
+    fn shaded(
+        &self,
+        tf: &TransferFunction,
+        length: f64,
+        front: (f64, Shade),
+        back: (f64, Shade),
+    ) -> Rgba {
+        (**self).shaded(tf, length, front, back)
+    }
+
+    fn lanes(&self) -> LaneIntegrator {
+        (**self).lanes()
     }
 }
 

@@ -303,7 +303,7 @@ fn trap3_underflowing_transparency() {
 fn trap4_zero_extinction_emits_nothing() {
     assert_eq!(linear_segment(3.0, [1.0; 3], 0.0, [1.0; 3], 0.0), [0.0; 4]);
     let tf = TransferFunction::new(vec![cp(0.0, [1.0; 3], 0.0), cp(1.0, [1.0; 3], 0.0)]).unwrap();
-    for integ in [&Average as &dyn SegmentIntegrator, &Linear, &Exact] {
+    for integ in [&Average as &dyn EndValueIntegrator, &Linear, &Exact] {
         assert_eq!(integ.segment(&tf, 2.0, 0.2, 0.9), [0.0; 4]);
     }
 }
@@ -339,7 +339,7 @@ fn trap6_huge_extinction_is_opaque_with_front_colour() {
         cp(1.0, [0.1, 0.5, 0.9], 1e6),
     ])
     .unwrap();
-    for integ in [&Linear as &dyn SegmentIntegrator, &Exact] {
+    for integ in [&Linear as &dyn EndValueIntegrator, &Exact] {
         let got = integ.segment(&tf, 1.0, 0.2, 0.8);
         assert_eq!(got[3], 1.0);
         let (c, _) = tf.eval(0.2);

@@ -51,7 +51,7 @@ use przsweep_octree::layout::GHOST;
 
 /// The end-value integrators the lanes run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum LaneIntegrator {
+pub enum LaneIntegrator {
     /// `linear`: the closed form between the end values.
     Linear,
     /// `exact`: split at the control points crossed.
