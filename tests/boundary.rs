@@ -9,9 +9,11 @@
 //! silhouette must be wholly in (the chord of the closed grid) or wholly out. The image must
 //! not change with the leaf size, the schedule or the thread count.
 
+mod support;
+
 use glam::DVec3;
 use przsweep_octree::bricks::InCoreVolume;
-use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::camera::View;
 use przsweep_sweep::image_out::Image;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{render, RenderOptions, Schedule};
@@ -44,16 +46,9 @@ fn constant_tf() -> TransferFunction {
     TransferFunction::new(vec![p(0.0), p(10.0)]).unwrap()
 }
 
-fn view(dims: [usize; 3], size: u32, zoom: f64, rotate: [f64; 3]) -> View {
-    View::new(
-        &Camera {
-            size: [size, size],
-            rotate,
-            zoom,
-        },
-        dims,
-        [1.0; 3],
-    )
+/// The view of a `size` x `size` image.
+fn square_view(dims: [usize; 3], size: u32, zoom: f64, rotate: [f64; 3]) -> View {
+    support::view([size, size], rotate, zoom, dims)
 }
 
 /// The zoom that makes one grid step one pixel (`s = 1`): every vertex of an axis-aligned
@@ -144,14 +139,6 @@ fn check_constant(img: &Image, v: &View, dims: [usize; 3], what: &str) -> (usize
     (inside, edge)
 }
 
-fn max_diff(a: &Image, b: &Image) -> f64 {
-    a.pixels
-        .iter()
-        .zip(&b.pixels)
-        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] - q[c]).abs() as f64))
-        .fold(0.0, f64::max)
-}
-
 /// 65^3 with leaves of 16, 32 and 64, widths 97 and 129, zoom 1 and one cell per pixel, both
 /// schedules and both engines: right at every pixel, and the same image for every leaf size.
 #[test]
@@ -160,18 +147,13 @@ fn constant_field_is_watertight_on_grid_lines_65() {
     let tf = constant_tf();
     let vols: Vec<(usize, InCoreVolume)> = [16, 32, 64]
         .iter()
-        .map(|&l| {
-            (
-                l,
-                InCoreVolume::from_fn("c", dims, [1.0; 3], l, |_, _, _| 5.0).unwrap(),
-            )
-        })
+        .map(|&l| (l, support::constant("c", dims, 5.0, l)))
         .collect();
     let mut checked = (0, 0);
     for size in [97, 129] {
         for zoom in [1.0, one_cell_per_pixel(dims, size)] {
             for rotate in rotations() {
-                let v = view(dims, size, zoom, rotate);
+                let v = square_view(dims, size, zoom, rotate);
                 let mut first: Option<Image> = None;
                 for (leaf, vol) in &vols {
                     for (engine, schedule) in [
@@ -192,7 +174,7 @@ fn constant_field_is_watertight_on_grid_lines_65() {
                         match &first {
                             None => first = Some(img),
                             Some(f) => {
-                                let d = max_diff(f, &img);
+                                let d = f.max_abs_diff(&img);
                                 assert!(d <= 1e-5, "{what}: {d} from the first leaf size");
                             }
                         }
@@ -211,17 +193,17 @@ fn constant_field_is_watertight_on_grid_lines_129() {
     let dims = [129; 3];
     let tf = constant_tf();
     for rotate in rotations() {
-        let v = view(dims, 129, one_cell_per_pixel(dims, 129), rotate);
+        let v = square_view(dims, 129, one_cell_per_pixel(dims, 129), rotate);
         let mut first: Option<Image> = None;
         for leaf in [32, 64] {
-            let vol = InCoreVolume::from_fn("c", dims, [1.0; 3], leaf, |_, _, _| 5.0).unwrap();
+            let vol = support::constant("c", dims, 5.0, leaf);
             let what = format!("129^3 leaf {leaf} rot {rotate:?}");
             let img = render(&vol, &v, &tf, &opts(Schedule::Leaves, 2))
                 .unwrap()
                 .image;
             check_constant(&img, &v, dims, &what);
             if let Some(f) = &first {
-                assert!(max_diff(f, &img) <= 1e-5, "{what}");
+                assert!(f.max_abs_diff(&img) <= 1e-5, "{what}");
             }
             first = Some(img);
         }
@@ -259,7 +241,7 @@ fn smooth_field_does_not_change_with_leaves_schedules_or_threads() {
         .map(|&l| InCoreVolume::from_fn("s", dims, [1.0; 3], l, f).unwrap())
         .collect();
     for rotate in rotations() {
-        let v = view(dims, 97, one_cell_per_pixel(dims, 97), rotate);
+        let v = square_view(dims, 97, one_cell_per_pixel(dims, 97), rotate);
         let base = render(&vols[0], &v, &tf, &opts(Schedule::Tiles, 1))
             .unwrap()
             .image;
@@ -270,7 +252,7 @@ fn smooth_field_does_not_change_with_leaves_schedules_or_threads() {
                     let img = render(vol, &v, &tf, &opts(schedule, threads))
                         .unwrap()
                         .image;
-                    let d = max_diff(&base, &img);
+                    let d = base.max_abs_diff(&img);
                     assert!(
                         d <= 1e-5,
                         "{rotate:?} leaves #{n} {} threads {threads}: {d}",

@@ -2,34 +2,14 @@
 //! `error:` line on stderr naming the file, no panic, and no output file (nor a temporary
 //! file) left behind; a good output already in place is never overwritten.
 
-mod common;
+mod support;
 
-use common::{run, run_ok, write};
-use std::io::Write as _;
 use std::path::Path;
+use support::{assert_one_error, gzip, listing, ml_store, run, run_ok, write, Nifti1};
 
 /// A minimal NIfTI-1 header (348 bytes + 4 extension bytes) for u8 data of `dims`.
 fn nifti_header(dims: [i16; 3]) -> Vec<u8> {
-    let mut h = vec![0u8; 352];
-    h[0..4].copy_from_slice(&348i32.to_le_bytes());
-    let dim = [3i16, dims[0], dims[1], dims[2], 1, 1, 1, 1];
-    for (n, d) in dim.iter().enumerate() {
-        h[40 + 2 * n..42 + 2 * n].copy_from_slice(&d.to_le_bytes());
-    }
-    h[70..72].copy_from_slice(&2i16.to_le_bytes()); // DT_UNSIGNED_CHAR
-    h[72..74].copy_from_slice(&8i16.to_le_bytes());
-    for n in 0..8 {
-        h[76 + 4 * n..80 + 4 * n].copy_from_slice(&1f32.to_le_bytes());
-    }
-    h[108..112].copy_from_slice(&352f32.to_le_bytes());
-    h[344..348].copy_from_slice(b"n+1\0");
-    h
-}
-
-fn gzip(bytes: &[u8]) -> Vec<u8> {
-    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-    e.write_all(bytes).unwrap();
-    e.finish().unwrap()
+    Nifti1::u8(dims).header()
 }
 
 /// Makes every input file of the table in `dir`.
@@ -191,19 +171,7 @@ fn make_format_inputs(dir: &Path, good: &[u8]) {
 
 /// Makes a good store `ml.przs` and its damaged copies.
 fn make_stores(dir: &Path) {
-    run_ok(
-        dir,
-        &[
-            "generate",
-            "ml",
-            "--dims",
-            "20,18,16",
-            "--leaf-size",
-            "8",
-            "--output",
-            "ml.przs",
-        ],
-    );
+    ml_store(dir, "ml.przs", "20,18,16", Some("8"));
     let good = std::fs::read(dir.join("ml.przs")).unwrap();
     let mut flipped = good.clone();
     let last = flipped.len() - 1;
@@ -353,36 +321,10 @@ fn bad_input_gives_one_error_line_and_no_output() {
     }
     assert!(cases.len() >= 15);
     for (n, (args, names)) in cases.iter().enumerate() {
-        let before: Vec<_> = std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name())
-            .collect();
+        let before = listing(dir);
         let out = run(dir, args);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "case {n} {args:?} succeeded");
-        let lines: Vec<&str> = stderr.lines().collect();
-        assert_eq!(
-            lines.len(),
-            1,
-            "case {n} {args:?}: want one line, got {stderr:?}"
-        );
-        assert!(
-            lines[0].starts_with("error: "),
-            "case {n} {args:?}: {stderr:?}"
-        );
-        assert!(
-            lines[0].contains(names),
-            "case {n} {args:?}: {stderr:?} does not name {names}"
-        );
-        assert!(
-            !stderr.contains("internal error"),
-            "case {n} {args:?} panicked: {stderr:?}"
-        );
-        let after: Vec<_> = std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name())
-            .collect();
-        assert_eq!(before, after, "case {n} {args:?} left files behind");
+        assert_one_error(&out, &format!("case {n} {args:?}"), names, "");
+        assert_eq!(before, listing(dir), "case {n} {args:?} left files behind");
     }
 }
 

@@ -2,11 +2,11 @@
 //! with values worked out by hand from the input, the text output names dims and leaves, and
 //! preprocessing leaves nothing but its output behind.
 
-mod common;
+mod support;
 
-use common::{run_ok, write};
 use serde_json::Value;
 use std::path::Path;
+use support::{ml_store, names, run_ok, write, Nifti1};
 
 /// Input dims of the preprocessed raw file.
 const DIMS: [usize; 3] = [21, 13, 9];
@@ -18,7 +18,7 @@ fn sample(i: usize, j: usize, k: usize) -> u16 {
     if i >= 16 && j >= 8 {
         1234
     } else {
-        (common::field(i, j, k) * 60000.0).round() as u16 + 7
+        (support::field(i, j, k) * 60000.0).round() as u16 + 7
     }
 }
 
@@ -36,16 +36,6 @@ fn raw_input() -> (Vec<u8>, u16, u16) {
         }
     }
     (bytes, lo, hi)
-}
-
-/// The names in `dir`, sorted.
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 /// The whole numbers in `line`, in order.
@@ -93,8 +83,9 @@ fn preprocess_then_info_reports_the_input() {
         "preprocess left something else behind"
     );
 
-    let json: Value = serde_json::from_str(&run_ok(dir.path(), &["info", "s.przs", "--json"]))
-        .expect("info --json prints JSON");
+    let json: Value =
+        serde_json::from_str(&run_ok(dir.path(), &["info", "s.przs", "--json"]).stdout)
+            .expect("info --json prints JSON");
     for key in [
         "path",
         "dims",
@@ -128,7 +119,7 @@ fn preprocess_then_info_reports_the_input() {
     let file_bytes = std::fs::metadata(dir.path().join("s.przs")).unwrap().len();
     assert_eq!(json["file_bytes"], file_bytes);
 
-    let text = run_ok(dir.path(), &["info", "s.przs"]);
+    let text = run_ok(dir.path(), &["info", "s.przs"]).stdout;
     assert_eq!(numbers(line_of(&text, "dims")), [21, 13, 9], "{text}");
     assert_eq!(numbers(line_of(&text, "leaves"))[0], 6, "{text}");
     assert_eq!(names(dir.path()), ["in.raw", "s.przs"], "info wrote a file");
@@ -137,22 +128,10 @@ fn preprocess_then_info_reports_the_input() {
 #[test]
 fn generate_then_info() {
     let dir = tempfile::tempdir().unwrap();
-    run_ok(
-        dir.path(),
-        &[
-            "generate",
-            "ml",
-            "--dims",
-            "20,18,16",
-            "--leaf-size",
-            "8",
-            "--output",
-            "ml.przs",
-        ],
-    );
+    ml_store(dir.path(), "ml.przs", "20,18,16", Some("8"));
     assert_eq!(names(dir.path()), ["ml.przs"]);
     let json: Value =
-        serde_json::from_str(&run_ok(dir.path(), &["info", "ml.przs", "--json"])).unwrap();
+        serde_json::from_str(&run_ok(dir.path(), &["info", "ml.przs", "--json"]).stdout).unwrap();
     assert_eq!(json["dims"], serde_json::json!([20, 18, 16]));
     assert_eq!(json["leaf_size"], 8);
     // ceil(19/8) * ceil(17/8) * ceil(15/8) leaves, in a cube of 4 per axis.
@@ -181,7 +160,7 @@ fn info_on_an_input_streams_range_percentiles_and_histogram() {
         "1,2,3",
         "--json",
     ];
-    let json: Value = serde_json::from_str(&run_ok(dir.path(), &args)).unwrap();
+    let json: Value = serde_json::from_str(&run_ok(dir.path(), &args).stdout).unwrap();
     assert_eq!(json["dims"], serde_json::json!([10, 10, 3]));
     assert_eq!(json["dtype"], "u8");
     assert_eq!(json["orientation"], "RAS");
@@ -198,7 +177,7 @@ fn info_on_an_input_streams_range_percentiles_and_histogram() {
         .map(|b| b["count"].as_u64().unwrap())
         .collect();
     assert_eq!(counts.iter().sum::<u64>(), 300);
-    let text = run_ok(dir.path(), &args[..args.len() - 1]);
+    let text = run_ok(dir.path(), &args[..args.len() - 1]).stdout;
     assert!(
         text.contains("percentiles  p1 0,") && text.contains("histogram"),
         "{text}"
@@ -206,10 +185,9 @@ fn info_on_an_input_streams_range_percentiles_and_histogram() {
     // A DICOM series directory.
     let series =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/octree/testdata/dicom/headsq-series");
-    let json: Value = serde_json::from_str(&run_ok(
-        dir.path(),
-        &["info", series.to_str().unwrap(), "--json"],
-    ))
+    let json: Value = serde_json::from_str(
+        &run_ok(dir.path(), &["info", series.to_str().unwrap(), "--json"]).stdout,
+    )
     .unwrap();
     assert_eq!(json["orientation"], "LPS");
     assert_eq!(json["value_range"], serde_json::json!([0.0, 3926.0]));
@@ -218,22 +196,11 @@ fn info_on_an_input_streams_range_percentiles_and_histogram() {
 /// A little-endian NIfTI-1 file of 4 x 3 x 2 u8 samples 0..24 with `scl_slope` 2 and
 /// `scl_inter` -10 (field offsets from nifti1.h).
 fn scaled_nifti() -> Vec<u8> {
-    let mut h = vec![0u8; 352];
-    h[0..4].copy_from_slice(&348i32.to_le_bytes());
-    for (n, d) in [3i16, 4, 3, 2, 1, 1, 1, 1].into_iter().enumerate() {
-        h[40 + 2 * n..42 + 2 * n].copy_from_slice(&d.to_le_bytes());
-    }
-    h[70..72].copy_from_slice(&2i16.to_le_bytes()); // DT_UNSIGNED_CHAR
-    h[72..74].copy_from_slice(&8i16.to_le_bytes());
-    for n in 0..8 {
-        h[76 + 4 * n..80 + 4 * n].copy_from_slice(&1f32.to_le_bytes());
-    }
-    h[108..112].copy_from_slice(&352f32.to_le_bytes());
-    h[112..116].copy_from_slice(&2f32.to_le_bytes());
-    h[116..120].copy_from_slice(&(-10f32).to_le_bytes());
-    h[344..348].copy_from_slice(b"n+1\0");
-    h.extend(0u8..24);
-    h
+    let header = Nifti1 {
+        scaling: Some((2.0, -10.0)),
+        ..Nifti1::u8([4, 3, 2])
+    };
+    header.file(&(0u8..24).collect::<Vec<u8>>())
 }
 
 #[test]
@@ -244,7 +211,7 @@ fn nifti_scaling_is_applied_unless_stored_values_is_given() {
     let info = |extra: &[&str]| -> Value {
         let mut args = vec!["info", nii, "--json"];
         args.extend(extra);
-        serde_json::from_str(&run_ok(dir.path(), &args)).unwrap()
+        serde_json::from_str(&run_ok(dir.path(), &args).stdout).unwrap()
     };
     // 2 * stored - 10 over stored 0..=23, as the smallest integer type holding 2 * u8 - 10.
     let physical = info(&[]);
@@ -264,7 +231,7 @@ fn nifti_scaling_is_applied_unless_stored_values_is_given() {
         args.extend(flags);
         run_ok(dir.path(), &args);
         let json: Value =
-            serde_json::from_str(&run_ok(dir.path(), &["info", store, "--json"])).unwrap();
+            serde_json::from_str(&run_ok(dir.path(), &["info", store, "--json"]).stdout).unwrap();
         assert_eq!(json["dtype"], dtype);
         assert_eq!(json["value_range"], serde_json::json!(range));
     }

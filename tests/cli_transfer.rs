@@ -1,26 +1,14 @@
 //! `przsweep render` with presets, colour maps, opacities, transfer-function files, the
 //! default transfer function, the empty-image warning and the PNG output flags.
 
-mod common;
+mod support;
 
-use common::{run, run_ok, write};
 use std::path::Path;
+use support::{ml_store, read_json, run, write};
 
 /// A Marschner-Lobb store `ml.przs` (u8, values 0..=255) in `dir`.
 fn make_store(dir: &Path) {
-    run_ok(
-        dir,
-        &[
-            "generate",
-            "ml",
-            "--dims",
-            "20,18,16",
-            "--leaf-size",
-            "8",
-            "--output",
-            "ml.przs",
-        ],
-    );
+    ml_store(dir, "ml.przs", "20,18,16", Some("8"));
 }
 
 /// Renders `ml.przs` at 48x40 with `extra` flags and --stats, returning (stderr, stats).
@@ -30,10 +18,8 @@ fn render(dir: &Path, out: &str, extra: &[&str]) -> (String, serde_json::Value) 
     ];
     args.extend_from_slice(extra);
     let o = run(dir, &args);
-    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(o.status.success(), "{args:?}: {stderr}");
-    let stats = std::fs::read_to_string(dir.join("s.json")).unwrap();
-    (stderr, serde_json::from_str(&stats).unwrap())
+    assert!(o.status.success(), "{args:?}: {}", o.stderr);
+    (o.stderr, read_json(&dir.join("s.json")))
 }
 
 /// The bad case's single `error:` line, checked to name `name`, with no output written.
@@ -43,7 +29,7 @@ fn fails(dir: &Path, extra: &[&str], name: &str) {
     ];
     args.extend_from_slice(extra);
     let o = run(dir, &args);
-    let stderr = String::from_utf8_lossy(&o.stderr);
+    let stderr = &o.stderr;
     assert!(!o.status.success(), "{args:?} succeeded");
     let lines: Vec<&str> = stderr.lines().collect();
     assert_eq!(lines.len(), 1, "{args:?}: {stderr}");

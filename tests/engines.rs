@@ -5,61 +5,41 @@
 //! axis-aligned, tilted about one axis, or general. Measured: at most 1.1e-6 per channel.
 //! And the constant-field chord, `alpha = 1 - exp(-tau chord)`, for both engines.
 
+mod support;
+
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
-use przsweep_octree::generate::{Generator, Synthetic};
+use przsweep_octree::generate::Synthetic;
 use przsweep_octree::DType;
-use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::camera::View;
 use przsweep_sweep::clip::{ClipRegion, ClipSpec};
+use przsweep_sweep::image_out::Image;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::render::{render, Engine, RenderOptions, Schedule};
 use przsweep_sweep::scene::{transfer_from_rows, Shading};
 use przsweep_sweep::transfer::TransferFunction;
+use support::{camera, constant, interior_tf, ml_store, read_json, run, run_ok, synthetic};
 
+/// Marschner-Lobb of `dims` in f32 (seed 3) with leaves of `leaf`.
 fn volume(dims: [usize; 3], leaf: usize) -> InCoreVolume {
-    let mut g = Generator::new(Synthetic::MarschnerLobb, dims, DType::F32)
-        .unwrap()
-        .with_seed(3);
-    InCoreVolume::from_source(&mut g, leaf).unwrap()
+    synthetic(Synthetic::MarschnerLobb, dims, DType::F32, Some(3), leaf)
 }
 
-/// Interior control points (so `exact` splits) and optical depths of order 1 over the volume.
-fn tf() -> TransferFunction {
-    transfer_from_rows(&[
-        vec![0.05, 0.1, 0.2, 0.9, 0.0],
-        vec![0.3, 0.2, 0.8, 0.4, 0.15],
-        vec![0.55, 1.0, 0.9, 0.2, 0.05],
-        vec![0.8, 1.0, 0.3, 0.1, 0.3],
-        vec![1.0, 1.0, 1.0, 1.0, 0.1],
-    ])
-    .unwrap()
-}
-
+/// The image, the crossings and the faces projected of one render.
 fn image(
     vol: &InCoreVolume,
     view: &View,
     tf: &TransferFunction,
     opts: &RenderOptions,
-) -> (Vec<[f32; 4]>, u64, u64) {
+) -> (Image, u64, u64) {
     let out = render(vol, view, tf, opts).unwrap();
-    (
-        out.image.pixels,
-        out.stats.crossings,
-        out.stats.faces_projected,
-    )
-}
-
-fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
-    a.iter()
-        .zip(b)
-        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
-        .fold(0.0, f64::max)
+    (out.image, out.stats.crossings, out.stats.faces_projected)
 }
 
 #[test]
 fn traverse_and_sweep_agree_on_every_integrator_schedule_leaf_size_and_view() {
     let dims = [65, 65, 65];
-    let tf = tf();
+    let tf = interior_tf();
     let rotations = [
         [0.0, 0.0, 0.0],
         [90.0, 0.0, 0.0],
@@ -81,11 +61,7 @@ fn traverse_and_sweep_agree_on_every_integrator_schedule_leaf_size_and_view() {
     for leaf in [8, 16, 32] {
         let vol = volume(dims, leaf);
         for rotate in rotations {
-            let cam = Camera {
-                size: [97, 97],
-                rotate,
-                zoom: 1.0,
-            };
+            let cam = camera([97, 97], rotate, 1.0);
             let view = View::new(&cam, vol.info().dims, vol.info().axes);
             for schedule in [Schedule::Tiles, Schedule::Leaves] {
                 // Every integrator unshaded; shaded, exact and one other in turn.
@@ -106,13 +82,13 @@ fn traverse_and_sweep_agree_on_every_integrator_schedule_leaf_size_and_view() {
                     };
                     let (a, crossings, no_faces) = image(&vol, &view, &tf, &opts(Engine::Traverse));
                     let (b, no_crossings, faces) = image(&vol, &view, &tf, &opts(Engine::Sweep));
-                    let d = max_diff(&a, &b);
+                    let d = a.max_abs_diff(&b);
                     let what = format!(
                         "leaf {leaf} {rotate:?} {schedule:?} {integrator:?} shaded {}",
                         shading.is_some()
                     );
                     assert!(d < 1e-5, "{what}: engines differ by {d}");
-                    assert!(a.iter().any(|p| p[3] > 0.05), "{what}: empty image");
+                    assert!(a.pixels.iter().any(|p| p[3] > 0.05), "{what}: empty image");
                     assert!(crossings > 0 && faces > 0, "{what}: counters");
                     assert_eq!((no_faces, no_crossings), (0, 0), "{what}: counters");
                     worst = worst.max(d);
@@ -154,7 +130,7 @@ fn a_constant_field_gives_the_chord_through_both_engines() {
         vec![6.0, c[0], c[1], c[2], tau],
     ])
     .unwrap();
-    let vol = InCoreVolume::from_fn("c.raw", dims, [1.0; 3], 8, |_, _, _| 5.0).unwrap();
+    let vol = constant("c.raw", dims, 5.0, 8);
     let mut checked = 0;
     for rotate in [
         [0.0, 0.0, 0.0],
@@ -162,11 +138,7 @@ fn a_constant_field_gives_the_chord_through_both_engines() {
         [0.0, 90.0, 0.0],
         [90.0, 30.0, 0.0],
     ] {
-        let cam = Camera {
-            size: [61, 61],
-            rotate,
-            zoom: 1.0,
-        };
+        let cam = camera([61, 61], rotate, 1.0);
         let view = View::new(&cam, dims, [1.0; 3]);
         for engine in [Engine::Traverse, Engine::Sweep] {
             for integrator in [IntegratorKind::Exact, IntegratorKind::Average] {
@@ -205,16 +177,12 @@ fn a_constant_field_gives_the_chord_through_both_engines() {
 #[test]
 fn traverse_and_sweep_agree_in_every_render_mode() {
     let dims = [41, 41, 41];
-    let tf = tf();
+    let tf = interior_tf();
     let mut worst = 0.0f64;
     for leaf in [8, 16] {
         let vol = volume(dims, leaf);
         for rotate in [[0.0, 90.0, 0.0], [30.0, 45.0, 0.0], [-20.0, 130.0, 65.0]] {
-            let cam = Camera {
-                size: [61, 61],
-                rotate,
-                zoom: 1.0,
-            };
+            let cam = camera([61, 61], rotate, 1.0);
             let view = View::new(&cam, vol.info().dims, vol.info().axes);
             for mode in [RenderMode::Mip, RenderMode::Minip, RenderMode::Mean] {
                 for schedule in [Schedule::Tiles, Schedule::Leaves] {
@@ -234,11 +202,11 @@ fn traverse_and_sweep_agree_in_every_render_mode() {
                         };
                         let (a, crossings, _) = image(&vol, &view, &tf, &opts(Engine::Traverse));
                         let (b, _, faces) = image(&vol, &view, &tf, &opts(Engine::Sweep));
-                        let d = max_diff(&a, &b);
+                        let d = a.max_abs_diff(&b);
                         let what =
                             format!("leaf {leaf} {rotate:?} {mode} {schedule:?} {integrator}");
                         assert!(d < 1e-5, "{what}: engines differ by {d}");
-                        assert!(a.iter().any(|p| p[3] == 1.0), "{what}: empty image");
+                        assert!(a.pixels.iter().any(|p| p[3] == 1.0), "{what}: empty image");
                         assert!(crossings > 0 && faces > 0, "{what}: counters");
                         worst = worst.max(d);
                     }
@@ -254,7 +222,7 @@ fn traverse_and_sweep_agree_in_every_render_mode() {
 #[test]
 fn traverse_and_sweep_agree_on_clipped_renders() {
     let dims = [41, 41, 41];
-    let tf = tf();
+    let tf = interior_tf();
     let spec = ClipSpec {
         boxed: Some([[5.0, 3.0, 4.0], [33.0, 36.0, 30.0]]),
         planes: vec![[0.5, -0.7, 0.3, 9.0]],
@@ -262,11 +230,7 @@ fn traverse_and_sweep_agree_on_clipped_renders() {
     let mut worst = 0.0f64;
     let vol = volume(dims, 8);
     for rotate in [[30.0, 45.0, 0.0], [-20.0, 130.0, 65.0]] {
-        let cam = Camera {
-            size: [61, 61],
-            rotate,
-            zoom: 1.0,
-        };
+        let cam = camera([61, 61], rotate, 1.0);
         let view = View::new(&cam, vol.info().dims, vol.info().axes);
         let region = ClipRegion::new(&spec, view.axes);
         for schedule in [Schedule::Tiles, Schedule::Leaves] {
@@ -304,13 +268,13 @@ fn traverse_and_sweep_agree_on_clipped_renders() {
                 };
                 let (a, _, _) = image(&vol, &view, &tf, &opts(Engine::Traverse));
                 let (b, _, _) = image(&vol, &view, &tf, &opts(Engine::Sweep));
-                let d = max_diff(&a, &b);
+                let d = a.max_abs_diff(&b);
                 let what = format!(
                     "{rotate:?} {schedule:?} {integrator} {mode} shaded {}",
                     shading.is_some()
                 );
                 assert!(d < 1e-5, "{what}: engines differ by {d}");
-                assert!(a.iter().any(|p| p[3] > 0.05), "{what}: empty image");
+                assert!(a.pixels.iter().any(|p| p[3] > 0.05), "{what}: empty image");
                 worst = worst.max(d);
             }
         }
@@ -318,26 +282,18 @@ fn traverse_and_sweep_agree_on_clipped_renders() {
     eprintln!("clipped, traverse vs sweep: max difference {worst:e}");
 }
 
-#[path = "common/mod.rs"]
-mod common;
-
 #[test]
 fn the_engine_flag_and_scene_key_choose_the_engine_and_stats_name_it() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    common::run_ok(
-        d,
-        &["generate", "ml", "--dims", "20,20,20", "--output", "v.przs"],
-    );
-    let stats = |name: &str| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(d.join(name)).unwrap()).unwrap()
-    };
+    ml_store(d, "v.przs", "20,20,20", None);
+    let stats = |name: &str| read_json(&d.join(name));
     let base = [
         "render", "v.przs", "--size", "40x40", "--rotate", "30,45,0", "--quiet",
     ];
     let mut args = base.to_vec();
     args.extend(["--output", "t.png", "--stats", "t.json"]);
-    common::run_ok(d, &args);
+    run_ok(d, &args);
     let t = stats("t.json");
     assert_eq!(t["engine"], "traverse");
     assert!(t["crossings"].as_u64().unwrap() > 0 && t["faces_projected"] == 0);
@@ -347,7 +303,7 @@ fn the_engine_flag_and_scene_key_choose_the_engine_and_stats_name_it() {
     args.extend([
         "--scene", "s.toml", "--output", "s.png", "--stats", "s.json",
     ]);
-    common::run_ok(d, &args);
+    run_ok(d, &args);
     let s = stats("s.json");
     assert_eq!(s["engine"], "sweep");
     assert!(s["faces_projected"].as_u64().unwrap() > 0 && s["crossings"] == 0);
@@ -357,13 +313,13 @@ fn the_engine_flag_and_scene_key_choose_the_engine_and_stats_name_it() {
         "--scene", "s.toml", "--engine", "traverse", "--output", "o.png",
     ]);
     args.extend(["--stats", "o.json"]);
-    common::run_ok(d, &args);
+    run_ok(d, &args);
     assert_eq!(stats("o.json")["engine"], "traverse");
     // A bad name: one error line naming the volume and the flag, no image.
     let mut args = base.to_vec();
     args.extend(["--engine", "raycast", "--output", "bad.png"]);
-    let out = common::run(d, &args);
-    let err = String::from_utf8_lossy(&out.stderr);
+    let out = run(d, &args);
+    let err = &out.stderr;
     assert!(!out.status.success());
     assert!(
         err.starts_with("error:") && err.contains("v.przs") && err.contains("--engine"),
@@ -377,13 +333,8 @@ fn the_engine_flag_and_scene_key_choose_the_engine_and_stats_name_it() {
 fn the_mode_flag_overrides_the_scene_and_stats_name_it() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    common::run_ok(
-        d,
-        &["generate", "ml", "--dims", "20,20,20", "--output", "v.przs"],
-    );
-    let stats = |name: &str| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(d.join(name)).unwrap()).unwrap()
-    };
+    ml_store(d, "v.przs", "20,20,20", None);
+    let stats = |name: &str| read_json(&d.join(name));
     std::fs::write(d.join("s.toml"), "[render]\nmode = \"mean\"\n").unwrap();
     let base = [
         "render", "v.przs", "--size", "40x40", "--rotate", "30,45,0", "--quiet", "--scene",
@@ -391,11 +342,11 @@ fn the_mode_flag_overrides_the_scene_and_stats_name_it() {
     ];
     let mut args = base.to_vec();
     args.extend(["--output", "a.png", "--stats", "a.json"]);
-    common::run_ok(d, &args);
+    run_ok(d, &args);
     assert_eq!(stats("a.json")["mode"], "mean");
     let mut args = base.to_vec();
     args.extend(["--mode", "mip", "--output", "b.png", "--stats", "b.json"]);
-    common::run_ok(d, &args);
+    run_ok(d, &args);
     let b = stats("b.json");
     assert_eq!(b["mode"], "mip");
     assert!(

@@ -8,10 +8,13 @@
 //! `scripts/fuzz SECONDS` runs each target for that long instead (`PRZSWEEP_FUZZ_SECONDS`).
 //! A failure prints the shrunk input; it then goes into the regression list of its target.
 
+mod support;
+
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestRunner};
 use std::path::Path;
 use std::time::{Duration, Instant};
+use support::Nifti1;
 
 /// Runs `check` on inputs from `strategy`: for `PRZSWEEP_FUZZ_SECONDS` seconds if set, else
 /// `PRZSWEEP_FUZZ_CASES` (default 200) inputs.
@@ -116,20 +119,15 @@ fn fuzz_nrrd_files_through_the_reader() {
     });
 }
 
-/// A valid NIfTI-1 header of 3 x 4 x 2 int16 samples.
+/// A valid NIfTI-1 header (348 bytes, no extension) of 3 x 4 x 2 int16 samples.
 fn nifti_header() -> Vec<u8> {
-    let mut h = vec![0u8; 348];
-    h[0..4].copy_from_slice(&348i32.to_le_bytes());
-    for (n, d) in [3i16, 3, 4, 2, 1, 1, 1, 1].iter().enumerate() {
-        h[40 + 2 * n..42 + 2 * n].copy_from_slice(&d.to_le_bytes());
+    let mut h = Nifti1 {
+        datatype: 4, // DT_SIGNED_SHORT
+        bitpix: 16,
+        ..Nifti1::u8([3, 4, 2])
     }
-    h[70..72].copy_from_slice(&4i16.to_le_bytes());
-    h[72..74].copy_from_slice(&16i16.to_le_bytes());
-    for n in 0..8 {
-        h[76 + 4 * n..80 + 4 * n].copy_from_slice(&1f32.to_le_bytes());
-    }
-    h[108..112].copy_from_slice(&352f32.to_le_bytes());
-    h[344..348].copy_from_slice(b"n+1\0");
+    .header();
+    h.truncate(348);
     h
 }
 
@@ -149,16 +147,12 @@ fn fuzz_nifti_header() {
 #[test]
 fn fuzz_store_header_and_tables() {
     use przsweep_octree::bricks::BrickSource;
-    use przsweep_octree::generate::{Generator, Synthetic};
-    use przsweep_octree::store::{self, OpenOptions, Store, WriteOptions};
+    use przsweep_octree::generate::Synthetic;
+    use przsweep_octree::store::{OpenOptions, Store};
+    use przsweep_octree::DType;
     let dir = tempfile::tempdir().unwrap();
     let good = dir.path().join("good.przs");
-    let mut gen = Generator::new(Synthetic::Noise, [9, 7, 6], przsweep_octree::DType::F32).unwrap();
-    let opts = WriteOptions {
-        leaf_size: 4,
-        progress: false,
-    };
-    store::write(&mut gen, &good, &opts).unwrap();
+    support::synthetic_store(&good, Synthetic::Noise, [9, 7, 6], DType::F32, 4);
     let bytes = std::fs::read(&good).unwrap();
     // Edits land in the header and tables (the first 4096 bytes) or anywhere.
     let header = bytes[..4096.min(bytes.len())].to_vec();

@@ -6,25 +6,23 @@
 //! image must agree with VTK's far better (RMSE at least 3x lower) than either of its own
 //! mirror images does. With a left-handed camera the agreement is the other way round.
 
-mod common;
+mod support;
 
-use common::run_ok;
 use std::path::Path;
+use support::{read_image, run_ok};
 
 const CHECK_TF: &str =
     "0:0,0,0,0;30:0,0,1,0.2;80:0,1,0,0.2;130:1,0,0,0.2;180:1,1,0,0.2;230:1,0,1,0.2;255:1,1,1,0.5";
 
 /// RGB in [0, 1], rows top to bottom.
 fn read_rgb(path: &Path) -> (usize, Vec<[f64; 3]>) {
-    let img = image::open(path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .into_rgba32f();
-    let w = img.width() as usize;
-    let px = img
-        .pixels()
-        .map(|p| [p.0[0] as f64, p.0[1] as f64, p.0[2] as f64])
+    let pic = read_image(path);
+    let px = pic
+        .rgba
+        .chunks(4)
+        .map(|p| [p[0] as f64, p[1] as f64, p[2] as f64])
         .collect();
-    (w, px)
+    (pic.width, px)
 }
 
 fn rmse(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {

@@ -2,19 +2,21 @@
 //! last control point (zero just outside, so a rounding step past it must not blank a pixel),
 //! two control points 1e-6 apart, and alpha monotone in extinction.
 
+mod support;
+
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
-use przsweep_octree::generate::{Generator, Synthetic};
+use przsweep_octree::generate::Synthetic;
 use przsweep_octree::DType;
-use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::image_out::Image;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::reference::render_reference;
 use przsweep_sweep::render::{render, RenderOptions, Schedule};
 use przsweep_sweep::scene::transfer_from_rows;
 use przsweep_sweep::transfer::TransferFunction;
+use support::{synthetic, view};
 
 fn constant(dims: [usize; 3], value: f32) -> InCoreVolume {
-    InCoreVolume::from_fn("constant", dims, [1.0; 3], 4, |_, _, _| value).unwrap()
+    support::constant("constant", dims, value, 4)
 }
 
 fn draw(
@@ -24,15 +26,7 @@ fn draw(
     integrator: IntegratorKind,
 ) -> Image {
     let dims = vol.info().dims;
-    let view = View::new(
-        &Camera {
-            size: [40, 40],
-            rotate,
-            zoom: 1.0,
-        },
-        dims,
-        [1.0; 3],
-    );
+    let view = view([40, 40], rotate, 1.0, dims);
     let opts = RenderOptions {
         integrator,
         schedule: Schedule::Tiles,
@@ -105,10 +99,7 @@ fn samples_on_the_end_control_points_are_inside_the_transfer_function() {
 #[test]
 fn control_points_a_millionth_apart_stay_finite_and_accurate() {
     let dims = [13, 11, 9];
-    let mut g = Generator::new(Synthetic::Noise, dims, DType::F32)
-        .unwrap()
-        .with_seed(3);
-    let vol = InCoreVolume::from_source(&mut g, 4).unwrap();
+    let vol = synthetic(Synthetic::Noise, dims, DType::F32, Some(3), 4);
     // A step in extinction and colour over 1e-6 in value, in the middle of the field's range.
     let tf = transfer_from_rows(&[
         vec![0.0, 0.1, 0.2, 0.9, 0.05],
@@ -118,15 +109,7 @@ fn control_points_a_millionth_apart_stay_finite_and_accurate() {
     ])
     .unwrap();
     for rotate in ROTATIONS {
-        let view = View::new(
-            &Camera {
-                size: [40, 40],
-                rotate,
-                zoom: 1.0,
-            },
-            dims,
-            [1.0; 3],
-        );
+        let view = view([40, 40], rotate, 1.0, dims);
         let reference = render_reference(&vol, &view, &tf, 0.002);
         let img = draw(
             &vol,
@@ -156,8 +139,7 @@ fn control_points_a_millionth_apart_stay_finite_and_accurate() {
 #[test]
 fn alpha_grows_with_extinction_at_every_pixel() {
     let dims = [12, 12, 12];
-    let mut g = Generator::new(Synthetic::MarschnerLobb, dims, DType::F32).unwrap();
-    let vol = InCoreVolume::from_source(&mut g, 4).unwrap();
+    let vol = synthetic(Synthetic::MarschnerLobb, dims, DType::F32, None, 4);
     let tf_at = |k: f64| {
         transfer_from_rows(&[
             vec![0.1, 0.2, 0.4, 1.0, 0.0],

@@ -3,26 +3,14 @@
 //! unbounded work from flags. Every case ends with one `error:` line naming the file, a
 //! non-zero exit, no panic, no hang (a deadline kills it) and no file left behind.
 
-mod hostile_util;
+mod support;
 
-use hostile_util::*;
 use std::path::Path;
+use support::*;
 
 /// A small good store and raw volume for the cases to point at.
 fn base(dir: &Path) {
-    run_ok(
-        dir,
-        &[
-            "generate",
-            "ml",
-            "--dims",
-            "20,18,16",
-            "--leaf-size",
-            "8",
-            "-o",
-            "ml.przs",
-        ],
-    );
+    ml_store(dir, "ml.przs", "20,18,16", Some("8"));
     let raw: Vec<u8> = (0..6 * 5 * 4).map(|n| (n * 7 % 256) as u8).collect();
     write(dir, "v.raw", &raw);
 }
@@ -43,7 +31,7 @@ fn allocation_failures_are_one_error_line() {
     write(
         dir,
         "big.nii.gz",
-        &gzip(&nifti([32767, 32767, 32767], &[0u8; 20000])),
+        &gzip(&Nifti1::u8([32767, 32767, 32767]).file(&[0u8; 20000])),
     );
     // A detached gzip data file of about 100 bytes claiming 2e12 samples.
     write(dir, "z.gz", &gzip(&[0u8; 100_000]));

@@ -2,12 +2,12 @@
 //! stale temp files, NRRD data longer than its header says, unbounded reads, long output
 //! names, a store truncated while it is rendered, misleading messages, and `verify`.
 
-mod hostile_util;
+mod support;
 
-use hostile_util::*;
 use std::os::unix::process::ExitStatusExt as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
+use support::*;
 
 const TF: &str = "0:0,0,0,0;255:1,1,1,0.05";
 
@@ -274,7 +274,7 @@ fn a_store_truncated_during_a_render_is_an_error_line() {
 fn messages_say_what_is_wrong() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    let mut nii = nifti([6, 5, 4], &[0u8; 120]);
+    let mut nii = Nifti1::u8([6, 5, 4]).file(&[0u8; 120]);
     nii[40..42].copy_from_slice(&9i16.to_le_bytes());
     write(dir, "dim0.nii", &nii);
     run_ok(dir, &["generate", "ml", "--dims", "9,9,9", "-o", "v.przs"]);
@@ -306,20 +306,9 @@ fn messages_say_what_is_wrong() {
 fn verify_checks_every_leaf() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    run_ok(
-        dir,
-        &[
-            "generate",
-            "ml",
-            "--dims",
-            "20,18,16",
-            "--leaf-size",
-            "8",
-            "-o",
-            "v.przs",
-        ],
-    );
-    let r = run_ok(dir, &["verify", "v.przs"]);
+    ml_store(dir, "v.przs", "20,18,16", Some("8"));
+    let r = run_limited(dir, &["verify", "v.przs"], 30, None);
+    assert!(r.status.success(), "verify failed: {}", r.stderr);
     assert!(r.stdout.contains("ok (18 leaves"), "{}", r.stdout);
     let mut bytes = std::fs::read(dir.join("v.przs")).unwrap();
     let n = bytes.len();

@@ -2,10 +2,10 @@
 //! store (the --stats `peak_rss_bytes`) stays under the bound of docs/out-of-core.md, and far
 //! below the store's size, so the renderer never holds the volume in memory.
 
-mod common;
+mod support;
 
-use common::run_ok;
 use std::path::Path;
+use support::{read_json, run_ok};
 
 /// Cells per leaf (the store default, given explicitly so the bound does not drift with it).
 const LEAF_SIZE: u64 = 32;
@@ -114,8 +114,7 @@ fn render(dir: &Path, volume: &str, extra: &[&str]) -> serde_json::Value {
     ];
     args.extend_from_slice(extra);
     run_ok(dir, &args);
-    let text = std::fs::read_to_string(dir.join(&stats)).expect("stats");
-    serde_json::from_str(&text).expect("stats JSON")
+    read_json(&dir.join(&stats))
 }
 
 fn field(json: &serde_json::Value, key: &str) -> u64 {
@@ -135,7 +134,7 @@ fn peak_rss_of_an_out_of_core_render_stays_under_the_bound() {
     let stats = render(dir, "ml256.przs", &[]);
     let peak = field(&stats, "peak_rss_bytes");
     let info: serde_json::Value =
-        serde_json::from_str(&run_ok(dir, &["info", "ml256.przs", "--json"])).unwrap();
+        serde_json::from_str(&run_ok(dir, &["info", "ml256.przs", "--json"]).stdout).unwrap();
     let case = Case {
         leaves: field(&info, "leaves"),
         nodes: field(&info, "nodes"),

@@ -3,54 +3,18 @@
 //! --stats of an orbit, bad N refused with one `error:` line, and a failure part-way through
 //! leaves no frame and no temp file behind. (The same frames under `mpirun`: tests/mpi.rs.)
 
-mod common;
+mod support;
 
-use common::{run, run_ok};
-use std::path::Path;
+use support::{ml_store, names, read_image, read_json, run, run_ok};
 
 /// A transfer function that is non-zero on every value, so every leaf is read.
 const TF: &str = "0:0.2,0.5,1,0.02;255:1,0.6,0.2,0.06";
-
-/// The RGBA f32 pixels of an EXR file.
-fn read_exr(path: &Path) -> Vec<f32> {
-    image::open(path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .into_rgba32f()
-        .into_raw()
-}
-
-/// A generated Marschner-Lobb store `name` in `dir` (dims `dims`, leaves of 8).
-fn make_store(dir: &Path, name: &str, dims: &str) {
-    run_ok(
-        dir,
-        &[
-            "generate",
-            "ml",
-            "--dims",
-            dims,
-            "--leaf-size",
-            "8",
-            "--output",
-            name,
-        ],
-    );
-}
-
-/// The names of the files in `dir`, sorted.
-fn files(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    names
-}
 
 #[test]
 fn frames_are_numbered_and_match_plain_renders() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    make_store(dir, "ml.przs", "30,26,22");
+    ml_store(dir, "ml.przs", "30,26,22", Some("8"));
     let view = ["--size", "64x48", "--tf", TF];
     let mut args = vec!["render", "ml.przs", "-o", "turn.exr", "--orbit", "8"];
     args.extend(view);
@@ -60,23 +24,26 @@ fn frames_are_numbered_and_match_plain_renders() {
     let mut want = names.clone();
     want.extend(["ml.przs".into(), "turn.json".into()]);
     want.sort();
-    assert_eq!(files(dir), want, "exactly the frames and the stats");
+    assert_eq!(
+        support::names(dir),
+        want,
+        "exactly the frames and the stats"
+    );
     // Frame 0 is the plain render; frame 2 of 8 (90 degrees) the render at rotate 0,90,0.
     for (frame, rotate) in [(0, "0,0,0"), (2, "0,90,0"), (4, "0,180,0")] {
         let mut args = vec!["render", "ml.przs", "-o", "plain.exr", "--rotate", rotate];
         args.extend(view);
         run_ok(dir, &args);
-        let plain = read_exr(&dir.join("plain.exr"));
-        let turned = read_exr(&dir.join(&names[frame]));
+        let plain = read_image(&dir.join("plain.exr")).rgba;
+        let turned = read_image(&dir.join(&names[frame])).rgba;
         assert_eq!(plain, turned, "frame {frame} against --rotate {rotate}");
     }
     // Frames differ from one another (the volume is not symmetric).
     assert_ne!(
-        read_exr(&dir.join(&names[1])),
-        read_exr(&dir.join(&names[0]))
+        read_image(&dir.join(&names[1])).rgba,
+        read_image(&dir.join(&names[0])).rgba
     );
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("turn.json")).unwrap()).unwrap();
+    let json = read_json(&dir.join("turn.json"));
     assert_eq!(json["orbit"], 8);
     let frames = json["frames"].as_array().expect("frames");
     assert_eq!(frames.len(), 8);
@@ -97,7 +64,7 @@ fn a_named_view_is_the_base_of_the_turn() {
     // view.
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    make_store(dir, "ml.przs", "24,20,18");
+    ml_store(dir, "ml.przs", "24,20,18", Some("8"));
     let view = ["--size", "40x40", "--tf", TF];
     let mut args = vec!["render", "ml.przs", "-o", "t.exr", "--orbit", "4", "--view"];
     args.extend(["anterior"]);
@@ -107,8 +74,8 @@ fn a_named_view_is_the_base_of_the_turn() {
     args.extend(view);
     run_ok(dir, &args);
     assert_eq!(
-        read_exr(&dir.join("t_0001.exr")),
-        read_exr(&dir.join("r.exr"))
+        read_image(&dir.join("t_0001.exr")).rgba,
+        read_image(&dir.join("r.exr")).rgba
     );
 }
 
@@ -116,7 +83,7 @@ fn a_named_view_is_the_base_of_the_turn() {
 fn bad_frame_counts_are_one_error_line() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    make_store(dir, "ml.przs", "16,16,16");
+    ml_store(dir, "ml.przs", "16,16,16", Some("8"));
     for (n, says) in [
         ("0", "at least 1"),
         ("100001", "at most 100000"),
@@ -126,14 +93,14 @@ fn bad_frame_counts_are_one_error_line() {
     ] {
         let out = run(dir, &["render", "ml.przs", "-o", "o.png", "--orbit", n]);
         assert!(!out.status.success(), "--orbit {n}");
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = &out.stderr;
         assert_eq!(err.lines().count(), 1, "--orbit {n}: {err}");
         assert!(
             err.starts_with("error:") && err.contains(says),
             "--orbit {n}: {err}"
         );
     }
-    assert_eq!(files(dir), ["ml.przs"]);
+    assert_eq!(names(dir), ["ml.przs"]);
 }
 
 #[test]
@@ -143,7 +110,7 @@ fn a_failure_part_way_leaves_no_frame() {
     // whose checksum fails: frame 0 was written by then and must go too.
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    make_store(dir, "row.przs", "65,9,9");
+    ml_store(dir, "row.przs", "65,9,9", Some("8"));
     let store = dir.join("row.przs");
     let mut bytes = std::fs::read(&store).unwrap();
     // The last byte of the file is the last leaf's last sample.
@@ -162,28 +129,28 @@ fn a_failure_part_way_leaves_no_frame() {
     orbit.extend(["--orbit", "4"]);
     let out = run(dir, &orbit);
     assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = &out.stderr;
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(
         err.starts_with("error:") && err.contains("bad.przs"),
         "{err}"
     );
     assert!(err.to_lowercase().contains("checksum"), "{err}");
-    assert_eq!(files(dir), ["bad.przs"], "no frame, no stats, no temp file");
+    assert_eq!(names(dir), ["bad.przs"], "no frame, no stats, no temp file");
 }
 
 #[test]
 fn a_frame_target_that_cannot_be_written_is_refused_before_any_work() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    make_store(dir, "ml.przs", "16,16,16");
+    ml_store(dir, "ml.przs", "16,16,16", Some("8"));
     std::fs::create_dir(dir.join("o_0002.png")).unwrap();
     let out = run(dir, &["render", "ml.przs", "-o", "o.png", "--orbit", "3"]);
     assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = &out.stderr;
     assert!(
         err.starts_with("error:") && err.contains("o_0002.png"),
         "{err}"
     );
-    assert_eq!(files(dir), ["ml.przs", "o_0002.png"]);
+    assert_eq!(names(dir), ["ml.przs", "o_0002.png"]);
 }

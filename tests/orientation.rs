@@ -6,19 +6,21 @@
 //! (gantry tilt) renders like the independent reference ray marcher; a store keeps `A` and
 //! `przsweep info` reports its orientation and origin.
 
-mod common;
+mod support;
 
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::input::{self, InputOptions};
 use przsweep_octree::store::{self, OpenOptions, Store, WriteOptions};
 use przsweep_octree::Axes;
 use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::image_out::Image;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::reference::render_reference;
 use przsweep_sweep::render::{render, RenderOptions};
 use przsweep_sweep::scene::transfer_from_rows;
 use przsweep_sweep::transfer::TransferFunction;
 use std::path::{Path, PathBuf};
+use support::{camera, run_ok, write, Nifti1};
 
 /// The volume's dims in the plain file (a): odd, distinct sizes, so no flip is a symmetry.
 const DIMS: [usize; 3] = [21, 17, 13];
@@ -64,22 +66,14 @@ struct NiftiGeometry {
 
 /// A little-endian f32 NIfTI-1 file (field offsets from nifti1.h), data at vox_offset 352.
 fn nifti_bytes(dims: [usize; 3], g: &NiftiGeometry, data: &[f32]) -> Vec<u8> {
-    let mut h = vec![0u8; 352];
-    h[0..4].copy_from_slice(&348i32.to_le_bytes());
-    let dim = [3, dims[0], dims[1], dims[2], 1, 1, 1, 1];
-    for (n, d) in dim.into_iter().enumerate() {
-        h[40 + 2 * n..42 + 2 * n].copy_from_slice(&(d as i16).to_le_bytes());
+    let mut h = Nifti1 {
+        datatype: 16, // DT_FLOAT32
+        bitpix: 32,
+        ..Nifti1::u8(dims.map(|d| d as i16))
     }
-    h[70..72].copy_from_slice(&16i16.to_le_bytes()); // DT_FLOAT32
-    h[72..74].copy_from_slice(&32i16.to_le_bytes());
+    .header();
     let mut put = |at: usize, v: f32| h[at..at + 4].copy_from_slice(&v.to_le_bytes());
-    for (n, p) in [g.qfac, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
-        .into_iter()
-        .enumerate()
-    {
-        put(76 + 4 * n, p);
-    }
-    put(108, 352.0);
+    put(76, g.qfac);
     if let Some((bcd, offset)) = g.qform {
         for (n, v) in bcd.into_iter().chain(offset).enumerate() {
             put(256 + 4 * n, v);
@@ -92,7 +86,6 @@ fn nifti_bytes(dims: [usize; 3], g: &NiftiGeometry, data: &[f32]) -> Vec<u8> {
     }
     h[252..254].copy_from_slice(&(g.qform.is_some() as i16).to_le_bytes());
     h[254..256].copy_from_slice(&(g.sform.is_some() as i16).to_le_bytes());
-    h[344..348].copy_from_slice(b"n+1\0");
     h.extend(data.iter().flat_map(|v| v.to_le_bytes()));
     h
 }
@@ -123,7 +116,7 @@ fn write_cases(dir: &Path) -> Vec<(&'static str, PathBuf, bool)> {
     let eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     let mut cases = Vec::new();
     let mut nifti = |name, dims, g: NiftiGeometry, data: Vec<f32>, reordered| {
-        let path = common::write(dir, &format!("{name}.nii"), &nifti_bytes(dims, &g, &data));
+        let path = write(dir, &format!("{name}.nii"), &nifti_bytes(dims, &g, &data));
         cases.push((name, path, reordered));
     };
     let plain = NiftiGeometry {
@@ -170,12 +163,12 @@ fn write_cases(dir: &Path) -> Vec<(&'static str, PathBuf, bool)> {
         -fx, -fy
     );
     let data = samples(DIMS, |i, j, k| [fx - i as f64, fy - j as f64, k as f64]);
-    let path = common::write(dir, "e_lps_flip_ij.nrrd", &nrrd_bytes(DIMS, &lps, &data));
+    let path = write(dir, "e_lps_flip_ij.nrrd", &nrrd_bytes(DIMS, &lps, &data));
     cases.push(("e_lps_flip_ij", path, true));
     // (e') LPS, samples in plain order: the LPS directions are the RAS ones negated.
     let lps_plain = "space: LPS\nspace directions: (-1, 0, 0) (0, -1, 0) (0, 0, 1)";
     let bytes = nrrd_bytes(DIMS, lps_plain, &samples(DIMS, id));
-    let path = common::write(dir, "e_lps_plain.nrrd", &bytes);
+    let path = write(dir, "e_lps_plain.nrrd", &bytes);
     cases.push(("e_lps_plain", path, false));
     cases
 }
@@ -192,13 +185,6 @@ fn tf() -> TransferFunction {
     .unwrap()
 }
 
-fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
-    a.iter()
-        .zip(b)
-        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
-        .fold(0.0, f64::max)
-}
-
 /// Reads `path` in core (leaf size 8).
 fn load(path: &Path) -> InCoreVolume {
     let mut source = input::open(path, &InputOptions::default())
@@ -207,14 +193,9 @@ fn load(path: &Path) -> InCoreVolume {
 }
 
 /// Renders `volume` under `camera` with axis matrix `axes`.
-fn image(
-    volume: &InCoreVolume,
-    camera: &Camera,
-    axes: Axes,
-    opts: &RenderOptions,
-) -> Vec<[f32; 4]> {
+fn image(volume: &InCoreVolume, camera: &Camera, axes: Axes, opts: &RenderOptions) -> Image {
     let view = View::new(camera, volume.info().dims, axes);
-    render(volume, &view, &tf(), opts).unwrap().image.pixels
+    render(volume, &view, &tf(), opts).unwrap().image
 }
 
 #[test]
@@ -236,17 +217,13 @@ fn five_encodings_of_one_volume_render_alike() {
     assert_eq!(axes[5], Axes::diagonal([1.0; 3]));
     let opts = RenderOptions::default();
     for rotate in [[25.0, -40.0, 0.0], [-30.0, 50.0, 70.0]] {
-        let camera = Camera {
-            size: [48, 40],
-            rotate,
-            zoom: 1.1,
-        };
+        let camera = camera([48, 40], rotate, 1.1);
         let reference = image(&volumes[0].1, &camera, axes[0], &opts);
-        let lit = reference.iter().filter(|p| p[3] > 0.05).count();
+        let lit = reference.pixels.iter().filter(|p| p[3] > 0.05).count();
         assert!(lit > 200, "{rotate:?}: only {lit} pixels show the volume");
         for ((name, volume, reordered), a) in volumes.iter().zip(&axes).skip(1) {
             let got = image(volume, &camera, *a, &opts);
-            let err = max_diff(&got, &reference);
+            let err = got.max_abs_diff(&reference);
             eprintln!("{name} {rotate:?}: max difference from the plain file {err:e}");
             assert!(
                 err <= 1e-5,
@@ -255,7 +232,7 @@ fn five_encodings_of_one_volume_render_alike() {
             // With A ignored, a reordered file shows a mirrored or turned volume.
             if *reordered {
                 let ignored = image(volume, &camera, Axes::diagonal([1.0; 3]), &opts);
-                let off = max_diff(&ignored, &reference);
+                let off = ignored.max_abs_diff(&reference);
                 eprintln!("{name} {rotate:?}: with A ignored {off:e}");
                 assert!(
                     off > 0.05,
@@ -274,7 +251,7 @@ fn sheared_grid_matches_the_reference() {
         [i as f64, j as f64 + 0.3 * k as f64, k as f64]
     });
     let geometry = "space: RAS\nspace directions: (1,0,0) (0,1,0) (0,0.3,1)";
-    let path = common::write(dir.path(), "tilt.nrrd", &nrrd_bytes(DIMS, geometry, &data));
+    let path = write(dir.path(), "tilt.nrrd", &nrrd_bytes(DIMS, geometry, &data));
     let volume = load(&path);
     let a = volume.info().axes;
     assert_eq!(a.cols[2], [0.0, 0.3, 1.0]);
@@ -283,15 +260,15 @@ fn sheared_grid_matches_the_reference() {
         integrator: IntegratorKind::Trilinear { subdivide: 16 },
         ..RenderOptions::default()
     };
-    let camera = Camera {
-        size: [40, 36],
-        rotate: [35.0, -20.0, 15.0],
-        zoom: 1.1,
-    };
+    let camera = camera([40, 36], [35.0, -20.0, 15.0], 1.1);
     let view = View::new(&camera, DIMS, a);
-    let reference = render_reference(&volume, &view, &tf(), 0.01);
-    let got = render(&volume, &view, &tf(), &opts).unwrap().image.pixels;
-    let err = max_diff(&got, &reference);
+    let reference = Image {
+        width: view.width,
+        height: view.height,
+        pixels: render_reference(&volume, &view, &tf(), 0.01),
+    };
+    let got = render(&volume, &view, &tf(), &opts).unwrap().image;
+    let err = got.max_abs_diff(&reference);
     eprintln!("sheared grid: max difference from the reference {err:e}");
     // Measured 1.7e-5 (trilinear with 16 pieces against a midpoint march of step 0.01).
     assert!(
@@ -300,7 +277,7 @@ fn sheared_grid_matches_the_reference() {
     );
     // The shear matters: the same samples on the unsheared grid are far from the reference.
     let plain = image(&volume, &camera, Axes::diagonal([1.0; 3]), &opts);
-    let off = max_diff(&plain, &reference);
+    let off = plain.max_abs_diff(&reference);
     eprintln!("sheared grid with the shear ignored: {off:e}");
     assert!(off > 0.05, "ignoring the shear changes only {off:e}");
 }
@@ -336,12 +313,11 @@ fn stores_keep_the_axis_matrix_and_info_reports_it() {
         assert_eq!(s.spacing, [1.0; 3], "{name}");
     }
     // The binary: preprocess the LPS NRRD and read what `info` prints.
-    let out = common::run_ok(
+    run_ok(
         dir.path(),
         &["preprocess", "e_lps_flip_ij.nrrd", "--output", "cli.przs"],
     );
-    drop(out);
-    let text = common::run_ok(dir.path(), &["info", "cli.przs"]);
+    let text = run_ok(dir.path(), &["info", "cli.przs"]).stdout;
     let line = |key: &str| {
         text.lines()
             .find(|l| l.starts_with(key))

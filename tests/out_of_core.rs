@@ -2,18 +2,20 @@
 //! and empty-space skipping never touches a leaf whose value range the transfer function is
 //! zero on (checked through a recording wrapper and through the store's bytes-read counter).
 
-use przsweep_octree::bricks::{BrickSource, InCoreVolume};
-use przsweep_octree::generate::{Generator, Synthetic};
+mod support;
+
+use przsweep_octree::bricks::BrickSource;
+use przsweep_octree::generate::Synthetic;
 use przsweep_octree::input::VolumeInfo;
 use przsweep_octree::layout::Layout;
-use przsweep_octree::store::{self, OpenOptions, Store, WriteOptions};
+use przsweep_octree::store::Store;
 use przsweep_octree::{DType, Result};
-use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{render, RenderOptions, Schedule};
 use przsweep_sweep::scene::transfer_from_rows;
 use std::collections::BTreeSet;
 use std::sync::Mutex;
+use support::{synthetic, synthetic_store, view};
 
 /// A source that records which leaves the renderer reads.
 struct Recording<'a> {
@@ -40,19 +42,10 @@ impl BrickSource for Recording<'_> {
     }
 }
 
+/// The generated u8 volume `kind` as a store in `dir`, opened.
 fn make_store(dir: &std::path::Path, kind: Synthetic, dims: [usize; 3], leaf: usize) -> Store {
     let path = dir.join(format!("{}.przs", kind.name()));
-    let mut gen = Generator::new(kind, dims, DType::U8).unwrap();
-    store::write(
-        &mut gen,
-        &path,
-        &WriteOptions {
-            leaf_size: leaf,
-            progress: false,
-        },
-    )
-    .unwrap();
-    Store::open(&path, &OpenOptions::default()).unwrap()
+    synthetic_store(&path, kind, dims, DType::U8, leaf)
 }
 
 #[test]
@@ -60,8 +53,7 @@ fn store_and_in_core_render_the_same_image() {
     let tmp = tempfile::tempdir().unwrap();
     let dims = [40, 33, 27];
     let store = make_store(tmp.path(), Synthetic::MarschnerLobb, dims, 8);
-    let mut gen = Generator::new(Synthetic::MarschnerLobb, dims, DType::U8).unwrap();
-    let in_core = InCoreVolume::from_source(&mut gen, 8).unwrap();
+    let in_core = synthetic(Synthetic::MarschnerLobb, dims, DType::U8, None, 8);
     let tf = transfer_from_rows(&[
         vec![40.0, 0.1, 0.3, 1.0, 0.0],
         vec![128.0, 1.0, 1.0, 1.0, 0.05],
@@ -69,15 +61,7 @@ fn store_and_in_core_render_the_same_image() {
     ])
     .unwrap();
     for rotate in [[0.0, 0.0, 0.0], [30.0, 45.0, 0.0], [75.0, -20.0, 140.0]] {
-        let view = View::new(
-            &Camera {
-                size: [48, 40],
-                rotate,
-                zoom: 1.0,
-            },
-            dims,
-            [1.0; 3],
-        );
+        let view = view([48, 40], rotate, 1.0, dims);
         for schedule in [Schedule::Tiles, Schedule::Leaves] {
             let opts = RenderOptions {
                 integrator: IntegratorKind::Exact,
@@ -119,15 +103,7 @@ fn empty_leaves_are_never_read() {
         empty > store.leaf_count() / 2,
         "the shell should leave most leaves empty"
     );
-    let view = View::new(
-        &Camera {
-            size: [64, 64],
-            rotate: [20.0, 30.0, 0.0],
-            zoom: 1.0,
-        },
-        dims,
-        [1.0; 3],
-    );
+    let view = view([64, 64], [20.0, 30.0, 0.0], 1.0, dims);
     let opts = RenderOptions {
         schedule: Schedule::Leaves,
         ..RenderOptions::default()

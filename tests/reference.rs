@@ -10,38 +10,21 @@
 //! error falls like 1/N^2; with N = 16 it measured 1.1e-4 and 5e-5. The reference's own step error
 //! (midpoint rule, step 0.004) is below 1e-5.
 
+mod support;
+
 use przsweep_octree::bricks::InCoreVolume;
-use przsweep_octree::generate::{Generator, Synthetic};
+use przsweep_octree::generate::Synthetic;
 use przsweep_octree::DType;
-use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::camera::View;
+use przsweep_sweep::image_out::Image;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::reference::render_reference;
 use przsweep_sweep::render::{render, RenderOptions, Schedule};
-use przsweep_sweep::scene::transfer_from_rows;
-use przsweep_sweep::transfer::TransferFunction;
+use support::{camera, interior_tf, synthetic};
 
+/// `kind` of `dims` in f32 (seed 7) with leaves of `leaf`.
 fn volume(kind: Synthetic, dims: [usize; 3], leaf: usize) -> InCoreVolume {
-    let mut g = Generator::new(kind, dims, DType::F32).unwrap().with_seed(7);
-    InCoreVolume::from_source(&mut g, leaf).unwrap()
-}
-
-/// A transfer function with interior control points over [0, 1] and optical depths of order 1.
-fn tf() -> TransferFunction {
-    transfer_from_rows(&[
-        vec![0.05, 0.1, 0.2, 0.9, 0.0],
-        vec![0.3, 0.2, 0.8, 0.4, 0.15],
-        vec![0.55, 1.0, 0.9, 0.2, 0.05],
-        vec![0.8, 1.0, 0.3, 0.1, 0.3],
-        vec![1.0, 1.0, 1.0, 1.0, 0.1],
-    ])
-    .unwrap()
-}
-
-fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
-    a.iter()
-        .zip(b)
-        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
-        .fold(0.0, f64::max)
+    synthetic(kind, dims, DType::F32, Some(7), leaf)
 }
 
 #[test]
@@ -84,16 +67,16 @@ fn exact_and_trilinear_match_the_reference() {
             2e-6,
         ),
     ];
-    let tf = tf();
+    let tf = interior_tf();
     for (kind, dims, size, rotate, tol_exact, tol_tri) in cases {
-        let camera = Camera {
-            size,
-            rotate,
-            zoom: 1.2,
-        };
+        let camera = camera(size, rotate, 1.2);
         let vol = volume(kind, dims, 4);
         let view = View::new(&camera, dims, [1.0; 3]);
-        let reference = render_reference(&vol, &view, &tf, 0.004);
+        let reference = Image {
+            width: view.width,
+            height: view.height,
+            pixels: render_reference(&vol, &view, &tf, 0.004),
+        };
         let mut images = Vec::new();
         for (integrator, tol) in [
             (IntegratorKind::Exact, tol_exact),
@@ -109,7 +92,7 @@ fn exact_and_trilinear_match_the_reference() {
                         ..RenderOptions::default()
                     };
                     let out = render(&vol, &view, &tf, &opts).unwrap();
-                    let err = max_diff(&out.image.pixels, &reference);
+                    let err = out.image.max_abs_diff(&reference);
                     assert!(
                         err <= tol,
                         "{kind:?} {dims:?} {rotate:?} {integrator:?} {schedule:?} leaf {leaf}: {err:e} > {tol:e}"
@@ -120,14 +103,14 @@ fn exact_and_trilinear_match_the_reference() {
                         .iter()
                         .flatten()
                         .all(|v| v.is_finite() && (0.0..=1.0).contains(v)));
-                    images.push((integrator, out.image.pixels));
+                    images.push((integrator, out.image));
                 }
             }
         }
         // The image does not depend on the leaf size or the schedule (beyond float rounding).
         for w in images.windows(2) {
             if w[0].0 == w[1].0 {
-                let d = max_diff(&w[0].1, &w[1].1);
+                let d = w[0].1.max_abs_diff(&w[1].1);
                 assert!(
                     d <= 1e-5,
                     "{kind:?} {rotate:?}: schedules/leaf sizes differ by {d:e}"
@@ -136,8 +119,8 @@ fn exact_and_trilinear_match_the_reference() {
         }
         // The ladder: trilinear-16 is no farther from the reference than exact (equal at
         // axis-aligned views, where the field is linear along every ray inside a cell).
-        let e_exact = max_diff(&images[0].1, &reference);
-        let e_tri = max_diff(&images[4].1, &reference);
+        let e_exact = images[0].1.max_abs_diff(&reference);
+        let e_tri = images[4].1.max_abs_diff(&reference);
         assert!(
             e_tri <= e_exact + 1e-6,
             "{kind:?} {rotate:?}: trilinear {e_tri:e} above exact {e_exact:e}"

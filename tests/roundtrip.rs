@@ -5,8 +5,8 @@
 //! `input::open` streams; the layout queries are checked against brute force and must not
 //! touch sample pages.
 
-mod common;
 mod data_roundtrip;
+mod support;
 
 use data_roundtrip::{known_volume, write_input, Format};
 use przsweep_octree::bricks::BrickSource;
@@ -345,20 +345,6 @@ fn real_fuel_nii_gz() {
     real_volume("fuel.nii.gz", [64, 33, 32], DType::U8, spacing, &[5, 16]);
 }
 
-/// A small deterministic generator for query boxes.
-struct Lcg(u64);
-
-impl Lcg {
-    fn below(&mut self, n: usize) -> usize {
-        // Knuth's MMIX linear congruential step; the high bits are the well-mixed ones.
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 33) % n as u64) as usize
-    }
-}
-
 #[test]
 fn queries_match_brute_force_and_touch_no_samples() {
     let dir = tempfile::tempdir().unwrap();
@@ -397,7 +383,7 @@ fn queries_match_brute_force_and_touch_no_samples() {
             ([36, 49, 22], [37, 50, 23]),
             ([leaf_size, 0, 0], [leaf_size + 1, 1, 1]),
         ];
-        let mut rng = Lcg(leaf_size as u64);
+        let mut rng = support::Lcg(leaf_size as u64);
         for _ in 0..200 {
             let lo: [usize; 3] = std::array::from_fn(|a| rng.below(dims[a]));
             let hi: [usize; 3] = std::array::from_fn(|a| lo[a] + rng.below(dims[a] + 2));

@@ -4,19 +4,10 @@
 //! turns a named view about the image's axes; `--fit` makes a small off-centre visible region
 //! fill the image.
 
-mod common;
+mod support;
 
-use common::{run, run_ok};
 use std::path::Path;
-
-/// The RGBA f32 pixels and width of an EXR file.
-fn read_exr(path: &Path) -> (Vec<f32>, usize) {
-    let img = image::open(path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .into_rgba32f();
-    let w = img.width() as usize;
-    (img.into_raw(), w)
-}
+use support::{max_abs_diff, read_image, run, run_ok};
 
 /// Writes an attached NRRD of f32 samples `f(i, j, k)` in `space` with identity directions.
 fn write_nrrd(path: &Path, dims: [usize; 3], space: &str, f: impl Fn(usize, usize, usize) -> f32) {
@@ -102,7 +93,8 @@ fn a_left_anterior_superior_marker_lands_where_anatomy_says() {
                     "render", file, "-o", &out, "--view", view, "--size", "64x64", "--tf", tf,
                 ],
             );
-            let (pixels, w) = read_exr(&dir.join(&out));
+            let pic = read_image(&dir.join(&out));
+            let (pixels, w) = (pic.rgba, pic.width);
             let (cx, cy) = centroid(&pixels, w);
             assert_eq!(
                 (cx > 2.0, cy > 2.0),
@@ -115,11 +107,7 @@ fn a_left_anterior_superior_marker_lands_where_anatomy_says() {
             );
             images.push(pixels);
         }
-        let diff = images[0]
-            .iter()
-            .zip(&images[1])
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0f32, f32::max);
+        let diff = max_abs_diff(&images[0], &images[1]);
         assert!(diff < 1e-4, "{view}: RAS and LPS files differ by {diff}");
     }
 }
@@ -135,7 +123,7 @@ fn rotate_turns_a_named_view_and_the_scene_names_one() {
         args.extend(common);
         args.extend(extra);
         run_ok(dir, &args);
-        read_exr(&dir.join(out)).0
+        read_image(&dir.join(out)).rgba
     };
     // A quarter turn about the image's vertical brings the subject's right side to the viewer.
     let turned = render("a.exr", &["--view", "anterior", "--rotate", "0,90,0"]);
@@ -149,7 +137,7 @@ fn rotate_turns_a_named_view_and_the_scene_names_one() {
     assert_eq!(over, render("r2.exr", &["--view", "right"]));
     // A bad name is one error line naming the choices.
     let out = run(dir, &["render", "v.nrrd", "-o", "x.png", "--view", "top"]);
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = &out.stderr;
     assert!(!out.status.success() && err.lines().count() == 1, "{err}");
     assert!(err.contains("superior"), "{err}");
     assert!(!dir.join("x.png").exists());
@@ -207,8 +195,8 @@ fn fit_fills_the_image_with_a_small_off_centre_region() {
         };
         run_ok(dir, &args("plain.exr", false));
         run_ok(dir, &args("fit.exr", true));
-        let (plain, _) = read_exr(&dir.join("plain.exr"));
-        let (fit, _) = read_exr(&dir.join("fit.exr"));
+        let plain = read_image(&dir.join("plain.exr")).rgba;
+        let fit = read_image(&dir.join("fit.exr")).rgba;
         let (x0, x1, y0, y1) = alpha_rect(&plain, w);
         assert!(
             x1 - x0 < w / 3 && y1 - y0 < h / 3,

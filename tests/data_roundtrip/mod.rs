@@ -2,7 +2,7 @@
 //! its encoding as headerless raw, NRRD (attached raw or gzip, detached, detached multi-file)
 //! NIfTI-1 (`.nii`, `.nii.gz`), MetaImage (`.mha`, zlib), VTK image data (`.vti`) and TIFF.
 
-use crate::common;
+use crate::support::{self, gzip, Nifti1};
 use przsweep_octree::input::InputOptions;
 use przsweep_octree::{DType, Endian};
 use std::io::Write as _;
@@ -39,7 +39,7 @@ pub enum Format {
 }
 
 /// The known sample at vertex (i, j, k) of a volume of `dims`, exactly representable in
-/// `dtype`: `common::field` (in [0, 1]) stretched over the dtype's range (negative values
+/// `dtype`: `support::field` (in [0, 1]) stretched over the dtype's range (negative values
 /// for i16, fractions for f32), plus the dtype's extreme values at two fixed vertices.
 pub fn known_value(dtype: DType, dims: [usize; 3], i: usize, j: usize, k: usize) -> f64 {
     let (lo, hi) = match dtype {
@@ -59,7 +59,7 @@ pub fn known_value(dtype: DType, dims: [usize; 3], i: usize, j: usize, k: usize)
     if [i, j, k] == [dims[0] - 1, dims[1] / 2, dims[2] / 2] {
         return hi;
     }
-    let v = common::field(i, j, k);
+    let v = support::field(i, j, k);
     // `+ 0.0` turns a rounded -0.0 into the integer 0 the store hands back.
     0.0 + match dtype {
         DType::U8 => (v * 255.0).round(),
@@ -101,13 +101,6 @@ pub fn encode(dtype: DType, endian: Endian, values: &[f64]) -> Vec<u8> {
     out
 }
 
-/// Gzip-compresses `bytes`.
-pub fn gzip(bytes: &[u8]) -> Vec<u8> {
-    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-    enc.write_all(bytes).unwrap();
-    enc.finish().unwrap()
-}
-
 /// An NRRD header (through the blank line) for `dims`, `dtype`, `endian`; `extra` holds the
 /// encoding and data file lines.
 fn nrrd_header(dims: [usize; 3], dtype: DType, endian: Endian, extra: &str) -> String {
@@ -136,42 +129,7 @@ fn nrrd_header(dims: [usize; 3], dtype: DType, endian: Endian, extra: &str) -> S
 /// A NIfTI-1 file: the 348-byte header (offsets from nifti1.h) in byte order `endian`, four
 /// zero extension bytes, then the samples at vox_offset 352.
 fn nifti_file(dims: [usize; 3], dtype: DType, endian: Endian, samples: &[u8]) -> Vec<u8> {
-    let big = endian == Endian::Big;
-    let i16b = |v: i16| {
-        if big {
-            v.to_be_bytes()
-        } else {
-            v.to_le_bytes()
-        }
-    };
-    let f32b = |v: f32| {
-        if big {
-            v.to_be_bytes()
-        } else {
-            v.to_le_bytes()
-        }
-    };
-    let mut h = vec![0u8; 352];
-    let sizeof_hdr = if big {
-        348i32.to_be_bytes()
-    } else {
-        348i32.to_le_bytes()
-    };
-    h[0..4].copy_from_slice(&sizeof_hdr);
-    let dim = [
-        3,
-        dims[0] as i16,
-        dims[1] as i16,
-        dims[2] as i16,
-        1,
-        1,
-        1,
-        1,
-    ];
-    for (n, &d) in dim.iter().enumerate() {
-        h[40 + 2 * n..42 + 2 * n].copy_from_slice(&i16b(d));
-    }
-    let (code, bitpix) = match dtype {
+    let (datatype, bitpix) = match dtype {
         DType::U8 => (2, 8),
         DType::U16 => (512, 16),
         DType::I16 => (4, 16),
@@ -181,17 +139,15 @@ fn nifti_file(dims: [usize; 3], dtype: DType, endian: Endian, samples: &[u8]) ->
         DType::I32 => (8, 32),
         DType::F64 => (64, 64),
     };
-    h[70..72].copy_from_slice(&i16b(code));
-    h[72..74].copy_from_slice(&i16b(bitpix));
-    let pixdim = [1.0, SPACING[0], SPACING[1], SPACING[2], 1.0, 1.0, 1.0, 1.0];
-    for (n, &p) in pixdim.iter().enumerate() {
-        h[76 + 4 * n..80 + 4 * n].copy_from_slice(&f32b(p as f32));
-    }
-    h[108..112].copy_from_slice(&f32b(352.0));
-    h[112..116].copy_from_slice(&f32b(1.0)); // scl_slope
-    h[344..348].copy_from_slice(b"n+1\0");
-    h.extend_from_slice(samples);
-    h
+    let header = Nifti1 {
+        dims: dims.map(|d| d as i16),
+        datatype,
+        bitpix,
+        spacing: SPACING.map(|s| s as f32),
+        big_endian: endian == Endian::Big,
+        scaling: Some((1.0, 0.0)),
+    };
+    header.file(samples)
 }
 
 /// Writes `values` in `format` into the fresh directory `dir`; returns the file to open, the
@@ -210,7 +166,7 @@ pub fn write_input(
                 Format::RawLittle => (Endian::Little, Some(SPACING)),
                 _ => (Endian::Big, None),
             };
-            let path = common::write(dir, "volume.raw", &encode(dtype, endian, values));
+            let path = support::write(dir, "volume.raw", &encode(dtype, endian, values));
             let opts = InputOptions {
                 dims: Some(dims),
                 dtype: Some(dtype),
@@ -232,17 +188,17 @@ pub fn write_input(
             let samples = encode(dtype, endian, values);
             bytes.extend(if gz { gzip(&samples) } else { samples });
             (
-                common::write(dir, "volume.nrrd", &bytes),
+                support::write(dir, "volume.nrrd", &bytes),
                 header_opts,
                 SPACING,
             )
         }
         Format::NrrdDetached => {
             let endian = Endian::Big;
-            common::write(dir, "samples.bin", &encode(dtype, endian, values));
+            support::write(dir, "samples.bin", &encode(dtype, endian, values));
             let header = nrrd_header(dims, dtype, endian, "encoding: raw\ndata file: samples.bin");
             (
-                common::write(dir, "volume.nhdr", header.as_bytes()),
+                support::write(dir, "volume.nhdr", header.as_bytes()),
                 header_opts,
                 SPACING,
             )
@@ -251,12 +207,12 @@ pub fn write_input(
             let endian = Endian::Little;
             let slice = dims[0] * dims[1];
             for (z, chunk) in values.chunks(slice).enumerate() {
-                common::write(dir, &format!("s{z:02}.raw"), &encode(dtype, endian, chunk));
+                support::write(dir, &format!("s{z:02}.raw"), &encode(dtype, endian, chunk));
             }
             let files = format!("encoding: raw\ndata file: s%02d.raw 0 {} 1", dims[2] - 1);
             let header = nrrd_header(dims, dtype, endian, &files);
             (
-                common::write(dir, "volume.nhdr", header.as_bytes()),
+                support::write(dir, "volume.nhdr", header.as_bytes()),
                 header_opts,
                 SPACING,
             )
@@ -266,9 +222,9 @@ pub fn write_input(
             let endian = if gz { Endian::Big } else { Endian::Little };
             let file = nifti_file(dims, dtype, endian, &encode(dtype, endian, values));
             let path = if gz {
-                common::write(dir, "volume.nii.gz", &gzip(&file))
+                support::write(dir, "volume.nii.gz", &gzip(&file))
             } else {
-                common::write(dir, "volume.nii", &file)
+                support::write(dir, "volume.nii", &file)
             };
             (path, header_opts, SPACING)
         }
@@ -296,7 +252,7 @@ pub fn write_input(
             z.write_all(&encode(dtype, Endian::Big, values)).unwrap();
             bytes.extend(z.finish().unwrap());
             (
-                common::write(dir, "volume.mha", &bytes),
+                support::write(dir, "volume.mha", &bytes),
                 header_opts,
                 SPACING,
             )
@@ -327,7 +283,7 @@ pub fn write_input(
             bytes.extend(samples);
             bytes.extend(b"\n</AppendedData>\n</VTKFile>\n");
             (
-                common::write(dir, "volume.vti", &bytes),
+                support::write(dir, "volume.vti", &bytes),
                 header_opts,
                 SPACING,
             )
@@ -383,7 +339,7 @@ pub fn write_input(
                 ..InputOptions::default()
             };
             (
-                common::write(dir, "volume.tif", out.get_ref()),
+                support::write(dir, "volume.tif", out.get_ref()),
                 opts,
                 SPACING,
             )

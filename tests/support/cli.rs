@@ -1,15 +1,18 @@
-//! Helpers for the hostile-input tests: running the binary with a deadline (a hang is a
-//! failure, never a stuck test), optionally under an address-space limit, and checking the
-//! one-error-line contract and that no file was left behind.
-#![allow(dead_code)]
+//! Running the `przsweep` binary: always with a deadline (a hang is a failure, never a stuck
+//! test), optionally under an address-space limit or another launcher (`mpirun`), and the
+//! checks of the one-error-line contract and of files left behind.
 
 use std::ffi::OsString;
 use std::os::unix::process::CommandExt as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-/// What one run gave.
+/// The deadline of [`run`] and [`run_ok`], in seconds: far above any run of the tests, so only
+/// a hang reaches it.
+pub const DEADLINE_SECS: u64 = 120;
+
+/// What one finished run gave.
 pub struct Run {
     /// How it ended.
     pub status: ExitStatus,
@@ -19,23 +22,38 @@ pub struct Run {
     pub stderr: String,
 }
 
-/// The `przsweep` binary built beside the test (or `PRZSWEEP_TEST_BIN`, to run these
-/// cases against another build).
-pub fn bin() -> std::path::PathBuf {
+impl Run {
+    /// The `error:` lines of its stderr.
+    pub fn error_lines(&self) -> Vec<&str> {
+        self.stderr
+            .lines()
+            .filter(|l| l.starts_with("error:"))
+            .collect()
+    }
+}
+
+/// The `przsweep` binary built beside the test (or `PRZSWEEP_TEST_BIN`, to run the cases
+/// against another build).
+pub fn bin() -> PathBuf {
     if let Some(p) = std::env::var_os("PRZSWEEP_TEST_BIN") {
         return p.into();
     }
+    // Tests run from target/<profile>/deps/; the binary sits in target/<profile>/.
     let exe = std::env::current_exe().expect("test executable path");
     let dir = exe.parent().and_then(Path::parent).expect("target dir");
-    dir.join("przsweep")
+    let p = dir.join(format!("przsweep{}", std::env::consts::EXE_SUFFIX));
+    assert!(
+        p.exists(),
+        "{} not found: build it with `cargo build --workspace --bins` first (scripts/test does)",
+        p.display()
+    );
+    p
 }
 
-/// Starts the binary in `dir` with its output going to files in `logs`, under an optional
-/// address-space limit in bytes.
-pub fn spawn(dir: &Path, logs: &Path, args: &[&str], limit: Option<u64>) -> Child {
-    let mut cmd = Command::new(bin());
-    cmd.args(args)
-        .current_dir(dir)
+/// Starts `cmd` in `dir` with no stdin and its output going to files in `logs`, under an
+/// optional address-space limit in bytes.
+pub fn start(mut cmd: Command, dir: &Path, logs: &Path, limit: Option<u64>) -> Child {
+    cmd.current_dir(dir)
         .stdin(Stdio::null())
         .stdout(std::fs::File::create(logs.join("stdout")).unwrap())
         .stderr(std::fs::File::create(logs.join("stderr")).unwrap());
@@ -54,7 +72,14 @@ pub fn spawn(dir: &Path, logs: &Path, args: &[&str], limit: Option<u64>) -> Chil
             });
         }
     }
-    cmd.spawn().expect("start przsweep")
+    cmd.spawn().expect("start the command")
+}
+
+/// Starts the binary with `args` in `dir` (see [`start`]).
+pub fn spawn(dir: &Path, logs: &Path, args: &[&str], limit: Option<u64>) -> Child {
+    let mut cmd = Command::new(bin());
+    cmd.args(args);
+    start(cmd, dir, logs, limit)
 }
 
 /// Waits for `child` at most `secs` seconds; past that it is killed and the test fails.
@@ -78,23 +103,47 @@ pub fn wait(mut child: Child, logs: &Path, secs: u64, what: &str) -> Run {
     }
 }
 
-/// Runs with a deadline of `secs` seconds and an optional address-space limit.
+/// Runs `cmd` in `dir` to its end, failing the test after `secs` seconds; its logs go to a
+/// temporary directory of their own, so `dir` holds only what the command wrote.
+pub fn run_command(cmd: Command, dir: &Path, secs: u64, what: &str) -> Run {
+    let logs = tempfile::tempdir().unwrap();
+    let child = start(cmd, dir, logs.path(), None);
+    wait(child, logs.path(), secs, what)
+}
+
+/// Runs the binary with a deadline of `secs` seconds and an optional address-space limit.
 pub fn run_limited(dir: &Path, args: &[&str], secs: u64, limit: Option<u64>) -> Run {
     let logs = tempfile::tempdir().unwrap();
     let child = spawn(dir, logs.path(), args, limit);
     wait(child, logs.path(), secs, &format!("{args:?}"))
 }
 
-/// Runs with a 30-second deadline.
+/// Runs the binary in `dir` with the [`DEADLINE_SECS`] deadline.
 pub fn run(dir: &Path, args: &[&str]) -> Run {
-    run_limited(dir, args, 30, None)
+    run_limited(dir, args, DEADLINE_SECS, None)
 }
 
-/// Runs and asserts success.
+/// Runs as [`run`] and asserts success.
 pub fn run_ok(dir: &Path, args: &[&str]) -> Run {
     let r = run(dir, args);
-    assert!(r.status.success(), "{args:?} failed: {}", r.stderr);
+    assert!(r.status.success(), "przsweep {args:?} failed: {}", r.stderr);
     r
+}
+
+/// `przsweep generate ml --dims DIMS [--leaf-size LEAF] --output NAME` in `dir`: a
+/// Marschner-Lobb u8 store.
+pub fn ml_store(dir: &Path, name: &str, dims: &str, leaf: Option<&str>) {
+    let mut args = vec!["generate", "ml", "--dims", dims, "--output", name];
+    if let Some(leaf) = leaf {
+        args.extend(["--leaf-size", leaf]);
+    }
+    run_ok(dir, &args);
+}
+
+/// The JSON in the file at `path` (a `--stats` or `info --json` output).
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// Every name in `dir`, hidden ones included, sorted.
@@ -105,6 +154,14 @@ pub fn listing(dir: &Path) -> Vec<OsString> {
         .collect();
     names.sort();
     names
+}
+
+/// Every name in `dir` as text, sorted.
+pub fn names(dir: &Path) -> Vec<String> {
+    listing(dir)
+        .into_iter()
+        .map(|n| n.to_string_lossy().into_owned())
+        .collect()
 }
 
 /// Asserts the error contract for one run: a non-zero exit (not a signal), exactly one
@@ -148,44 +205,4 @@ pub fn check_cases(dir: &Path, cases: &[(Vec<&str>, &str, &str)], secs: u64, lim
         assert_one_error(&r, &format!("{args:?}"), names, says);
         assert_eq!(listing(dir), before, "{args:?} left files behind");
     }
-}
-
-/// Makes a FIFO at `path`.
-pub fn mkfifo(path: &Path) {
-    use std::os::unix::ffi::OsStrExt as _;
-    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).unwrap();
-    // SAFETY: mkfifo reads a valid NUL-terminated path.
-    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0, "mkfifo");
-}
-
-/// gzip of `bytes`.
-pub fn gzip(bytes: &[u8]) -> Vec<u8> {
-    use std::io::Write as _;
-    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-    e.write_all(bytes).unwrap();
-    e.finish().unwrap()
-}
-
-/// Writes `bytes` to `dir/name`.
-pub fn write(dir: &Path, name: &str, bytes: &[u8]) {
-    std::fs::write(dir.join(name), bytes).unwrap();
-}
-
-/// A NIfTI-1 file (348-byte header, 4 extension bytes) of u8 `dims`, then `data`.
-pub fn nifti(dims: [i16; 3], data: &[u8]) -> Vec<u8> {
-    let mut h = vec![0u8; 352];
-    h[0..4].copy_from_slice(&348i32.to_le_bytes());
-    let dim = [3i16, dims[0], dims[1], dims[2], 1, 1, 1, 1];
-    for (n, d) in dim.iter().enumerate() {
-        h[40 + 2 * n..42 + 2 * n].copy_from_slice(&d.to_le_bytes());
-    }
-    h[70..72].copy_from_slice(&2i16.to_le_bytes());
-    h[72..74].copy_from_slice(&8i16.to_le_bytes());
-    for n in 0..8 {
-        h[76 + 4 * n..80 + 4 * n].copy_from_slice(&1f32.to_le_bytes());
-    }
-    h[108..112].copy_from_slice(&352f32.to_le_bytes());
-    h[344..348].copy_from_slice(b"n+1\0");
-    h.extend_from_slice(data);
-    h
 }
