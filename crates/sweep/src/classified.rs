@@ -415,13 +415,8 @@ mod tests {
         // A narrow range far from zero (bin bounds rounded at the values' magnitude).
         let offset = [0.0, 1e-7, 0.25, 0.5, 0.500001, 1.0];
         all.push(TransferFunction::new(offset.iter().map(|&d| cp(1e6 + d)).collect()).unwrap());
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::test_fields::Lcg(12345);
+        let mut rnd = || rng.unit();
         for tf in &all {
             let table = TfTable::new(tf);
             let (lo, hi) = (tf.points()[0].v, tf.points()[tf.points().len() - 1].v);

@@ -2,7 +2,6 @@
 //! and an oblique plane, the reference ray marcher with the same clip (composite and modes),
 //! both engines and schedules, the leaves never read, and a clip that keeps everything.
 
-use crate::camera::{Camera, View};
 use crate::clip::{ClipRegion, ClipSpec};
 use crate::integrate::IntegratorKind;
 use crate::modes::RenderMode;
@@ -10,9 +9,11 @@ use crate::reference::clip_to_box;
 use crate::reference_modes::{render_reference_clipped, world_clip_window};
 use crate::render::{render, Engine, RenderOptions, Schedule};
 use crate::scene::Shading;
-use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume};
+use crate::test_fields::{
+    max_diff, on_both_engines, opts, ramp_tf, smooth_field, tf, vertex_volume as volume, view,
+};
 use glam::DVec3;
-use przsweep_octree::bricks::{BrickSource, InCoreVolume};
+use przsweep_octree::bricks::BrickSource;
 
 const INTEGRATORS: [IntegratorKind; 4] = [
     IntegratorKind::Average,
@@ -20,26 +21,6 @@ const INTEGRATORS: [IntegratorKind; 4] = [
     IntegratorKind::Exact,
     IntegratorKind::Trilinear { subdivide: 3 },
 ];
-
-fn view(size: [u32; 2], rotate: [f64; 3], vol: &InCoreVolume) -> View {
-    let cam = Camera {
-        size,
-        rotate,
-        zoom: 1.0,
-    };
-    View::new(&cam, vol.info().dims, vol.info().axes)
-}
-
-fn opts(integrator: IntegratorKind, engine: Engine, schedule: Schedule) -> RenderOptions {
-    RenderOptions {
-        integrator,
-        engine,
-        schedule,
-        tile_size: 16,
-        threads: 2,
-        ..RenderOptions::default()
-    }
-}
 
 /// A box inside the grid's world box (x 0..16, y 0..9.6, z 0..13) and an oblique plane
 /// through it.
@@ -84,7 +65,7 @@ fn a_constant_field_gives_the_clipped_chord() {
                         let o = RenderOptions {
                             clip: Some(region.clone()),
                             shading,
-                            ..opts(integrator, engine, schedule)
+                            ..opts(integrator, engine, schedule, RenderMode::Composite)
                         };
                         let img = render(&vol, &v, &t, &o).unwrap().image;
                         for py in 0..40 {
@@ -118,13 +99,6 @@ fn a_constant_field_gives_the_clipped_chord() {
     assert!(checked > 50_000);
 }
 
-fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
-    a.iter()
-        .zip(b)
-        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
-        .fold(0.0, f64::max)
-}
-
 /// On a smooth field, clipped renders against the reference marcher clipped in world space,
 /// with `trilinear 16` (measured per channel: composite 3.7e-5, as unclipped; mip 1.7e-4, the
 /// field's variation between cuts; mean 5.4e-5); both engines agree.
@@ -145,22 +119,15 @@ fn clipped_renders_agree_with_the_clipped_reference() {
             (RenderMode::Mean, 0.005, 1.5e-4),
         ] {
             let want = render_reference_clipped(&vol, &v, &t, (mode, None), Some(&spec), step);
-            let mut prev: Option<Vec<[f32; 4]>> = None;
-            for engine in [Engine::Traverse, Engine::Sweep] {
-                let o = RenderOptions {
-                    clip: Some(ClipRegion::new(&spec, v.axes)),
-                    mode,
-                    ..opts(integrator, engine, Schedule::Tiles)
-                };
-                let img = render(&vol, &v, &t, &o).unwrap().image.pixels;
-                let d = max_diff(&img, &want);
+            let o = |engine| RenderOptions {
+                clip: Some(ClipRegion::new(&spec, v.axes)),
+                ..opts(integrator, engine, Schedule::Tiles, mode)
+            };
+            let what = format!("{mode} {rotate:?}");
+            on_both_engines(&vol, &v, &t, o, &what, |engine, img| {
+                let d = max_diff(img, &want);
                 assert!(d < tol, "{mode} {engine} {rotate:?}: {d}");
-                if let Some(p) = &prev {
-                    let e = max_diff(p, &img);
-                    assert!(e < 1e-5, "{mode} {rotate:?}: engines differ by {e}");
-                }
-                prev = Some(img);
-            }
+            });
         }
     }
 }
@@ -182,7 +149,12 @@ fn leaves_outside_the_region_are_never_read() {
     for engine in [Engine::Traverse, Engine::Sweep] {
         let o = RenderOptions {
             clip: Some(ClipRegion::new(&spec, v.axes)),
-            ..opts(IntegratorKind::Exact, engine, Schedule::Tiles)
+            ..opts(
+                IntegratorKind::Exact,
+                engine,
+                Schedule::Tiles,
+                RenderMode::Composite,
+            )
         };
         let out = render(&vol, &v, &t, &o).unwrap();
         let outside = vol
@@ -197,7 +169,12 @@ fn leaves_outside_the_region_are_never_read() {
             &vol,
             &v,
             &t,
-            &opts(IntegratorKind::Exact, engine, Schedule::Tiles),
+            &opts(
+                IntegratorKind::Exact,
+                engine,
+                Schedule::Tiles,
+                RenderMode::Composite,
+            ),
         )
         .unwrap();
         assert_eq!(plain.stats.leaves_clipped, 0);
@@ -209,7 +186,12 @@ fn leaves_outside_the_region_are_never_read() {
         };
         let o = RenderOptions {
             clip: Some(ClipRegion::new(&all, v.axes)),
-            ..opts(IntegratorKind::Exact, engine, Schedule::Tiles)
+            ..opts(
+                IntegratorKind::Exact,
+                engine,
+                Schedule::Tiles,
+                RenderMode::Composite,
+            )
         };
         let kept = render(&vol, &v, &t, &o).unwrap();
         assert_eq!(kept.stats.leaves_clipped, 0);
@@ -236,8 +218,7 @@ fn modes_on_a_linear_field_see_the_clipped_chord_only() {
             for engine in [Engine::Traverse, Engine::Sweep] {
                 let o = RenderOptions {
                     clip: Some(ClipRegion::new(&spec, v.axes)),
-                    mode,
-                    ..opts(integrator, engine, Schedule::Tiles)
+                    ..opts(integrator, engine, Schedule::Tiles, mode)
                 };
                 let img = render(&vol, &v, &t, &o).unwrap().image;
                 for py in 0..40 {
@@ -285,7 +266,12 @@ fn a_leaf_table_made_once_plans_every_view_as_the_view_alone() {
     for region in [None, Some(&clip)] {
         let o = RenderOptions {
             clip: region.cloned(),
-            ..opts(IntegratorKind::Exact, Engine::Traverse, Schedule::Tiles)
+            ..opts(
+                IntegratorKind::Exact,
+                Engine::Traverse,
+                Schedule::Tiles,
+                RenderMode::Composite,
+            )
         };
         let table = LeafTable::new(&RenderContext::new(&vol, &v0, &t, &o));
         for rotate in [[0.0, 0.0, 0.0], [30.0, 45.0, 0.0], [-70.0, 200.0, 15.0]] {

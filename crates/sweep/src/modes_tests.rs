@@ -2,16 +2,17 @@
 //! ray, the reference ray marcher on a smooth field, both engines and schedules, and the
 //! `mip` / `minip` leaf skipping.
 
-use crate::camera::{Camera, View};
 use crate::integrate::IntegratorKind;
 use crate::modes::RenderMode;
 use crate::reference::clip_to_box;
 use crate::reference_modes::render_reference_mode;
-use crate::render::{render, Engine, RenderOptions, Schedule};
-use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume};
+use crate::render::{render, Engine, Schedule};
+use crate::test_fields::{
+    max_diff, on_both_engines, opts, ramp_tf, smooth_field, tf, vertex_volume as volume, view,
+};
 use crate::transfer::TransferFunction;
 use glam::DVec3;
-use przsweep_octree::bricks::{BrickSource, InCoreVolume};
+use przsweep_octree::bricks::BrickSource;
 
 const MODES: [RenderMode; 3] = [RenderMode::Mip, RenderMode::Minip, RenderMode::Mean];
 const INTEGRATORS: [IntegratorKind; 4] = [
@@ -20,32 +21,6 @@ const INTEGRATORS: [IntegratorKind; 4] = [
     IntegratorKind::Exact,
     IntegratorKind::Trilinear { subdivide: 3 },
 ];
-
-fn view(size: [u32; 2], rotate: [f64; 3], vol: &InCoreVolume) -> View {
-    let cam = Camera {
-        size,
-        rotate,
-        zoom: 1.0,
-    };
-    View::new(&cam, vol.info().dims, vol.info().axes)
-}
-
-fn opts(
-    integrator: IntegratorKind,
-    engine: Engine,
-    schedule: Schedule,
-    mode: RenderMode,
-) -> RenderOptions {
-    RenderOptions {
-        integrator,
-        engine,
-        schedule,
-        mode,
-        tile_size: 16,
-        threads: 2,
-        ..RenderOptions::default()
-    }
-}
 
 /// Red linear in the value over `[-1, hi]` (so a value `m` reads back as
 /// `r (hi + 1) - 1`), no extinction anywhere: only a mode can show it.
@@ -113,13 +88,6 @@ fn a_field_linear_along_the_ray_gives_the_closed_forms() {
     assert!(checked > 10_000, "{checked}");
 }
 
-fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
-    a.iter()
-        .zip(b)
-        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
-        .fold(0.0, f64::max)
-}
-
 /// On a smooth field the engines sample the true field at face crossings and at the cuts of
 /// `trilinear`; the reference marches it in steps of 0.001 (a maximum often sits on a cell
 /// face, where the field has a kink, so the reference's error there is first order in its
@@ -138,10 +106,9 @@ fn modes_agree_with_the_reference_marcher_on_a_smooth_field() {
             (IntegratorKind::Trilinear { subdivide: 8 }, 2.5e-3),
             (IntegratorKind::Exact, 8e-2),
         ] {
-            let mut prev: Option<Vec<[f32; 4]>> = None;
-            for engine in [Engine::Traverse, Engine::Sweep] {
-                let o = opts(integrator, engine, Schedule::Tiles, mode);
-                let img = render(&vol, &v, &tf, &o).unwrap().image.pixels;
+            let o = |engine| opts(integrator, engine, Schedule::Tiles, mode);
+            let what = format!("{mode} {integrator}");
+            on_both_engines(&vol, &v, &tf, o, &what, |engine, img| {
                 // Silhouette pixels may fall either way: compare where both saw the grid.
                 let (a, b): (Vec<_>, Vec<_>) = img
                     .iter()
@@ -152,12 +119,7 @@ fn modes_agree_with_the_reference_marcher_on_a_smooth_field() {
                 assert!(a.len() > 1000);
                 let d = max_diff(&a, &b);
                 assert!(d < tol, "{mode} {integrator} {engine}: {d}");
-                if let Some(p) = &prev {
-                    let e = max_diff(p, &img);
-                    assert!(e < 1e-5, "{mode} {integrator}: engines differ by {e}");
-                }
-                prev = Some(img);
-            }
+            });
         }
     }
 }

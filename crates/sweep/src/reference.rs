@@ -139,6 +139,74 @@ pub fn clip_to_box(origin: DVec3, dir: DVec3, extent: DVec3) -> Option<(f64, f64
     (t1 > t0).then_some((t0, t1))
 }
 
+/// One ray's march, shared by the composite and the mode references: the ray
+/// `g(t) = origin + t dir` in grid coordinates (`t` the depth in world units) over its chord
+/// `[t_in, t_in + steps h]`, cut into `steps` equal steps of `h`.
+pub(crate) struct March {
+    /// The ray's origin in grid coordinates.
+    pub(crate) origin: DVec3,
+    /// The ray's direction in grid units per world unit of depth.
+    pub(crate) dir: DVec3,
+    /// The depth where the chord starts.
+    pub(crate) t_in: f64,
+    /// The chord's length, `steps h`.
+    pub(crate) chord: f64,
+    /// The step length.
+    pub(crate) h: f64,
+    /// How many steps (at least 1).
+    pub(crate) steps: u64,
+}
+
+/// The march of pixel `(px, py)`'s ray (see the module doc): its chord in the grid's box
+/// ([`clip_to_box`]) cut to the depths in `window`, in `ceil(chord / step)` equal steps; a
+/// non-positive or non-finite `step` would never finish, so it takes the whole chord as one
+/// step. `None` where the cut chord is empty (or NaN).
+pub(crate) fn march(
+    volume: &InCoreVolume,
+    view: &View,
+    (px, py): (u32, u32),
+    step: f64,
+    window: (f64, f64),
+) -> Option<March> {
+    let extent = DVec3::from_array(volume.info().dims.map(|n| (n - 1) as f64));
+    let (origin, dir) = view.grid_ray(px, py);
+    let (t_in, t_out) = clip_to_box(origin, dir, extent)?;
+    let (t_in, t_out) = (t_in.max(window.0), t_out.min(window.1));
+    if t_in.is_nan() || t_out.is_nan() || t_out <= t_in {
+        return None;
+    }
+    let chord = t_out - t_in;
+    let steps = if step > 0.0 && step.is_finite() {
+        (chord / step).ceil().max(1.0)
+    } else {
+        1.0
+    };
+    Some(March {
+        origin,
+        dir,
+        t_in,
+        chord,
+        h: chord / steps,
+        steps: steps as u64,
+    })
+}
+
+/// The image of `pixel(px, py)` over `view`'s pixels, rows top to bottom, parallel over
+/// rows: how every reference image is made.
+pub(crate) fn render_pixels(view: &View, pixel: impl Fn(u32, u32) -> Rgba + Sync) -> Vec<[f32; 4]> {
+    let (w, h) = (view.width as usize, view.height as usize);
+    let mut image = vec![[0.0f32; 4]; w * h];
+    if w == 0 {
+        return image;
+    }
+    image.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
+        for (px, out) in row.iter_mut().enumerate() {
+            *out = pixel(px as u32, py as u32).map(|x| x as f32);
+        }
+    });
+    image
+}
+
 /// Premultiplied RGBA of the ray through pixel `(px, py)`, marched with steps of at most
 /// `step` world units (see the module doc; `step` must be positive).
 pub fn reference_ray(
@@ -190,33 +258,20 @@ pub fn reference_ray_window(
         };
         (s, l, h)
     });
-    let info = volume.info();
-    let extent = DVec3::new(
-        (info.dims[0] - 1) as f64,
-        (info.dims[1] - 1) as f64,
-        (info.dims[2] - 1) as f64,
-    );
-    // In grid coordinates: g(t) = origin + t dir, t the depth in world units.
-    let (origin, dir) = view.grid_ray(px, py);
-    let Some((t_in, t_out)) = clip_to_box(origin, dir, extent) else {
+    let Some(March {
+        origin,
+        dir,
+        t_in,
+        h,
+        steps,
+        ..
+    }) = march(volume, view, (px, py), step, window)
+    else {
         return [0.0; 4];
     };
-    let (t_in, t_out) = (t_in.max(window.0), t_out.min(window.1));
-    // Empty (or NaN) after the window: nothing.
-    if t_in.is_nan() || t_out.is_nan() || t_out <= t_in {
-        return [0.0; 4];
-    }
-    let chord = t_out - t_in;
-    // A non-positive or non-finite step would never finish: take the whole chord as one step.
-    let steps = if step > 0.0 && step.is_finite() {
-        (chord / step).ceil().max(1.0)
-    } else {
-        1.0
-    };
-    let h = chord / steps;
     let mut out = [0.0; 4];
     let mut transparency = 1.0;
-    for n in 0..steps as u64 {
+    for n in 0..steps {
         let t = t_in + (n as f64 + 0.5) * h;
         let g = origin + t * dir;
         let (c, tau) = tf.eval(trilinear_at(volume, g));
@@ -259,18 +314,9 @@ pub fn render_reference_shaded(
     shading: Option<&Shading>,
     step: f64,
 ) -> Vec<[f32; 4]> {
-    let (w, h) = (view.width as usize, view.height as usize);
-    let mut image = vec![[0.0f32; 4]; w * h];
-    if w == 0 {
-        return image;
-    }
-    image.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
-        for (px, pixel) in row.iter_mut().enumerate() {
-            let v = reference_ray_shaded(volume, view, tf, shading, px as u32, py as u32, step);
-            *pixel = v.map(|x| x as f32);
-        }
-    });
-    image
+    render_pixels(view, |px, py| {
+        reference_ray_shaded(volume, view, tf, shading, px, py, step)
+    })
 }
 
 #[cfg(test)]

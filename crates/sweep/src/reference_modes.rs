@@ -8,7 +8,8 @@
 //! half-spaces, and the chord in the grid is cut to that window before marching.
 //!
 //! The ray's part inside the grid, `[t_in, t_out]`, comes from the slab method of
-//! [`clip_to_box`] and is cut into `m = ceil(chord / step)` equal steps of `h`. The field
+//! [`crate::reference::clip_to_box`] and is cut into `m = ceil(chord / step)` equal steps of
+//! `h` (`march` in `crate::reference`, the composite reference's own setup). The field
 //! is sampled at the `m + 1` step ends ([`trilinear_at`]):
 //!
 //! - `mip` / `minip`: the largest / smallest sample, within `h |f'|` of the true extreme
@@ -24,12 +25,11 @@ use crate::camera::View;
 use crate::clip::ClipSpec;
 use crate::integrate::Rgba;
 use crate::modes::RenderMode;
-use crate::reference::{clip_to_box, reference_ray_window, trilinear_at};
+use crate::reference::{march, reference_ray_window, render_pixels, trilinear_at, March};
 use crate::scene::Shading;
 use crate::transfer::TransferFunction;
 use glam::DVec3;
-use przsweep_octree::bricks::{BrickSource, InCoreVolume};
-use rayon::prelude::*;
+use przsweep_octree::bricks::InCoreVolume;
 
 /// The statistic `m` of `mode` on the ray of pixel `(px, py)`, with steps of at most `step`
 /// world units; `None` where the ray's chord in the grid is empty (or `mode` composites).
@@ -54,21 +54,17 @@ pub fn reference_statistic_in(
     step: f64,
     window: (f64, f64),
 ) -> Option<f64> {
-    let info = volume.info();
-    let extent = DVec3::from_array(info.dims.map(|n| (n - 1) as f64));
-    let (origin, dir) = view.grid_ray(px, py);
-    let (t_in, t_out) = clip_to_box(origin, dir, extent)?;
-    let (t_in, t_out) = (t_in.max(window.0), t_out.min(window.1));
-    let chord = t_out - t_in;
-    if chord.is_nan() || chord <= 0.0 || mode.is_composite() {
+    if mode.is_composite() {
         return None;
     }
-    let steps = if step > 0.0 && step.is_finite() {
-        (chord / step).ceil().max(1.0) as u64
-    } else {
-        1
-    };
-    let h = chord / steps as f64;
+    let March {
+        origin,
+        dir,
+        t_in,
+        chord,
+        h,
+        steps,
+    } = march(volume, view, (px, py), step, window)?;
     let at = |n: u64| trilinear_at(volume, origin + (t_in + n as f64 * h) * dir);
     let samples = (0..=steps).map(at);
     Some(match mode {
@@ -95,7 +91,12 @@ pub fn reference_ray_mode(
     py: u32,
     step: f64,
 ) -> Rgba {
-    match reference_statistic(volume, view, mode, px, py, step) {
+    mode_pixel(tf, reference_statistic(volume, view, mode, px, py, step))
+}
+
+/// The pixel of a statistic: `(c(m), 1)`, or transparent where there is none.
+fn mode_pixel(tf: &TransferFunction, m: Option<f64>) -> Rgba {
+    match m {
         Some(m) => {
             let c = tf.eval(m).0;
             [c[0], c[1], c[2], 1.0]
@@ -112,18 +113,9 @@ pub fn render_reference_mode(
     mode: RenderMode,
     step: f64,
 ) -> Vec<[f32; 4]> {
-    let (w, h) = (view.width as usize, view.height as usize);
-    let mut image = vec![[0.0f32; 4]; w * h];
-    if w == 0 {
-        return image;
-    }
-    image.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
-        for (px, pixel) in row.iter_mut().enumerate() {
-            let v = reference_ray_mode(volume, view, tf, mode, px as u32, py as u32, step);
-            *pixel = v.map(|x| x as f32);
-        }
-    });
-    image
+    render_pixels(view, |px, py| {
+        reference_ray_mode(volume, view, tf, mode, px, py, step)
+    })
 }
 
 /// The depths `(t_in, t_out)` where pixel `(px, py)`'s ray is inside the world clip region
@@ -169,31 +161,16 @@ pub fn render_reference_clipped(
     clip: Option<&ClipSpec>,
     step: f64,
 ) -> Vec<[f32; 4]> {
-    let (w, h) = (view.width as usize, view.height as usize);
-    let mut image = vec![[0.0f32; 4]; w * h];
-    if w == 0 {
-        return image;
-    }
-    image.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
-        for (px, pixel) in row.iter_mut().enumerate() {
-            let (px, py) = (px as u32, py as u32);
-            let window = match clip {
-                Some(c) => world_clip_window(view, c, px, py),
-                None => (f64::NEG_INFINITY, f64::INFINITY),
-            };
-            let v = if mode.is_composite() {
-                reference_ray_window(volume, view, tf, shading, (px, py), step, window)
-            } else {
-                match reference_statistic_in(volume, view, mode, (px, py), step, window) {
-                    Some(m) => {
-                        let c = tf.eval(m).0;
-                        [c[0], c[1], c[2], 1.0]
-                    }
-                    None => [0.0; 4],
-                }
-            };
-            *pixel = v.map(|x| x as f32);
+    render_pixels(view, |px, py| {
+        let window = match clip {
+            Some(c) => world_clip_window(view, c, px, py),
+            None => (f64::NEG_INFINITY, f64::INFINITY),
+        };
+        if mode.is_composite() {
+            reference_ray_window(volume, view, tf, shading, (px, py), step, window)
+        } else {
+            let m = reference_statistic_in(volume, view, mode, (px, py), step, window);
+            mode_pixel(tf, m)
         }
-    });
-    image
+    })
 }

@@ -1,7 +1,13 @@
-//! Test volumes and transfer functions shared by the render and shading tests.
+//! What the sweep crate's tests share: test volumes and transfer functions, views and
+//! render options, the image difference, both engines on one scene, and a small
+//! deterministic random number generator.
 
+use crate::camera::{Camera, View};
+use crate::integrate::IntegratorKind;
+use crate::modes::RenderMode;
+use crate::render::{render, Engine, RenderOptions, Schedule};
 use crate::transfer::{ControlPoint, TransferFunction};
-use przsweep_octree::bricks::InCoreVolume;
+use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 
 /// A volume sampled from `f(i, j, k)` at the vertex indices.
 pub(crate) fn vertex_volume(
@@ -41,4 +47,79 @@ pub(crate) fn ramp_tf() -> TransferFunction {
         (75.0, [1.0, 1.0, 1.0], 0.4),
         (85.0, [0.0, 0.0, 1.0], 0.0),
     ])
+}
+
+/// The view of `vol` (with its own axes) from a camera of `size` pixels at `rotate`, zoom 1.
+pub(crate) fn view(size: [u32; 2], rotate: [f64; 3], vol: &InCoreVolume) -> View {
+    let cam = Camera {
+        size,
+        rotate,
+        zoom: 1.0,
+    };
+    View::new(&cam, vol.info().dims, vol.info().axes)
+}
+
+/// The options of the clip and mode tests: 16-pixel tiles on 2 threads.
+pub(crate) fn opts(
+    integrator: IntegratorKind,
+    engine: Engine,
+    schedule: Schedule,
+    mode: RenderMode,
+) -> RenderOptions {
+    RenderOptions {
+        integrator,
+        engine,
+        schedule,
+        mode,
+        tile_size: 16,
+        threads: 2,
+        ..RenderOptions::default()
+    }
+}
+
+/// The largest absolute difference of any channel between two pixel lists (they are
+/// compared pixel by pixel as far as the shorter goes; callers compare equal sizes).
+pub(crate) fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// Renders `vol` with each engine (traverse, then sweep) under `opts(engine)`, hands each
+/// image to `check`, and asserts that the two images agree within 1e-5 (`what` names the
+/// case in the message).
+pub(crate) fn on_both_engines(
+    vol: &InCoreVolume,
+    view: &View,
+    tf: &TransferFunction,
+    opts: impl Fn(Engine) -> RenderOptions,
+    what: &str,
+    mut check: impl FnMut(Engine, &[[f32; 4]]),
+) {
+    let images: Vec<Vec<[f32; 4]>> = [Engine::Traverse, Engine::Sweep]
+        .into_iter()
+        .map(|engine| {
+            let img = render(vol, view, tf, &opts(engine)).unwrap().image.pixels;
+            check(engine, &img);
+            img
+        })
+        .collect();
+    let e = max_diff(&images[0], &images[1]);
+    assert!(e < 1e-5, "{what}: engines differ by {e}");
+}
+
+/// A small deterministic random number generator: Knuth's MMIX linear congruential step
+/// (`x <- 6364136223846793005 x + 1442695040888963407` mod 2^64).
+pub(crate) struct Lcg(pub(crate) u64);
+
+impl Lcg {
+    /// A number in [0, 1) from the top 53 bits of the next state.
+    pub(crate) fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
 }

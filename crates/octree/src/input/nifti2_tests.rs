@@ -2,7 +2,9 @@
 //! `scl_slope`/`scl_inter` scaling, with their hostile cases.
 
 use super::*;
-use crate::input::tests::{expected_samples, gzip, nifti_file, read_all, sample_bytes};
+use crate::input::tests::{
+    expected_samples, gzip, nifti_datatype, nifti_file, nifti_round_trips, read_all, sample_bytes,
+};
 use crate::input::{open, parse_nifti_header};
 use crate::{DType, Endian};
 
@@ -21,20 +23,6 @@ fn put(h: &mut [u8], at: usize, endian: Endian, v: &[u8]) {
     h[at..at + b.len()].copy_from_slice(&b);
 }
 
-/// The NIfTI datatype code of `dtype` (nifti1.h `DT_*`).
-fn datatype_code(dtype: DType) -> i16 {
-    match dtype {
-        DType::U8 => 2,
-        DType::U16 => 512,
-        DType::I16 => 4,
-        DType::F32 => 16,
-        DType::I8 => 256,
-        DType::U32 => 768,
-        DType::I32 => 8,
-        DType::F64 => 64,
-    }
-}
-
 /// A NIfTI-2 file written by hand (field offsets from nifti2.h): the 540-byte header, four
 /// zero extension bytes, then `samples` at vox_offset 544; pixdim is (1, 0.5, 2, 3), no
 /// qform or sform, no scaling.
@@ -42,7 +30,7 @@ fn nifti2_file(dims: [usize; 3], dtype: DType, endian: Endian, samples: &[u8]) -
     let mut h = vec![0u8; 544];
     put(&mut h, 0, endian, &540i32.to_le_bytes());
     h[4..12].copy_from_slice(b"n+2\0\r\n\x1a\n");
-    put(&mut h, 12, endian, &datatype_code(dtype).to_le_bytes());
+    put(&mut h, 12, endian, &nifti_datatype(dtype).to_le_bytes());
     put(&mut h, 14, endian, &(8 * dtype.size() as i16).to_le_bytes());
     for (n, d) in [3, dims[0], dims[1], dims[2], 1, 1, 1, 1]
         .into_iter()
@@ -90,34 +78,10 @@ fn as_pair_header(file: &[u8], version: u8, endian: Endian) -> Vec<u8> {
 
 #[test]
 fn hand_written_nifti2_round_trips_in_both_byte_orders() {
-    let dir = tempfile::tempdir().unwrap();
-    for dims in [[5, 4, 3], [37, 50, 23]] {
-        for dtype in DType::ALL {
-            for endian in [Endian::Little, Endian::Big] {
-                let values = expected_samples(dtype, dims);
-                let file = nifti2_file(dims, dtype, endian, &sample_bytes(dtype, endian, &values));
-                let tag = format!("{dtype}_{endian:?}_{}", dims[0]);
-                let plain = dir.path().join(format!("{tag}.nii"));
-                let packed = dir.path().join(format!("{tag}.nii.gz"));
-                std::fs::write(&plain, &file).unwrap();
-                std::fs::write(&packed, gzip(&file)).unwrap();
-                for path in [plain, packed] {
-                    let h = parse_nifti_header(&file, &path).unwrap();
-                    assert_eq!((h.version, h.pair, h.vox_offset), (2, false, 544));
-                    let mut src = open(&path, &InputOptions::default()).unwrap();
-                    assert_eq!(src.info().dims, dims);
-                    assert_eq!(src.info().dtype, dtype);
-                    assert_eq!(src.info().axes, Axes::diagonal([0.5, 2.0, 3.0]));
-                    assert_eq!(
-                        read_all(src.as_mut()).unwrap(),
-                        values,
-                        "{}",
-                        path.display()
-                    );
-                }
-            }
-        }
-    }
+    nifti_round_trips(nifti2_file, open, |file, path| {
+        let h = parse_nifti_header(file, path).unwrap();
+        assert_eq!((h.version, h.pair, h.vox_offset), (2, false, 544));
+    });
 }
 
 #[test]

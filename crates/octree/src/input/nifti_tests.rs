@@ -4,38 +4,13 @@
 use super::*;
 use crate::input::nifti_header::{quaternion_rotation, NIFTI1_HEADER_BYTES};
 use crate::input::parse_nifti_header;
-use crate::input::tests::{expected_samples, gzip, nifti_file, read_all, sample_bytes};
+use crate::input::tests::{nifti_file, nifti_round_trips, read_all};
 use crate::{DType, Endian};
 use std::path::PathBuf;
 
 #[test]
 fn hand_written_nii_and_nii_gz_round_trip() {
-    let dir = tempfile::tempdir().unwrap();
-    for dims in [[5, 4, 3], [37, 50, 23]] {
-        for dtype in DType::ALL {
-            for endian in [Endian::Little, Endian::Big] {
-                let values = expected_samples(dtype, dims);
-                let file = nifti_file(dims, dtype, endian, &sample_bytes(dtype, endian, &values));
-                let tag = format!("{dtype}_{endian:?}_{}", dims[0]);
-                let plain = dir.path().join(format!("{tag}.nii"));
-                let packed = dir.path().join(format!("{tag}.nii.gz"));
-                std::fs::write(&plain, &file).unwrap();
-                std::fs::write(&packed, gzip(&file)).unwrap();
-                for path in [plain, packed] {
-                    let mut src = open_nifti(&path, &InputOptions::default()).unwrap();
-                    assert_eq!(src.info().dims, dims);
-                    assert_eq!(src.info().dtype, dtype);
-                    assert_eq!(src.info().axes, crate::Axes::diagonal([0.5, 2.0, 3.0]));
-                    assert_eq!(
-                        read_all(src.as_mut()).unwrap(),
-                        values,
-                        "{}",
-                        path.display()
-                    );
-                }
-            }
-        }
-    }
+    nifti_round_trips(nifti_file, open_nifti, |_, _| {});
 }
 
 #[test]

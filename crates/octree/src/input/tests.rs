@@ -58,6 +58,58 @@ pub(crate) fn read_all(src: &mut dyn SliceSource) -> Result<Vec<f32>> {
     Ok(out)
 }
 
+/// The NIfTI datatype code of `dtype` (nifti1.h `DT_*`).
+pub(crate) fn nifti_datatype(dtype: DType) -> i16 {
+    match dtype {
+        DType::U8 => 2,
+        DType::U16 => 512,
+        DType::I16 => 4,
+        DType::F32 => 16,
+        DType::I8 => 256,
+        DType::U32 => 768,
+        DType::I32 => 8,
+        DType::F64 => 64,
+    }
+}
+
+/// The round trip of a NIfTI writer: the known samples of every dtype at two sizes, in both
+/// byte orders, written by `write(dims, dtype, endian, samples)` as `.nii` and gzipped as
+/// `.nii.gz`; `check(file, path)` sees each file first, then `open` must read it back with
+/// its dims, dtype, the axes diag(0.5, 2, 3) (the writers' pixdim) and every sample.
+pub(crate) fn nifti_round_trips<E: std::fmt::Debug>(
+    write: impl Fn([usize; 3], DType, Endian, &[u8]) -> Vec<u8>,
+    open: impl Fn(&Path, &InputOptions) -> std::result::Result<Box<dyn SliceSource>, E>,
+    check: impl Fn(&[u8], &Path),
+) {
+    let dir = tempfile::tempdir().unwrap();
+    for dims in [[5, 4, 3], [37, 50, 23]] {
+        for dtype in DType::ALL {
+            for endian in [Endian::Little, Endian::Big] {
+                let values = expected_samples(dtype, dims);
+                let file = write(dims, dtype, endian, &sample_bytes(dtype, endian, &values));
+                let tag = format!("{dtype}_{endian:?}_{}", dims[0]);
+                let plain = dir.path().join(format!("{tag}.nii"));
+                let packed = dir.path().join(format!("{tag}.nii.gz"));
+                std::fs::write(&plain, &file).unwrap();
+                std::fs::write(&packed, gzip(&file)).unwrap();
+                for path in [plain, packed] {
+                    check(&file, &path);
+                    let mut src = open(&path, &InputOptions::default()).unwrap();
+                    assert_eq!(src.info().dims, dims);
+                    assert_eq!(src.info().dtype, dtype);
+                    assert_eq!(src.info().axes, crate::Axes::diagonal([0.5, 2.0, 3.0]));
+                    assert_eq!(
+                        read_all(src.as_mut()).unwrap(),
+                        values,
+                        "{}",
+                        path.display()
+                    );
+                }
+            }
+        }
+    }
+}
+
 /// A NIfTI-1 file written by hand: the 348-byte header (field offsets from nifti1.h), four
 /// zero extension bytes, then `samples` at vox_offset 352; pixdim is (1, -0.5, 2, 3).
 pub(crate) fn nifti_file(
@@ -97,17 +149,7 @@ pub(crate) fn nifti_file(
     {
         put(40 + 2 * n, &i16b(d as i16));
     }
-    let code = match dtype {
-        DType::U8 => 2,
-        DType::U16 => 512,
-        DType::I16 => 4,
-        DType::F32 => 16,
-        DType::I8 => 256,
-        DType::U32 => 768,
-        DType::I32 => 8,
-        DType::F64 => 64,
-    };
-    put(70, &i16b(code));
+    put(70, &i16b(nifti_datatype(dtype)));
     put(72, &i16b(8 * dtype.size() as i16));
     for (n, p) in [1.0, -0.5, 2.0, 3.0, 1.0, 1.0, 1.0, 1.0]
         .into_iter()

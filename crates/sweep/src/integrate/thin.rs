@@ -188,13 +188,8 @@ mod tests {
 
     #[test]
     fn thin_weights_match_quadrature_to_full_precision() {
-        let mut seed = 99u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::test_fields::Lcg(99);
+        let mut rnd = || rng.unit();
         let mut cases = vec![(1e-300, 0.0), (0.0, 1e-12), (0.125, 0.0), (0.0, 0.125)];
         cases.push((0.0625, 0.0625));
         for _ in 0..3000 {
