@@ -7,17 +7,14 @@
 //! without and 0.93 s with shading on 2 cores, ratio 1.29).
 
 use criterion::{criterion_group, criterion_main, Criterion, SamplingMode};
+#[path = "common/peers.rs"]
+mod peers;
+use peers::peers_scene;
 use przsweep_octree::bricks::InCoreVolume;
-use przsweep_octree::generate::{Generator, Synthetic};
-use przsweep_octree::store::DEFAULT_LEAF_SIZE;
-use przsweep_octree::DType;
-use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::camera::View;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{render, RenderOptions};
 use przsweep_sweep::scene::Shading;
-#[path = "common/peers_tf.rs"]
-mod peers_tf;
-use peers_tf::peers_tf;
 use przsweep_sweep::transfer::TransferFunction;
 use std::time::{Duration, Instant};
 
@@ -41,17 +38,7 @@ fn best_of(
 }
 
 fn bench_shading(c: &mut Criterion) {
-    let dims = [128; 3];
-    let mut gen = Generator::new(Synthetic::MarschnerLobb, dims, DType::U8)
-        .expect("Marschner-Lobb generator");
-    let vol = InCoreVolume::from_source(&mut gen, DEFAULT_LEAF_SIZE).expect("in-core volume");
-    let cam = Camera {
-        size: [400, 400],
-        rotate: [30.0, 45.0, 0.0],
-        zoom: 1.0,
-    };
-    let view = View::new(&cam, dims, [1.0; 3]);
-    let tf = peers_tf();
+    let (vol, view, tf) = peers_scene(128, 400);
     let plain = RenderOptions {
         integrator: IntegratorKind::Exact,
         ..RenderOptions::default()

@@ -11,16 +11,11 @@
 //! Run: `cargo bench --bench sweep` (about ten minutes at 256, most of it the vertex sweep).
 
 use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
-use przsweep_octree::bricks::InCoreVolume;
-use przsweep_octree::generate::{Generator, Synthetic};
-use przsweep_octree::store::DEFAULT_LEAF_SIZE;
-use przsweep_octree::DType;
-use przsweep_sweep::camera::{Camera, View};
+#[path = "common/peers.rs"]
+mod peers;
+use peers::peers_scene;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::render::{render, Engine, RenderOptions, Schedule};
-#[path = "common/peers_tf.rs"]
-mod peers_tf;
-use peers_tf::peers_tf;
 use std::time::Duration;
 
 /// The integrators to measure: `PRZSWEEP_BENCH_INTEGRATORS` (comma-separated names) or all.
@@ -43,17 +38,7 @@ fn sizes() -> (usize, u32) {
 
 fn bench_sweep(c: &mut Criterion) {
     let (n, side) = sizes();
-    let dims = [n; 3];
-    let mut gen = Generator::new(Synthetic::MarschnerLobb, dims, DType::U8)
-        .expect("Marschner-Lobb generator");
-    let vol = InCoreVolume::from_source(&mut gen, DEFAULT_LEAF_SIZE).expect("in-core volume");
-    let cam = Camera {
-        size: [side, side],
-        rotate: [30.0, 45.0, 0.0],
-        zoom: 1.0,
-    };
-    let view = View::new(&cam, dims, [1.0; 3]);
-    let tf = peers_tf();
+    let (vol, view, tf) = peers_scene(n, side);
     for engine in [Engine::Sweep, Engine::Traverse] {
         let mut group = c.benchmark_group(format!("{}_ml{n}_{side}px", engine.name()));
         group.sample_size(10);
