@@ -129,14 +129,12 @@ impl Case {
 
     /// The case as a command line, for messages.
     fn describe(&self) -> String {
-        let env: Vec<String> = self.env.iter().map(|(k, v)| format!("{k}={v}")).collect();
-        format!(
-            "{} mpirun {} -n {} przsweep {}",
-            env.join(" "),
-            self.launcher.join(" "),
-            self.ranks,
-            self.args.join(" ")
-        )
+        let mut words: Vec<String> = self.env.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        words.push("mpirun".into());
+        words.extend(self.launcher.iter().map(|w| w.to_string()));
+        words.extend(["-n".into(), self.ranks.to_string(), "przsweep".into()]);
+        words.extend(self.args.iter().cloned());
+        words.join(" ")
     }
 }
 
@@ -335,6 +333,53 @@ fn with_view<'a>(flags: &[&'a str]) -> Vec<&'a str> {
     v
 }
 
+/// The flags of the `n`-th case's entry of [`STRATEGIES`] (cycling).
+fn assignment_and_compositing(n: usize) -> Vec<&'static str> {
+    let (assignment, compositing) = STRATEGIES[n % STRATEGIES.len()];
+    vec!["--assignment", assignment, "--compositing", compositing]
+}
+
+/// Adds to `cases` one image case per rank count in `ranks` and schedule (tiles, then
+/// leaves): ml.przs rendered with `flags`, `--schedule`, the strategy flags `strategy(n)` (`n`
+/// counts the table's cases so far) and the [`VIEW`] to `PREFIX-RANKS-SCHEDULE.exr`, which must
+/// match the single-process image `single`. With `stats_and_quiet` each case also writes
+/// `PREFIX-RANKS-SCHEDULE.json` (its `ranks` checked) and must print nothing.
+fn image_cases(
+    cases: &mut Vec<Case>,
+    ranks: &[usize],
+    prefix: &str,
+    flags: &[&str],
+    strategy: impl Fn(usize) -> Vec<&'static str>,
+    single: &str,
+    stats_and_quiet: bool,
+) {
+    for &ranks in ranks {
+        for schedule in ["tiles", "leaves"] {
+            let name = format!("{prefix}-{ranks}-{schedule}");
+            let (image, stats) = (format!("{name}.exr"), format!("{name}.json"));
+            let mut all = flags.to_vec();
+            all.extend(["--schedule", schedule]);
+            all.extend(strategy(cases.len()));
+            if stats_and_quiet {
+                all.extend(["--stats", &stats]);
+            }
+            let expect = Expect::Matches {
+                reference: single.to_string(),
+                frames: None,
+                quiet: stats_and_quiet,
+                stats: stats_and_quiet.then_some(stats.clone()),
+            };
+            cases.push(Case::render(
+                ranks,
+                "ml.przs",
+                &image,
+                &with_view(&all),
+                expect,
+            ));
+        }
+    }
+}
+
 #[test]
 fn every_rank_count_and_schedule_gives_the_single_process_image() {
     let Some(tmp) = setup() else { return };
@@ -347,36 +392,16 @@ fn every_rank_count_and_schedule_gives_the_single_process_image() {
         "the reference image is nearly empty"
     );
     let mut cases = Vec::new();
-    for ranks in 1..=4 {
-        for schedule in ["tiles", "leaves"] {
-            let (assignment, compositing) = STRATEGIES[cases.len() % STRATEGIES.len()];
-            let image = format!("out-{ranks}-{schedule}.exr");
-            let stats = format!("out-{ranks}-{schedule}.json");
-            let flags = [
-                "--stats",
-                &stats,
-                "--schedule",
-                schedule,
-                "--assignment",
-                assignment,
-                "--compositing",
-                compositing,
-            ];
-            let expect = Expect::Matches {
-                reference: "single.exr".into(),
-                frames: None,
-                quiet: true,
-                stats: Some(stats.clone()),
-            };
-            cases.push(Case::render(
-                ranks,
-                "ml.przs",
-                &image,
-                &with_view(&flags),
-                expect,
-            ));
-        }
-    }
+    let strategy = assignment_and_compositing;
+    image_cases(
+        &mut cases,
+        &[1, 2, 3, 4],
+        "out",
+        &[],
+        strategy,
+        "single.exr",
+        true,
+    );
     check_all(dir, &cases);
 }
 
@@ -400,30 +425,18 @@ fn render_modes_give_the_single_process_image_on_every_rank_count() {
             opaque > want.rgba.len() / 40,
             "{mode}: the reference image is nearly empty"
         );
-        for ranks in [2, 3] {
-            for schedule in ["tiles", "leaves"] {
-                let (assignment, compositing) = STRATEGIES[cases.len() % STRATEGIES.len()];
-                let image = format!("out-{mode}-{ranks}-{schedule}.exr");
-                let flags = [
-                    "--mode",
-                    mode,
-                    "--schedule",
-                    schedule,
-                    "--assignment",
-                    assignment,
-                    "--compositing",
-                    compositing,
-                ];
-                let expect = matches(&single);
-                cases.push(Case::render(
-                    ranks,
-                    "ml.przs",
-                    &image,
-                    &with_view(&flags),
-                    expect,
-                ));
-            }
-        }
+        let prefix = format!("out-{mode}");
+        let flags = ["--mode", mode];
+        let strategy = assignment_and_compositing;
+        image_cases(
+            &mut cases,
+            &[2, 3],
+            &prefix,
+            &flags,
+            strategy,
+            &single,
+            false,
+        );
     }
     check_all(dir, &cases);
 }
@@ -449,22 +462,17 @@ fn a_clipped_scene_gives_the_single_process_image_on_every_rank_count() {
         run_ok(dir, &with_view(&args));
         let stats = read_json(&dir.join("single.json"));
         assert!(stats["leaves_clipped"].as_u64().unwrap() > 0, "{stats}");
-        for ranks in [2, 3] {
-            for schedule in ["tiles", "leaves"] {
-                let compositing = ["gather", "direct-send"][cases.len() % 2];
-                let image = format!("out-{mode}-{ranks}-{schedule}.exr");
-                let mut flags = scene.to_vec();
-                flags.extend(["--schedule", schedule, "--compositing", compositing]);
-                let expect = matches(&single);
-                cases.push(Case::render(
-                    ranks,
-                    "ml.przs",
-                    &image,
-                    &with_view(&flags),
-                    expect,
-                ));
-            }
-        }
+        let prefix = format!("out-{mode}");
+        let strategy = |n: usize| vec!["--compositing", ["gather", "direct-send"][n % 2]];
+        image_cases(
+            &mut cases,
+            &[2, 3],
+            &prefix,
+            &scene,
+            strategy,
+            &single,
+            false,
+        );
     }
     check_all(dir, &cases);
 }
