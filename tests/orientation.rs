@@ -10,7 +10,6 @@ mod support;
 
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::input::{self, InputOptions};
-use przsweep_octree::store::{self, OpenOptions, Store, WriteOptions};
 use przsweep_octree::Axes;
 use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::image_out::Image;
@@ -300,12 +299,8 @@ fn stores_keep_the_axis_matrix_and_info_reports_it() {
         let mut source = input::open(path, &InputOptions::default()).unwrap();
         let axes = source.info().axes;
         let output = dir.path().join(format!("{name}.przs"));
-        let options = WriteOptions {
-            leaf_size: 8,
-            progress: false,
-        };
-        store::write(source.as_mut(), &output, &options).unwrap();
-        let store = Store::open(&output, &OpenOptions::default()).unwrap();
+        support::write_store(source.as_mut(), &output, 8).unwrap();
+        let store = support::open_store(&output);
         assert_eq!(store.info().axes, axes, "{name}");
         let s = store.summary();
         assert_eq!((s.orientation.as_str(), s.origin), (code, origin), "{name}");

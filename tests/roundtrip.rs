@@ -11,7 +11,7 @@ mod support;
 use data_roundtrip::{known_volume, write_input, Format};
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::input::{self, InputOptions};
-use przsweep_octree::store::{self, OpenOptions, Store, StoreSummary, WriteOptions};
+use przsweep_octree::store::{OpenOptions, Store, StoreSummary};
 use przsweep_octree::DType;
 use std::path::Path;
 
@@ -186,11 +186,7 @@ fn round_trip(root: &Path, format: Format, dtype: DType, dims: [usize; 3], leaf_
         let mut source = input::open(&input, &opts).unwrap_or_else(|e| panic!("{format:?}: {e}"));
         assert_eq!(source.info().dims, dims);
         let output = dir.join(format!("leaf{leaf_size}.przs"));
-        let write_opts = WriteOptions {
-            leaf_size,
-            progress: false,
-        };
-        let written = store::write(source.as_mut(), &output, &write_opts)
+        let written = support::write_store(source.as_mut(), &output, leaf_size)
             .unwrap_or_else(|e| panic!("{format:?} {dtype} leaf {leaf_size}: {e}"));
         check_store(&output, &values, dims, dtype, spacing, leaf_size, &written);
     }
@@ -303,15 +299,7 @@ fn real_volume(
     for &leaf_size in leaf_sizes {
         let mut source = input::open(&path, &InputOptions::default()).unwrap();
         let output = dir.path().join(format!("real{leaf_size}.przs"));
-        let written = store::write(
-            source.as_mut(),
-            &output,
-            &WriteOptions {
-                leaf_size,
-                progress: false,
-            },
-        )
-        .unwrap();
+        let written = support::write_store(source.as_mut(), &output, leaf_size).unwrap();
         check_store(&output, &values, dims, dtype, spacing, leaf_size, &written);
     }
 }
@@ -354,16 +342,8 @@ fn queries_match_brute_force_and_touch_no_samples() {
     for leaf_size in [5, 16] {
         let output = dir.path().join(format!("q{leaf_size}.przs"));
         let mut source = input::open(&input, &opts).unwrap();
-        store::write(
-            source.as_mut(),
-            &output,
-            &WriteOptions {
-                leaf_size,
-                progress: false,
-            },
-        )
-        .unwrap();
-        let store = Store::open(&output, &OpenOptions::default()).unwrap();
+        support::write_store(source.as_mut(), &output, leaf_size).unwrap();
+        let store = support::open_store(&output);
         let layout = store.layout();
         let count = layout.leaves().len();
         // Each leaf's cells from its grid position alone: [g*L, min((g+1)*L, n-1)).

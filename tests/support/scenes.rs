@@ -5,7 +5,8 @@
 
 use przsweep_octree::bricks::InCoreVolume;
 use przsweep_octree::generate::{Generator, Synthetic};
-use przsweep_octree::store::{self, OpenOptions, Store, WriteOptions};
+use przsweep_octree::input::SliceSource;
+use przsweep_octree::store::{self, OpenOptions, Store, StoreSummary, WriteOptions};
 use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::scene::transfer_from_rows;
@@ -37,12 +38,27 @@ pub fn synthetic_store(
     leaf: usize,
 ) -> Store {
     let mut gen = Generator::new(kind, dims, dtype).unwrap();
+    write_store(&mut gen, path, leaf).unwrap();
+    open_store(path)
+}
+
+/// `source` preprocessed into a store at `output` with leaves of `leaf` (no progress bar):
+/// what `store::write` returns.
+pub fn write_store(
+    source: &mut dyn SliceSource,
+    output: &std::path::Path,
+    leaf: usize,
+) -> przsweep_octree::Result<StoreSummary> {
     let opts = WriteOptions {
         leaf_size: leaf,
         progress: false,
     };
-    store::write(&mut gen, path, &opts).unwrap();
-    Store::open(path, &OpenOptions::default()).unwrap()
+    store::write(source, output, &opts)
+}
+
+/// The store at `path`, opened with the default options (checksums verified).
+pub fn open_store(path: &std::path::Path) -> Store {
+    Store::open(path, &OpenOptions::default()).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// A volume of `dims` holding `value` everywhere, unit spacing, leaves of `leaf`; `name`
