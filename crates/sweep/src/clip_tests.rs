@@ -10,7 +10,8 @@ use crate::reference_modes::{render_reference_clipped, world_clip_window};
 use crate::render::{render, Engine, RenderOptions, Schedule};
 use crate::scene::Shading;
 use crate::test_fields::{
-    max_diff, on_both_engines, opts, ramp_tf, smooth_field, tf, vertex_volume as volume, view,
+    linear_x_statistic, max_diff, on_both_engines, opts, ramp_colour, ramp_tf, ramp_value,
+    smooth_field, tf, vertex_volume as volume, view,
 };
 use glam::DVec3;
 use przsweep_octree::bricks::BrickSource;
@@ -208,7 +209,7 @@ fn modes_on_a_linear_field_see_the_clipped_chord_only() {
     let dims = [17, 13, 11];
     let vol = volume(dims, [1.0, 0.8, 1.3], 4, |i, _, _| i as f32);
     let hi = 16.0;
-    let t = tf(&[(-1.0, [0.0; 3], 0.0), (hi, [1.0, 0.5, 0.25], 0.0)]);
+    let t = ramp_colour(hi);
     let extent = DVec3::from_array(dims.map(|n| (n - 1) as f64));
     let spec = box_and_plane();
     let v = view([40, 40], [-20.0, 130.0, 65.0], &vol);
@@ -233,14 +234,9 @@ fn modes_on_a_linear_field_see_the_clipped_chord_only() {
                         if t1 - t0 < 0.2 {
                             continue;
                         }
-                        let x = |t: f64| (origin + t * dir).x;
-                        let want = match mode {
-                            RenderMode::Mip => x(t0).max(x(t1)),
-                            RenderMode::Minip => x(t0).min(x(t1)),
-                            _ => x(0.5 * (t0 + t1)),
-                        };
+                        let want = linear_x_statistic(mode, (origin, dir), (t0, t1));
                         let p = img.get(px, py);
-                        let got = p[0] as f64 * (hi + 1.0) - 1.0;
+                        let got = ramp_value(p, hi);
                         let what = format!("{mode} {integrator} {engine} ({px},{py})");
                         assert_eq!(p[3], 1.0, "{what}");
                         assert!((got - want).abs() < 1e-4, "{what}: {got} vs {want}");

@@ -8,9 +8,9 @@ use crate::reference::clip_to_box;
 use crate::reference_modes::render_reference_mode;
 use crate::render::{render, Engine, Schedule};
 use crate::test_fields::{
-    max_diff, on_both_engines, opts, ramp_tf, smooth_field, tf, vertex_volume as volume, view,
+    linear_x_statistic, max_diff, on_both_engines, opts, ramp_colour, ramp_tf, ramp_value,
+    smooth_field, vertex_volume as volume, view,
 };
-use crate::transfer::TransferFunction;
 use glam::DVec3;
 use przsweep_octree::bricks::BrickSource;
 
@@ -21,12 +21,6 @@ const INTEGRATORS: [IntegratorKind; 4] = [
     IntegratorKind::Exact,
     IntegratorKind::Trilinear { subdivide: 3 },
 ];
-
-/// Red linear in the value over `[-1, hi]` (so a value `m` reads back as
-/// `r (hi + 1) - 1`), no extinction anywhere: only a mode can show it.
-fn ramp_colour(hi: f64) -> TransferFunction {
-    tf(&[(-1.0, [0.0, 0.0, 0.0], 0.0), (hi, [1.0, 0.5, 0.25], 0.0)])
-}
 
 /// The field `g_x` (the grid x coordinate) is linear along every ray, so on the chord
 /// `[t_in, t_out]` its largest and smallest values are at the ends and its mean is its value
@@ -64,13 +58,8 @@ fn a_field_linear_along_the_ray_gives_the_closed_forms() {
                                 if t1 - t0 < 0.5 {
                                     continue;
                                 }
-                                let x = |t: f64| (origin + t * dir).x;
-                                let want = match mode {
-                                    RenderMode::Mip => x(t0).max(x(t1)),
-                                    RenderMode::Minip => x(t0).min(x(t1)),
-                                    _ => x(0.5 * (t0 + t1)),
-                                };
-                                let got = p[0] as f64 * (hi + 1.0) - 1.0;
+                                let want = linear_x_statistic(mode, (origin, dir), (t0, t1));
+                                let got = ramp_value(p, hi);
                                 let what = format!(
                                     "{mode} {integrator} {engine} {} {rotate:?} ({px},{py})",
                                     schedule.name()
@@ -136,30 +125,11 @@ fn mip_and_minip_skip_the_leaves_that_cannot_change_a_pixel() {
         let mut skipped = 0;
         for rotate in [[0.0, 0.0, 0.0], [0.0, 180.0, 0.0]] {
             let v = view([24, 24], rotate, &vol);
-            let tiles = render(
-                &vol,
-                &v,
-                &tf,
-                &opts(
-                    IntegratorKind::Exact,
-                    Engine::Traverse,
-                    Schedule::Tiles,
-                    mode,
-                ),
-            )
-            .unwrap();
-            let leaves = render(
-                &vol,
-                &v,
-                &tf,
-                &opts(
-                    IntegratorKind::Exact,
-                    Engine::Traverse,
-                    Schedule::Leaves,
-                    mode,
-                ),
-            )
-            .unwrap();
+            let draw = |schedule| {
+                let o = opts(IntegratorKind::Exact, Engine::Traverse, schedule, mode);
+                render(&vol, &v, &tf, &o).unwrap()
+            };
+            let (tiles, leaves) = (draw(Schedule::Tiles), draw(Schedule::Leaves));
             assert_eq!(tiles.image.pixels, leaves.image.pixels, "{mode} {rotate:?}");
             assert_eq!(leaves.stats.leaves_skipped_mode, 0);
             let s = tiles.stats.leaves_skipped_mode;

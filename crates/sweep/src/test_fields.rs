@@ -7,6 +7,7 @@ use crate::integrate::IntegratorKind;
 use crate::modes::RenderMode;
 use crate::render::{render, Engine, RenderOptions, Schedule};
 use crate::transfer::{ControlPoint, TransferFunction};
+use glam::DVec3;
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 
 /// A volume sampled from `f(i, j, k)` at the vertex indices.
@@ -47,6 +48,33 @@ pub(crate) fn ramp_tf() -> TransferFunction {
         (75.0, [1.0, 1.0, 1.0], 0.4),
         (85.0, [0.0, 0.0, 1.0], 0.0),
     ])
+}
+
+/// Red linear in the value over `[-1, hi]` (so a value `m` reads back as
+/// `r (hi + 1) - 1`, [`ramp_value`]), no extinction anywhere: only a mode can show it.
+pub(crate) fn ramp_colour(hi: f64) -> TransferFunction {
+    tf(&[(-1.0, [0.0, 0.0, 0.0], 0.0), (hi, [1.0, 0.5, 0.25], 0.0)])
+}
+
+/// The value a pixel of a mode render under [`ramp_colour`]`(hi)` shows: `r (hi + 1) - 1`.
+pub(crate) fn ramp_value(pixel: [f32; 4], hi: f64) -> f64 {
+    pixel[0] as f64 * (hi + 1.0) - 1.0
+}
+
+/// The closed form of `mode`'s statistic for the field `g_x` (the grid x coordinate) on the
+/// chord `[t0, t1]` of the ray `origin + t dir`: the field is linear along the ray, so its
+/// largest and smallest values are at the ends and its mean is its value at the midpoint.
+pub(crate) fn linear_x_statistic(
+    mode: RenderMode,
+    (origin, dir): (DVec3, DVec3),
+    (t0, t1): (f64, f64),
+) -> f64 {
+    let x = |t: f64| (origin + t * dir).x;
+    match mode {
+        RenderMode::Mip => x(t0).max(x(t1)),
+        RenderMode::Minip => x(t0).min(x(t1)),
+        _ => x(0.5 * (t0 + t1)),
+    }
 }
 
 /// The view of `vol` (with its own axes) from a camera of `size` pixels at `rotate`, zoom 1.
