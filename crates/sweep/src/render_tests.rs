@@ -2,20 +2,14 @@
 //! under leaf size and schedule, agreement with the reference ray marcher, and hard cases.
 
 use super::*;
-use crate::camera::Camera;
 use crate::reference::render_reference;
-use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume};
+use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume, zoomed_view};
 use glam::DVec3;
 use przsweep_octree::bricks::InCoreVolume;
 
 /// Colour `c` and extinction `tau` around the constant value 5.
 fn constant_tf(c: [f64; 3], tau: f64) -> TransferFunction {
     tf(&[(4.0, c, tau), (6.0, c, tau)])
-}
-
-fn view(size: [u32; 2], rotate: [f64; 3], zoom: f64, vol: &InCoreVolume) -> View {
-    let cam = Camera { size, rotate, zoom };
-    View::new(&cam, vol.info().dims, vol.info().axes)
 }
 
 fn opts(integrator: IntegratorKind, schedule: Schedule, tile_size: u32) -> RenderOptions {
@@ -67,7 +61,7 @@ fn check_watertight(
 ) {
     let vol = volume(dims, spacing, leaf, |_, _, _| 5.0);
     let (c, tau) = ([0.8, 0.5, 0.2], 0.3);
-    let v = view([size, size], rotate, zoom, &vol);
+    let v = zoomed_view([size, size], rotate, zoom, &vol);
     let out = render(
         &vol,
         &v,
@@ -213,7 +207,7 @@ fn sorted_and_heap_sweeps_give_the_same_image() {
         ([0.0, 0.0, 0.0], 1e-12),
         ([90.0, 0.0, 0.0], 1e-12),
     ] {
-        let v = view([40, 36], rotate, 1.1, &vol);
+        let v = zoomed_view([40, 36], rotate, 1.1, &vol);
         let sorted = render_with_order(&vol, &v, &t, SweepOrder::Sorted);
         let heap = render_with_order(&vol, &v, &t, SweepOrder::Heap);
         assert!(sorted.iter().any(|p| p[3] > 0.1), "image is empty");
@@ -232,7 +226,7 @@ fn leaf_size_and_schedule_do_not_change_the_image() {
     let t = ramp_tf();
     for rotate in [[30.0, 60.0, 10.0], [0.0, 0.0, 0.0], [-20.0, 135.0, 70.0]] {
         let one = smooth_field(dims, 32);
-        let v = view([48, 40], rotate, 1.1, &one);
+        let v = zoomed_view([48, 40], rotate, 1.1, &one);
         for kind in [
             IntegratorKind::Exact,
             IntegratorKind::Trilinear { subdivide: 3 },
@@ -273,7 +267,7 @@ fn close_to_the_reference_ray_marcher() {
     let vol = smooth_field([9, 8, 7], 4);
     let t = ramp_tf();
     for rotate in [[30.0, 60.0, 10.0], [10.0, -35.0, 80.0]] {
-        let v = view([40, 40], rotate, 1.0, &vol);
+        let v = zoomed_view([40, 40], rotate, 1.0, &vol);
         let reference = Image {
             width: 40,
             height: 40,
@@ -351,7 +345,7 @@ fn slab_two_samples_thick() {
 #[test]
 fn huge_extinction_is_opaque_without_nan() {
     let vol = volume([6, 6, 6], [1.0; 3], 2, |_, _, _| 5.0);
-    let v = view([24, 24], [30.0, 60.0, 10.0], 1.0, &vol);
+    let v = zoomed_view([24, 24], [30.0, 60.0, 10.0], 1.0, &vol);
     let out = render(
         &vol,
         &v,
@@ -401,7 +395,7 @@ fn every_output_is_finite_and_in_range() {
         IntegratorKind::Exact,
         IntegratorKind::Trilinear { subdivide: 4 },
     ] {
-        let v = view([30, 30], [15.0, 25.0, 35.0], 1.0, &vol);
+        let v = zoomed_view([30, 30], [15.0, 25.0, 35.0], 1.0, &vol);
         for engine in [Engine::Traverse, Engine::Sweep] {
             let o = RenderOptions {
                 engine,
@@ -427,7 +421,7 @@ fn empty_leaves_are_skipped_and_counted() {
         4,
         |i, _, _| if i <= 3 { 5.0 } else { 0.0 },
     );
-    let v = view([32, 32], [20.0, 30.0, 0.0], 1.0, &vol);
+    let v = zoomed_view([32, 32], [20.0, 30.0, 0.0], 1.0, &vol);
     let out = render(
         &vol,
         &v,
@@ -446,7 +440,7 @@ fn face_count_matches_the_closed_form() {
     // Leaves schedule, an oblique view where no family is edge-on: every face of every leaf
     // is projected once.
     let vol = volume([10, 7, 6], [1.0; 3], 4, |_, _, _| 5.0);
-    let v = view([40, 40], [30.0, 60.0, 10.0], 1.0, &vol);
+    let v = zoomed_view([40, 40], [30.0, 60.0, 10.0], 1.0, &vol);
     let out = render(
         &vol,
         &v,
@@ -476,7 +470,7 @@ fn perf_smooth_128() {
         50.0 + 20.0 * x.sin() * y.cos() + 15.0 * (z - x).sin()
     });
     let t = ramp_tf();
-    let v = view([400, 400], [30.0, 60.0, 10.0], 1.0, &vol);
+    let v = zoomed_view([400, 400], [30.0, 60.0, 10.0], 1.0, &vol);
     for schedule in [Schedule::Tiles, Schedule::Leaves] {
         let o = RenderOptions {
             threads: 0,

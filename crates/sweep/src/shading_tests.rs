@@ -8,7 +8,7 @@ use crate::image_out::Image;
 use crate::integrate::{IntegratorKind, SegmentIntegrator};
 use crate::reference::render_reference_shaded;
 use crate::render::{plan_leaves, render, work_units, Engine, RenderOptions, Schedule};
-use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume_at_vertices};
+use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume_at_vertices, view};
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -27,15 +27,6 @@ fn volume(
             k as f64 * spacing[2],
         ) as f32
     })
-}
-
-fn view_of(vol: &InCoreVolume, size: u32, rotate: [f64; 3]) -> View {
-    let cam = Camera {
-        size: [size, size],
-        rotate,
-        zoom: 1.0,
-    };
-    View::new(&cam, vol.info().dims, vol.info().axes)
 }
 
 fn opts(integrator: IntegratorKind, schedule: Schedule, shading: Option<Shading>) -> RenderOptions {
@@ -183,7 +174,7 @@ fn linear_field_is_shaded_by_a_constant_known_factor() {
         light: [0.3, 0.5, -1.0],
     };
     for rotate in [[30.0, 60.0, 10.0], [-20.0, 135.0, 70.0]] {
-        let v = view_of(&vol, 36, rotate);
+        let v = view([36, 36], rotate, &vol);
         let (factor, specular) = closed_form_shade(&sh, &v, DVec3::new(2.0, 3.0, -1.0));
         assert!(
             factor > 0.25 && factor < 0.79 && specular > 1e-6,
@@ -233,7 +224,7 @@ fn shaded_render_is_close_to_the_shaded_reference() {
         ..Shading::default()
     };
     for rotate in [[30.0, 60.0, 10.0], [10.0, -35.0, 80.0]] {
-        let v = view_of(&vol, 32, rotate);
+        let v = view([32, 32], rotate, &vol);
         let reference = Image {
             width: 32,
             height: 32,
@@ -280,7 +271,7 @@ fn shaded_render_is_close_to_the_shaded_reference() {
 fn gradients_are_evaluated_only_when_shading_is_asked_for() {
     let vol = smooth_field([13, 11, 9], 5);
     let t = ramp_tf();
-    let v = view_of(&vol, 40, [30.0, 60.0, 10.0]);
+    let v = view([40, 40], [30.0, 60.0, 10.0], &vol);
     for kind in KINDS {
         for schedule in [Schedule::Tiles, Schedule::Leaves] {
             let plain = render(&vol, &v, &t, &opts(kind, schedule, None)).unwrap();
@@ -316,7 +307,7 @@ fn neutral_shading_gives_the_unshaded_image_exactly() {
         specular: 0.0,
         ..Shading::default()
     };
-    let v = view_of(&vol, 40, [-20.0, 135.0, 70.0]);
+    let v = view([40, 40], [-20.0, 135.0, 70.0], &vol);
     for engine in [Engine::Sweep, Engine::Traverse] {
         for kind in KINDS {
             for schedule in [Schedule::Tiles, Schedule::Leaves] {
@@ -424,7 +415,7 @@ fn unshaded_images_are_bit_identical_to_before_shading() {
 fn progress_counts_every_tile_and_leaf() {
     let vol = smooth_field([13, 11, 9], 5);
     let t = ramp_tf();
-    let v = view_of(&vol, 40, [30.0, 60.0, 10.0]);
+    let v = view([40, 40], [30.0, 60.0, 10.0], &vol);
     for schedule in [Schedule::Tiles, Schedule::Leaves] {
         let counter = Arc::new(AtomicU64::new(0));
         let o = RenderOptions {

@@ -79,11 +79,12 @@ pub(crate) fn linear_x_statistic(
 
 /// The view of `vol` (with its own axes) from a camera of `size` pixels at `rotate`, zoom 1.
 pub(crate) fn view(size: [u32; 2], rotate: [f64; 3], vol: &InCoreVolume) -> View {
-    let cam = Camera {
-        size,
-        rotate,
-        zoom: 1.0,
-    };
+    zoomed_view(size, rotate, 1.0, vol)
+}
+
+/// [`view`] at `zoom`.
+pub(crate) fn zoomed_view(size: [u32; 2], rotate: [f64; 3], zoom: f64, vol: &InCoreVolume) -> View {
+    let cam = Camera { size, rotate, zoom };
     View::new(&cam, vol.info().dims, vol.info().axes)
 }
 
