@@ -13,9 +13,8 @@ import numpy as np
 import pydicom
 from pydicom.encaps import encapsulate
 from pydicom.pixels.encoders.native import _encode_frame
-from pydicom.dataset import Dataset, FileMetaDataset
-from pydicom.uid import (DeflatedExplicitVRLittleEndian, ExplicitVRLittleEndian, RLELossless,
-                         generate_uid)
+from pydicom.uid import DeflatedExplicitVRLittleEndian, RLELossless, generate_uid
+from ct_slice import ct_slice
 
 out, data = sys.argv[1], sys.argv[2]
 for name in ("rtdose", "rtdose_rle"):
@@ -40,22 +39,7 @@ def series(folder, values, bits, signed, intercept, syntax):
     os.makedirs(os.path.join(out, folder))
     uid = generate_uid()
     for k in range(nz):
-        meta = FileMetaDataset()
-        meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.2"
-        meta.MediaStorageSOPInstanceUID = generate_uid()
-        meta.TransferSyntaxUID = ExplicitVRLittleEndian
-        ds = Dataset()
-        ds.file_meta = meta
-        ds.SOPClassUID = meta.MediaStorageSOPClassUID
-        ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
-        ds.SeriesInstanceUID = uid
-        ds.Modality = "CT"
-        ds.Rows, ds.Columns = ny, nx
-        ds.SamplesPerPixel = 1
-        ds.PhotometricInterpretation = "MONOCHROME2"
-        ds.BitsAllocated, ds.BitsStored, ds.HighBit = bits, bits, bits - 1
-        ds.PixelRepresentation = 1 if signed else 0
-        ds.RescaleSlope, ds.RescaleIntercept = 1, intercept
+        ds = ct_slice(uid, ny, nx, bits, signed, intercept)
         ds.PixelSpacing = [1.0, 1.0]
         ds.ImageOrientationPatient = [1, 0, 0, 0, 1, 0]
         ds.ImagePositionPatient = [0, 0, 2.0 * k]

@@ -13,8 +13,8 @@ import tifffile
 import vtk
 from vtk.util import numpy_support
 import pydicom
-from pydicom.dataset import Dataset, FileMetaDataset
-from pydicom.uid import ExplicitVRLittleEndian, generate_uid
+from pydicom.uid import generate_uid
+from ct_slice import ct_slice
 
 out = sys.argv[1]
 nx, ny, nz = 7, 5, 3
@@ -72,22 +72,8 @@ uid = generate_uid()
 order = list(range(nz))
 random.Random(3).shuffle(order)
 for n, k in enumerate(order):
-    meta = FileMetaDataset()
-    meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.2"
-    meta.MediaStorageSOPInstanceUID = generate_uid()
-    meta.TransferSyntaxUID = ExplicitVRLittleEndian
-    ds = Dataset()
-    ds.file_meta = meta
-    ds.SOPClassUID = meta.MediaStorageSOPClassUID
-    ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
-    ds.SeriesInstanceUID = uid
+    ds = ct_slice(uid, ny, nx, 16, False, -1024)
     ds.StudyInstanceUID = uid + ".1"
-    ds.Modality = "CT"
-    ds.Rows, ds.Columns = ny, nx
-    ds.SamplesPerPixel = 1
-    ds.PhotometricInterpretation = "MONOCHROME2"
-    ds.BitsAllocated, ds.BitsStored, ds.HighBit, ds.PixelRepresentation = 16, 16, 15, 0
-    ds.RescaleSlope, ds.RescaleIntercept = 1, -1024
     ds.PixelSpacing = [2.0, 0.5]
     ds.ImageOrientationPatient = [0, 1, 0, -1, 0, 0]
     ds.ImagePositionPatient = [10, 20, 30 + 3.0 * k]
