@@ -2,16 +2,17 @@
 //! ray, the reference ray marcher on a smooth field, both engines and schedules, and the
 //! `mip` / `minip` leaf skipping.
 
-use crate::camera::{Camera, View};
 use crate::integrate::IntegratorKind;
 use crate::modes::RenderMode;
 use crate::reference::clip_to_box;
 use crate::reference_modes::render_reference_mode;
-use crate::render::{render, Engine, RenderOptions, Schedule};
-use crate::test_fields::{ramp_tf, smooth_field, tf, vertex_volume as volume};
-use crate::transfer::TransferFunction;
+use crate::render::{render, Engine, Schedule};
+use crate::test_fields::{
+    linear_x_statistic, max_diff, on_both_engines, opts, ramp_colour, ramp_tf, ramp_value,
+    smooth_field, vertex_volume as volume, view,
+};
 use glam::DVec3;
-use przsweep_octree::bricks::{BrickSource, InCoreVolume};
+use przsweep_octree::bricks::BrickSource;
 
 const MODES: [RenderMode; 3] = [RenderMode::Mip, RenderMode::Minip, RenderMode::Mean];
 const INTEGRATORS: [IntegratorKind; 4] = [
@@ -20,38 +21,6 @@ const INTEGRATORS: [IntegratorKind; 4] = [
     IntegratorKind::Exact,
     IntegratorKind::Trilinear { subdivide: 3 },
 ];
-
-fn view(size: [u32; 2], rotate: [f64; 3], vol: &InCoreVolume) -> View {
-    let cam = Camera {
-        size,
-        rotate,
-        zoom: 1.0,
-    };
-    View::new(&cam, vol.info().dims, vol.info().axes)
-}
-
-fn opts(
-    integrator: IntegratorKind,
-    engine: Engine,
-    schedule: Schedule,
-    mode: RenderMode,
-) -> RenderOptions {
-    RenderOptions {
-        integrator,
-        engine,
-        schedule,
-        mode,
-        tile_size: 16,
-        threads: 2,
-        ..RenderOptions::default()
-    }
-}
-
-/// Red linear in the value over `[-1, hi]` (so a value `m` reads back as
-/// `r (hi + 1) - 1`), no extinction anywhere: only a mode can show it.
-fn ramp_colour(hi: f64) -> TransferFunction {
-    tf(&[(-1.0, [0.0, 0.0, 0.0], 0.0), (hi, [1.0, 0.5, 0.25], 0.0)])
-}
 
 /// The field `g_x` (the grid x coordinate) is linear along every ray, so on the chord
 /// `[t_in, t_out]` its largest and smallest values are at the ends and its mean is its value
@@ -89,13 +58,8 @@ fn a_field_linear_along_the_ray_gives_the_closed_forms() {
                                 if t1 - t0 < 0.5 {
                                     continue;
                                 }
-                                let x = |t: f64| (origin + t * dir).x;
-                                let want = match mode {
-                                    RenderMode::Mip => x(t0).max(x(t1)),
-                                    RenderMode::Minip => x(t0).min(x(t1)),
-                                    _ => x(0.5 * (t0 + t1)),
-                                };
-                                let got = p[0] as f64 * (hi + 1.0) - 1.0;
+                                let want = linear_x_statistic(mode, (origin, dir), (t0, t1));
+                                let got = ramp_value(p, hi);
                                 let what = format!(
                                     "{mode} {integrator} {engine} {} {rotate:?} ({px},{py})",
                                     schedule.name()
@@ -111,13 +75,6 @@ fn a_field_linear_along_the_ray_gives_the_closed_forms() {
         }
     }
     assert!(checked > 10_000, "{checked}");
-}
-
-fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f64 {
-    a.iter()
-        .zip(b)
-        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] as f64 - q[c] as f64).abs()))
-        .fold(0.0, f64::max)
 }
 
 /// On a smooth field the engines sample the true field at face crossings and at the cuts of
@@ -138,10 +95,9 @@ fn modes_agree_with_the_reference_marcher_on_a_smooth_field() {
             (IntegratorKind::Trilinear { subdivide: 8 }, 2.5e-3),
             (IntegratorKind::Exact, 8e-2),
         ] {
-            let mut prev: Option<Vec<[f32; 4]>> = None;
-            for engine in [Engine::Traverse, Engine::Sweep] {
-                let o = opts(integrator, engine, Schedule::Tiles, mode);
-                let img = render(&vol, &v, &tf, &o).unwrap().image.pixels;
+            let o = |engine| opts(integrator, engine, Schedule::Tiles, mode);
+            let what = format!("{mode} {integrator}");
+            on_both_engines(&vol, &v, &tf, o, &what, |engine, img| {
                 // Silhouette pixels may fall either way: compare where both saw the grid.
                 let (a, b): (Vec<_>, Vec<_>) = img
                     .iter()
@@ -152,12 +108,7 @@ fn modes_agree_with_the_reference_marcher_on_a_smooth_field() {
                 assert!(a.len() > 1000);
                 let d = max_diff(&a, &b);
                 assert!(d < tol, "{mode} {integrator} {engine}: {d}");
-                if let Some(p) = &prev {
-                    let e = max_diff(p, &img);
-                    assert!(e < 1e-5, "{mode} {integrator}: engines differ by {e}");
-                }
-                prev = Some(img);
-            }
+            });
         }
     }
 }
@@ -174,30 +125,11 @@ fn mip_and_minip_skip_the_leaves_that_cannot_change_a_pixel() {
         let mut skipped = 0;
         for rotate in [[0.0, 0.0, 0.0], [0.0, 180.0, 0.0]] {
             let v = view([24, 24], rotate, &vol);
-            let tiles = render(
-                &vol,
-                &v,
-                &tf,
-                &opts(
-                    IntegratorKind::Exact,
-                    Engine::Traverse,
-                    Schedule::Tiles,
-                    mode,
-                ),
-            )
-            .unwrap();
-            let leaves = render(
-                &vol,
-                &v,
-                &tf,
-                &opts(
-                    IntegratorKind::Exact,
-                    Engine::Traverse,
-                    Schedule::Leaves,
-                    mode,
-                ),
-            )
-            .unwrap();
+            let draw = |schedule| {
+                let o = opts(IntegratorKind::Exact, Engine::Traverse, schedule, mode);
+                render(&vol, &v, &tf, &o).unwrap()
+            };
+            let (tiles, leaves) = (draw(Schedule::Tiles), draw(Schedule::Leaves));
             assert_eq!(tiles.image.pixels, leaves.image.pixels, "{mode} {rotate:?}");
             assert_eq!(leaves.stats.leaves_skipped_mode, 0);
             let s = tiles.stats.leaves_skipped_mode;
