@@ -364,7 +364,7 @@ fn the_mode_flag_overrides_the_scene_and_stats_name_it() {
 fn the_slices_integrator_and_its_step_come_from_flags_and_scene_and_stats_name_them() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    common::run_ok(
+    run_ok(
         d,
         &["generate", "ml", "--dims", "40,40,40", "--output", "v.przs"],
     );
@@ -374,16 +374,16 @@ fn the_slices_integrator_and_its_step_come_from_flags_and_scene_and_stats_name_t
     let base = [
         "render", "v.przs", "--size", "40x40", "--rotate", "30,45,0", "--quiet",
     ];
-    let run = |extra: &[&str], name: &str| {
+    let render = |extra: &[&str], name: &str| {
         let mut args = base.to_vec();
         args.extend(extra);
         args.extend(["--output", "o.png", "--stats", name]);
-        common::run_ok(d, &args);
+        run_ok(d, &args);
         stats(name)
     };
-    let exact = run(&[], "e.json");
-    let s1 = run(&["--integrator", "slices"], "s1.json");
-    let s4 = run(&["--integrator", "slices", "--slice-step", "4"], "s4.json");
+    let exact = render(&[], "e.json");
+    let s1 = render(&["--integrator", "slices"], "s1.json");
+    let s4 = render(&["--integrator", "slices", "--slice-step", "4"], "s4.json");
     assert_eq!(
         (&s1["integrator"], &s1["slice_step"]),
         (&"slices".into(), &1.into())
@@ -397,9 +397,9 @@ fn the_slices_integrator_and_its_step_come_from_flags_and_scene_and_stats_name_t
         "[render]\nintegrator = \"slices\"\nslice_step = 4\n",
     )
     .unwrap();
-    let sc = run(&["--scene", "s.toml"], "sc.json");
+    let sc = render(&["--scene", "s.toml"], "sc.json");
     assert_eq!((sc["slice_step"].clone(), n(&sc)), (4.into(), n(&s4)));
-    let sc2 = run(&["--scene", "s.toml", "--slice-step", "2"], "sc2.json");
+    let sc2 = render(&["--scene", "s.toml", "--slice-step", "2"], "sc2.json");
     assert_eq!(sc2["slice_step"], 2);
     // Out of range: one error line naming the flag, no image.
     let mut args = base.to_vec();
@@ -411,8 +411,8 @@ fn the_slices_integrator_and_its_step_come_from_flags_and_scene_and_stats_name_t
         "--output",
         "bad.png",
     ]);
-    let out = common::run(d, &args);
-    let err = String::from_utf8_lossy(&out.stderr);
+    let out = run(d, &args);
+    let err = &out.stderr;
     assert!(!out.status.success());
     assert!(
         err.starts_with("error:") && err.contains("--slice-step"),
