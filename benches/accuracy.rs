@@ -1,4 +1,4 @@
-//! The accuracy ladder: what each integrator of SPEC.md section 4 costs in time and how far its
+//! The accuracy ladder: what each integrator of the ladder (docs/model.md) costs in time and how far its
 //! image is from the reference model of section 3.
 //!
 //! For each volume (Marschner–Lobb, the fuel injection simulation, the CT head) and three

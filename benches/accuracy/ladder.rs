@@ -129,7 +129,7 @@ pub fn ladder(quick: bool) -> Vec<Setting> {
     settings
 }
 
-/// The table name of an integrator: its SPEC name, with `-N` for `trilinear`'s pieces and
+/// The table name of an integrator: its command-line name, with `-N` for `trilinear`'s pieces and
 /// `slices`' step.
 pub fn display_name(kind: IntegratorKind) -> String {
     match kind {
@@ -162,7 +162,7 @@ fn load(path: &Path) -> Result<InCoreVolume, String> {
 /// Multiplies the extinction of `rows` ([v, r, g, b, tau]) so that the median optical depth of
 /// the axis-aligned view (rays along grid z) over the columns that absorb at all is
 /// [`TARGET_OPTICAL_DEPTH`]: depth = sum_k tau(v(i, j, k)) * sz, the rectangle rule for the
-/// integral of SPEC.md section 3. Without this the errors are either trivially small (nearly
+/// emission-absorption integral. Without this the errors are either trivially small (nearly
 /// transparent) or hidden by saturation (opaque after the first cell).
 fn scale_extinction(
     volume: &InCoreVolume,

@@ -7,8 +7,8 @@ use przsweep_octree::bricks::BrickSource;
 use serde_json::json;
 use std::fmt::Write;
 
-/// Errors closer than this are treated as equal by [`ladder_violations`]: the 1e-5 that SPEC.md
-/// section 7 allows for compositing-order rounding, far above f32 noise in an RMSE.
+/// Errors closer than this are treated as equal by [`ladder_violations`]: the 1e-5 allowed between
+/// images composited in different orders (rank counts, engines), far above f32 noise in an RMSE.
 pub const ERROR_FLOOR: f64 = 1e-5;
 
 /// The loosest agreement accepted between the `trilinear` reference and the ray marcher at its

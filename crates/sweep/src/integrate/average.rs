@@ -38,7 +38,7 @@ impl EndValueIntegrator for Average {
 }
 
 /// Premultiplied colour and opacity of a segment of `length` with end colours `c_f`, `c_b` and
-/// extinctions `tau_f`, `tau_b`, by SPEC.md section 4, `average`:
+/// extinctions `tau_f`, `tau_b`, by the `average` rule:
 /// alpha = 1 - exp(-l (tau_f + tau_b) / 2) (written with expm1 so that thin segments keep their
 /// relative precision), colour = alpha times the mean of the two end colours.
 #[inline]

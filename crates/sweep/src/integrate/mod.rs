@@ -1,4 +1,5 @@
-//! Segment integrators, the accuracy ladder of SPEC.md section 4, behind one interface.
+//! Segment integrators, the accuracy ladder of docs/model.md ("Integrators"), behind one
+//! interface.
 //!
 //! A ray segment of length `l` runs from scalar `s_f` (front) to `s_b` (back); each integrator
 //! returns that segment's premultiplied colour and opacity alone ([`Rgba`]), which the renderer
@@ -28,7 +29,7 @@ use std::str::FromStr;
 /// Premultiplied colour and opacity of one segment alone: `(L_r, L_g, L_b, alpha)`.
 pub type Rgba = [f64; 4];
 
-/// Which integrator SPEC.md section 4 names (default `exact`).
+/// Which integrator of the ladder (docs/model.md; default `exact`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum IntegratorKind {
     /// `average`: Shirley–Tuchman mean colour and mean extinction.
@@ -53,11 +54,11 @@ pub enum IntegratorKind {
     },
 }
 
-/// The default number of pieces for `trilinear` (`--subdivide`, SPEC.md section 4).
+/// The default number of pieces for `trilinear` (`--subdivide`).
 pub const DEFAULT_SUBDIVIDE: u32 = 4;
 
 impl IntegratorKind {
-    /// The SPEC name: `average`, `linear`, `exact` or `trilinear`.
+    /// The command-line name: `average`, `linear`, `exact`, `trilinear` or `slices`.
     pub fn name(&self) -> &'static str {
         match self {
             IntegratorKind::Average => "average",
@@ -110,7 +111,7 @@ impl fmt::Display for IntegratorKind {
 impl FromStr for IntegratorKind {
     type Err = String;
 
-    /// Parses a SPEC name; `trilinear` gets [`DEFAULT_SUBDIVIDE`] pieces.
+    /// Parses a command-line name; `trilinear` gets [`DEFAULT_SUBDIVIDE`] pieces.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "average" => Ok(IntegratorKind::Average),
@@ -134,8 +135,8 @@ impl FromStr for IntegratorKind {
 /// prepares each crossing once, as a plain scalar, a classified entry (the transfer function
 /// evaluated: [`TfEntry`]) or a shaded one, and the integrator integrates the segment between
 /// two prepared ends in that form; the batch form, sixteen segments at a time in f32 lanes,
-/// is the kernel [`Self::lanes`] names. Every form integrates the same model (SPEC.md
-/// section 3) and is tested against the plain one.
+/// is the kernel [`Self::lanes`] names. Every form integrates the same model (the emission-absorption
+/// integral of docs/model.md) and is tested against the plain one.
 pub trait EndValueIntegrator: Sync {
     /// Premultiplied colour and opacity of a segment of `length` world units whose scalar
     /// goes from `s_front` to `s_back`.
