@@ -2,7 +2,8 @@
 //! image for 1-4 ranks and both schedules, and a corrupt leaf ends the job with one `error:` line
 //! naming a rank and the checksum problem, within a bounded time and with no image left behind.
 //! Through the binary's fault-injection hook (`PRZSWEEP_FAULT`) a worker stuck inside an item, a
-//! frozen worker and a killed one each end the job without an image, and the first two are named.
+//! frozen worker and a killed one each end the job without an image, and the first two are named;
+//! so does rank 0 stuck inside one of its own items.
 //!
 //! Skips (with a printed message) when `mpirun` is not on PATH or when the binary was built
 //! without the `mpi` feature — detected by a probe run under `mpirun -n 2` whose --stats says
@@ -726,6 +727,38 @@ fn a_killed_worker_ends_the_job_without_an_image_and_any_error_names_it() {
         assert!(
             !dir.join("killed.exr").exists(),
             "{launcher:?}: image written"
+        );
+    }
+}
+
+#[test]
+fn rank_0_stuck_inside_its_own_item_is_named_within_the_stall_limit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    make_store(dir, "ml.przs");
+    if !mpi_usable(dir) {
+        return;
+    }
+    // Rank 0 renders items of its own on a second thread (static: its share; dynamic: items
+    // between messages); `stall:0` makes the first of them never return. Its watchdog must
+    // end the job naming rank 0 and the item, and every rank must exit (mpirun returns).
+    for strategy in [["static", "gather"], ["dynamic", "direct-send"]] {
+        let (run, took) = faulty_render(dir, &[], "stall:0", "stuck0.exr", strategy);
+        assert!(!run.status.success(), "{strategy:?}: exit status 0");
+        let errors = error_lines(&run);
+        assert_eq!(errors.len(), 1, "{strategy:?}: {:?}", run.stderr);
+        assert!(
+            errors[0].starts_with("error: rank 0: stuck inside work item "),
+            "{strategy:?}: {}",
+            errors[0]
+        );
+        assert!(
+            took < Duration::from_secs(30),
+            "{strategy:?}: took {took:?}"
+        );
+        assert!(
+            !dir.join("stuck0.exr").exists(),
+            "{strategy:?}: image written"
         );
     }
 }

@@ -89,6 +89,22 @@ pub fn run_job(
     renderer: &dyn WorkRenderer,
     plan: &JobPlan,
 ) -> Result<Option<JobOutput>, JobError> {
+    run_job_with(transport, renderer, plan, &|_| {})
+}
+
+/// [`run_job`], with `abandon` called on rank 0 when the job fails while rank 0's own render
+/// thread is still inside an item: its own item ran past the stall limit (the error is then
+/// [`JobError::Item`] naming rank 0 and the item), or another rank failed meanwhile.
+///
+/// That thread cannot be joined, so `abandon` gets the error after the workers were told to
+/// stop, and should print it and end the process (under MPI: [`Transport::abort`]), or make the
+/// item return. If it returns, `run_job_with` waits for the item and then returns the error.
+pub fn run_job_with(
+    transport: &dyn Transport,
+    renderer: &dyn WorkRenderer,
+    plan: &JobPlan,
+    abandon: &dyn Fn(&JobError),
+) -> Result<Option<JobOutput>, JobError> {
     let rank = transport.rank();
     let layout =
         Layout::new(plan, transport.size()).map_err(|message| JobError::Plan { rank, message })?;
@@ -102,7 +118,7 @@ pub fn run_job(
         },
     };
     if rank == 0 {
-        master::run_master(&mut cx, renderer).map(Some)
+        master::run_master(&mut cx, renderer, abandon).map(Some)
     } else {
         worker::run_worker(&mut cx, renderer).map(|()| None)
     }

@@ -7,7 +7,7 @@ use crate::protocol::{Counters, Message, PixelRect};
 use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
 use crate::transport::{Received, Transport};
-use crate::worker::{record, render_checked, render_item, REQUESTS_AHEAD};
+use crate::worker::{record, render_checked, render_item, stuck, InHand, REQUESTS_AHEAD};
 use crate::{JobError, JobOutput, RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::sync::mpsc;
@@ -17,21 +17,25 @@ use std::time::{Duration, Instant};
 const LOCAL_POLL: Duration = Duration::from_millis(1);
 
 /// Runs rank 0 to the end: the image on success, the failure of the rank at fault otherwise.
+/// `abandon` is called (after the workers were told to stop) when the job fails while rank 0's
+/// own render thread is still inside an item, which cannot be joined (see [`crate::run_job_with`]).
 pub(crate) fn run_master(
     cx: &mut RankContext,
     renderer: &dyn WorkRenderer,
+    abandon: &dyn Fn(&JobError),
 ) -> Result<JobOutput, JobError> {
     if cx.transport.size() == 1 {
         return run_alone(cx, renderer);
     }
-    let outcome = serve(cx, renderer);
-    if outcome.is_err() {
-        for rank in 1..cx.transport.size() {
-            // A rank that already exited cannot be stopped and needs no stopping.
-            let _ = cx.send(rank, &Message::Stop);
-        }
+    serve(cx, renderer, abandon)
+}
+
+/// Tells every worker to stop after a failure.
+fn stop_workers(cx: &RankContext) {
+    for rank in 1..cx.transport.size() {
+        // A rank that already exited cannot be stopped and needs no stopping.
+        let _ = cx.send(rank, &Message::Stop);
     }
-    outcome
 }
 
 /// With one rank the master renders and composites every item itself, in plan order.
@@ -72,10 +76,19 @@ fn output(
 
 /// The master's receive loop when there are workers. With `plan.master_renders` it also
 /// renders items of its own, on a second thread, so that this thread keeps receiving (under
-/// MPI a worker's large send completes only when rank 0 receives it).
-fn serve(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput, JobError> {
+/// MPI a worker's large send completes only when rank 0 receives it) and watches the item's
+/// time as a worker does (an item past the stall limit ends the job, naming rank 0).
+fn serve(
+    cx: &mut RankContext,
+    renderer: &dyn WorkRenderer,
+    abandon: &dyn Fn(&JobError),
+) -> Result<JobOutput, JobError> {
     if !cx.plan.master_renders {
-        return serve_with(cx, None);
+        let outcome = serve_with(cx, None);
+        if outcome.is_err() {
+            stop_workers(cx);
+        }
+        return outcome;
     }
     let plan: &JobPlan = cx.plan;
     std::thread::scope(|scope| {
@@ -90,14 +103,25 @@ fn serve(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput,
                 }
             }
         });
-        let local = LocalRenderer {
+        let mut local = LocalRenderer {
             to_thread,
             from_thread,
-            busy: false,
+            in_hand: None,
+            longest: Duration::ZERO,
         };
+        let outcome = serve_with(cx, Some(&mut local));
+        if let Err(error) = &outcome {
+            stop_workers(cx);
+            if local.in_hand.is_some() {
+                // The scope would join a thread that may never return: the caller reports the
+                // error and ends the process (or makes the item return) first.
+                abandon(error);
+            }
+        }
         // `local` (and with it the thread's item channel) is dropped when this returns, so
         // the thread ends before the scope joins it.
-        serve_with(cx, Some(local))
+        drop(local);
+        outcome
     })
 }
 
@@ -108,14 +132,16 @@ type LocalOutcome = (u32, (Result<(PixelRect, Counters), String>, f64));
 struct LocalRenderer {
     to_thread: mpsc::Sender<usize>,
     from_thread: mpsc::Receiver<LocalOutcome>,
-    /// Whether an item is on the thread now.
-    busy: bool,
+    /// The item on the thread now, if any.
+    in_hand: Option<InHand>,
+    /// The longest item rank 0 has rendered so far.
+    longest: Duration,
 }
 
 /// [`serve`] with or without a render thread.
 fn serve_with(
     cx: &mut RankContext,
-    mut local: Option<LocalRenderer>,
+    mut local: Option<&mut LocalRenderer>,
 ) -> Result<JobOutput, JobError> {
     let size = cx.transport.size();
     let (width, height) = (cx.plan.width, cx.plan.height);
@@ -159,14 +185,27 @@ fn serve_with(
         if finished {
             break;
         }
-        let busy = local.as_ref().is_some_and(|l| l.busy);
-        if let Some(l) = local.as_mut().filter(|l| l.busy) {
-            if let Ok((item_id, (outcome, seconds))) = l.from_thread.try_recv() {
-                l.busy = false;
-                let pixels = record(cx, outcome, seconds)
-                    .map_err(|e| JobError::reported(0, Some(item_id), e))?;
-                deliver_own(cx, &mut compositor, item_id, pixels)?;
-                continue;
+        let busy = local.as_ref().is_some_and(|l| l.in_hand.is_some());
+        if let Some(l) = local.as_mut() {
+            if let Some(item) = &l.in_hand {
+                match l.from_thread.try_recv() {
+                    Ok((item_id, (outcome, seconds))) => {
+                        l.longest = l.longest.max(item.since.elapsed());
+                        l.in_hand = None;
+                        let pixels = record(cx, outcome, seconds)
+                            .map_err(|e| JobError::reported(0, Some(item_id), e))?;
+                        deliver_own(cx, &mut compositor, item_id, pixels)?;
+                        continue;
+                    }
+                    Err(mpsc::TryRecvError::Empty) => {
+                        if let Some(cause) = stuck(cx.plan, item, l.longest) {
+                            return Err(JobError::reported(0, Some(item.id), cause));
+                        }
+                    }
+                    Err(mpsc::TryRecvError::Disconnected) => {
+                        return Err(JobError::failed(0, "its render thread has exited"))
+                    }
+                }
             }
         }
         let may_render = local.is_some()
@@ -199,7 +238,10 @@ fn serve_with(
                     l.to_thread
                         .send(position)
                         .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
-                    l.busy = true;
+                    l.in_hand = Some(InHand {
+                        id: cx.plan.items[position].id(),
+                        since: Instant::now(),
+                    });
                 }
                 continue;
             }
@@ -523,6 +565,58 @@ mod tests {
             assert_eq!(err.to_string(), "rank 0: tile 9 failed");
             assert_eq!((err.rank(), err.item()), (0, Some(9)));
             assert_eq!(results[1], Ok(Ok(None)));
+        }
+    }
+
+    /// Flat tiles, except that `stick_on` blocks until `release` is set.
+    struct Sticky {
+        stick_on: u32,
+        release: std::sync::atomic::AtomicBool,
+    }
+
+    impl WorkRenderer for Sticky {
+        fn render(&self, item: &WorkItem) -> Result<ItemResult, String> {
+            use std::sync::atomic::Ordering;
+            while item.id() == self.stick_on && !self.release.load(Ordering::SeqCst) {
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+            Flat { fail_on: None }.render(item)
+        }
+    }
+
+    #[test]
+    fn rank_0_stuck_in_its_own_item_ends_the_job_naming_rank_0_and_the_item() {
+        use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+        for (assignment, compositing) in [
+            (Assignment::Static, Compositing::Gather),
+            (Assignment::Static, Compositing::DirectSend),
+        ] {
+            // Static on 2 ranks: the master renders tiles 5..10 and sticks in tile 5.
+            let mut plan = plan(assignment, compositing, true);
+            plan.stall_limit = Some(std::time::Duration::from_millis(300));
+            let sticky = Sticky {
+                stick_on: 5,
+                release: AtomicBool::new(false),
+            };
+            let abandoned = AtomicU32::new(0);
+            let abandon = |e: &JobError| {
+                assert_eq!((e.rank(), e.item()), (0, Some(5)), "{e}");
+                abandoned.fetch_add(1, Ordering::SeqCst);
+                // The caller would end the process here; in a test, the item returns.
+                sticky.release.store(true, Ordering::SeqCst);
+            };
+            let start = std::time::Instant::now();
+            let results = run_in_process(2, |t| run_job_with(t, &sticky, &plan, &abandon));
+            let err = results[0].clone().unwrap().unwrap_err();
+            assert!(
+                err.to_string()
+                    .starts_with("rank 0: stuck inside work item 5 for "),
+                "{err}"
+            );
+            assert_eq!(abandoned.load(Ordering::SeqCst), 1, "{compositing:?}");
+            assert!(start.elapsed() < std::time::Duration::from_secs(10));
+            // The worker was stopped and returns without an error of its own.
+            assert_eq!(results[1], Ok(Ok(None)), "{compositing:?}");
         }
     }
 

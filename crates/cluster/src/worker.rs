@@ -250,10 +250,12 @@ impl From<TransportError> for Cause {
     }
 }
 
-/// The item on the render thread: its id and when it went there.
-struct InHand {
-    id: u32,
-    since: Instant,
+/// The item on a render thread: its id and when it went there.
+pub(crate) struct InHand {
+    /// The item's id.
+    pub id: u32,
+    /// When the item went to the thread.
+    pub since: Instant,
 }
 
 struct WorkerState<'a> {
@@ -265,8 +267,9 @@ struct WorkerState<'a> {
 }
 
 /// The cause that ends the job when the item in hand has run past the plan's stall limit
-/// (and past [`STALL_FACTOR`] times the longest item of this rank so far).
-fn stuck(plan: &JobPlan, item: &InHand, longest: Duration) -> Option<String> {
+/// (and past [`STALL_FACTOR`] times the longest item of this rank so far); the same watchdog
+/// on every rank, rank 0's own render thread included.
+pub(crate) fn stuck(plan: &JobPlan, item: &InHand, longest: Duration) -> Option<String> {
     let limit = plan.stall_limit?.max(longest * STALL_FACTOR);
     let inside = item.since.elapsed();
     (inside > limit).then(|| {

@@ -13,7 +13,7 @@ use super::render::{
 use super::render_orbit::{orbit_stats, FrameFiles};
 use crate::args::RenderArgs;
 use przsweep_cluster::{
-    load_balance, plan_job, run_job, JobOutput, Message, MpiTransport, RankStats,
+    load_balance, plan_job, run_job_with, JobOutput, Message, MpiTransport, RankStats,
     Schedule as JobSchedule, SweepRenderer, Transport, DEFAULT_STALL_LIMIT,
 };
 use przsweep_octree::{Error, Result};
@@ -185,7 +185,13 @@ fn run_frame(
         Err(e) => fail_setup(transport, &e),
     };
     let faulty = faults::FaultyRenderer::new(&renderer, faults.fault);
-    match run_job(transport, &faulty, &job) {
+    // Rank 0's own render thread stuck past the stall limit cannot be joined: print the
+    // error and end the job from inside.
+    let abandon = |cause: &przsweep_cluster::JobError| {
+        eprintln!("error: {cause}");
+        abort_job(transport);
+    };
+    match run_job_with(transport, &faulty, &job, &abandon) {
         Ok(Some(mut out)) => {
             // A per-ray statistic gets its colour once, on the finished image.
             renderer.finish(&mut out.rgba);

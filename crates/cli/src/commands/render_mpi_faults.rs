@@ -1,7 +1,8 @@
 //! The two environment variables of an MPI render that tests use: `PRZSWEEP_STALL_SECONDS`
 //! (the job's stall limit, normally 30 minutes) and the fault-injection hook `PRZSWEEP_FAULT`,
 //! which makes one rank misbehave inside its first work item so that the failure paths can be
-//! tested under a real launcher. The hook is compiled into every build and does nothing unless
+//! tested under a real launcher. The rank may be 0: rank 0 renders items of its own on a
+//! second thread, and `stall:0` makes the first of them stick (its watchdog must end the job). The hook is compiled into every build and does nothing unless
 //! the variable is set.
 
 use przsweep_cluster::{ItemResult, WorkItem, WorkRenderer};
