@@ -6,15 +6,6 @@ use crate::schedule::Schedule;
 use przsweep_sweep::modes::RenderMode;
 use std::collections::{BTreeMap, HashMap};
 
-/// Front-to-back premultiplied "over" (Porter and Duff 1984, with `src` behind `acc`):
-/// `acc = acc + (1 - acc.a) * src`, per channel (alpha included).
-pub fn over(acc: &mut [f32; 4], src: &[f32; 4]) {
-    let remaining = 1.0 - acc[3];
-    for c in 0..4 {
-        acc[c] += remaining * src[c];
-    }
-}
-
 /// Composites the pieces of every work item that fall inside one rectangle (a region, or the
 /// whole image), expecting exactly one piece (possibly empty) per item.
 pub(crate) struct RegionCompositor<'a> {
@@ -124,9 +115,7 @@ impl<'a> RegionCompositor<'a> {
             let src = &piece.rgba[row * piece.width as usize..(row + 1) * piece.width as usize];
             match self.schedule {
                 Schedule::Tiles => dst.copy_from_slice(src),
-                Schedule::Leaves if self.mode.is_composite() => {
-                    dst.iter_mut().zip(src).for_each(|(d, s)| over(d, s))
-                }
+                // Front-to-back `over` (the sweep crate's, in f64) or a per-ray statistic.
                 Schedule::Leaves => {
                     let mode = self.mode;
                     dst.iter_mut()
@@ -162,9 +151,9 @@ mod tests {
     }
 
     #[test]
-    fn over_matches_the_formula_by_hand() {
+    fn f32_pieces_composite_by_the_over_formula() {
         let mut acc = [0.2, 0.1, 0.0, 0.5];
-        over(&mut acc, &[0.4, 0.4, 0.8, 0.8]);
+        RenderMode::Composite.combine_f32(&mut acc, &[0.4, 0.4, 0.8, 0.8]);
         // acc + (1 - 0.5) * src
         let expected = [0.4, 0.3, 0.4, 0.9];
         for c in 0..4 {

@@ -22,7 +22,6 @@ mod worker;
 #[cfg(test)]
 mod job_tests;
 
-pub use composite::over;
 pub use error::{JobError, TransportError};
 pub use framing::{HEADER_BYTES, PROTOCOL_VERSION};
 #[cfg(feature = "mpi")]

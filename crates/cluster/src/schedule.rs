@@ -6,14 +6,10 @@ use przsweep_sweep::modes::RenderMode;
 use std::collections::HashMap;
 use std::time::Duration;
 
-/// What a work item is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Schedule {
-    /// Image space: each item is a tile; results are placed into the image.
-    Tiles,
-    /// Object space: each item is a group of leaves; partial images are composited front to back.
-    Leaves,
-}
+/// What a work item is: a tile (image space; results are placed into the image) or a group of
+/// leaves (object space; partial images are composited front to back): the render driver's
+/// schedule, one type for one process and for the cluster.
+pub use przsweep_sweep::render::Schedule;
 
 /// How items reach the workers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -12,12 +12,12 @@ use przsweep_sweep::integrate::{IntegratorKind, Rgba};
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::raster::Rect;
 use przsweep_sweep::render::{
-    render_leaf_partial, render_tile, Engine, LeafPlan, RenderContext, RenderScratch, TfTables,
+    combine_partial_in, place_tile, render_leaf_partials, render_tiles, split_rect, Engine,
+    LeafPlan, RenderContext, TfTables,
 };
 use przsweep_sweep::scene::Shading;
 use przsweep_sweep::stats::RenderStats;
 use przsweep_sweep::transfer::TransferFunction;
-use rayon::prelude::*;
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
@@ -184,36 +184,14 @@ impl<'a> SweepRenderer<'a> {
     /// The pixels of `tile` (f64, rows top to bottom), rendered as sub-tiles in parallel.
     fn render_tile_item(&self, tile: Rect, stats: &mut RenderStats) -> Result<Vec<Rgba>, Error> {
         let subs = split_rect(tile, self.sub_tile);
-        let sequential = self.threads == 1 || subs.len() == 1;
-        let render_one = |scratch: &mut RenderScratch, sub: &Rect| {
-            let mut st = RenderStats::default();
-            let px = render_tile(&self.context(), &self.plans, *sub, scratch, &mut st)?;
-            Ok::<_, Error>((*sub, px, st))
-        };
-        let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = if sequential {
-            let mut scratch = RenderScratch::with_tables(self.tables.clone());
-            subs.iter()
-                .map(|sub| render_one(&mut scratch, sub))
-                .collect::<Result<_, Error>>()?
-        } else {
-            self.on_threads(|| {
-                subs.par_iter()
-                    .map_init(
-                        || RenderScratch::with_tables(self.tables.clone()),
-                        render_one,
-                    )
-                    .collect::<Result<_, Error>>()
-            })?
-        };
-        let w = tile.width() as usize;
-        let mut pixels = vec![[0.0; 4]; w * tile.height() as usize];
+        let parallel = self.threads != 1;
+        let cx = self.context();
+        let done = self
+            .on_threads(|| render_tiles(&cx, &self.plans, &subs, &self.tables, parallel, &|| {}))?;
+        let mut pixels = vec![[0.0; 4]; tile.width() as usize * tile.height() as usize];
         for (sub, px, st) in done {
             stats.merge(&st);
-            let sw = sub.width() as usize;
-            for (row, y) in (sub.y0..sub.y1).enumerate() {
-                let at = (y - tile.y0) as usize * w + (sub.x0 - tile.x0) as usize;
-                pixels[at..at + sw].copy_from_slice(&px[row * sw..(row + 1) * sw]);
-            }
+            place_tile(&mut pixels, tile, sub, &px);
         }
         Ok(pixels)
     }
@@ -236,46 +214,19 @@ impl<'a> SweepRenderer<'a> {
         }
         // Front to back, whatever order the item lists them in.
         group.sort_by_key(|p| self.plan_of[&p.id]);
-        let Some(union) = group.iter().map(|p| p.rect).reduce(union_rect) else {
+        let Some(union) = group.iter().map(|p| p.rect).reduce(|a, b| a.union(&b)) else {
             return Err("work item has no leaves".into());
         };
-        let render_one = |scratch: &mut RenderScratch, plan: &LeafPlan| {
-            let mut st = RenderStats::default();
-            let part = render_leaf_partial(&self.context(), plan, scratch, &mut st)?;
-            Ok::<_, Error>((part, st))
-        };
-        let parts: Vec<_> = if self.threads == 1 || group.len() == 1 {
-            let mut scratch = RenderScratch::with_tables(self.tables.clone());
-            group
-                .iter()
-                .map(|p| render_one(&mut scratch, p))
-                .collect::<Result<_, Error>>()
-        } else {
-            self.on_threads(|| {
-                group
-                    .par_iter()
-                    .map_init(
-                        || RenderScratch::with_tables(self.tables.clone()),
-                        render_one,
-                    )
-                    .collect::<Result<_, Error>>()
-            })
-        }
-        .map_err(|e| e.to_string())?;
-        let w = union.width() as usize;
-        let mut pixels = vec![[0.0; 4]; w * union.height() as usize];
+        let parallel = self.threads != 1;
+        let cx = self.context();
+        let parts = self
+            .on_threads(|| render_leaf_partials(&cx, &group, &self.tables, parallel, &|| {}))
+            .map_err(|e| e.to_string())?;
+        let mut pixels = vec![[0.0; 4]; union.width() as usize * union.height() as usize];
         for (part, st) in parts {
             stats.merge(&st);
-            let r = part.rect;
-            let pw = r.width() as usize;
-            for (row, y) in (r.y0..r.y1).enumerate() {
-                let at = (y - union.y0) as usize * w + (r.x0 - union.x0) as usize;
-                for (col, p) in part.pixels[row * pw..(row + 1) * pw].iter().enumerate() {
-                    // Front-to-back `over` (SPEC.md section 4): later leaves lie behind; a
-                    // per-ray statistic combines in any order.
-                    self.mode.combine(&mut pixels[at + col], p.map(f64::from));
-                }
-            }
+            // Front to back (later leaves lie behind); a per-ray statistic in any order.
+            combine_partial_in(self.mode, &mut pixels, union, &part);
         }
         Ok((union, pixels))
     }
@@ -320,40 +271,6 @@ impl WorkRenderer for SweepRenderer<'_> {
             counters,
         })
     }
-}
-
-/// The smallest rectangle holding `a` and `b` (both non-empty).
-fn union_rect(a: Rect, b: Rect) -> Rect {
-    Rect {
-        x0: a.x0.min(b.x0),
-        y0: a.y0.min(b.y0),
-        x1: a.x1.max(b.x1),
-        y1: a.y1.max(b.y1),
-    }
-}
-
-/// `r` cut into a row-major grid of rectangles of edge `edge` (the last row and column
-/// narrower).
-fn split_rect(r: Rect, edge: u32) -> Vec<Rect> {
-    let edge = edge.max(1);
-    let mut out = Vec::new();
-    let mut y = r.y0;
-    while y < r.y1 {
-        let mut x = r.x0;
-        let y1 = y.saturating_add(edge).min(r.y1);
-        while x < r.x1 {
-            let x1 = x.saturating_add(edge).min(r.x1);
-            out.push(Rect {
-                x0: x,
-                y0: y,
-                x1,
-                y1,
-            });
-            x = x1;
-        }
-        y = y1;
-    }
-    out
 }
 
 /// The job for a `width x height` image: a grid of `tile_size` tiles (row-major), or the

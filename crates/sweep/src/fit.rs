@@ -70,6 +70,20 @@ fn scale_for(hx: f64, hy: f64, w: u32, h: u32) -> Option<f64> {
     (s.is_finite() && s > 0.0).then_some(s)
 }
 
+/// The view of `camera` at zoom 1 (its other settings kept): the scale a fit's zoom is
+/// relative to, and the grid centre it measures from.
+fn unzoomed_view(camera: &Camera, dims: [usize; 3], axes: Axes, rotation: DMat3) -> View {
+    View::with_rotation(
+        &Camera {
+            zoom: 1.0,
+            ..*camera
+        },
+        dims,
+        axes,
+        rotation,
+    )
+}
+
 /// The fit of `boxes` seen with `rotation`: the focus at the centre of their projected
 /// bounding rectangle, the zoom that makes that rectangle [`FIT_FILL`] of the image. `None`
 /// when there is nothing visible (or it projects to a point).
@@ -80,15 +94,7 @@ pub fn fit_frame(
     rotation: DMat3,
     boxes: &[GridBox],
 ) -> Option<Fit> {
-    let plain = View::with_rotation(
-        &Camera {
-            zoom: 1.0,
-            ..*camera
-        },
-        dims,
-        axes,
-        rotation,
-    );
+    let plain = unzoomed_view(camera, dims, axes, rotation);
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for p in world_corners(axes, boxes) {
         // View space q = R (p - c) (SPEC.md section 2).
@@ -121,15 +127,7 @@ pub fn fit_turntable(
     rotation: DMat3,
     boxes: &[GridBox],
 ) -> Option<Fit> {
-    let plain = View::with_rotation(
-        &Camera {
-            zoom: 1.0,
-            ..*camera
-        },
-        dims,
-        axes,
-        rotation,
-    );
+    let plain = unzoomed_view(camera, dims, axes, rotation);
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for p in world_corners(axes, boxes) {
         (lo, hi) = (lo.min(p), hi.max(p));

@@ -47,6 +47,16 @@ impl Rect {
         self.width() == 0 || self.height() == 0
     }
 
+    /// The smallest rectangle holding both (both non-empty).
+    pub fn union(&self, o: &Rect) -> Rect {
+        Rect {
+            x0: self.x0.min(o.x0),
+            y0: self.y0.min(o.y0),
+            x1: self.x1.max(o.x1),
+            y1: self.y1.max(o.y1),
+        }
+    }
+
     /// The overlap of two rectangles (possibly empty).
     pub fn intersect(&self, o: &Rect) -> Rect {
         Rect {

@@ -14,12 +14,12 @@ use super::render_orbit::{orbit_stats, FrameFiles};
 use crate::args::RenderArgs;
 use przsweep_cluster::{
     load_balance, plan_job, run_job_with, JobOutput, Message, MpiTransport, RankStats,
-    Schedule as JobSchedule, SweepRenderer, Transport, DEFAULT_STALL_LIMIT,
+    SweepRenderer, Transport, DEFAULT_STALL_LIMIT,
 };
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::camera::View;
 use przsweep_sweep::image_out::Image;
-use przsweep_sweep::render::{plan_leaves_with, LeafPlanning, LeafTable, Schedule, TfTables};
+use przsweep_sweep::render::{plan_leaves_with, LeafPlanning, LeafTable, TfTables};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -332,15 +332,11 @@ fn job_plan(
     s: &Strategy,
     plans: &[przsweep_sweep::render::LeafPlan],
 ) -> przsweep_cluster::JobPlan {
-    let schedule = match s.schedule {
-        Schedule::Tiles => JobSchedule::Tiles,
-        Schedule::Leaves => JobSchedule::Leaves,
-    };
     plan_job(
         view.width,
         view.height,
         plans,
-        schedule,
+        s.schedule,
         s.tile_size.unwrap_or(MPI_TILE_SIZE),
         s.group_size,
         s.assignment,
