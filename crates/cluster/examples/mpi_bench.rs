@@ -18,8 +18,8 @@ use przsweep_octree::generate::{Generator, Synthetic};
 use przsweep_octree::store::{OpenOptions, Store};
 use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::integrate::over;
 use przsweep_sweep::integrate::IntegratorKind;
-use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::render::plan_leaves;
 use przsweep_sweep::scene::default_transfer_for_range;
 use std::fmt::Write as _;
@@ -129,7 +129,7 @@ fn item_set(renderer: &SweepRenderer, plan: &JobPlan, label: &str) -> Result<Str
             let at = (r.y0 as usize + row) * w + r.x0 as usize;
             let src = &r.rgba[row * r.width as usize..(row + 1) * r.width as usize];
             for (d, s) in image[at..at + src.len()].iter_mut().zip(src) {
-                RenderMode::Composite.combine_f32(d, s);
+                over(d, *s);
             }
         }
         composite_seconds += start.elapsed().as_secs_f64();

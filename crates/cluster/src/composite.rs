@@ -3,6 +3,7 @@
 
 use crate::protocol::PixelRect;
 use crate::schedule::Schedule;
+use przsweep_sweep::integrate::over;
 use przsweep_sweep::modes::RenderMode;
 use std::collections::{BTreeMap, HashMap};
 
@@ -115,7 +116,10 @@ impl<'a> RegionCompositor<'a> {
             let src = &piece.rgba[row * piece.width as usize..(row + 1) * piece.width as usize];
             match self.schedule {
                 Schedule::Tiles => dst.copy_from_slice(src),
-                // Front-to-back `over` (the sweep crate's, in f64) or a per-ray statistic.
+                // Front-to-back `over` (in f32, as the pieces are) or a per-ray statistic.
+                Schedule::Leaves if self.mode.is_composite() => {
+                    dst.iter_mut().zip(src).for_each(|(d, s)| over(d, *s))
+                }
                 Schedule::Leaves => {
                     let mode = self.mode;
                     dst.iter_mut()
@@ -152,8 +156,8 @@ mod tests {
 
     #[test]
     fn f32_pieces_composite_by_the_over_formula() {
-        let mut acc = [0.2, 0.1, 0.0, 0.5];
-        RenderMode::Composite.combine_f32(&mut acc, &[0.4, 0.4, 0.8, 0.8]);
+        let mut acc = [0.2f32, 0.1, 0.0, 0.5];
+        over(&mut acc, [0.4, 0.4, 0.8, 0.8]);
         // acc + (1 - 0.5) * src
         let expected = [0.4, 0.3, 0.4, 0.9];
         for c in 0..4 {

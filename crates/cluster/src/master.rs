@@ -7,14 +7,13 @@ use crate::protocol::{Counters, Message, PixelRect};
 use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
 use crate::transport::{Received, Transport};
-use crate::worker::{record, render_checked, render_item, stuck, InHand, REQUESTS_AHEAD};
+use crate::worker::{
+    record, render_checked, render_item, stuck, InHand, Outcomes, ON_THREAD, REQUESTS_AHEAD,
+};
 use crate::{JobError, JobOutput, RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-
-/// How often rank 0 looks for its render thread's result while it waits for messages.
-const LOCAL_POLL: Duration = Duration::from_millis(1);
 
 /// Runs rank 0 to the end: the image on success, the failure of the rank at fault otherwise.
 /// `abandon` is called (after the workers were told to stop) when the job fails while rank 0's
@@ -105,14 +104,14 @@ fn serve(
         });
         let mut local = LocalRenderer {
             to_thread,
-            from_thread,
-            in_hand: None,
+            outcomes: Outcomes::new(from_thread),
+            on_thread: VecDeque::new(),
             longest: Duration::ZERO,
         };
         let outcome = serve_with(cx, Some(&mut local));
         if let Err(error) = &outcome {
             stop_workers(cx);
-            if local.in_hand.is_some() {
+            if !local.on_thread.is_empty() {
                 // The scope would join a thread that may never return: the caller reports the
                 // error and ends the process (or makes the item return) first.
                 abandon(error);
@@ -128,14 +127,54 @@ fn serve(
 /// What rank 0's render thread sends back: the item id, its outcome and seconds.
 type LocalOutcome = (u32, (Result<(PixelRect, Counters), String>, f64));
 
+/// Whether rank 0 may take an item of its own now: under dynamic assignment an unassigned one
+/// once every worker has made all its first requests (so that no worker waits for its first
+/// items while the master renders), under static one of its share.
+fn may_take(
+    plan: &JobPlan,
+    next_item: usize,
+    own_items: &VecDeque<usize>,
+    asked: &[usize],
+) -> bool {
+    if plan.assignment == Assignment::Dynamic {
+        next_item < plan.items.len() && asked.iter().all(|&a| a >= REQUESTS_AHEAD)
+    } else {
+        !own_items.is_empty()
+    }
+}
+
+/// The plan position of rank 0's next own item (after [`may_take`] said yes).
+fn take_own(dynamic: bool, next_item: &mut usize, own_items: &mut VecDeque<usize>) -> usize {
+    if dynamic {
+        *next_item += 1;
+        *next_item - 1
+    } else {
+        own_items.pop_front().unwrap_or_default()
+    }
+}
+
 /// Rank 0's render thread: items go in by plan position, outcomes come back.
 struct LocalRenderer {
     to_thread: mpsc::Sender<usize>,
-    from_thread: mpsc::Receiver<LocalOutcome>,
-    /// The item on the thread now, if any.
-    in_hand: Option<InHand>,
+    outcomes: Outcomes<LocalOutcome>,
+    /// The items on the thread, in order; the first is the one it renders now.
+    on_thread: VecDeque<InHand>,
     /// The longest item rank 0 has rendered so far.
     longest: Duration,
+}
+
+impl LocalRenderer {
+    /// Hands the item at plan position `position` to the thread.
+    fn start(&mut self, plan: &JobPlan, position: usize) -> Result<(), JobError> {
+        self.to_thread
+            .send(position)
+            .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
+        self.on_thread.push_back(InHand {
+            id: plan.items[position].id(),
+            since: Instant::now(),
+        });
+        Ok(())
+    }
 }
 
 /// [`serve`] with or without a render thread.
@@ -185,63 +224,45 @@ fn serve_with(
         if finished {
             break;
         }
-        let busy = local.as_ref().is_some_and(|l| l.in_hand.is_some());
         if let Some(l) = local.as_mut() {
-            if let Some(item) = &l.in_hand {
-                match l.from_thread.try_recv() {
-                    Ok((item_id, (outcome, seconds))) => {
+            if let Some(item) = l.on_thread.front() {
+                match l.outcomes.take().map_err(|e| JobError::failed(0, e))? {
+                    Some((item_id, (outcome, seconds))) => {
                         l.longest = l.longest.max(item.since.elapsed());
-                        l.in_hand = None;
+                        l.on_thread.pop_front();
+                        // The next item on the thread starts now.
+                        if let Some(next) = l.on_thread.front_mut() {
+                            next.since = Instant::now();
+                        }
                         let pixels = record(cx, outcome, seconds)
                             .map_err(|e| JobError::reported(0, Some(item_id), e))?;
                         deliver_own(cx, &mut compositor, item_id, pixels)?;
                         continue;
                     }
-                    Err(mpsc::TryRecvError::Empty) => {
+                    None => {
                         if let Some(cause) = stuck(cx.plan, item, l.longest) {
                             return Err(JobError::reported(0, Some(item.id), cause));
                         }
                     }
-                    Err(mpsc::TryRecvError::Disconnected) => {
-                        return Err(JobError::failed(0, "its render thread has exited"))
-                    }
                 }
             }
         }
-        let may_render = local.is_some()
-            && !busy
-            && if dynamic {
-                next_item < cx.plan.items.len() && asked.iter().all(|&a| a >= REQUESTS_AHEAD)
-            } else {
-                !own_items.is_empty()
-            };
-        let wait = if busy {
-            LOCAL_POLL
-        } else if may_render {
-            Duration::ZERO
-        } else {
-            POLL
-        };
-        let received = cx
-            .transport
-            .recv_timeout(wait)
-            .map_err(|e| JobError::failed(0, e))?;
+        let busy = local.as_ref().is_some_and(|l| !l.on_thread.is_empty());
+        let may_render = local
+            .as_ref()
+            .is_some_and(|l| l.on_thread.len() < ON_THREAD)
+            && may_take(cx.plan, next_item, &own_items, &asked);
+        let received = match local.as_mut() {
+            _ if may_render => cx.transport.recv_timeout(Duration::ZERO),
+            Some(l) if busy => l.outcomes.wait(&cx.transport),
+            _ => cx.transport.recv_timeout(POLL),
+        }
+        .map_err(|e| JobError::failed(0, e))?;
         let envelope = match received {
             None if may_render => {
-                let position = if dynamic {
-                    next_item += 1;
-                    next_item - 1
-                } else {
-                    own_items.pop_front().unwrap_or_default()
-                };
+                let position = take_own(dynamic, &mut next_item, &mut own_items);
                 if let Some(l) = local.as_mut() {
-                    l.to_thread
-                        .send(position)
-                        .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
-                    l.in_hand = Some(InHand {
-                        id: cx.plan.items[position].id(),
-                        since: Instant::now(),
-                    });
+                    l.start(cx.plan, position)?;
                 }
                 continue;
             }

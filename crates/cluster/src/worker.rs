@@ -17,9 +17,78 @@ use std::time::{Duration, Instant};
 /// Requests a worker keeps outstanding under dynamic assignment (one item in hand, one queued).
 pub(crate) const REQUESTS_AHEAD: usize = 2;
 
-/// How long a worker waits for a message while its render thread has an item, before it
-/// looks for the item's result again.
+/// Items a rank keeps on its render thread's channel (the one rendering and the next), so that
+/// the thread goes on to the next item without waiting for this thread to wake up.
+pub(crate) const ON_THREAD: usize = 2;
+
+/// The longest a rank whose render thread has an item sleeps between two looks at its
+/// transport (a peer's large send to it completes only when it looks).
 const ITEM_POLL: Duration = Duration::from_millis(1);
+
+/// The first such sleep after a message or an outcome; each further one doubles, up to
+/// [`ITEM_POLL`].
+const MIN_PAUSE: Duration = Duration::from_micros(50);
+
+/// The outcomes of a rank's render thread, waited for together with the transport: the rank
+/// probes its transport, then sleeps on the thread's channel, so that a finished item is seen
+/// at once (and the next one handed over) while an idle transport costs a few wake-ups per
+/// item rather than thousands per second.
+pub(crate) struct Outcomes<O> {
+    from_thread: mpsc::Receiver<O>,
+    /// An outcome that arrived during [`Outcomes::wait`], not yet taken.
+    ready: Option<O>,
+    pause: Duration,
+}
+
+impl<O> Outcomes<O> {
+    /// The outcomes arriving on `from_thread`.
+    pub(crate) fn new(from_thread: mpsc::Receiver<O>) -> Self {
+        Outcomes {
+            from_thread,
+            ready: None,
+            pause: MIN_PAUSE,
+        }
+    }
+
+    /// The thread's next outcome if it is in (`Ok(None)` while the item runs); `Err` when the
+    /// thread has exited.
+    pub(crate) fn take(&mut self) -> Result<Option<O>, String> {
+        if let Some(outcome) = self.ready.take() {
+            return Ok(Some(outcome));
+        }
+        match self.from_thread.try_recv() {
+            Ok(outcome) => Ok(Some(outcome)),
+            Err(mpsc::TryRecvError::Empty) => Ok(None),
+            Err(mpsc::TryRecvError::Disconnected) => Err("its render thread has exited".into()),
+        }
+    }
+
+    /// Looks at `transport` once and returns what arrived; if nothing did, sleeps until the
+    /// thread's outcome arrives (kept for [`Outcomes::take`]) or the pause is over.
+    pub(crate) fn wait(
+        &mut self,
+        transport: &dyn Transport,
+    ) -> Result<Option<Received>, TransportError> {
+        if let Some(event) = transport.recv_timeout(Duration::ZERO)? {
+            self.pause = MIN_PAUSE;
+            return Ok(Some(event));
+        }
+        if self.ready.is_none() {
+            match self.from_thread.recv_timeout(self.pause) {
+                Ok(outcome) => {
+                    self.ready = Some(outcome);
+                    self.pause = MIN_PAUSE;
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    self.pause = (self.pause * 2).min(ITEM_POLL);
+                }
+                // `take` reports it.
+                Err(mpsc::RecvTimeoutError::Disconnected) => {}
+            }
+        }
+        Ok(None)
+    }
+}
 
 /// Renders one item, catching panics, timing it and checking the result's shape, and adds
 /// it to this rank's statistics.
@@ -144,11 +213,11 @@ pub(crate) fn run_worker(
                 }
             }
         });
-        let thread = RenderThread {
+        let mut thread = RenderThread {
             to_thread,
-            from_thread,
+            outcomes: Outcomes::new(from_thread),
         };
-        let outcome = state.work(cx, &thread);
+        let outcome = state.work(cx, &mut thread);
         // The report goes out before the scope joins the render thread, which may be stuck
         // inside an item (rank 0 then ends the job, and under MPI this process with it).
         drop(thread);
@@ -206,7 +275,21 @@ type ThreadOutcome = (Result<(PixelRect, Counters), String>, f64);
 /// A worker's render thread: items go in, outcomes come back in the same order.
 struct RenderThread {
     to_thread: mpsc::Sender<WorkItem>,
-    from_thread: mpsc::Receiver<ThreadOutcome>,
+    outcomes: Outcomes<ThreadOutcome>,
+}
+
+impl RenderThread {
+    /// Hands `item` to the thread; what is now in hand.
+    fn start(&self, item: WorkItem) -> Result<InHand, Cause> {
+        let in_hand = InHand {
+            id: item.id(),
+            since: Instant::now(),
+        };
+        self.to_thread
+            .send(item)
+            .map_err(|_| "its render thread has exited".to_string())?;
+        Ok(in_hand)
+    }
 }
 
 /// Why a worker stopped: the cause, the work item to blame if one is, and the peer found
@@ -283,7 +366,7 @@ pub(crate) fn stuck(plan: &JobPlan, item: &InHand, longest: Duration) -> Option<
 }
 
 impl<'a> WorkerState<'a> {
-    fn work(&mut self, cx: &mut RankContext<'a>, thread: &RenderThread) -> Result<(), Cause> {
+    fn work(&mut self, cx: &mut RankContext<'a>, thread: &mut RenderThread) -> Result<(), Cause> {
         let dynamic = cx.plan.assignment == Assignment::Dynamic;
         let heartbeat = heartbeat_interval(cx.plan);
         // Start handshake: no rank sends job messages to a worker before it is in the job.
@@ -300,7 +383,8 @@ impl<'a> WorkerState<'a> {
                 cx.send(0, &Message::Request)?;
             }
         }
-        let mut in_hand: Option<InHand> = None;
+        // The items on the render thread, in order; the first is the one it renders now.
+        let mut on_thread: VecDeque<InHand> = VecDeque::new();
         let mut longest_item = Duration::ZERO;
         loop {
             while !self.stopped {
@@ -312,12 +396,22 @@ impl<'a> WorkerState<'a> {
             if self.stopped {
                 return Ok(());
             }
-            if let Some(item) = &in_hand {
-                match thread.from_thread.try_recv() {
-                    Ok((outcome, seconds)) => {
+            if on_thread.len() < ON_THREAD {
+                if let Some(item) = self.queue.pop_front() {
+                    on_thread.push_back(thread.start(item)?);
+                    continue;
+                }
+            }
+            if let Some(item) = on_thread.front() {
+                match thread.outcomes.take()? {
+                    Some((outcome, seconds)) => {
                         let id = item.id;
                         longest_item = longest_item.max(item.since.elapsed());
-                        in_hand = None;
+                        on_thread.pop_front();
+                        // The next item on the thread starts now.
+                        if let Some(next) = on_thread.front_mut() {
+                            next.since = Instant::now();
+                        }
                         let pixels =
                             record(cx, outcome, seconds).map_err(|e| Cause::item(id, e.into()))?;
                         self.deliver(cx, id, pixels)
@@ -327,33 +421,24 @@ impl<'a> WorkerState<'a> {
                         }
                         continue;
                     }
-                    Err(mpsc::TryRecvError::Empty) => {
+                    None => {
                         if let Some(cause) = stuck(cx.plan, item, longest_item) {
                             return Err(Cause::item(item.id, cause.into()));
                         }
                     }
-                    Err(mpsc::TryRecvError::Disconnected) => {
-                        return Err(String::from("its render thread has exited").into())
-                    }
                 }
-            } else if let Some(item) = self.queue.pop_front() {
-                in_hand = Some(InHand {
-                    id: item.id(),
-                    since: Instant::now(),
-                });
-                thread
-                    .to_thread
-                    .send(item)
-                    .map_err(|_| "its render thread has exited".to_string())?;
-                continue;
             }
             if heartbeat.is_some_and(|every| cx.transport.since_sent_to_master() >= every) {
                 cx.send(0, &Message::Alive)?;
             }
             let region_pending = self.compositor.as_ref().is_some_and(|c| !c.is_complete());
-            if in_hand.is_some() || !self.no_more_work || region_pending {
-                let wait = if in_hand.is_some() { ITEM_POLL } else { POLL };
-                if let Some(event) = cx.transport.recv_timeout(wait)? {
+            if !on_thread.is_empty() || !self.no_more_work || region_pending {
+                let event = if !on_thread.is_empty() {
+                    thread.outcomes.wait(&cx.transport)?
+                } else {
+                    cx.transport.recv_timeout(POLL)?
+                };
+                if let Some(event) = event {
                     self.handle(cx, event)?;
                 }
                 continue;

@@ -60,6 +60,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     // MPI's transports may install their own SIGBUS and SIGTERM handlers: ours go back on top.
     przsweep_octree::cleanup::install_signal_handlers();
     let rank = transport.rank();
+    faults::trace(rank, "mpi_ready");
     let p = match prepare(a) {
         Ok(p) => p,
         Err(e) => fail_setup(&transport, &e),
@@ -79,7 +80,9 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     if let Some(frames) = p.orbit {
         return render_orbit(a, &transport, &p, threads, frames, &faults);
     }
+    faults::trace(rank, "prepared");
     let prepared = frame_tables(&p, &render_options(a, &p));
+    faults::trace(rank, "tables_made");
     let frame = match run_frame(
         &transport,
         &p,
@@ -106,6 +109,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         (frame.skipped_empty, frame.clipped),
         frame.work_items,
     );
+    faults::trace(rank, "written");
     if let Err(e) = written {
         eprintln!("error: rank 0: {e}");
         // Every worker has finished the job: end MPI normally, then fail.
@@ -158,12 +162,14 @@ fn run_frame(
     faults: &Faults,
 ) -> std::result::Result<Option<FrameOutput>, String> {
     let rank = transport.rank();
+    faults::trace(rank, "frame_start");
     let clip = p.clip_region();
     let LeafPlanning {
         plans,
         skipped_empty,
         clipped,
     } = plan_leaves_with(p.source.as_ref(), view, table);
+    faults::trace(rank, "planned");
     let mut job = job_plan(view, &p.strategy, &plans);
     job.stall_limit = Some(faults.stall_limit);
     job.mode = p.scene.mode;
@@ -184,14 +190,17 @@ fn run_frame(
         Err(e) if rank == 0 => return Err(format!("rank 0: {e}")),
         Err(e) => fail_setup(transport, &e),
     };
-    let faulty = faults::FaultyRenderer::new(&renderer, faults.fault);
+    faults::trace(rank, "renderer_ready");
+    let faulty = faults::FaultyRenderer::new(&renderer, faults.fault, rank);
     // Rank 0's own render thread stuck past the stall limit cannot be joined: print the
     // error and end the job from inside.
     let abandon = |cause: &przsweep_cluster::JobError| {
         eprintln!("error: {cause}");
         abort_job(transport);
     };
-    match run_job_with(transport, &faulty, &job, &abandon) {
+    let outcome = run_job_with(transport, &faulty, &job, &abandon);
+    faults::trace(rank, "job_end");
+    match outcome {
         Ok(Some(mut out)) => {
             // A per-ray statistic gets its colour once, on the finished image.
             renderer.finish(&mut out.rgba);

@@ -1,4 +1,6 @@
-//! The two environment variables of an MPI render that tests use: `PRZSWEEP_STALL_SECONDS`
+//! The environment variables of an MPI render that tests and measurements use:
+//! `PRZSWEEP_TRACE` (any value: each rank logs timed `trace:` lines to stderr, see [`trace`]),
+//! `PRZSWEEP_STALL_SECONDS`
 //! (the job's stall limit, normally 30 minutes) and the fault-injection hook `PRZSWEEP_FAULT`,
 //! which makes one rank misbehave inside its first work item so that the failure paths can be
 //! tested under a real launcher. The rank may be 0: rank 0 renders items of its own on a
@@ -14,6 +16,47 @@ pub const STALL_VAR: &str = "PRZSWEEP_STALL_SECONDS";
 
 /// The fault-injection variable: `stall:RANK`, `freeze:RANK` or `kill:RANK`.
 pub const FAULT_VAR: &str = "PRZSWEEP_FAULT";
+
+/// The variable that turns on `trace:` lines.
+pub const TRACE_VAR: &str = "PRZSWEEP_TRACE";
+
+/// Whether `PRZSWEEP_TRACE` is set (read once).
+fn tracing() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var_os(TRACE_VAR).is_some())
+}
+
+/// CPU seconds of the calling thread and of the whole process, from the kernel's clocks.
+fn cpu_seconds() -> (f64, f64) {
+    let read = |clock| {
+        let mut t = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime writes one timespec through a valid pointer.
+        unsafe { libc::clock_gettime(clock, &mut t) };
+        t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+    };
+    (
+        read(libc::CLOCK_THREAD_CPUTIME_ID),
+        read(libc::CLOCK_PROCESS_CPUTIME_ID),
+    )
+}
+
+/// With `PRZSWEEP_TRACE` set, prints `trace: rank R wall S thread_cpu S process_cpu S EVENT`
+/// (wall: Unix time, shared by the ranks of one machine), so that where each rank's time
+/// and CPU go can be read off; nothing otherwise.
+pub fn trace(rank: usize, event: &str) {
+    if tracing() {
+        let wall = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
+        let (thread, process) = cpu_seconds();
+        eprintln!(
+            "trace: rank {rank} wall {wall:.6} thread_cpu {thread:.6} process_cpu {process:.6} {event}"
+        );
+    }
+}
 
 /// What the faulty rank does inside its first item.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -56,20 +99,24 @@ pub fn fault_from_env(rank: usize) -> Result<Option<Fault>, String> {
     Ok((target == rank).then_some(fault))
 }
 
-/// A renderer that injects `fault` (if any) on its first item and otherwise renders as `inner`.
+/// A renderer that injects `fault` (if any) on its first item and otherwise renders as `inner`
+/// (tracing each item's start and end).
 pub struct FaultyRenderer<'a> {
     inner: &'a dyn WorkRenderer,
     fault: Option<Fault>,
     fired: AtomicBool,
+    /// This rank, for `trace:` lines.
+    rank: usize,
 }
 
 impl<'a> FaultyRenderer<'a> {
     /// Wraps `inner`; with `fault == None` it only forwards.
-    pub fn new(inner: &'a dyn WorkRenderer, fault: Option<Fault>) -> Self {
+    pub fn new(inner: &'a dyn WorkRenderer, fault: Option<Fault>, rank: usize) -> Self {
         FaultyRenderer {
             inner,
             fault,
             fired: AtomicBool::new(false),
+            rank,
         }
     }
 }
@@ -81,7 +128,10 @@ impl WorkRenderer for FaultyRenderer<'_> {
                 inject(fault);
             }
         }
-        self.inner.render(item)
+        trace(self.rank, &format!("item_start {}", item.id()));
+        let out = self.inner.render(item);
+        trace(self.rank, &format!("item_end {}", item.id()));
+        out
     }
 }
 

@@ -190,10 +190,18 @@ pub(crate) fn clamp_between(x: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
-/// Front-to-back "over" (Porter–Duff, premultiplied): `acc = acc + (1 - acc.alpha) * seg`.
+/// Front-to-back "over" (Porter–Duff, premultiplied): `acc = acc + (1 - acc.alpha) * seg`,
+/// in f64 (the integrators) or f32 (partial images and cluster messages).
 #[inline]
-pub fn over(acc: &mut Rgba, seg: Rgba) {
-    let t = 1.0 - acc[3];
+pub fn over<T>(acc: &mut [T; 4], seg: [T; 4])
+where
+    T: Copy
+        + From<f32>
+        + std::ops::Sub<Output = T>
+        + std::ops::Mul<Output = T>
+        + std::ops::AddAssign,
+{
+    let t = T::from(1.0) - acc[3];
     for (a, s) in acc.iter_mut().zip(seg) {
         *a += t * s;
     }
