@@ -8,6 +8,8 @@ mod render_look;
 #[cfg(feature = "mpi")]
 mod render_mpi;
 mod render_orbit;
+mod render_prepare;
+mod render_report;
 mod verify;
 
 use przsweep_octree::{Error, Result};

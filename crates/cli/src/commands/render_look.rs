@@ -2,7 +2,7 @@
 //! or a default from the volume), the empty-image warning, and the image output options
 //! (--transparent, --png16, --legend).
 
-use super::render::{parse_tf_rows, value_range, Prepared};
+use super::render_prepare::{parse_tf_rows, value_range, Prepared};
 use crate::args::RenderArgs;
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::{Error, Result};

@@ -6,11 +6,13 @@
 #[path = "render_mpi_faults.rs"]
 mod faults;
 
-use super::render::{
-    background, commit_outputs, common_stats, frame_tables, insert_peak_rss, peak_rss_bytes,
-    prepare, rayon_threads, render_options, Prepared, Strategy,
-};
 use super::render_orbit::{orbit_stats, FrameFiles};
+use super::render_prepare::{
+    background, frame_tables, prepare, render_options, Prepared, Strategy,
+};
+use super::render_report::{
+    commit_outputs, common_stats, insert_peak_rss, peak_rss_bytes, rayon_threads,
+};
 use crate::args::RenderArgs;
 use przsweep_cluster::{
     load_balance, plan_job, run_job_with, JobOutput, Message, MpiTransport, RankStats,

@@ -5,9 +5,9 @@
 //! renamed into place together at the end, with --stats: a failure leaves none of them. The
 //! MPI loop (`render_mpi.rs`) uses the same [`FrameFiles`] and [`orbit_stats`].
 
-use super::render::{
-    background, common_stats, frame_tables, insert_peak_rss, peak_rss_bytes, rayon_threads,
-    stats_output, with_bar, Prepared,
+use super::render_prepare::{background, frame_tables, Prepared};
+use super::render_report::{
+    common_stats, insert_peak_rss, peak_rss_bytes, rayon_threads, stats_output, with_bar,
 };
 use crate::args::RenderArgs;
 use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};

@@ -1,0 +1,170 @@
+//! What `przsweep render` does after rendering, in one process and under MPI alike: the
+//! --stats keys every render has, the peak memory, the progress bar, and the image and stats
+//! committed together.
+
+use crate::args::RenderArgs;
+use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
+use przsweep_octree::{Error, Result};
+use przsweep_sweep::integrate::IntegratorKind;
+use std::io::Write as _;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Duration;
+
+use super::render_prepare::Prepared;
+
+/// Writes the image and, when asked, the --stats JSON, each to a temp file, and renames them
+/// into place together: a failure to write either leaves neither (and no temp file).
+pub(super) fn commit_outputs(
+    a: &RenderArgs,
+    image: &przsweep_sweep::image_out::Image,
+    background: [f32; 3],
+    png: przsweep_sweep::image_out::PngOptions,
+    stats: Option<serde_json::Map<String, serde_json::Value>>,
+) -> Result<()> {
+    // Temp files a killed render (SIGKILL) left for these targets go first.
+    remove_stale_temps(&a.output);
+    if let Some(path) = &a.stats {
+        remove_stale_temps(path);
+    }
+    let image_out = AtomicOutput::reserve(&a.output)?;
+    przsweep_sweep::image_out::write_image_with(image_out.temp(), image, background, png)
+        .map_err(|e| Error::new(&a.output, e.message))?;
+    let mut outputs = vec![image_out];
+    if let (Some(path), Some(json)) = (&a.stats, stats) {
+        outputs.push(stats_output(path, json)?);
+    }
+    commit_all(outputs)
+}
+
+/// The --stats JSON written to its temp file (stale temps of `path` removed first).
+pub(super) fn stats_output(
+    path: &Path,
+    json: serde_json::Map<String, serde_json::Value>,
+) -> Result<AtomicOutput> {
+    remove_stale_temps(path);
+    let text = format!("{:#}\n", serde_json::Value::Object(json));
+    let stats_out = AtomicOutput::create(path)?;
+    stats_out
+        .file()
+        .write_all(text.as_bytes())
+        .map_err(|e| Error::io(path, "writing stats", e))?;
+    Ok(stats_out)
+}
+
+/// Runs `run` while a thread draws a bar of `total` from `counter`; no bar and no thread when
+/// `show` is false or stderr is not a terminal.
+pub(super) fn with_bar<T>(
+    total: u64,
+    message: &str,
+    counter: &AtomicU64,
+    show: bool,
+    run: impl FnOnce() -> T,
+) -> T {
+    let bar = przsweep_octree::progress::bar(total, message, show);
+    if bar.is_hidden() {
+        return run();
+    }
+    let done = AtomicBool::new(false);
+    let out = std::thread::scope(|scope| {
+        let drawer = scope.spawn(|| {
+            while !done.load(Ordering::Acquire) {
+                bar.set_position(counter.load(Ordering::Relaxed));
+                std::thread::park_timeout(Duration::from_millis(100));
+            }
+        });
+        let out = run();
+        done.store(true, Ordering::Release);
+        drawer.thread().unpark();
+        out
+    });
+    bar.finish_and_clear();
+    out
+}
+
+/// The --stats keys that do not depend on how the image was made.
+pub(super) fn common_stats(
+    a: &RenderArgs,
+    p: &Prepared,
+    ranks: usize,
+    threads: usize,
+) -> serde_json::Map<String, serde_json::Value> {
+    let json = serde_json::json!({
+        "leaves_total": p.source.layout().leaves().len(),
+        "ranks": ranks,
+        "threads": threads,
+        "schedule": p.strategy.schedule.name(),
+        "integrator": p.scene.integrator.name(),
+        "engine": p.scene.engine.name(),
+        "mode": p.scene.mode.name(),
+        "subdivide": match p.scene.integrator { IntegratorKind::Trilinear { subdivide } => subdivide, _ => 0 },
+        "size": p.scene.camera.size,
+        "rotate": p.scene.camera.rotate,
+        "view": p.scene.view.map(|v| v.name()),
+        "zoom": p.camera.zoom,
+        "focus": p.focus,
+        "fit": p.scene.fit,
+        "volume": a.volume.display().to_string(),
+        "transfer_function": super::render_look::tf_stats(p),
+    });
+    json.as_object().cloned().unwrap_or_default()
+}
+
+/// The process's peak resident set size so far (`VmHWM` in `/proc/self/status`), in bytes;
+/// `None` where that file does not exist (not Linux) or has no such line.
+pub(super) fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    parse_vm_hwm(&status)
+}
+
+/// The `VmHWM:  <n> kB` line of a `/proc/PID/status` text, in bytes.
+fn parse_vm_hwm(status: &str) -> Option<u64> {
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let mut words = line["VmHWM:".len()..].split_whitespace();
+    let kib: u64 = words.next()?.parse().ok()?;
+    match words.next() {
+        Some("kB") => kib.checked_mul(1024),
+        _ => None,
+    }
+}
+
+/// Adds `peak_rss_bytes` to the --stats JSON when it is known (the key is left out elsewhere).
+pub(super) fn insert_peak_rss(
+    json: &mut serde_json::Map<String, serde_json::Value>,
+    peak_rss: Option<u64>,
+) {
+    if let Some(bytes) = peak_rss {
+        json.insert("peak_rss_bytes".into(), bytes.into());
+    }
+}
+
+/// The number of threads rayon's global pool uses.
+pub(super) fn rayon_threads() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vm_hwm_is_read_in_bytes_from_a_status_text() {
+        let status =
+            "Name:\tprzsweep\nVmPeak:\t  20000 kB\nVmHWM:\t    1234 kB\nVmRSS:\t 1000 kB\n";
+        assert_eq!(parse_vm_hwm(status), Some(1234 * 1024));
+        assert_eq!(parse_vm_hwm("VmRSS:\t 1000 kB\n"), None);
+        assert_eq!(parse_vm_hwm("VmHWM:\t lots kB\n"), None);
+        assert_eq!(parse_vm_hwm("VmHWM:\t 12 pages\n"), None);
+    }
+
+    #[test]
+    fn this_process_has_a_peak_rss_on_linux() {
+        let peak = peak_rss_bytes();
+        if cfg!(target_os = "linux") {
+            // A running test binary holds at least its code and stacks: more than 1 MiB.
+            assert!(peak.is_some_and(|b| b > 1 << 20), "{peak:?}");
+        }
+    }
+}
