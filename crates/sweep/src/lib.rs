@@ -35,6 +35,7 @@ pub mod raster;
 pub mod reference;
 pub mod reference_modes;
 pub mod render;
+mod render_loops;
 pub mod scene;
 pub mod segments;
 pub mod shading;

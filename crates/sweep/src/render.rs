@@ -14,6 +14,10 @@ use crate::leaf_sweep::{
 use crate::lists::{ListEntry, PixelLists};
 use crate::modes::RenderMode;
 use crate::raster::Rect;
+pub use crate::render_loops::{
+    combine_partial_in, image_tiles, place_tile, render_leaf_partials, render_tiles, split_rect,
+    TileResult,
+};
 use crate::scene::Shading;
 use crate::segments::LeafSamples;
 use crate::shading::{LeafGradients, Shade, ShadedEntry, ShadingModel};
@@ -24,7 +28,6 @@ pub use crate::traverse::Engine;
 use crate::traverse::LaneTf;
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
-use rayon::prelude::*;
 use std::str::FromStr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -118,41 +121,6 @@ impl Default for RenderOptions {
             tf_tables: None,
         }
     }
-}
-
-/// The image tiles of edge `tile_size` (at least 1) of a `width x height` image, row by row.
-pub fn image_tiles(width: u32, height: u32, tile_size: u32) -> Vec<Rect> {
-    let whole = Rect {
-        x0: 0,
-        y0: 0,
-        x1: width,
-        y1: height,
-    };
-    split_rect(whole, tile_size)
-}
-
-/// `r` cut into a row-major grid of rectangles of edge `edge` (at least 1; the last row and
-/// column narrower).
-pub fn split_rect(r: Rect, edge: u32) -> Vec<Rect> {
-    let edge = edge.max(1);
-    let mut out = Vec::new();
-    let mut y = r.y0;
-    while y < r.y1 {
-        let mut x = r.x0;
-        let y1 = y.saturating_add(edge).min(r.y1);
-        while x < r.x1 {
-            let x1 = x.saturating_add(edge).min(r.x1);
-            out.push(Rect {
-                x0: x,
-                y0: y,
-                x1,
-                y1,
-            });
-            x = x1;
-        }
-        y = y1;
-    }
-    out
 }
 
 /// What [`RenderOptions::progress`] counts up to in a [`render`] with `opts`: the tiles, or
@@ -515,75 +483,6 @@ pub fn render_tile(
     }
 }
 
-/// A rendered tile: its rectangle, its f64 pixels (rows top to bottom) and its counters.
-pub type TileResult = (Rect, Vec<Rgba>, RenderStats);
-
-/// Renders every tile of `tiles` ([`render_tile`] over `plans`, front to back), on the current
-/// rayon pool when `parallel` (one [`RenderScratch`] per thread), else one after another;
-/// `tick` is called once per finished tile. The tile loop of one process and of a cluster
-/// rank's tile item.
-pub fn render_tiles(
-    cx: &RenderContext,
-    plans: &[LeafPlan],
-    tiles: &[Rect],
-    tables: &Arc<TfTables>,
-    parallel: bool,
-    tick: &(dyn Fn() + Sync),
-) -> Result<Vec<TileResult>, Error> {
-    let render_one = |scratch: &mut RenderScratch, tile: &Rect| {
-        let mut st = RenderStats::default();
-        let px = render_tile(cx, plans, *tile, scratch, &mut st)?;
-        tick();
-        Ok((*tile, px, st))
-    };
-    if parallel && tiles.len() > 1 {
-        tiles
-            .par_iter()
-            .map_init(|| RenderScratch::with_tables(tables.clone()), render_one)
-            .collect()
-    } else {
-        let mut scratch = RenderScratch::with_tables(tables.clone());
-        tiles.iter().map(|t| render_one(&mut scratch, t)).collect()
-    }
-}
-
-/// Renders every leaf of `group` alone into a partial image ([`render_leaf_partial`]), on the
-/// current rayon pool when `parallel`, else one after another; `tick` is called once per
-/// finished leaf. The leaf loop of one process and of a cluster rank's leaf-group item.
-pub fn render_leaf_partials(
-    cx: &RenderContext,
-    group: &[LeafPlan],
-    tables: &Arc<TfTables>,
-    parallel: bool,
-    tick: &(dyn Fn() + Sync),
-) -> Result<Vec<(PartialImage, RenderStats)>, Error> {
-    let render_one = |scratch: &mut RenderScratch, plan: &LeafPlan| {
-        let mut st = RenderStats::default();
-        let part = render_leaf_partial(cx, plan, scratch, &mut st)?;
-        tick();
-        Ok((part, st))
-    };
-    if parallel && group.len() > 1 {
-        group
-            .par_iter()
-            .map_init(|| RenderScratch::with_tables(tables.clone()), render_one)
-            .collect()
-    } else {
-        let mut scratch = RenderScratch::with_tables(tables.clone());
-        group.iter().map(|p| render_one(&mut scratch, p)).collect()
-    }
-}
-
-/// Copies the pixels `px` of `tile` into `accum`, the pixels of rectangle `target` (which
-/// holds `tile`), rows top to bottom.
-pub fn place_tile(accum: &mut [Rgba], target: Rect, tile: Rect, px: &[Rgba]) {
-    let (w, tw) = (target.width() as usize, tile.width() as usize);
-    for (row, y) in (tile.y0..tile.y1).enumerate() {
-        let at = (y - target.y0) as usize * w + (tile.x0 - target.x0) as usize;
-        accum[at..at + tw].copy_from_slice(&px[row * tw..(row + 1) * tw]);
-    }
-}
-
 /// Sweeps leaf `plan.id` alone over its own rectangle into a partial image.
 pub fn render_leaf_partial(
     cx: &RenderContext,
@@ -615,25 +514,6 @@ pub fn combine_partial(mode: RenderMode, accum: &mut [Rgba], width: u32, partial
         y1: u32::MAX,
     };
     combine_partial_in(mode, accum, whole, partial);
-}
-
-/// [`combine_partial`] into `accum`, the pixels of rectangle `target` (which holds the
-/// partial's rectangle).
-pub fn combine_partial_in(
-    mode: RenderMode,
-    accum: &mut [Rgba],
-    target: Rect,
-    partial: &PartialImage,
-) {
-    let r = partial.rect;
-    let (w, pw) = (target.width() as usize, r.width() as usize);
-    for (row, y) in (r.y0..r.y1).enumerate() {
-        let at = (y - target.y0) as usize * w + (r.x0 - target.x0) as usize;
-        let src = &partial.pixels[row * pw..(row + 1) * pw];
-        for (acc, p) in accum[at..at + pw].iter_mut().zip(src) {
-            mode.combine(acc, p.map(f64::from));
-        }
-    }
 }
 
 /// Turns the accumulated states of a non-composite render into colours

@@ -1,0 +1,139 @@
+//! The loops of the render driver, written once for one process ([`crate::render::render`])
+//! and for a cluster rank's work items: tiles of the image, each walking the leaves front to
+//! back, or leaves each swept alone into a partial image, on the current rayon pool or one
+//! after another; and where their pixels go (placed, or combined front to back).
+
+use crate::integrate::Rgba;
+use crate::modes::RenderMode;
+use crate::raster::Rect;
+use crate::render::{
+    render_leaf_partial, render_tile, LeafPlan, PartialImage, RenderContext, RenderScratch,
+    TfTables,
+};
+use crate::stats::RenderStats;
+use przsweep_octree::Error;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// The image tiles of edge `tile_size` (at least 1) of a `width x height` image, row by row.
+pub fn image_tiles(width: u32, height: u32, tile_size: u32) -> Vec<Rect> {
+    let whole = Rect {
+        x0: 0,
+        y0: 0,
+        x1: width,
+        y1: height,
+    };
+    split_rect(whole, tile_size)
+}
+
+/// `r` cut into a row-major grid of rectangles of edge `edge` (at least 1; the last row and
+/// column narrower).
+pub fn split_rect(r: Rect, edge: u32) -> Vec<Rect> {
+    let edge = edge.max(1);
+    let mut out = Vec::new();
+    let mut y = r.y0;
+    while y < r.y1 {
+        let mut x = r.x0;
+        let y1 = y.saturating_add(edge).min(r.y1);
+        while x < r.x1 {
+            let x1 = x.saturating_add(edge).min(r.x1);
+            out.push(Rect {
+                x0: x,
+                y0: y,
+                x1,
+                y1,
+            });
+            x = x1;
+        }
+        y = y1;
+    }
+    out
+}
+
+/// A rendered tile: its rectangle, its f64 pixels (rows top to bottom) and its counters.
+pub type TileResult = (Rect, Vec<Rgba>, RenderStats);
+
+/// Renders every tile of `tiles` ([`render_tile`] over `plans`, front to back), on the current
+/// rayon pool when `parallel` (one [`RenderScratch`] per thread), else one after another;
+/// `tick` is called once per finished tile. The tile loop of one process and of a cluster
+/// rank's tile item.
+pub fn render_tiles(
+    cx: &RenderContext,
+    plans: &[LeafPlan],
+    tiles: &[Rect],
+    tables: &Arc<TfTables>,
+    parallel: bool,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<TileResult>, Error> {
+    let render_one = |scratch: &mut RenderScratch, tile: &Rect| {
+        let mut st = RenderStats::default();
+        let px = render_tile(cx, plans, *tile, scratch, &mut st)?;
+        tick();
+        Ok((*tile, px, st))
+    };
+    if parallel && tiles.len() > 1 {
+        tiles
+            .par_iter()
+            .map_init(|| RenderScratch::with_tables(tables.clone()), render_one)
+            .collect()
+    } else {
+        let mut scratch = RenderScratch::with_tables(tables.clone());
+        tiles.iter().map(|t| render_one(&mut scratch, t)).collect()
+    }
+}
+
+/// Renders every leaf of `group` alone into a partial image ([`render_leaf_partial`]), on the
+/// current rayon pool when `parallel`, else one after another; `tick` is called once per
+/// finished leaf. The leaf loop of one process and of a cluster rank's leaf-group item.
+pub fn render_leaf_partials(
+    cx: &RenderContext,
+    group: &[LeafPlan],
+    tables: &Arc<TfTables>,
+    parallel: bool,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<(PartialImage, RenderStats)>, Error> {
+    let render_one = |scratch: &mut RenderScratch, plan: &LeafPlan| {
+        let mut st = RenderStats::default();
+        let part = render_leaf_partial(cx, plan, scratch, &mut st)?;
+        tick();
+        Ok((part, st))
+    };
+    if parallel && group.len() > 1 {
+        group
+            .par_iter()
+            .map_init(|| RenderScratch::with_tables(tables.clone()), render_one)
+            .collect()
+    } else {
+        let mut scratch = RenderScratch::with_tables(tables.clone());
+        group.iter().map(|p| render_one(&mut scratch, p)).collect()
+    }
+}
+
+/// Copies the pixels `px` of `tile` into `accum`, the pixels of rectangle `target` (which
+/// holds `tile`), rows top to bottom.
+pub fn place_tile(accum: &mut [Rgba], target: Rect, tile: Rect, px: &[Rgba]) {
+    let (w, tw) = (target.width() as usize, tile.width() as usize);
+    for (row, y) in (tile.y0..tile.y1).enumerate() {
+        let at = (y - target.y0) as usize * w + (tile.x0 - target.x0) as usize;
+        accum[at..at + tw].copy_from_slice(&px[row * tw..(row + 1) * tw]);
+    }
+}
+
+/// [`combine_partial`] into `accum`, the pixels of rectangle `target` (which holds the
+/// partial's rectangle).
+pub fn combine_partial_in(
+    mode: RenderMode,
+    accum: &mut [Rgba],
+    target: Rect,
+    partial: &PartialImage,
+) {
+    let r = partial.rect;
+    let (w, pw) = (target.width() as usize, r.width() as usize);
+    for (row, y) in (r.y0..r.y1).enumerate() {
+        let at = (y - target.y0) as usize * w + (r.x0 - target.x0) as usize;
+        let src = &partial.pixels[row * pw..(row + 1) * pw];
+        for (acc, p) in accum[at..at + pw].iter_mut().zip(src) {
+            mode.combine(acc, p.map(f64::from));
+        }
+    }
+}
