@@ -2,7 +2,8 @@
 //! image for 1-4 ranks and both schedules, and a corrupt leaf ends the job with one `error:` line
 //! naming a rank and the checksum problem, within a bounded time and with no image left behind.
 //! Through the binary's fault-injection hook (`PRZSWEEP_FAULT`) a worker stuck inside an item, a
-//! frozen worker and a killed one each end the job without an image, and the first two are named.
+//! frozen worker and a killed one each end the job without an image, and the first two are named;
+//! so does rank 0 stuck inside one of its own items.
 //!
 //! Every test is a table of [`Case`]s (ranks, launcher flags, environment, render flags and the
 //! [`Expect`]ed outcome) run by one harness, [`check_all`] (tests/mpi_harness): each case runs
@@ -390,6 +391,25 @@ fn a_killed_worker_ends_the_job_without_an_image_and_any_error_names_it() {
                 ["dynamic", "gather"],
                 expect,
             )
+        })
+        .collect();
+    check_all(tmp.path(), &cases);
+}
+
+#[test]
+fn rank_0_stuck_inside_its_own_item_is_named_within_the_stall_limit() {
+    let Some(tmp) = setup() else { return };
+    // Rank 0 renders items of its own on a second thread (static: its share; dynamic: items
+    // between messages); `stall:0` makes the first of them never return. Its watchdog must
+    // end the job naming rank 0 and the item, and every rank must exit (mpirun returns).
+    let cases: Vec<Case> = [["static", "gather"], ["dynamic", "direct-send"]]
+        .into_iter()
+        .map(|strategy| {
+            let expect = Expect::Fails(Failure {
+                within: Some(FAULT_BOUND),
+                ..fails("error: rank 0: stuck inside work item ", vec![])
+            });
+            faulty_render(&[], "stall:0", "stuck0.exr", strategy, expect)
         })
         .collect();
     check_all(tmp.path(), &cases);

@@ -7,31 +7,34 @@ use crate::protocol::{Counters, Message, PixelRect};
 use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
 use crate::transport::{Received, Transport};
-use crate::worker::{record, render_checked, render_item, REQUESTS_AHEAD};
+use crate::worker::{
+    record, render_checked, render_item, stuck, InHand, Outcomes, ON_THREAD, REQUESTS_AHEAD,
+};
 use crate::{JobError, JobOutput, RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-/// How often rank 0 looks for its render thread's result while it waits for messages.
-const LOCAL_POLL: Duration = Duration::from_millis(1);
-
 /// Runs rank 0 to the end: the image on success, the failure of the rank at fault otherwise.
+/// `abandon` is called (after the workers were told to stop) when the job fails while rank 0's
+/// own render thread is still inside an item, which cannot be joined (see [`crate::run_job_with`]).
 pub(crate) fn run_master(
     cx: &mut RankContext,
     renderer: &dyn WorkRenderer,
+    abandon: &dyn Fn(&JobError),
 ) -> Result<JobOutput, JobError> {
     if cx.transport.size() == 1 {
         return run_alone(cx, renderer);
     }
-    let outcome = serve(cx, renderer);
-    if outcome.is_err() {
-        for rank in 1..cx.transport.size() {
-            // A rank that already exited cannot be stopped and needs no stopping.
-            let _ = cx.send(rank, &Message::Stop);
-        }
+    serve(cx, renderer, abandon)
+}
+
+/// Tells every worker to stop after a failure.
+fn stop_workers(cx: &RankContext) {
+    for rank in 1..cx.transport.size() {
+        // A rank that already exited cannot be stopped and needs no stopping.
+        let _ = cx.send(rank, &Message::Stop);
     }
-    outcome
 }
 
 /// With one rank the master renders and composites every item itself, in plan order.
@@ -72,10 +75,19 @@ fn output(
 
 /// The master's receive loop when there are workers. With `plan.master_renders` it also
 /// renders items of its own, on a second thread, so that this thread keeps receiving (under
-/// MPI a worker's large send completes only when rank 0 receives it).
-fn serve(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput, JobError> {
+/// MPI a worker's large send completes only when rank 0 receives it) and watches the item's
+/// time as a worker does (an item past the stall limit ends the job, naming rank 0).
+fn serve(
+    cx: &mut RankContext,
+    renderer: &dyn WorkRenderer,
+    abandon: &dyn Fn(&JobError),
+) -> Result<JobOutput, JobError> {
     if !cx.plan.master_renders {
-        return serve_with(cx, None);
+        let outcome = serve_with(cx, None);
+        if outcome.is_err() {
+            stop_workers(cx);
+        }
+        return outcome;
     }
     let plan: &JobPlan = cx.plan;
     std::thread::scope(|scope| {
@@ -90,32 +102,85 @@ fn serve(cx: &mut RankContext, renderer: &dyn WorkRenderer) -> Result<JobOutput,
                 }
             }
         });
-        let local = LocalRenderer {
+        let mut local = LocalRenderer {
             to_thread,
-            from_thread,
-            busy: false,
+            outcomes: Outcomes::new(from_thread),
+            on_thread: VecDeque::new(),
+            longest: Duration::ZERO,
         };
+        let outcome = serve_with(cx, Some(&mut local));
+        if let Err(error) = &outcome {
+            stop_workers(cx);
+            if !local.on_thread.is_empty() {
+                // The scope would join a thread that may never return: the caller reports the
+                // error and ends the process (or makes the item return) first.
+                abandon(error);
+            }
+        }
         // `local` (and with it the thread's item channel) is dropped when this returns, so
         // the thread ends before the scope joins it.
-        serve_with(cx, Some(local))
+        drop(local);
+        outcome
     })
 }
 
 /// What rank 0's render thread sends back: the item id, its outcome and seconds.
 type LocalOutcome = (u32, (Result<(PixelRect, Counters), String>, f64));
 
+/// Whether rank 0 may take an item of its own now: under dynamic assignment an unassigned one
+/// once every worker has made all its first requests (so that no worker waits for its first
+/// items while the master renders), under static one of its share.
+fn may_take(
+    plan: &JobPlan,
+    next_item: usize,
+    own_items: &VecDeque<usize>,
+    asked: &[usize],
+) -> bool {
+    if plan.assignment == Assignment::Dynamic {
+        next_item < plan.items.len() && asked.iter().all(|&a| a >= REQUESTS_AHEAD)
+    } else {
+        !own_items.is_empty()
+    }
+}
+
+/// The plan position of rank 0's next own item (after [`may_take`] said yes).
+fn take_own(dynamic: bool, next_item: &mut usize, own_items: &mut VecDeque<usize>) -> usize {
+    if dynamic {
+        *next_item += 1;
+        *next_item - 1
+    } else {
+        own_items.pop_front().unwrap_or_default()
+    }
+}
+
 /// Rank 0's render thread: items go in by plan position, outcomes come back.
 struct LocalRenderer {
     to_thread: mpsc::Sender<usize>,
-    from_thread: mpsc::Receiver<LocalOutcome>,
-    /// Whether an item is on the thread now.
-    busy: bool,
+    outcomes: Outcomes<LocalOutcome>,
+    /// The items on the thread, in order; the first is the one it renders now.
+    on_thread: VecDeque<InHand>,
+    /// The longest item rank 0 has rendered so far.
+    longest: Duration,
+}
+
+impl LocalRenderer {
+    /// Hands the item at plan position `position` to the thread.
+    fn start(&mut self, plan: &JobPlan, position: usize) -> Result<(), JobError> {
+        self.to_thread
+            .send(position)
+            .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
+        self.on_thread.push_back(InHand {
+            id: plan.items[position].id(),
+            since: Instant::now(),
+        });
+        Ok(())
+    }
 }
 
 /// [`serve`] with or without a render thread.
 fn serve_with(
     cx: &mut RankContext,
-    mut local: Option<LocalRenderer>,
+    mut local: Option<&mut LocalRenderer>,
 ) -> Result<JobOutput, JobError> {
     let size = cx.transport.size();
     let (width, height) = (cx.plan.width, cx.plan.height);
@@ -159,47 +224,45 @@ fn serve_with(
         if finished {
             break;
         }
-        let busy = local.as_ref().is_some_and(|l| l.busy);
-        if let Some(l) = local.as_mut().filter(|l| l.busy) {
-            if let Ok((item_id, (outcome, seconds))) = l.from_thread.try_recv() {
-                l.busy = false;
-                let pixels = record(cx, outcome, seconds)
-                    .map_err(|e| JobError::reported(0, Some(item_id), e))?;
-                deliver_own(cx, &mut compositor, item_id, pixels)?;
-                continue;
+        if let Some(l) = local.as_mut() {
+            if let Some(item) = l.on_thread.front() {
+                match l.outcomes.take().map_err(|e| JobError::failed(0, e))? {
+                    Some((item_id, (outcome, seconds))) => {
+                        l.longest = l.longest.max(item.since.elapsed());
+                        l.on_thread.pop_front();
+                        // The next item on the thread starts now.
+                        if let Some(next) = l.on_thread.front_mut() {
+                            next.since = Instant::now();
+                        }
+                        let pixels = record(cx, outcome, seconds)
+                            .map_err(|e| JobError::reported(0, Some(item_id), e))?;
+                        deliver_own(cx, &mut compositor, item_id, pixels)?;
+                        continue;
+                    }
+                    None => {
+                        if let Some(cause) = stuck(cx.plan, item, l.longest) {
+                            return Err(JobError::reported(0, Some(item.id), cause));
+                        }
+                    }
+                }
             }
         }
-        let may_render = local.is_some()
-            && !busy
-            && if dynamic {
-                next_item < cx.plan.items.len() && asked.iter().all(|&a| a >= REQUESTS_AHEAD)
-            } else {
-                !own_items.is_empty()
-            };
-        let wait = if busy {
-            LOCAL_POLL
-        } else if may_render {
-            Duration::ZERO
-        } else {
-            POLL
-        };
-        let received = cx
-            .transport
-            .recv_timeout(wait)
-            .map_err(|e| JobError::failed(0, e))?;
+        let busy = local.as_ref().is_some_and(|l| !l.on_thread.is_empty());
+        let may_render = local
+            .as_ref()
+            .is_some_and(|l| l.on_thread.len() < ON_THREAD)
+            && may_take(cx.plan, next_item, &own_items, &asked);
+        let received = match local.as_mut() {
+            _ if may_render => cx.transport.recv_timeout(Duration::ZERO),
+            Some(l) if busy => l.outcomes.wait(&cx.transport),
+            _ => cx.transport.recv_timeout(POLL),
+        }
+        .map_err(|e| JobError::failed(0, e))?;
         let envelope = match received {
             None if may_render => {
-                let position = if dynamic {
-                    next_item += 1;
-                    next_item - 1
-                } else {
-                    own_items.pop_front().unwrap_or_default()
-                };
+                let position = take_own(dynamic, &mut next_item, &mut own_items);
                 if let Some(l) = local.as_mut() {
-                    l.to_thread
-                        .send(position)
-                        .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
-                    l.busy = true;
+                    l.start(cx.plan, position)?;
                 }
                 continue;
             }
@@ -440,123 +503,5 @@ fn send_or_cause(cx: &RankContext, to: usize, message: &Message) -> Result<(), J
 }
 
 #[cfg(test)]
-mod tests {
-    use crate::*;
-
-    /// Tiles of one colour per tile id; fails on `fail_on`.
-    struct Flat {
-        fail_on: Option<u32>,
-    }
-
-    impl WorkRenderer for Flat {
-        fn render(&self, item: &WorkItem) -> Result<ItemResult, String> {
-            let WorkItem::Tile { id, x0, y0, x1, y1 } = *item else {
-                return Err("not a tile".into());
-            };
-            if self.fail_on == Some(id) {
-                return Err(format!("tile {id} failed"));
-            }
-            let n = ((x1 - x0) * (y1 - y0)) as usize;
-            Ok(ItemResult {
-                x0,
-                y0,
-                width: x1 - x0,
-                height: y1 - y0,
-                rgba: vec![[id as f32 / 100.0, 0.0, 0.0, 1.0]; n],
-                counters: Counters::default(),
-            })
-        }
-    }
-
-    /// Ten 4x3 tiles side by side in a 40x3 image, tile `i` with id `i`.
-    fn plan(assignment: Assignment, compositing: Compositing, master_renders: bool) -> JobPlan {
-        let items = (0..10)
-            .map(|i| WorkItem::Tile {
-                id: i,
-                x0: 4 * i,
-                y0: 0,
-                x1: 4 * i + 4,
-                y1: 3,
-            })
-            .collect();
-        JobPlan {
-            width: 40,
-            height: 3,
-            items,
-            schedule: Schedule::Tiles,
-            assignment,
-            compositing,
-            master_renders,
-            stall_limit: None,
-            mode: przsweep_sweep::modes::RenderMode::Composite,
-        }
-    }
-
-    #[test]
-    fn the_master_renders_its_static_share_only_when_asked_to() {
-        for compositing in [Compositing::Gather, Compositing::DirectSend] {
-            for master_renders in [false, true] {
-                let plan = plan(Assignment::Static, compositing, master_renders);
-                let results = run_in_process(3, |t| run_job(t, &Flat { fail_on: None }, &plan));
-                let out = results[0].clone().unwrap().unwrap().unwrap();
-                // Pixel (x, y) lies in tile x / 4, whose colour is id / 100.
-                for (i, px) in out.rgba.iter().enumerate() {
-                    let tile = (i % 40) / 4;
-                    assert_eq!(*px, [tile as f32 / 100.0, 0.0, 0.0, 1.0], "pixel {i}");
-                }
-                // 10 items on 3 ranks: the master takes 10 / 3 = 3 when it renders.
-                let want = if master_renders { 3 } else { 0 };
-                assert_eq!(out.ranks[0].items_rendered, want, "{compositing:?}");
-                let all: u32 = out.ranks.iter().map(|r| r.items_rendered).sum();
-                assert_eq!(all, 10);
-            }
-        }
-    }
-
-    #[test]
-    fn a_failure_on_the_masters_own_item_names_rank_0() {
-        for compositing in [Compositing::Gather, Compositing::DirectSend] {
-            // Static on 2 ranks: the master renders the last 5 tiles, 5..10.
-            let plan = plan(Assignment::Static, compositing, true);
-            let results = run_in_process(2, |t| run_job(t, &Flat { fail_on: Some(9) }, &plan));
-            let err = results[0].clone().unwrap().unwrap_err();
-            assert_eq!(err.to_string(), "rank 0: tile 9 failed");
-            assert_eq!((err.rank(), err.item()), (0, Some(9)));
-            assert_eq!(results[1], Ok(Ok(None)));
-        }
-    }
-
-    #[test]
-    fn a_workers_failure_carries_its_rank_and_item() {
-        for compositing in [Compositing::Gather, Compositing::DirectSend] {
-            // Static on 3 ranks: the master takes tiles 7..10, the workers deal 0..7 in turn,
-            // so tile 1 is rank 2's.
-            let plan = plan(Assignment::Static, compositing, true);
-            let results = run_in_process(3, |t| run_job(t, &Flat { fail_on: Some(1) }, &plan));
-            let err = results[0].clone().unwrap().unwrap_err();
-            assert_eq!(
-                err,
-                JobError::Item {
-                    rank: 2,
-                    item: 1,
-                    message: "tile 1 failed".into()
-                },
-                "{compositing:?}"
-            );
-        }
-    }
-
-    #[test]
-    fn dynamic_jobs_finish_with_every_item_once_either_way() {
-        for master_renders in [false, true] {
-            let plan = plan(Assignment::Dynamic, Compositing::DirectSend, master_renders);
-            let results = run_in_process(2, |t| run_job(t, &Flat { fail_on: None }, &plan));
-            let out = results[0].clone().unwrap().unwrap().unwrap();
-            let all: u32 = out.ranks.iter().map(|r| r.items_rendered).sum();
-            assert_eq!(all, 10);
-            if !master_renders {
-                assert_eq!(out.ranks[0].items_rendered, 0);
-            }
-        }
-    }
-}
+#[path = "master_tests.rs"]
+mod tests;

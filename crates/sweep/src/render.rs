@@ -14,6 +14,10 @@ use crate::leaf_sweep::{
 use crate::lists::{ListEntry, PixelLists};
 use crate::modes::RenderMode;
 use crate::raster::Rect;
+pub use crate::render_loops::{
+    combine_partial_in, image_tiles, place_tile, render_leaf_partials, render_tiles, split_rect,
+    TileResult,
+};
 use crate::scene::Shading;
 use crate::segments::LeafSamples;
 use crate::shading::{LeafGradients, Shade, ShadedEntry, ShadingModel};
@@ -24,7 +28,6 @@ pub use crate::traverse::Engine;
 use crate::traverse::{LaneTf, LeafPass};
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
-use rayon::prelude::*;
 use std::str::FromStr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -118,21 +121,6 @@ impl Default for RenderOptions {
             tf_tables: None,
         }
     }
-}
-
-/// The image tiles of edge `tile_size` (at least 1) of a `width x height` image, row by row.
-pub fn image_tiles(width: u32, height: u32, tile_size: u32) -> Vec<Rect> {
-    let ts = tile_size.max(1);
-    (0..height.div_ceil(ts))
-        .flat_map(|ty| {
-            (0..width.div_ceil(ts)).map(move |tx| Rect {
-                x0: tx * ts,
-                y0: ty * ts,
-                x1: ((tx + 1) * ts).min(width),
-                y1: ((ty + 1) * ts).min(height),
-            })
-        })
-        .collect()
 }
 
 /// What [`RenderOptions::progress`] counts up to in a [`render`] with `opts`: the tiles, or
@@ -518,16 +506,13 @@ pub fn composite_partial(accum: &mut [Rgba], width: u32, partial: &PartialImage)
 /// Combines `partial` into `accum` (an image `width` pixels wide) under `mode`
 /// ([`RenderMode::combine`]: behind it when compositing, in any order otherwise).
 pub fn combine_partial(mode: RenderMode, accum: &mut [Rgba], width: u32, partial: &PartialImage) {
-    let r = partial.rect;
-    for (row, y) in (r.y0..r.y1).enumerate() {
-        for (col, x) in (r.x0..r.x1).enumerate() {
-            let p = partial.pixels[row * r.width() as usize + col];
-            mode.combine(
-                &mut accum[y as usize * width as usize + x as usize],
-                p.map(|v| v as f64),
-            );
-        }
-    }
+    let whole = Rect {
+        x0: 0,
+        y0: 0,
+        x1: width,
+        y1: u32::MAX,
+    };
+    combine_partial_in(mode, accum, whole, partial);
 }
 
 /// Turns the accumulated states of a non-composite render into colours
@@ -592,29 +577,18 @@ pub fn render(
             leaves_clipped: clipped,
             ..Default::default()
         };
+        let whole = Rect {
+            x0: 0,
+            y0: 0,
+            x1: w,
+            y1: h,
+        };
         match opts.schedule {
             Schedule::Tiles => {
                 let tiles = image_tiles(w, h, opts.tile_size);
-                let done: Vec<(Rect, Vec<Rgba>, RenderStats)> = tiles
-                    .par_iter()
-                    .map_init(
-                        || RenderScratch::with_tables(tables.clone()),
-                        |scratch, &tile| {
-                            let mut st = RenderStats::default();
-                            let px = render_tile(&cx, &plans, tile, scratch, &mut st)?;
-                            tick();
-                            Ok((tile, px, st))
-                        },
-                    )
-                    .collect::<Result<_, Error>>()?;
-                for (tile, px, st) in done {
+                for (tile, px, st) in render_tiles(&cx, &plans, &tiles, &tables, true, &tick)? {
                     stats.merge(&st);
-                    for (row, y) in (tile.y0..tile.y1).enumerate() {
-                        let src =
-                            &px[row * tile.width() as usize..(row + 1) * tile.width() as usize];
-                        let at = y as usize * w as usize + tile.x0 as usize;
-                        accum[at..at + src.len()].copy_from_slice(src);
-                    }
+                    place_tile(&mut accum, whole, tile, &px);
                 }
             }
             Schedule::Leaves => {
@@ -637,7 +611,7 @@ pub fn render(
                     (accum, stats),
                     |(accum, stats), (part, st): (PartialImage, RenderStats)| {
                         stats.merge(&st);
-                        combine_partial(mode, accum, w, &part);
+                        combine_partial_in(mode, accum, whole, &part);
                     },
                 )?;
             }
