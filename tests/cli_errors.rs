@@ -305,7 +305,7 @@ fn bad_input_gives_one_error_line_and_no_output() {
         (vec!["render", "ml.przs", "--size", "0x10"], "ml.przs"),
         (
             vec!["render", "ml.przs", "--integrator", "magic"],
-            "ml.przs",
+            "--integrator",
         ),
         (
             vec!["preprocess", "singular-dirs.nhdr"],

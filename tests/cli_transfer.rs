@@ -130,7 +130,11 @@ fn opacity_on_the_command_line_is_converted() {
     );
     let tau = stats["transfer_function"]["points"][1][4].as_f64().unwrap();
     assert!((tau - std::f64::consts::LN_2 / 2.0).abs() < 1e-12, "{tau}");
-    fails(dir, &["--tf", tf, "--tf-alpha", "alpha"], "ml.przs");
+    fails(
+        dir,
+        &["--tf", tf, "--tf-alpha", "alpha"],
+        "opacity, extinction",
+    );
     fails(dir, &["--tf-alpha", "opacity"], "ml.przs");
     fails(
         dir,

@@ -1,6 +1,16 @@
 //! The command line of SPEC.md section 7, as clap types.
 
+use crate::choice::{choice, Choice};
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use przsweep_cluster::{Assignment, Compositing};
+use przsweep_octree::{DType, Endian};
+use przsweep_sweep::camera::NamedView;
+use przsweep_sweep::colormaps::{colormap, COLORMAP_NAMES};
+use przsweep_sweep::integrate::IntegratorKind;
+use przsweep_sweep::modes::RenderMode;
+use przsweep_sweep::presets::PRESET_NAMES;
+use przsweep_sweep::render::Schedule;
+use przsweep_sweep::traverse::Engine;
 use std::path::PathBuf;
 
 /// przsweep: a sweep-plane (RZSweep) volume renderer for regular grids too large for memory.
@@ -54,12 +64,12 @@ pub struct InputArgs {
     /// Dims X,Y,Z (required for a raw file).
     #[arg(long, value_parser = parse_dims)]
     pub dims: Option<[usize; 3]>,
-    /// Sample type of a raw file: u8, i8, u16, i16, u32, i32, f32, f64.
-    #[arg(long)]
-    pub dtype: Option<String>,
-    /// Byte order of a raw file: little or big.
-    #[arg(long, default_value = "little")]
-    pub endian: String,
+    /// Sample type of a raw file.
+    #[arg(long, value_parser = dtype_choice())]
+    pub dtype: Option<DType>,
+    /// Byte order of a raw file.
+    #[arg(long, default_value = "little", value_parser = endian_choice())]
+    pub endian: Endian,
     /// Spacing SX,SY,SZ (overrides a header's).
     #[arg(long, value_parser = parse_f64x3)]
     pub spacing: Option<[f64; 3]>,
@@ -127,9 +137,9 @@ pub struct GenerateArgs {
     /// Dims X,Y,Z.
     #[arg(long, value_parser = parse_dims, default_value = "64,64,64")]
     pub dims: [usize; 3],
-    /// Sample type: u8, i8, u16, i16, u32, i32, f32, f64.
-    #[arg(long, default_value = "u8")]
-    pub dtype: String,
+    /// Sample type.
+    #[arg(long, default_value = "u8", value_parser = dtype_choice())]
+    pub dtype: DType,
     /// Output: a `.raw` file, or else a store.
     #[arg(long, short)]
     pub output: PathBuf,
@@ -164,10 +174,9 @@ pub struct RenderArgs {
     /// Zoom factor.
     #[arg(long)]
     pub zoom: Option<f64>,
-    /// A named view of RAS data: anterior, posterior, left, right, superior, inferior (3D
-    /// Slicer's); --rotate then turns it about the image's axes.
-    #[arg(long, value_name = "NAME")]
-    pub view: Option<String>,
+    /// A named view of RAS data (3D Slicer's); --rotate then turns it about the image's axes.
+    #[arg(long, value_name = "NAME", value_parser = view_choice())]
+    pub view: Option<NamedView>,
     /// Zoom and focus so that the visible part of the volume (where the transfer function's
     /// extinction is non-zero, found from the leaves' value ranges) fills the image.
     #[arg(long)]
@@ -176,39 +185,39 @@ pub struct RenderArgs {
     /// frame number before the extension (out.png: out_0000.png, out_0001.png, ...).
     #[arg(long, value_name = "N")]
     pub orbit: Option<u64>,
-    /// Segment integrator: average, linear, exact, trilinear.
-    #[arg(long)]
-    pub integrator: Option<String>,
+    /// Segment integrator.
+    #[arg(long, value_parser = choice(&IntegratorKind::NAMES, |s| s.parse::<IntegratorKind>().ok()))]
+    pub integrator: Option<IntegratorKind>,
     /// Transfer function inline, `V:R,G,B,TAU;V:R,G,B,TAU;...` (overrides the scene's).
     #[arg(long)]
     pub tf: Option<String>,
     /// Pieces per segment for `trilinear`.
     #[arg(long)]
     pub subdivide: Option<u32>,
-    /// Work split: tiles (image space) or leaves (object space).
-    #[arg(long)]
-    pub schedule: Option<String>,
+    /// Work split: tiles (image space, the default) or leaves (object space).
+    #[arg(long, value_parser = schedule_choice())]
+    pub schedule: Option<Schedule>,
     /// Per-leaf engine: traverse (per-pixel exact traversal, the default) or sweep (the
     /// vertex sweep with per-pixel lists); overrides the scene's `[render] engine`.
-    #[arg(long)]
-    pub engine: Option<String>,
+    #[arg(long, value_parser = choice(&Engine::NAMES, |s| s.parse::<Engine>().ok()))]
+    pub engine: Option<Engine>,
     /// Render mode: composite (emission-absorption, the default), mip, minip or mean (the
     /// colour of the largest, smallest or mean value on each ray); overrides the scene's
     /// `[render] mode`.
-    #[arg(long)]
-    pub mode: Option<String>,
+    #[arg(long, value_parser = choice(&RenderMode::NAMES, |s| s.parse::<RenderMode>().ok()))]
+    pub mode: Option<RenderMode>,
     /// Worker threads per process (default: all cores, shared among the ranks on a node).
     #[arg(long)]
     pub threads: Option<usize>,
     /// How work items reach the ranks under MPI: static (round-robin, fixed in advance) or
     /// dynamic (each worker asks rank 0 for its next item; the default).
-    #[arg(long)]
-    pub assignment: Option<String>,
+    #[arg(long, value_parser = assignment_choice())]
+    pub assignment: Option<Assignment>,
     /// How results reach rank 0 under MPI: gather (rank 0 composites everything; the default,
     /// measured 2-10% faster than direct-send at 2 ranks on 128^3 at 512x512) or direct-send
     /// (each rank composites a band of rows, IceT style).
-    #[arg(long)]
-    pub compositing: Option<String>,
+    #[arg(long, value_parser = compositing_choice())]
+    pub compositing: Option<Compositing>,
     /// Tile edge in pixels for --schedule tiles (default 160 in one process; 128 under MPI,
     /// where each tile is one work item, split into 64-pixel sub-tiles for the threads).
     #[arg(long)]
@@ -240,26 +249,24 @@ pub struct RenderArgs {
 /// Transfer-function choices and image outputs of `render`.
 #[derive(Debug, Args, Clone, Default)]
 pub struct LookArgs {
-    /// A transfer-function preset: CT-AAA, CT-Bone, CT-Lung, CT-Muscle, CT-Soft-Tissue,
-    /// MR-Angio, MR-Default, MR-T2-Brain (3D Slicer's, in HU / MR intensity) or ramp (over the
-    /// volume's value range).
-    #[arg(long, value_name = "NAME")]
+    /// A transfer-function preset: 3D Slicer's (in HU / MR intensity; any letter case) or ramp
+    /// (over the volume's value range).
+    #[arg(long, value_name = "NAME", value_parser = preset_choice())]
     pub tf_preset: Option<String>,
     /// Added to the preset's control-point values (3D Slicer's Shift): `--tf-shift 1024` fits a
     /// Hounsfield-unit preset to CT data stored as HU + 1024.
     #[arg(long, value_name = "V", allow_hyphen_values = true)]
     pub tf_shift: Option<f64>,
-    /// A colour map over the volume's value range with an opacity ramp: grayscale, viridis,
-    /// magma, inferno, plasma, cool-to-warm.
-    #[arg(long, value_name = "NAME")]
+    /// A colour map over the volume's value range with an opacity ramp.
+    #[arg(long, value_name = "NAME", value_parser = colormap_choice())]
     pub colormap: Option<String>,
     /// A transfer function file: ParaView colour map .json or 3D Slicer .vp.
     #[arg(long, value_name = "FILE")]
     pub tf_file: Option<PathBuf>,
     /// What the last number of each --tf point is: extinction per world unit (the default) or
     /// opacity in [0, 1] per --unit-distance (ParaView's way).
-    #[arg(long, value_name = "opacity|extinction")]
-    pub tf_alpha: Option<String>,
+    #[arg(long, value_enum)]
+    pub tf_alpha: Option<TfAlpha>,
     /// Scalar opacity unit distance in world units for opacities (--tf-alpha opacity,
     /// presets, colour maps, files; default 1).
     #[arg(long, value_name = "U")]
@@ -273,6 +280,71 @@ pub struct LookArgs {
     /// Draw a colour legend bar with the transfer function's colours and value labels.
     #[arg(long)]
     pub legend: bool,
+}
+
+/// What the last number of each `--tf` point is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TfAlpha {
+    /// Opacity in [0, 1] per --unit-distance.
+    Opacity,
+    /// Extinction per world unit.
+    Extinction,
+}
+
+/// `--dtype`: the sample type names (and the aliases, such as `uint8`, that [`DType::parse`] takes).
+fn dtype_choice() -> Choice<DType> {
+    let names: Vec<&'static str> = DType::NAMES.split(", ").collect();
+    choice(&names, DType::parse)
+}
+
+/// `--endian`: `little` or `big` (or `le`, `be`).
+fn endian_choice() -> Choice<Endian> {
+    choice(&["little", "big"], Endian::parse)
+}
+
+/// `--view`: the named views, in any letter case.
+fn view_choice() -> Choice<NamedView> {
+    let names: Vec<&'static str> = NamedView::ALL.iter().map(|v| v.name()).collect();
+    choice(&names, |s| s.parse().ok())
+}
+
+/// `--schedule`: `tiles` or `leaves`.
+fn schedule_choice() -> Choice<Schedule> {
+    let names = [Schedule::Tiles.name(), Schedule::Leaves.name()];
+    choice(&names, |s| s.parse().ok())
+}
+
+/// `--assignment`: `static` or `dynamic`.
+fn assignment_choice() -> Choice<Assignment> {
+    choice(&["static", "dynamic"], |s| match s {
+        "static" => Some(Assignment::Static),
+        "dynamic" => Some(Assignment::Dynamic),
+        _ => None,
+    })
+}
+
+/// `--compositing`: `gather` or `direct-send`.
+fn compositing_choice() -> Choice<Compositing> {
+    choice(&["gather", "direct-send"], |s| match s {
+        "gather" => Some(Compositing::Gather),
+        "direct-send" => Some(Compositing::DirectSend),
+        _ => None,
+    })
+}
+
+/// `--tf-preset`: the preset names, in any letter case.
+fn preset_choice() -> Choice<String> {
+    choice(PRESET_NAMES, |s| {
+        PRESET_NAMES
+            .iter()
+            .any(|n| n.eq_ignore_ascii_case(s))
+            .then(|| s.to_string())
+    })
+}
+
+/// `--colormap`: the colour map names (and the spellings [`colormap`] also takes).
+fn colormap_choice() -> Choice<String> {
+    choice(COLORMAP_NAMES, |s| colormap(s).ok().map(|_| s.to_string()))
 }
 
 /// Parses `X,Y,Z` into three sizes.
@@ -335,5 +407,49 @@ mod tests {
         assert!(parse_f64x3("nan,0,0").is_err());
         assert_eq!(parse_size("800x600"), Ok([800, 600]));
         assert!(parse_size("800").is_err());
+    }
+
+    #[test]
+    fn every_listed_choice_parses() {
+        assert!(dtype_choice().takes_every_name());
+        assert!(endian_choice().takes_every_name());
+        assert!(view_choice().takes_every_name());
+        assert!(schedule_choice().takes_every_name());
+        assert!(assignment_choice().takes_every_name());
+        assert!(compositing_choice().takes_every_name());
+        assert!(preset_choice().takes_every_name());
+        assert!(colormap_choice().takes_every_name());
+        assert!(
+            choice(&IntegratorKind::NAMES, |s| s.parse::<IntegratorKind>().ok()).takes_every_name()
+        );
+        assert!(choice(&Engine::NAMES, |s| s.parse::<Engine>().ok()).takes_every_name());
+        assert!(choice(&RenderMode::NAMES, |s| s.parse::<RenderMode>().ok()).takes_every_name());
+    }
+
+    #[test]
+    fn a_bad_choice_names_the_flag_and_the_choices() {
+        let e = Cli::try_parse_from([
+            "przsweep",
+            "render",
+            "v.przs",
+            "-o",
+            "i.png",
+            "--integrator",
+            "cubic",
+        ])
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("cubic") && e.contains("--integrator"), "{e}");
+        assert!(e.contains("average, linear, exact, trilinear"), "{e}");
+        let ok = Cli::try_parse_from([
+            "przsweep",
+            "preprocess",
+            "v.raw",
+            "-o",
+            "s",
+            "--dtype",
+            "UINT16",
+        ]);
+        assert!(ok.is_ok(), "an alias DType::parse takes");
     }
 }

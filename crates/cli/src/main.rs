@@ -4,6 +4,7 @@
 //! non-zero exit; outputs are written to a temporary file and renamed into place.
 
 mod args;
+mod choice;
 mod commands;
 mod outputs;
 mod volume;
@@ -67,7 +68,7 @@ fn usage_error(e: clap::Error) -> ExitCode {
                 .lines()
                 .map(str::trim)
                 .take_while(|l| !l.starts_with("Usage:"))
-                .filter(|l| !l.is_empty())
+                .filter(|l| !l.is_empty() && !l.starts_with("For more information"))
                 .collect();
             let line = joined.join(" ");
             let line = line.strip_prefix("error:").map(str::trim).unwrap_or(&line);

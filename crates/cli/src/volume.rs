@@ -5,38 +5,26 @@ use przsweep_octree::input::{self, check_regular_file, InputOptions, SliceSource
 use przsweep_octree::memory::describe_bytes;
 use przsweep_octree::store::format::MAGIC;
 use przsweep_octree::store::{estimated_store_bytes, DEFAULT_LEAF_SIZE};
-use przsweep_octree::{DType, Endian, Error, Result};
+use przsweep_octree::{Error, Result};
 use std::io::Read;
 use std::path::Path;
 
-/// Turns the input flags into reader options, refusing unknown names.
-pub fn input_options(path: &Path, a: &InputArgs) -> Result<InputOptions> {
-    let dtype = match &a.dtype {
-        None => None,
-        Some(s) => Some(DType::parse(s).ok_or_else(|| {
-            Error::new(path, format!("unknown --dtype {s:?} ({})", DType::NAMES))
-        })?),
-    };
-    let endian = Endian::parse(&a.endian).ok_or_else(|| {
-        Error::new(
-            path,
-            format!("unknown --endian {:?} (little, big)", a.endian),
-        )
-    })?;
-    Ok(InputOptions {
+/// Turns the input flags into reader options.
+pub fn input_options(a: &InputArgs) -> InputOptions {
+    InputOptions {
         dims: a.dims,
-        dtype,
-        endian,
+        dtype: a.dtype,
+        endian: a.endian,
         spacing: a.spacing,
         array: a.array.clone(),
         series: a.series.clone(),
         stored_values: a.stored_values,
-    })
+    }
 }
 
 /// Opens an input volume (any format `input::open` reads) as a slice stream.
 pub fn open_input(path: &Path, a: &InputArgs) -> Result<Box<dyn SliceSource>> {
-    let opts = input_options(path, a)?;
+    let opts = input_options(a);
     input::open(path, &opts)
 }
 

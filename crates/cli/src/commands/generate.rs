@@ -6,16 +6,11 @@ use crate::volume::check_leaf_size;
 use przsweep_octree::generate::{write_raw, Generator, Synthetic};
 use przsweep_octree::input::SliceSource;
 use przsweep_octree::store::{self, WriteOptions, DEFAULT_LEAF_SIZE};
-use przsweep_octree::{DType, Error, Result};
+use przsweep_octree::{Error, Result};
 
 /// Generates the volume slice by slice: a `.raw` output gets the samples, anything else a store.
 pub fn generate(a: &GenerateArgs) -> Result<()> {
-    let dtype = DType::parse(&a.dtype).ok_or_else(|| {
-        Error::new(
-            &a.output,
-            format!("unknown dtype {:?} ({})", a.dtype, DType::NAMES),
-        )
-    })?;
+    let dtype = a.dtype;
     let kind = match a.kind {
         SyntheticKind::Ml => Synthetic::MarschnerLobb,
         SyntheticKind::Shell => Synthetic::Shell,

@@ -370,24 +370,9 @@ impl Prepared {
 
 /// Parses the work-split flags (the same in one process and under MPI).
 fn resolve_strategy(a: &RenderArgs) -> Result<Strategy> {
-    let bad = |flag: &str, value: &str, names: &str| {
-        Error::new(&a.volume, format!("unknown --{flag} {value:?} ({names})"))
-    };
-    let schedule = match a.schedule.as_deref() {
-        None | Some("tiles") => Schedule::Tiles,
-        Some("leaves") => Schedule::Leaves,
-        Some(s) => return Err(bad("schedule", s, "tiles, leaves")),
-    };
-    let assignment = match a.assignment.as_deref() {
-        None | Some("dynamic") => Assignment::Dynamic,
-        Some("static") => Assignment::Static,
-        Some(s) => return Err(bad("assignment", s, "static, dynamic")),
-    };
-    let compositing = match a.compositing.as_deref() {
-        None | Some("gather") => Compositing::Gather,
-        Some("direct-send") => Compositing::DirectSend,
-        Some(s) => return Err(bad("compositing", s, "gather, direct-send")),
-    };
+    let schedule = a.schedule.unwrap_or(Schedule::Tiles);
+    let assignment = a.assignment.unwrap_or(Assignment::Dynamic);
+    let compositing = a.compositing.unwrap_or(Compositing::Gather);
     if a.tile_size == Some(0) {
         return Err(Error::new(&a.volume, "--tile-size must be at least 1"));
     }
@@ -452,11 +437,8 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
     if let Some(r) = a.rotate {
         scene.camera.rotate = r;
     }
-    if let Some(v) = &a.view {
-        scene.view = Some(
-            v.parse()
-                .map_err(|m: String| Error::new(&a.volume, format!("--view: {m}")))?,
-        );
+    if let Some(v) = a.view {
+        scene.view = Some(v);
     }
     if a.fit {
         if a.zoom.is_some() {
@@ -479,22 +461,17 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
         // A zoom on the command line overrides the scene's fit.
         scene.fit = false;
     }
-    if let Some(name) = &a.integrator {
-        let kind: IntegratorKind = name.parse().map_err(|m: String| Error::new(&a.volume, m))?;
+    if let Some(kind) = a.integrator {
         scene.integrator = match (kind, scene.subdivide) {
             (IntegratorKind::Trilinear { .. }, Some(n)) => kind.with_subdivide(n),
             _ => kind,
         };
     }
-    if let Some(name) = &a.engine {
-        scene.engine = name
-            .parse()
-            .map_err(|m: String| Error::new(&a.volume, format!("--engine: {m}")))?;
+    if let Some(engine) = a.engine {
+        scene.engine = engine;
     }
-    if let Some(name) = &a.mode {
-        scene.mode = name
-            .parse()
-            .map_err(|m: String| Error::new(&a.volume, format!("--mode: {m}")))?;
+    if let Some(mode) = a.mode {
+        scene.mode = mode;
     }
     if let Some(n) = a.subdivide {
         if !(1..=MAX_SUBDIVIDE).contains(&n) {

@@ -3,7 +3,7 @@
 //! (--transparent, --png16, --legend).
 
 use super::render::{parse_tf_rows, value_range, Prepared};
-use crate::args::RenderArgs;
+use crate::args::{RenderArgs, TfAlpha};
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::auto_transfer::default_transfer_for_leaves;
@@ -39,15 +39,7 @@ pub(super) fn choose_transfer(
     }
     let u = look.unit_distance.unwrap_or(1.0);
     check_unit_distance(u).map_err(|m| bad(format!("--unit-distance: {m}")))?;
-    let opacity = match look.tf_alpha.as_deref() {
-        None | Some("extinction") => false,
-        Some("opacity") => true,
-        Some(x) => {
-            return Err(bad(format!(
-                "unknown --tf-alpha {x:?} (opacity, extinction)"
-            )))
-        }
-    };
+    let opacity = look.tf_alpha == Some(TfAlpha::Opacity);
     if look.tf_alpha.is_some() && a.tf.is_none() {
         return Err(bad("--tf-alpha goes with --tf".into()));
     }
