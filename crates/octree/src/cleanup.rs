@@ -15,7 +15,7 @@ use std::ptr::null_mut;
 use std::sync::atomic::{AtomicPtr, Ordering};
 
 /// How many temp files can be registered at once: a command has a few outputs, a
-/// `render --orbit` two per frame until the frames are renamed (500 frames and --stats fit).
+/// `render --orbit` one per frame until the frames are renamed.
 const SLOTS: usize = 1024;
 
 /// The registered temp paths (NUL-terminated), null where a slot is free.

@@ -1,12 +1,14 @@
 //! The rendered image and how it is written (SPEC.md section 5): `.exr` as 32-bit float
-//! premultiplied linear RGBA, `.png` as 8-bit RGB over the background. Files are written to a
-//! temporary name beside the target and renamed into place, so no partial output is left.
+//! premultiplied linear RGBA, `.png` as 8-bit RGB over the background. Files are written through
+//! [`AtomicOutput`] (a temp file beside the target, renamed into place), so no partial output is
+//! left.
 //! [`PngOptions`] asks for a PNG with alpha (straight alpha: colour `L / alpha` where
 //! `alpha > 0`, and 0 where the pixel is empty) and/or 16 bits per channel.
 
 use image::{ImageBuffer, ImageFormat, Rgb, RgbImage, Rgba, Rgba32FImage};
+use przsweep_octree::store::AtomicOutput;
 use przsweep_octree::Error;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write as _};
 use std::path::Path;
 
 /// A premultiplied linear RGBA image, rows top to bottom.
@@ -99,6 +101,14 @@ pub fn write_image_with(
     background: [f32; 3],
     png: PngOptions,
 ) -> Result<(), Error> {
+    image_format(path, image)?;
+    let out = AtomicOutput::create(path)?;
+    encode_image(&out, image, background, png)?;
+    out.commit()
+}
+
+/// The format `path`'s extension asks for, once `image` is known to be writable.
+fn image_format(path: &Path, image: &Image) -> Result<ImageFormat, Error> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -123,41 +133,26 @@ pub fn write_image_with(
             format!("cannot write a {}x{} image", image.width, image.height),
         ));
     }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = write_to_file(&tmp, image, background, format, png).and_then(|()| {
-        std::fs::rename(&tmp, path)
-            .map_err(|e| Error::io(path, "moving the finished image into place", e))
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(|e| Error::new(path, e.message))
+    Ok(format)
 }
 
-/// Encodes `image` in `format` into the new file `tmp`.
-fn write_to_file(
-    tmp: &Path,
+/// Encodes `image` into the temp file of `out`, in the format of its target's extension (the
+/// caller commits it, alone or together with other outputs); errors name the target.
+pub fn encode_image(
+    out: &AtomicOutput,
     image: &Image,
     background: [f32; 3],
-    format: ImageFormat,
     png: PngOptions,
 ) -> Result<(), Error> {
-    let file = std::fs::File::create(tmp).map_err(|e| Error::io(tmp, "creating the image", e))?;
-    let mut w = BufWriter::new(file);
+    let path = out.target();
+    let format = image_format(path, image)?;
+    let mut w = BufWriter::new(out.file());
     let encoded = match format {
         ImageFormat::OpenExr => {
             let flat: Vec<f32> = image.pixels.iter().flatten().copied().collect();
             match Rgba32FImage::from_raw(image.width, image.height, flat) {
                 Some(buf) => buf.write_to(&mut w, ImageFormat::OpenExr),
-                None => return Err(Error::new(tmp, "image buffer has the wrong size")),
+                None => return Err(Error::new(path, "image buffer has the wrong size")),
             }
         }
         _ if png.transparent || png.sixteen_bit => {
@@ -207,13 +202,9 @@ fn write_to_file(
             buf.write_to(&mut w, ImageFormat::Png)
         }
     };
-    encoded.map_err(|e| Error::new(tmp, format!("encoding the image: {e}")))?;
-    let file = w
-        .into_inner()
-        .map_err(|e| Error::io(tmp, "writing the image", e.into_error()))?;
-    file.sync_all()
-        .map_err(|e| Error::io(tmp, "writing the image", e))?;
-    Ok(())
+    encoded.map_err(|e| Error::new(path, format!("encoding the image: {e}")))?;
+    w.flush()
+        .map_err(|e| Error::io(path, "writing the image", e))
 }
 
 #[cfg(test)]

@@ -173,9 +173,8 @@ pub(super) fn commit_outputs(
     if let Some(path) = &a.stats {
         remove_stale_temps(path);
     }
-    let image_out = AtomicOutput::reserve(&a.output)?;
-    przsweep_sweep::image_out::write_image_with(image_out.temp(), image, background, png)
-        .map_err(|e| Error::new(&a.output, e.message))?;
+    let image_out = AtomicOutput::create(&a.output)?;
+    przsweep_sweep::image_out::encode_image(&image_out, image, background, png)?;
     let mut outputs = vec![image_out];
     if let (Some(path), Some(json)) = (&a.stats, stats) {
         outputs.push(stats_output(path, json)?);

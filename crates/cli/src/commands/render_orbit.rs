@@ -12,7 +12,7 @@ use super::render::{
 use crate::args::RenderArgs;
 use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::{Error, Result};
-use przsweep_sweep::image_out::{write_image_with, Image, PngOptions};
+use przsweep_sweep::image_out::{encode_image, Image, PngOptions};
 use przsweep_sweep::render::{render as render_volume, work_units, RenderOptions};
 use serde_json::{Map, Value};
 use std::ffi::OsString;
@@ -96,9 +96,10 @@ impl FrameFiles {
         let target = frame_path(&self.output, frame, self.frames);
         // Temp files a killed orbit (SIGKILL) left for this frame go first.
         remove_stale_temps(&target);
-        let out = AtomicOutput::reserve(&target)?;
-        write_image_with(out.temp(), image, background, png)
-            .map_err(|e| Error::new(&target, e.message))?;
+        let mut out = AtomicOutput::create(&target)?;
+        encode_image(&out, image, background, png)?;
+        // Synced and closed now: an orbit of many frames keeps no file open per frame.
+        out.finish()?;
         self.outputs.push(out);
         Ok(())
     }

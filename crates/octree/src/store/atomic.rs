@@ -1,11 +1,13 @@
-//! An output file that appears complete or not at all: written to a temp file beside the
-//! target, fsynced, renamed into place, and removed if anything fails before that (or on
-//! SIGINT/SIGTERM, see [`crate::cleanup`]).
+//! The one way przsweep writes a file (a store, a raw volume, an image, `--stats`): an output
+//! that appears complete or not at all, written to a temp file beside the target, fsynced,
+//! renamed into place with the directory fsynced after, and removed if anything fails before
+//! that (or on SIGINT/SIGTERM, see [`crate::cleanup`]).
 //!
 //! Temp names are `.PREFIX.przsweep-tmp-PID-RANDOM[.EXT]`: `PREFIX` is the target's name cut
 //! to [`NAME_PREFIX_MAX`] bytes, so any legal target name (up to 255 bytes) gives a legal temp
-//! name; `EXT` keeps the target's extension for writers that choose a format by it. A target
-//! that exists and is not a regular file (a device, FIFO or socket) is never replaced.
+//! name; `EXT` keeps the target's extension for writers that choose a format by it. A temp
+//! name starts with a dot and carries the mark, so it is never the name a command was given
+//! until it is renamed. A target that exists and is not a regular file (a device, FIFO or socket) is never replaced.
 
 use crate::cleanup;
 use crate::{Error, Result};
@@ -97,9 +99,19 @@ pub fn temp_path(path: &Path) -> Result<PathBuf> {
 }
 
 impl AtomicOutput {
-    /// Creates the temp file for `path`; errors name `path`.
+    /// Creates the temp file for `path` (registered for removal on a fatal signal); errors
+    /// name `path`.
     pub fn create(path: &Path) -> Result<AtomicOutput> {
-        let mut out = AtomicOutput::reserve(path)?;
+        check_target(path)?;
+        let tmp = temp_path(path)?;
+        let slots = cleanup::register_temp(&tmp).into_iter().collect();
+        let mut out = AtomicOutput {
+            path: path.to_path_buf(),
+            tmp,
+            dir: dir_of(path),
+            file: None,
+            slots,
+        };
         let file = OpenOptions::new()
             .read(true)
             .write(true)
@@ -108,27 +120,6 @@ impl AtomicOutput {
             .map_err(|e| Error::io(path, "creating output", e))?;
         out.file = Some(file);
         Ok(out)
-    }
-
-    /// Reserves a temp path for `path` without creating it, for a writer that makes the file
-    /// itself (through its own temp name `.TMPNAME.tmp-PID`, also removed on a signal);
-    /// [`commit`](Self::commit) renames whatever that writer left at [`Self::temp`].
-    pub fn reserve(path: &Path) -> Result<AtomicOutput> {
-        check_target(path)?;
-        let tmp = temp_path(path)?;
-        let mut slots = Vec::new();
-        slots.extend(cleanup::register_temp(&tmp));
-        if let Some(name) = tmp.file_name() {
-            let inner = format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id());
-            slots.extend(cleanup::register_temp(&dir_of(path).join(inner)));
-        }
-        Ok(AtomicOutput {
-            path: path.to_path_buf(),
-            tmp,
-            dir: dir_of(path),
-            file: None,
-            slots,
-        })
     }
 
     /// The temp file's path.
@@ -141,13 +132,16 @@ impl AtomicOutput {
         &self.path
     }
 
-    /// The open temp file (made by [`create`](Self::create)).
+    /// The open temp file; panics after [`finish`](Self::finish).
     pub fn file(&self) -> &File {
-        self.file.as_ref().expect("file is open until commit")
+        self.file
+            .as_ref()
+            .expect("file is open until finish or commit")
     }
 
-    /// Flushes the temp file to disk (a no-op for a reserved path).
-    fn sync(&mut self) -> Result<()> {
+    /// Flushes the temp file to disk and closes it, for an output written long before it is
+    /// committed (an orbit's frames need not keep a file open each); a no-op the second time.
+    pub fn finish(&mut self) -> Result<()> {
         if let Some(file) = self.file.take() {
             file.sync_all()
                 .map_err(|e| Error::io(&self.path, "syncing output", e))?;
@@ -179,7 +173,7 @@ impl AtomicOutput {
 /// rare in one directory, is the one case that can leave some committed).
 pub fn commit_all(mut outputs: Vec<AtomicOutput>) -> Result<()> {
     for out in &mut outputs {
-        out.sync()?;
+        out.finish()?;
     }
     for out in &mut outputs {
         out.rename()?;
@@ -197,10 +191,6 @@ impl Drop for AtomicOutput {
         if !self.tmp.as_os_str().is_empty() {
             self.file = None;
             let _ = fs::remove_file(&self.tmp);
-            if let Some(name) = self.tmp.file_name() {
-                let inner = format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id());
-                let _ = fs::remove_file(self.dir.join(inner));
-            }
         }
         for slot in self.slots.drain(..) {
             cleanup::unregister_temp(slot);
@@ -273,6 +263,20 @@ mod tests {
         out.file().write_all(b"whole").unwrap();
         out.commit().unwrap();
         assert_eq!(fs::read(&target).unwrap(), b"whole");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_finished_output_is_renamed_only_on_commit() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("frame.png");
+        let mut out = AtomicOutput::create(&target).unwrap();
+        out.file().write_all(b"frame").unwrap();
+        out.finish().unwrap();
+        out.finish().unwrap();
+        assert!(!target.exists());
+        commit_all(vec![out]).unwrap();
+        assert_eq!(fs::read(&target).unwrap(), b"frame");
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
