@@ -106,12 +106,12 @@ mod tests {
         std::fs::write(&input, b"x").unwrap();
         let img = dir.path().join("i.png");
         let err = check_outputs(&[("--output", &input)], std::slice::from_ref(&input)).unwrap_err();
-        assert!(err.message.contains("same file as the input"), "{err}");
+        assert!(err.message().contains("same file as the input"), "{err}");
         let err = check_outputs(&[("--output", &img), ("--stats", &img)], &[]).unwrap_err();
-        assert!(err.message.contains("--stats and --output"), "{err}");
+        assert!(err.message().contains("--stats and --output"), "{err}");
         let missing = dir.path().join("nowhere").join("s.json");
         let err = check_outputs(&[("--stats", &missing)], &[]).unwrap_err();
-        assert!(err.message.contains("does not exist"), "{err}");
+        assert!(err.message().contains("does not exist"), "{err}");
         assert!(check_outputs(&[("--output", &img)], &[input]).is_ok());
     }
 }

@@ -74,8 +74,9 @@ pub fn describe_bytes(n: u64) -> String {
 /// than that is available (see [`available_bytes`]).
 pub fn check_fits(path: &Path, what: &str, need: u64) -> Result<()> {
     match available_bytes() {
-        Some(avail) if need > avail => Err(Error::new(
+        Some(avail) if need > avail => Err(Error::too_large(
             path,
+            need,
             format!(
                 "{what} needs {} of memory, but only {} are available",
                 describe_bytes(need),
@@ -92,8 +93,9 @@ pub fn zeroed(path: &Path, what: &str, n: usize) -> Result<Vec<u8>> {
     check_fits(path, what, n as u64)?;
     let mut v = Vec::new();
     v.try_reserve_exact(n).map_err(|_| {
-        Error::new(
+        Error::too_large(
             path,
+            n as u64,
             format!(
                 "{what} needs {} of memory, which cannot be allocated",
                 describe_bytes(n as u64)
@@ -126,7 +128,10 @@ mod tests {
             err.to_string().starts_with("v.raw: the slab needs "),
             "{err}"
         );
-        assert!(err.message.contains(&(usize::MAX / 2).to_string()), "{err}");
+        assert!(
+            err.message().contains(&(usize::MAX / 2).to_string()),
+            "{err}"
+        );
         assert_eq!(zeroed(Path::new("v.raw"), "x", 10).unwrap(), vec![0u8; 10]);
     }
 

@@ -317,11 +317,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let bad = dir.path().join("out.jpg");
         let err = write_image(&bad, &sample_image(), [0.0; 3]).unwrap_err();
-        assert_eq!(err.path, bad);
+        assert_eq!(err.path(), bad);
         assert!(!bad.exists());
         let missing = dir.path().join("no/such/dir/out.png");
         let err = write_image(&missing, &sample_image(), [0.0; 3]).unwrap_err();
-        assert_eq!(err.path, missing);
+        assert_eq!(err.path(), missing);
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
     }
 

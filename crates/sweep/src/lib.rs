@@ -20,6 +20,7 @@ pub mod clip;
 mod clip_cuts;
 pub mod colormap_data;
 pub mod colormaps;
+mod error;
 pub mod fit;
 pub mod image_out;
 pub mod integrate;
@@ -46,3 +47,5 @@ pub mod tf_import;
 pub mod transfer;
 pub mod transfer_spec;
 pub mod traverse;
+
+pub use error::{Error, Result};

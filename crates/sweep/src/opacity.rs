@@ -40,11 +40,13 @@ pub fn extinction_to_opacity(tau: f64, unit_distance: f64) -> f64 {
 }
 
 /// Checks a scalar opacity unit distance: finite and positive.
-pub fn check_unit_distance(u: f64) -> Result<(), String> {
+pub fn check_unit_distance(u: f64) -> Result<(), crate::Error> {
     if u.is_finite() && u > 0.0 {
         Ok(())
     } else {
-        Err(format!("unit distance {u} must be finite and positive"))
+        Err(crate::Error::Invalid(format!(
+            "unit distance {u} must be finite and positive"
+        )))
     }
 }
 
@@ -131,7 +133,7 @@ pub fn from_colour_and_opacity(
             tau: opacity_to_extinction(interpolate(&opac, v)[0], unit_distance),
         })
         .collect();
-    TransferFunction::new(points)
+    Ok(TransferFunction::new(points)?)
 }
 
 #[cfg(test)]

@@ -133,7 +133,7 @@ pub fn shifted(tf: &TransferFunction, shift: f64) -> Result<TransferFunction, St
             ..*p
         })
         .collect();
-    TransferFunction::new(points)
+    Ok(TransferFunction::new(points)?)
 }
 
 /// A value range made usable: non-finite becomes `[0, 1]`, an empty one `[lo, lo + 1]`.

@@ -324,7 +324,7 @@ impl Scene {
 }
 
 /// Checks an image size `[W, H]`: each side in `1..=32768` and `W * H <= 2^28`.
-pub fn check_image_size(size: [u32; 2]) -> Result<(), String> {
+pub fn check_image_size(size: [u32; 2]) -> Result<(), crate::Error> {
     let [w, h] = size;
     if w == 0
         || h == 0
@@ -332,9 +332,10 @@ pub fn check_image_size(size: [u32; 2]) -> Result<(), String> {
         || h > MAX_IMAGE_SIDE
         || w as u64 * h as u64 > MAX_IMAGE_PIXELS
     {
-        return Err(format!(
-            "impossible image size {w}x{h} (each side 1..={MAX_IMAGE_SIDE}, at most 2^28 pixels)"
-        ));
+        return Err(crate::Error::ImageSize {
+            width: w,
+            height: h,
+        });
     }
     Ok(())
 }
@@ -357,7 +358,7 @@ pub fn transfer_from_rows(rows: &[Vec<f64>]) -> Result<TransferFunction, String>
             )),
         })
         .collect::<Result<Vec<_>, _>>()?;
-    TransferFunction::new(points)
+    Ok(TransferFunction::new(points)?)
 }
 
 /// A simple transfer function from a value range alone (the command line's default is
@@ -433,7 +434,7 @@ mod tests {
 
     fn err(text: &str) -> String {
         let e = parse(text).unwrap_err();
-        assert_eq!(e.path, Path::new("scene.toml"));
+        assert_eq!(e.path(), Path::new("scene.toml"));
         let s = e.to_string();
         assert!(!s.contains('\n'), "multi-line error: {s}");
         s
@@ -597,8 +598,8 @@ background = [0.0, 0.1, 0.2]
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("none.toml");
         let e = Scene::load(&path).unwrap_err();
-        assert_eq!(e.path, path);
-        assert!(e.message.contains("no such file"));
+        assert_eq!(e.path(), path);
+        assert!(e.message().contains("no such file"));
         std::fs::write(&path, SPEC_EXAMPLE).unwrap();
         assert_eq!(Scene::load(&path).unwrap().camera.size, [800, 600]);
     }

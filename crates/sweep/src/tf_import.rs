@@ -229,12 +229,15 @@ mod tests {
             let path = dir.path().join(name);
             std::fs::write(&path, text).unwrap();
             let e = load_transfer_file(&path, 1.0).unwrap_err();
-            assert_eq!(e.path, path);
+            assert_eq!(e.path(), path);
             let s = e.to_string();
             assert!(s.contains(want) && !s.contains('\n'), "{name}: {s}");
         }
         let missing = dir.path().join("none.vp");
-        assert_eq!(load_transfer_file(&missing, 1.0).unwrap_err().path, missing);
+        assert_eq!(
+            load_transfer_file(&missing, 1.0).unwrap_err().path(),
+            missing
+        );
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! The transfer function: piecewise-linear colour and extinction over the scalar (SPEC.md section 3).
 
+use crate::Error;
+
 /// One control point: scalar value, colour in [0, 1], extinction per world unit (>= 0).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlPoint {
@@ -20,30 +22,30 @@ pub struct TransferFunction {
 impl TransferFunction {
     /// Checks and wraps control points: at least one, finite, values strictly increasing,
     /// colours in [0, 1], extinction >= 0. Errors say which point (numbered from 1) is wrong.
-    pub fn new(points: Vec<ControlPoint>) -> Result<TransferFunction, String> {
+    pub fn new(points: Vec<ControlPoint>) -> Result<TransferFunction, Error> {
         if points.is_empty() {
-            return Err("a transfer function needs at least one control point".into());
+            return Err(Error::NoControlPoints);
         }
         for (n, p) in points.iter().enumerate() {
-            let num = n + 1;
+            let point = n + 1;
             if !p.v.is_finite() || !p.tau.is_finite() || p.rgb.iter().any(|c| !c.is_finite()) {
-                return Err(format!("control point {num}: every number must be finite"));
+                return Err(Error::NonFinitePoint { point });
             }
-            if let Some(c) = p.rgb.iter().find(|c| !(0.0..=1.0).contains(*c)) {
-                return Err(format!("control point {num}: colour {c} is outside [0, 1]"));
+            if let Some(&value) = p.rgb.iter().find(|c| !(0.0..=1.0).contains(*c)) {
+                return Err(Error::ColourOutOfRange { point, value });
             }
             if p.tau < 0.0 {
-                return Err(format!(
-                    "control point {num}: extinction {} is negative",
-                    p.tau
-                ));
+                return Err(Error::NegativeExtinction {
+                    point,
+                    value: p.tau,
+                });
             }
             if n > 0 && p.v <= points[n - 1].v {
-                return Err(format!(
-                    "control point {num}: values not strictly increasing ({} after {})",
-                    p.v,
-                    points[n - 1].v
-                ));
+                return Err(Error::NotIncreasing {
+                    point,
+                    value: p.v,
+                    previous: points[n - 1].v,
+                });
             }
         }
         Ok(TransferFunction { points })
@@ -191,8 +193,16 @@ mod tests {
 
     #[test]
     fn new_rejects_bad_points_naming_them() {
-        let err = |pts: Vec<ControlPoint>| TransferFunction::new(pts).unwrap_err();
+        let err = |pts: Vec<ControlPoint>| TransferFunction::new(pts).unwrap_err().to_string();
         assert!(err(vec![]).contains("at least one"));
+        let typed = TransferFunction::new(vec![cp(1.0, [0.0, 1.5, 0.0], 0.0)]).unwrap_err();
+        assert_eq!(
+            typed,
+            Error::ColourOutOfRange {
+                point: 1,
+                value: 1.5
+            }
+        );
         let e = err(vec![
             cp(1.0, [0.0; 3], 0.0),
             cp(7.0, [0.0; 3], 0.0),

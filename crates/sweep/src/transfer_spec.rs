@@ -278,7 +278,7 @@ mod tests {
         assert!(s.transfer.unwrap().eval(1.0).1 > 0.0);
         std::fs::write(&scene, "[transfer]\nfile = \"tf/none.vp\"\n").unwrap();
         let e = Scene::load(&scene).unwrap_err();
-        assert!(e.path.ends_with("tf/none.vp"), "{e}");
+        assert!(e.path().ends_with("tf/none.vp"), "{e}");
     }
 
     #[test]

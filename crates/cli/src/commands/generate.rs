@@ -6,7 +6,7 @@ use crate::volume::check_leaf_size;
 use przsweep_octree::generate::{write_raw, Generator, Synthetic};
 use przsweep_octree::input::SliceSource;
 use przsweep_octree::store::{self, WriteOptions, DEFAULT_LEAF_SIZE};
-use przsweep_octree::{Error, Result};
+use przsweep_octree::Result;
 
 /// Generates the volume slice by slice: a `.raw` output gets the samples, anything else a store.
 pub fn generate(a: &GenerateArgs) -> Result<()> {
@@ -19,7 +19,7 @@ pub fn generate(a: &GenerateArgs) -> Result<()> {
     check_outputs(&[("--output", &a.output)], &[])?;
     // The generator has no file of its own: its errors name the output.
     let mut gen = Generator::new(kind, a.dims, dtype)
-        .map_err(|e| Error::new(&a.output, e.message))?
+        .map_err(|e| e.with_path(&a.output))?
         .with_seed(a.seed);
     let is_raw = a
         .output
@@ -29,7 +29,7 @@ pub fn generate(a: &GenerateArgs) -> Result<()> {
         write_raw(&mut gen, &a.output)?;
     } else {
         let leaf_size = a.leaf_size.unwrap_or(DEFAULT_LEAF_SIZE);
-        check_leaf_size(gen.info(), leaf_size).map_err(|e| Error::new(&a.output, e.message))?;
+        check_leaf_size(gen.info(), leaf_size).map_err(|e| e.with_path(&a.output))?;
         let opts = WriteOptions {
             leaf_size,
             progress: !a.quiet,

@@ -71,7 +71,7 @@ fn every_decodable_transfer_syntax_gives_the_same_samples() {
 fn a_single_slice_and_12_bit_jpeg_are_refused() {
     let p = testdata("dicom/pydicom-test-files/MR_small.dcm");
     let e = open(&p, &InputOptions::default()).err().unwrap();
-    assert!(e.message.contains("single plane"), "{e}");
+    assert!(e.message().contains("single plane"), "{e}");
     // 12-bit extended JPEG: jpeg-decoder reads 8-bit (baseline) and lossless JPEG only; it is
     // refused naming the file and the transfer syntax.
     let frame_of = |name: &str| {
@@ -98,16 +98,16 @@ fn a_single_slice_and_12_bit_jpeg_are_refused() {
     {
         let e = frame_of("MR_small_jpeg_ls_lossless.dcm").unwrap_err();
         assert!(
-            e.message
+            e.message()
                 .contains("1.2.840.10008.1.2.4.80, JPEG-LS lossless"),
             "{e}"
         );
     }
     let e = frame_of("JPEG-lossy.dcm").unwrap_err();
     assert!(
-        e.message
+        e.message()
             .contains("1.2.840.10008.1.2.4.51, JPEG extended (12-bit): not supported")
-            && e.message.contains("SamplePrecision(12)"),
+            && e.message().contains("SamplePrecision(12)"),
         "{e}"
     );
 }
@@ -183,10 +183,10 @@ fn several_series_a_missing_slice_and_colour_are_refused() {
     .unwrap();
     std::fs::write(dir.path().join("README.txt"), "not DICOM").unwrap();
     let e = open(dir.path(), &InputOptions::default()).err().unwrap();
-    assert!(e.message.contains("2 series in the directory"), "{e}");
-    assert!(e.message.contains("pick one with --series UID"), "{e}");
+    assert!(e.message().contains("2 series in the directory"), "{e}");
+    assert!(e.message().contains("pick one with --series UID"), "{e}");
     assert!(
-        e.message.contains("(93 files)") && e.message.contains("(1 files)"),
+        e.message().contains("(93 files)") && e.message().contains("(1 files)"),
         "{e}"
     );
     let uid = read_attrs(&testdata("dicom/headsq-series/IM0000.dcm"))
@@ -211,11 +211,11 @@ fn several_series_a_missing_slice_and_colour_are_refused() {
     let dir = series_copy(&[by_z[40].1.as_str()]);
     let e = open(dir.path(), &InputOptions::default()).err().unwrap();
     assert!(
-        e.message
+        e.message()
             .contains("a slice is missing between positions 58.5000 and 61.5000"),
         "{e}"
     );
-    assert_eq!(e.path, dir.path());
+    assert_eq!(e.path(), dir.path());
 }
 
 #[test]

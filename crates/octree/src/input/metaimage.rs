@@ -306,13 +306,13 @@ pub fn parse_metaimage_header(bytes: &[u8], path: &Path) -> Result<MetaImageHead
         ));
     }
     if compressed && matches!(&data_files, MetaDataFiles::Files(f) if f.len() > 1) {
-        return Err(Error::new(
+        return Err(Error::unsupported(
             path,
             "compressed data in several files is not supported",
         ));
     }
     if compressed && header_size == -1 {
-        return Err(Error::new(
+        return Err(Error::unsupported(
             path,
             "HeaderSize = -1 with compressed data is not supported",
         ));

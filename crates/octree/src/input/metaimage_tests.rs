@@ -166,7 +166,7 @@ fn bad_headers_are_refused_with_the_line() {
     let msg = |text: &str| {
         parse_metaimage_header(text.as_bytes(), p)
             .unwrap_err()
-            .message
+            .message()
     };
     let ok = "NDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n";
     assert!(parse_metaimage_header(ok.as_bytes(), p).is_ok());

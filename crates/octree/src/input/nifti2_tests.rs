@@ -195,18 +195,18 @@ fn hdr_img_pairs_are_opened_by_either_name() {
     let hdr = dir.path().join("lone.hdr");
     std::fs::write(&hdr, &header).unwrap();
     let e = open(&hdr, &InputOptions::default()).err().unwrap();
-    assert!(e.message.contains("lone.img, lone.img.gz"), "{e}");
+    assert!(e.message().contains("lone.img, lone.img.gz"), "{e}");
     std::fs::write(dir.path().join("lone.img"), &samples[1..]).unwrap();
     let e = open(&hdr, &InputOptions::default()).err().unwrap();
     assert!(
-        e.to_string().contains("lone.img") && e.message.contains("truncated"),
+        e.to_string().contains("lone.img") && e.message().contains("truncated"),
         "{e}"
     );
     let nii = dir.path().join("pair-magic.nii");
     std::fs::write(&nii, &header).unwrap();
     let e = open(&nii, &InputOptions::default()).err().unwrap();
     assert!(
-        e.message
+        e.message()
             .contains("magic \"ni1\" says the samples are in a separate"),
         "{e}"
     );
@@ -215,7 +215,8 @@ fn hdr_img_pairs_are_opened_by_either_name() {
     std::fs::write(dir.path().join("single.img"), &samples).unwrap();
     let e = open(&single, &InputOptions::default()).err().unwrap();
     assert!(
-        e.message.contains("magic \"n+1\" says the samples follow"),
+        e.message()
+            .contains("magic \"n+1\" says the samples follow"),
         "{e}"
     );
 }
@@ -302,11 +303,11 @@ fn bad_scaling_and_overflowing_results_are_refused() {
         };
         let msg = parse_nifti_header(&file(f64::INFINITY, 0.0), p)
             .unwrap_err()
-            .message;
+            .message();
         assert!(msg.contains("scl_slope is inf"), "{msg}");
         let msg = parse_nifti_header(&file(2.0, f64::NAN), p)
             .unwrap_err()
-            .message;
+            .message();
         assert!(msg.contains("scl_inter is NaN"), "{msg}");
         // An intercept that is not finite does not matter without a slope.
         assert_eq!(
@@ -322,7 +323,7 @@ fn bad_scaling_and_overflowing_results_are_refused() {
         std::fs::write(&path, &f).unwrap();
         let mut src = open(&path, &InputOptions::default()).unwrap();
         let e = read_all(src.as_mut()).unwrap_err();
-        assert!(e.message.contains("sample (1, 1, 0) is inf"), "{e}");
+        assert!(e.message().contains("sample (1, 1, 0) is inf"), "{e}");
     }
 }
 
@@ -334,7 +335,7 @@ fn nifti2_header_checks() {
     let msg = |edit: &dyn Fn(&mut Vec<u8>)| {
         let mut b = good.clone();
         edit(&mut b);
-        parse_nifti_header(&b, p).unwrap_err().message
+        parse_nifti_header(&b, p).unwrap_err().message()
     };
     let set_i64 =
         |at: usize, v: i64| move |b: &mut Vec<u8>| b[at..at + 8].copy_from_slice(&v.to_le_bytes());

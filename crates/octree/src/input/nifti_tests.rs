@@ -70,20 +70,20 @@ fn header_checks() {
     bad[0..4].copy_from_slice(&349i32.to_le_bytes());
     assert!(parse_nifti_header(&bad, p)
         .unwrap_err()
-        .message
+        .message()
         .contains("sizeof_hdr is 349"));
     // sizeof_hdr 540 is NIfTI-2, whose header is longer.
     bad[0..4].copy_from_slice(&540i32.to_le_bytes());
-    let msg = parse_nifti_header(&bad, p).unwrap_err().message;
+    let msg = parse_nifti_header(&bad, p).unwrap_err().message();
     assert!(msg.contains("352 bytes, expected 540 (NIfTI-2)"), "{msg}");
     let mut bad = good.clone();
     bad[72..74].copy_from_slice(&16i16.to_le_bytes());
-    let msg = parse_nifti_header(&bad, p).unwrap_err().message;
+    let msg = parse_nifti_header(&bad, p).unwrap_err().message();
     assert!(msg.contains("bitpix is 16"), "{msg}");
     for dim0 in [0i16, 9, -3, 5000] {
         let mut bad = good.clone();
         bad[40..42].copy_from_slice(&dim0.to_le_bytes());
-        let msg = parse_nifti_header(&bad, p).unwrap_err().message;
+        let msg = parse_nifti_header(&bad, p).unwrap_err().message();
         let named =
             msg.contains(&format!("dim[0] is {dim0}")) || msg.contains(&format!("dim is [{dim0}]"));
         assert!(named && !msg.contains("sizeof_hdr"), "{msg}");
@@ -92,20 +92,20 @@ fn header_checks() {
     bad[70..72].copy_from_slice(&1024i16.to_le_bytes());
     assert!(parse_nifti_header(&bad, p)
         .unwrap_err()
-        .message
+        .message()
         .contains("datatype 1024"));
     let mut bad = good.clone();
     bad[80..84].copy_from_slice(&0f32.to_le_bytes());
     assert!(parse_nifti_header(&bad, p)
         .unwrap_err()
-        .message
+        .message()
         .contains("pixdim[1]"));
     let mut bad = good.clone();
     bad[40..42].copy_from_slice(&4i16.to_le_bytes());
     bad[48..50].copy_from_slice(&5i16.to_le_bytes());
     assert!(parse_nifti_header(&bad, p)
         .unwrap_err()
-        .message
+        .message()
         .contains("dim is"));
     bad[48..50].copy_from_slice(&1i16.to_le_bytes());
     assert!(
@@ -116,11 +116,11 @@ fn header_checks() {
     bad[344..348].copy_from_slice(b"xyz\0");
     assert!(parse_nifti_header(&bad, p)
         .unwrap_err()
-        .message
+        .message()
         .contains("magic"));
     assert!(parse_nifti_header(&good[..100], p)
         .unwrap_err()
-        .message
+        .message()
         .contains("100 bytes"));
 }
 
@@ -258,7 +258,7 @@ fn singular_or_non_finite_axes_are_refused() {
     ];
     let msg = parse_nifti_header(&oriented(1.0, None, Some(flat))[..348], p).unwrap_err();
     assert!(
-        msg.message.contains("the sform axis matrix") && msg.message.contains("singular"),
+        msg.message().contains("the sform axis matrix") && msg.message().contains("singular"),
         "{msg}"
     );
     let nan = [
@@ -267,20 +267,20 @@ fn singular_or_non_finite_axes_are_refused() {
         [0.0, 0.0, 1.0, 0.0],
     ];
     let msg = parse_nifti_header(&oriented(1.0, None, Some(nan))[..348], p).unwrap_err();
-    assert!(msg.message.contains("non-finite"), "{msg}");
+    assert!(msg.message().contains("non-finite"), "{msg}");
     let msg = parse_nifti_header(
         &oriented(1.0, Some(([f32::NAN, 0.0, 0.0], [0.0; 3])), None)[..348],
         p,
     )
     .unwrap_err();
-    assert!(msg.message.contains("the qform axis matrix"), "{msg}");
+    assert!(msg.message().contains("the qform axis matrix"), "{msg}");
     let huge = [
         [1e35, 0.0, 0.0, 0.0],
         [0.0, 1.0, 0.0, 0.0],
         [0.0, 0.0, 1.0, 0.0],
     ];
     let msg = parse_nifti_header(&oriented(1.0, None, Some(huge))[..348], p).unwrap_err();
-    assert!(msg.message.contains("outside [1e-30, 1e30]"), "{msg}");
+    assert!(msg.message().contains("outside [1e-30, 1e30]"), "{msg}");
 }
 
 proptest::proptest! {

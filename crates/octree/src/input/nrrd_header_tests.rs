@@ -12,7 +12,7 @@ fn parse(text: &str) -> Result<NrrdHeader> {
 }
 
 fn message(text: &str) -> String {
-    parse(text).unwrap_err().message
+    parse(text).unwrap_err().message()
 }
 
 #[test]

@@ -91,7 +91,7 @@ mod tests {
         };
         let err = open_raw(Path::new("x.raw"), &opts).err().unwrap();
         assert!(
-            err.message.contains("--dims and --dtype are required"),
+            err.message().contains("--dims and --dtype are required"),
             "{err}"
         );
     }

@@ -379,8 +379,8 @@ fn bad_inputs_give_one_line_errors_naming_the_file() {
         };
         let line = err.to_string();
         assert!(!line.contains('\n'), "{}: {line}", c.name);
-        assert_eq!(err.path, c.blamed, "{}: {line}", c.name);
-        assert!(err.message.contains(&c.says), "{}: {line}", c.name);
+        assert_eq!(err.path(), c.blamed, "{}: {line}", c.name);
+        assert!(err.message().contains(&c.says), "{}: {line}", c.name);
     }
 }
 

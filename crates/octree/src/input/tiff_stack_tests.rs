@@ -149,7 +149,7 @@ fn imagej_spacing_and_the_spacing_option() {
     )
     .unwrap();
     let e = open_tiff(&hyper, &InputOptions::default()).err().unwrap();
-    assert!(e.message.contains("3 channels"), "{e}");
+    assert!(e.message().contains("3 channels"), "{e}");
 }
 
 #[test]
@@ -209,8 +209,8 @@ fn colour_mixed_and_truncated_stacks_are_refused() {
             Ok(mut s) => read_all(s.as_mut()).err().unwrap(),
             Err(e) => e,
         };
-        assert!(e.message.contains(says), "{}: {e}", path.display());
-        assert_eq!(e.path, path);
+        assert!(e.message().contains(says), "{}: {e}", path.display());
+        assert_eq!(e.path(), path);
         assert!(!e.to_string().contains('\n'));
     }
 }

@@ -222,11 +222,11 @@ fn direction_spacing_and_the_array_choice() {
         ..InputOptions::default()
     };
     let e = open_vti(&path, &opts).err().unwrap();
-    assert!(e.message.contains("no point-data array \"nope\""), "{e}");
+    assert!(e.message().contains("no point-data array \"nope\""), "{e}");
     let text = String::from_utf8_lossy(&file).replace(" Scalars=\"density\"", "");
     std::fs::write(&path, text.as_bytes()).unwrap();
     let e = open_vti(&path, &InputOptions::default()).err().unwrap();
-    assert!(e.message.contains("pick one with --array NAME"), "{e}");
+    assert!(e.message().contains("pick one with --array NAME"), "{e}");
 }
 
 #[test]
@@ -279,7 +279,7 @@ fn bad_files_are_refused() {
             Ok(mut s) => read_all(s.as_mut()).err().unwrap(),
             Err(e) => e,
         };
-        assert!(e.message.contains(says), "{name}: {e}");
-        assert_eq!(e.path, path);
+        assert!(e.message().contains(says), "{name}: {e}");
+        assert_eq!(e.path(), path);
     }
 }

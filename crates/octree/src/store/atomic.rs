@@ -335,7 +335,7 @@ mod tests {
         // SAFETY: mkfifo reads a valid NUL-terminated path.
         assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
         let err = AtomicOutput::create(&fifo).err().unwrap();
-        assert!(err.message.contains("not a regular file"), "{err}");
+        assert!(err.message().contains("not a regular file"), "{err}");
         assert!(fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
     }

@@ -56,7 +56,10 @@ pub struct Store {
 impl Store {
     /// Opens and validates the store at `path`; every problem is an error naming `path`.
     pub fn open(path: &Path, opts: &OpenOptions) -> Result<Store> {
-        let bad = |msg: String| Error::new(path, msg);
+        // Damage (a header or table that contradicts itself, a file of the wrong length) and
+        // header fields this store cannot have are told apart for callers.
+        let corrupt = |offset: Option<u64>, msg: String| Error::corrupt(path, None, offset, msg);
+        let header = |field: &str, msg: String| Error::header(path, field, msg);
         // A FIFO or device would block or never end: look before opening.
         crate::input::check_regular_file(path, "store")?;
         let file = File::open(path).map_err(|e| Error::io(path, "opening store", e))?;
@@ -65,7 +68,10 @@ impl Store {
             .map_err(|e| Error::io(path, "opening store", e))?
             .len();
         if len < MAGIC.len() as u64 {
-            return Err(bad(format!("not a przsweep store ({len} bytes)")));
+            return Err(header(
+                "magic",
+                format!("not a przsweep store ({len} bytes)"),
+            ));
         }
         // SAFETY: the file is opened read-only and stores are never modified in place: the
         // writer builds a new file and renames it over the old one, so the inode mapped here
@@ -73,53 +79,63 @@ impl Store {
         let map = unsafe { Mmap::map(&file) }.map_err(|e| Error::io(path, "mapping store", e))?;
         let b: &[u8] = &map;
         if b[..8] != MAGIC {
-            return Err(bad("not a przsweep store (bad magic)".into()));
+            return Err(header("magic", "not a przsweep store (bad magic)".into()));
         }
         let expected_min = format::FIXED_LEN as u64 + format::CHECKSUM_LEN as u64;
         let version = b
             .get(8..12)
             .map(|v| u32::from_le_bytes([v[0], v[1], v[2], v[3]]))
             .ok_or_else(|| {
-                bad(format!(
-                    "truncated: {len} bytes, expected at least {expected_min}"
-                ))
+                corrupt(
+                    Some(len),
+                    format!("truncated: {len} bytes, expected at least {expected_min}"),
+                )
             })?;
         if version == 1 {
-            return Err(bad(format!(
-                "store version 1 has no axis matrix (this build reads version {VERSION}): \
+            return Err(Error::unsupported(
+                path,
+                format!(
+                    "store version 1 has no axis matrix (this build reads version {VERSION}): \
                  preprocess the volume again"
-            )));
+                ),
+            ));
         }
         if version != VERSION {
-            return Err(bad(format!(
-                "unsupported store version {version} (this build reads {VERSION})"
-            )));
+            return Err(Error::unsupported(
+                path,
+                format!("unsupported store version {version} (this build reads {VERSION})"),
+            ));
         }
         let h = format::decode_header(b).ok_or_else(|| {
-            bad(format!(
-                "truncated: {len} bytes, expected at least {expected_min}"
-            ))
+            corrupt(
+                Some(len),
+                format!("truncated: {len} bytes, expected at least {expected_min}"),
+            )
         })?;
         let hlen = format::header_len(h.node_count, h.leaf_count)
-            .ok_or_else(|| bad("header is corrupted (table sizes overflow)".into()))?;
+            .ok_or_else(|| corrupt(None, "header is corrupted (table sizes overflow)".into()))?;
         if len < hlen {
-            return Err(bad(format!(
-                "truncated: {len} bytes, expected at least {hlen}"
-            )));
+            return Err(corrupt(
+                Some(len),
+                format!("truncated: {len} bytes, expected at least {hlen}"),
+            ));
         }
         let body = hlen as usize - format::CHECKSUM_LEN;
         let stored = u64::from_le_bytes(b[body..hlen as usize].try_into().expect("8 bytes"));
         if stored != xxhash_rust::xxh3::xxh3_64(&b[..body]) {
-            return Err(bad("header is corrupted (checksum mismatch)".into()));
+            return Err(corrupt(
+                None,
+                "header is corrupted (checksum mismatch)".into(),
+            ));
         }
         let dtype = DType::from_code(h.dtype_code)
-            .ok_or_else(|| bad(format!("unknown dtype code {}", h.dtype_code)))?;
+            .ok_or_else(|| header("dtype", format!("unknown dtype code {}", h.dtype_code)))?;
         let mut dims = [0usize; 3];
         for (d, &stored) in dims.iter_mut().zip(&h.dims) {
             *d = usize::try_from(stored)
                 .ok()
                 .filter(|&d| d <= u32::MAX as usize)
-                .ok_or_else(|| bad(format!("dims {:?} are too large", h.dims)))?;
+                .ok_or_else(|| header("dims", format!("dims {:?} are too large", h.dims)))?;
         }
         let info = VolumeInfo {
             path: path.to_path_buf(),
@@ -131,50 +147,63 @@ impl Store {
         let leaf_size = usize::try_from(h.leaf_size)
             .ok()
             .filter(|&l| l >= 1)
-            .ok_or_else(|| bad(format!("invalid leaf size {}", h.leaf_size)))?;
+            .ok_or_else(|| header("leaf_size", format!("invalid leaf size {}", h.leaf_size)))?;
         // The leaf count follows from dims and leaf size; checking it before building the
         // layout bounds the layout's size by the file's (each leaf has a table entry).
         let grid_count = dims.iter().try_fold(1u64, |acc, &d| {
             acc.checked_mul((d as u64 - 1).div_ceil(leaf_size as u64))
         });
         if grid_count != Some(h.leaf_count) {
-            return Err(bad(
-                "leaf table does not match the dims and leaf size".into()
+            return Err(corrupt(
+                None,
+                "leaf table does not match the dims and leaf size".into(),
             ));
         }
         let layout = Layout::new(dims, leaf_size);
         if layout.depth() != h.depth || layout.nodes().len() as u64 != h.node_count {
-            return Err(bad(
-                "node table does not match the dims and leaf size".into()
+            return Err(corrupt(
+                None,
+                "node table does not match the dims and leaf size".into(),
             ));
         }
         let nodes = format::decode_nodes(b, layout.nodes().len())
-            .ok_or_else(|| bad("header is truncated".into()))?;
+            .ok_or_else(|| corrupt(None, "header is truncated".into()))?;
         let leaves = format::decode_leaves(b, nodes.len(), layout.leaves().len())
-            .ok_or_else(|| bad("header is truncated".into()))?;
+            .ok_or_else(|| corrupt(None, "header is truncated".into()))?;
         let format::Plan {
             data_start,
             leaves: places,
             file_len,
-        } = format::plan(&layout, dtype).ok_or_else(|| bad("store size overflows".into()))?;
+        } = format::plan(&layout, dtype)
+            .ok_or_else(|| header("dims", "store size overflows".into()))?;
         if h.data_start != data_start {
-            return Err(bad(format!(
-                "data starts at {}, expected {data_start}",
-                h.data_start
-            )));
+            return Err(corrupt(
+                Some(h.data_start),
+                format!("data starts at {}, expected {data_start}", h.data_start),
+            ));
         }
         for (id, (e, &(offset, length))) in leaves.iter().zip(&places).enumerate() {
             if e.offset != offset || e.length != length {
-                return Err(bad(format!(
-                    "leaf {id} is at {}+{}, expected {offset}+{length}",
-                    e.offset, e.length
-                )));
+                return Err(Error::corrupt(
+                    path,
+                    Some(id),
+                    Some(e.offset),
+                    format!(
+                        "leaf {id} is at {}+{}, expected {offset}+{length}",
+                        e.offset, e.length
+                    ),
+                ));
             }
             let (lo, hi) = (e.min(), e.max());
             if !(lo.is_finite() && hi.is_finite() && lo <= hi)
                 || ((e.flags & FLAG_CONSTANT != 0) != (lo == hi))
             {
-                return Err(bad(format!("leaf {id} has an invalid value range")));
+                return Err(Error::corrupt(
+                    path,
+                    Some(id),
+                    None,
+                    format!("leaf {id} has an invalid value range"),
+                ));
             }
         }
         let leaf_ranges: Vec<(f32, f32)> = leaves.iter().map(|e| (e.min(), e.max())).collect();
@@ -187,23 +216,31 @@ impl Store {
         {
             if e.node != *n || e.min.to_bits() != r.0.to_bits() || e.max.to_bits() != r.1.to_bits()
             {
-                return Err(bad(format!(
-                    "node {id} does not match the layout (corrupted node table)"
-                )));
+                return Err(corrupt(
+                    None,
+                    format!("node {id} does not match the layout (corrupted node table)"),
+                ));
             }
         }
         if h.min.to_bits() != node_ranges[0].0.to_bits()
             || h.max.to_bits() != node_ranges[0].1.to_bits()
         {
-            return Err(bad("volume value range does not match the leaves".into()));
+            return Err(corrupt(
+                None,
+                "volume value range does not match the leaves".into(),
+            ));
         }
         if len < file_len {
-            return Err(bad(format!("truncated: {len} bytes, expected {file_len}")));
+            return Err(corrupt(
+                Some(len),
+                format!("truncated: {len} bytes, expected {file_len}"),
+            ));
         }
         if len > file_len {
-            return Err(bad(format!(
-                "{len} bytes, expected {file_len} (trailing data)"
-            )));
+            return Err(corrupt(
+                Some(file_len),
+                format!("{len} bytes, expected {file_len} (trailing data)"),
+            ));
         }
         let spans = places
             .iter()
@@ -297,8 +334,10 @@ impl Store {
         let is_f32 = self.info.dtype == DType::F32;
         if (self.verify || is_f32) && !checked() {
             if self.verify && xxhash_rust::xxh3::xxh3_64(bytes) != self.leaves[id].checksum {
-                return Err(Error::new(
+                return Err(Error::corrupt(
                     &self.path,
+                    Some(id),
+                    Some(offset as u64),
                     format!("leaf {id} is corrupted (checksum mismatch)"),
                 ));
             }
@@ -324,8 +363,10 @@ impl Store {
             .map_err(|e| Error::io(&self.path, "checking the store's length", e))?
             .len();
         if len < end as u64 {
-            return Err(Error::new(
+            return Err(Error::corrupt(
                 &self.path,
+                Some(id),
+                Some(len),
                 format!(
                     "the store was truncated to {len} bytes while in use (leaf {id} ends at \
                      byte {end})"
@@ -344,7 +385,7 @@ impl Store {
             ));
         }
         if cfg!(target_endian = "big") {
-            return Err(Error::new(
+            return Err(Error::unsupported(
                 &self.path,
                 "typed views need a little-endian machine",
             ));
@@ -473,8 +514,10 @@ fn check_finite_leaf(path: &Path, id: usize, bytes: &[u8]) -> Result<()> {
     for (n, c) in bytes.chunks_exact(4).enumerate() {
         let v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
         if !v.is_finite() {
-            return Err(Error::new(
+            return Err(Error::corrupt(
                 path,
+                Some(id),
+                None,
                 format!("leaf {id} is corrupted: its sample {n} is {v} (f32 data must be finite)"),
             ));
         }

@@ -249,7 +249,7 @@ fn bad_write_arguments_name_the_input() {
         progress: false,
     };
     let err = write(&mut src, &dir.path().join("x.store"), &opts).unwrap_err();
-    assert_eq!(err.path, PathBuf::from("mem.raw"));
+    assert_eq!(err.path(), PathBuf::from("mem.raw"));
     let mut flat = mem_source([5, 5, 5], DType::U8);
     flat.info.dims = [5, 1, 25];
     let err = write(
@@ -269,7 +269,7 @@ fn failed_write_leaves_no_file_and_keeps_an_old_store() {
     let mut src = mem_source([20, 20, 20], DType::F32);
     src.fail_at = Some(10);
     let err = write(&mut src, &path, &WriteOptions::default()).unwrap_err();
-    assert_eq!(err.message, "injected failure");
+    assert_eq!(err.message(), "injected failure");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
     // A good store already there survives a failed rewrite untouched.
     let mut good = mem_source([20, 20, 20], DType::F32);

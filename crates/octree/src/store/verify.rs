@@ -42,7 +42,7 @@ pub fn verify(path: &Path, progress: bool) -> Result<VerifyReport> {
     for id in 0..count {
         if let Err(e) = check_leaf(&store, id, &mut samples) {
             report.bad += 1;
-            report.first_bad.get_or_insert((id, e.message));
+            report.first_bad.get_or_insert((id, e.message()));
         }
         store.release(id);
         bar.inc(1);
@@ -68,8 +68,10 @@ fn check_leaf(store: &Store, id: usize, samples: &mut Vec<f32>) -> Result<()> {
     }
     let (want_lo, want_hi) = store.leaf_range(id);
     if lo.to_bits() != want_lo.to_bits() || hi.to_bits() != want_hi.to_bits() {
-        return Err(Error::new(
+        return Err(Error::corrupt(
             store.path(),
+            Some(id),
+            None,
             format!(
                 "leaf {id} is corrupted: its samples range over {lo} .. {hi}, the leaf table \
                  says {want_lo} .. {want_hi}"
