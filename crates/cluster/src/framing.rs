@@ -42,28 +42,21 @@ pub(crate) fn seal(frame: &mut [u8]) {
 /// and checksum; the kind and the payload.
 pub(crate) fn unframe(tag: u32, frame: &[u8]) -> Result<(u8, &[u8]), DecodeError> {
     if frame.len() < HEADER_BYTES {
-        return Err(DecodeError(format!(
-            "frame of {} bytes is shorter than its {HEADER_BYTES}-byte header",
-            frame.len()
-        )));
+        return Err(DecodeError::Short { len: frame.len() });
     }
     let (header, payload) = frame.split_at(HEADER_BYTES);
     if header[0..4] != MAGIC {
-        return Err(DecodeError("bad magic".into()));
+        return Err(DecodeError::BadMagic);
     }
     if header[4] != PROTOCOL_VERSION {
-        return Err(DecodeError(format!(
-            "protocol version {} from the sender, but this build speaks version \
-             {PROTOCOL_VERSION}: every rank must run the same przsweep",
-            header[4]
-        )));
+        return Err(DecodeError::Version { got: header[4] });
     }
     let kind = header[5];
     if header[6..8] != [0, 0] {
-        return Err(DecodeError("reserved header bytes are not zero".into()));
+        return Err(DecodeError::Reserved);
     }
     if u32::from(kind) != tag {
-        return Err(DecodeError(format!("kind {kind} does not match tag {tag}")));
+        return Err(DecodeError::KindNotTag { kind, tag });
     }
     let word = |at: usize| {
         let mut b = [0u8; 8];
@@ -72,13 +65,13 @@ pub(crate) fn unframe(tag: u32, frame: &[u8]) -> Result<(u8, &[u8]), DecodeError
     };
     let length = word(8);
     if length != payload.len() as u64 {
-        return Err(DecodeError(format!(
-            "payload length {length} but {} bytes follow the header",
-            payload.len()
-        )));
+        return Err(DecodeError::Length {
+            declared: length,
+            actual: payload.len(),
+        });
     }
     if checksum(payload) != word(16) {
-        return Err(DecodeError("checksum mismatch".into()));
+        return Err(DecodeError::Checksum);
     }
     Ok((kind, payload))
 }

@@ -8,7 +8,6 @@
 
 use crate::framing::{open_frame, seal, unframe};
 use serde::{Deserialize, Serialize};
-use std::fmt;
 
 /// One unit of work handed to a rank: a tile of the image or a group of leaves.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -247,19 +246,19 @@ impl Message {
     /// Decodes one frame received under transport tag `tag`; any inconsistency is an `Err`.
     pub fn decode(tag: u32, frame: &[u8]) -> Result<Message, DecodeError> {
         let (kind, payload) = unframe(tag, frame)?;
-        let (message, rest): (Message, _) = postcard::take_from_bytes(payload)
-            .map_err(|e| DecodeError(format!("payload of kind {kind}: {e}")))?;
+        let (message, rest): (Message, _) =
+            postcard::take_from_bytes(payload).map_err(|e| DecodeError::Payload {
+                kind,
+                detail: e.to_string(),
+            })?;
         if !rest.is_empty() {
-            return Err(DecodeError(format!(
-                "{} trailing bytes after the message",
-                rest.len()
-            )));
+            return Err(DecodeError::TrailingBytes { count: rest.len() });
         }
         if message.tag() != u32::from(kind) {
-            return Err(DecodeError(format!(
-                "a message of kind {} in a frame of kind {kind}",
-                message.tag()
-            )));
+            return Err(DecodeError::KindInFrame {
+                message: message.tag(),
+                frame: kind,
+            });
         }
         let rect = match &message {
             Message::Result { result: r, .. } => Some((r.width, r.height, r.rgba.len())),
@@ -270,9 +269,11 @@ impl Message {
         };
         if let Some((width, height, n)) = rect {
             if u64::from(width) * u64::from(height) != n as u64 {
-                return Err(DecodeError(format!(
-                    "{width}x{height} rectangle carries {n} pixels"
-                )));
+                return Err(DecodeError::PixelCount {
+                    width,
+                    height,
+                    pixels: n,
+                });
             }
         }
         Ok(message)
@@ -280,16 +281,85 @@ impl Message {
 }
 
 /// Why a frame could not be decoded.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct DecodeError(pub String);
-
-impl fmt::Display for DecodeError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "malformed message: {}", self.0)
-    }
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum DecodeError {
+    /// The frame is shorter than its header.
+    #[error(
+        "malformed message: frame of {len} bytes is shorter than its {}-byte header",
+        crate::framing::HEADER_BYTES
+    )]
+    Short {
+        /// The frame's length in bytes.
+        len: usize,
+    },
+    /// The header does not start with the protocol's magic.
+    #[error("malformed message: bad magic")]
+    BadMagic,
+    /// The sender speaks another protocol version.
+    #[error(
+        "malformed message: protocol version {got} from the sender, but this build speaks \
+         version {}: every rank must run the same przsweep",
+        crate::framing::PROTOCOL_VERSION
+    )]
+    Version {
+        /// The sender's version.
+        got: u8,
+    },
+    /// The header's reserved bytes are not zero.
+    #[error("malformed message: reserved header bytes are not zero")]
+    Reserved,
+    /// The header's kind is not the transport tag the frame came under.
+    #[error("malformed message: kind {kind} does not match tag {tag}")]
+    KindNotTag {
+        /// The header's kind.
+        kind: u8,
+        /// The transport tag.
+        tag: u32,
+    },
+    /// The header's payload length is not the number of bytes that follow it.
+    #[error("malformed message: payload length {declared} but {actual} bytes follow the header")]
+    Length {
+        /// The length the header gives.
+        declared: u64,
+        /// The bytes that follow the header.
+        actual: usize,
+    },
+    /// The payload's checksum is not the header's.
+    #[error("malformed message: checksum mismatch")]
+    Checksum,
+    /// The payload does not decode as a message.
+    #[error("malformed message: payload of kind {kind}: {detail}")]
+    Payload {
+        /// The header's kind.
+        kind: u8,
+        /// The decoder's description.
+        detail: String,
+    },
+    /// Bytes are left over after the message.
+    #[error("malformed message: {count} trailing bytes after the message")]
+    TrailingBytes {
+        /// How many.
+        count: usize,
+    },
+    /// The message decoded is of another kind than the frame says.
+    #[error("malformed message: a message of kind {message} in a frame of kind {frame}")]
+    KindInFrame {
+        /// The decoded message's kind.
+        message: u32,
+        /// The frame's kind.
+        frame: u8,
+    },
+    /// A rectangle of pixels whose count is not its width times its height.
+    #[error("malformed message: {width}x{height} rectangle carries {pixels} pixels")]
+    PixelCount {
+        /// The rectangle's width.
+        width: u32,
+        /// The rectangle's height.
+        height: u32,
+        /// The pixels it carries.
+        pixels: usize,
+    },
 }
-
-impl std::error::Error for DecodeError {}
 
 #[cfg(test)]
 mod tests {
@@ -469,7 +539,14 @@ mod tests {
     fn a_message_of_another_kind_than_its_frame_is_rejected() {
         // A Stop payload (variant 8) in a frame of kind Go.
         let err = Message::decode(11, &framed(11, &[8])).unwrap_err();
-        assert!(err.0.contains("kind 9 in a frame of kind 11"), "{err}");
+        assert_eq!(
+            err,
+            DecodeError::KindInFrame {
+                message: 9,
+                frame: 11
+            },
+            "{err}"
+        );
         assert_eq!(Message::decode(11, &framed(11, &[10])), Ok(Message::Go));
     }
 
