@@ -252,7 +252,7 @@ fn fuzz_protocol_frames() {
     });
     fuzz("protocol", strategy, |(tag, frame)| {
         if let Err(e) = Message::decode(tag, &frame) {
-            one_line(e.0)?;
+            one_line(e.to_string())?;
         }
         Ok(())
     });

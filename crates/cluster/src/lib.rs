@@ -6,6 +6,8 @@
 //! image; it also renders items between messages unless `JobPlan::master_renders` is off.
 //! Ranks 1.. are workers.
 
+#![warn(missing_docs)]
+
 mod composite;
 mod error;
 mod framing;

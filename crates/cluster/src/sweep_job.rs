@@ -10,13 +10,13 @@ use przsweep_sweep::camera::View;
 use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::integrate::{IntegratorKind, Rgba};
 use przsweep_sweep::modes::RenderMode;
-use przsweep_sweep::raster::Rect;
 use przsweep_sweep::render::{
     render_leaf_partial, render_tile, Engine, LeafPlan, RenderContext, RenderScratch, TfTables,
 };
 use przsweep_sweep::scene::Shading;
-use przsweep_sweep::stats::RenderStats;
 use przsweep_sweep::transfer::TransferFunction;
+use przsweep_sweep::Rect;
+use przsweep_sweep::RenderStats;
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::sync::Arc;

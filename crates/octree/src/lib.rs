@@ -7,11 +7,13 @@
 //! leaves through the [`bricks::BrickSource`] trait, which the store and the in-core
 //! [`bricks::InCoreVolume`] both implement.
 
-pub mod axes;
+#![warn(missing_docs)]
+
+mod axes;
 pub mod bricks;
 pub mod cleanup;
-pub mod dtype;
-pub mod error;
+mod dtype;
+mod error;
 pub mod generate;
 pub mod input;
 pub mod layout;

@@ -13,34 +13,36 @@
 //! same crossings found per pixel by a 3-axis DDA inside each leaf, in SIMD lanes. [`presets`], [`colormaps`], [`opacity`] and
 //! [`tf_import`] build transfer functions the way ParaView and 3D Slicer users give them.
 
+#![warn(missing_docs)]
+
 pub mod auto_transfer;
 pub mod camera;
-pub mod classified;
+mod classified;
 pub mod clip;
 mod clip_cuts;
-pub mod colormap_data;
+mod colormap_data;
 pub mod colormaps;
 mod error;
 pub mod fit;
 pub mod image_out;
 pub mod integrate;
-pub mod lattice;
-pub mod leaf_sweep;
+mod lattice;
+mod leaf_sweep;
 pub mod legend;
-pub mod lists;
+mod lists;
 pub mod modes;
 pub mod opacity;
-pub mod plan;
+mod plan;
 pub mod presets;
-pub mod raster;
+mod raster;
 pub mod reference;
 pub mod reference_modes;
 pub mod render;
 pub mod scene;
-pub mod segments;
-pub mod shading;
-pub mod stats;
-pub mod sweep;
+mod segments;
+mod shading;
+mod stats;
+mod sweep;
 #[cfg(test)]
 mod test_fields;
 pub mod tf_import;
@@ -49,3 +51,5 @@ pub mod transfer_spec;
 pub mod traverse;
 
 pub use error::{Error, Result};
+pub use raster::Rect;
+pub use stats::RenderStats;

@@ -118,11 +118,6 @@ impl<E> Default for PixelLists<E> {
 }
 
 impl<E: ListEntry> PixelLists<E> {
-    /// Empty lists; call [`PixelLists::reset`] before use.
-    pub fn new() -> PixelLists<E> {
-        PixelLists::default()
-    }
-
     /// Clears every list and the composited colours, for the pixels of `rect`.
     pub fn reset(&mut self, rect: Rect) {
         let n = (rect.width() as usize) * (rect.height() as usize);
@@ -301,7 +296,7 @@ mod tests {
 
     #[test]
     fn segments_come_out_in_depth_order_and_only_when_final() {
-        let mut lists = PixelLists::new();
+        let mut lists = PixelLists::default();
         lists.reset(Rect {
             x0: 2,
             y0: 3,
@@ -337,7 +332,7 @@ mod tests {
 
     #[test]
     fn long_lists_grow_and_stay_sorted() {
-        let mut lists = PixelLists::new();
+        let mut lists = PixelLists::default();
         lists.reset(Rect {
             x0: 0,
             y0: 0,
@@ -364,7 +359,7 @@ mod tests {
 
     #[test]
     fn entries_nearer_than_the_plane_are_clamped_to_it() {
-        let mut lists = PixelLists::new();
+        let mut lists = PixelLists::default();
         lists.reset(Rect {
             x0: 0,
             y0: 0,

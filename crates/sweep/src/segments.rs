@@ -150,9 +150,6 @@ impl Support {
     }
 }
 
-/// `average`, `linear` and `exact` behind a trait object: [`EndValuesOf`] with `&dyn`.
-pub type EndValues<'a> = EndValuesOf<'a, &'a dyn SegmentIntegrator>;
-
 /// The segment from its two end values alone (`average`, `linear`, `exact`), with the
 /// integrator known at compile time (static dispatch, so the integrator inlines into the
 /// list compositing loop): what the renderer uses, shaded or not (shading.rs).

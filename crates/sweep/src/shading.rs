@@ -229,11 +229,6 @@ pub struct LeafGradients {
 }
 
 impl LeafGradients {
-    /// Empty; [`LeafGradients::compute`] fills it.
-    pub fn new() -> LeafGradients {
-        LeafGradients::default()
-    }
-
     /// Computes the world gradient at every owned vertex of `samples`' leaf in a volume of
     /// `dims` vertices: grid differences taken to world units by `a_inv_t = A^-T`
     /// ([`View::world_gradient`]); returns the number of gradients evaluated.

@@ -117,7 +117,7 @@ fn vertex_gradients_are_central_inside_and_one_sided_on_the_border() {
     };
     let mut seen = 0;
     let mut buf = Vec::new();
-    let mut grads = LeafGradients::new();
+    let mut grads = LeafGradients::default();
     for id in 0..vol.layout().leaves().len() {
         vol.read_leaf(id, &mut buf).unwrap();
         let leaf = *vol.layout().leaf(id);

@@ -48,6 +48,8 @@ pub enum SweepOrder {
     #[default]
     Sorted,
     /// The seed's min-heap with sent/swept bit flags.
+    // Only the tests choose it: the independent check of `Sorted`'s events.
+    #[cfg_attr(not(test), allow(dead_code))]
     Heap,
 }
 
@@ -92,6 +94,7 @@ impl Face {
     }
 }
 
+#[cfg(test)]
 /// The number of faces of a box of `cells` cells per axis: `(c0+1) c1 c2 + c0 (c1+1) c2 + c0 c1 (c2+1)`.
 pub fn face_count(cells: [usize; 3]) -> usize {
     let [a, b, c] = cells;
@@ -136,11 +139,6 @@ const SENT: u64 = 1;
 const SWEPT: u64 = 2;
 
 impl SweepScratch {
-    /// Empty scratch; buffers grow to the largest box swept.
-    pub fn new() -> SweepScratch {
-        SweepScratch::default()
-    }
-
     #[inline]
     fn get(&self, v: usize) -> u64 {
         (self.flags[v >> 5] >> ((v & 31) * 2)) & 3

@@ -31,7 +31,7 @@ fn every_face_exactly_once_and_depth_never_decreases() {
         for order in [SweepOrder::Sorted, SweepOrder::Heap] {
             let mut scratch = SweepScratch {
                 order,
-                ..SweepScratch::new()
+                ..SweepScratch::default()
             };
             for (lo, hi) in boxes {
                 let mut seen = HashSet::new();
@@ -79,7 +79,7 @@ fn every_face_exactly_once_and_depth_never_decreases() {
 fn events(order: SweepOrder, v: &View, lo: [u32; 3], hi: [u32; 3]) -> Vec<([u32; 3], usize, f64)> {
     let mut scratch = SweepScratch {
         order,
-        ..SweepScratch::new()
+        ..SweepScratch::default()
     };
     let out = std::cell::RefCell::new(Vec::new());
     scratch.sweep(

@@ -5,21 +5,21 @@
 //! inputs far larger than RAM can be preprocessed. Samples come out as little-endian bytes
 //! of the input's own dtype; f32 inputs are checked for NaN and infinity as they stream.
 
-pub mod dicom;
-pub mod dicom_header;
-pub mod dicom_rle;
-pub mod metaimage;
-pub mod nifti;
-pub mod nifti_header;
-pub mod nrrd;
-pub mod nrrd_header;
-pub mod raw;
+mod dicom;
+mod dicom_header;
+mod dicom_rle;
+mod metaimage;
+mod nifti;
+mod nifti_header;
+mod nrrd;
+mod nrrd_header;
+mod raw;
 mod read_stream;
-pub mod rescale;
+mod rescale;
 pub mod stats;
 mod stream;
-pub mod tiff_stack;
-pub mod vti;
+mod tiff_stack;
+mod vti;
 mod vti_decode;
 
 pub use dicom::open_dicom;
