@@ -6,7 +6,7 @@
 //! `+x` is right and `+y` up on screen. Depth is `-q.z` (world units, growing away from the
 //! viewer). Entries of `R` below [`SNAP`] are set to exactly zero, so that an axis-aligned
 //! view (angles that are multiples of 90 degrees) is exactly axis-aligned: its rays lie
-//! exactly in grid planes, which the boundary rule of [`crate::lattice`] then decides.
+//! exactly in grid planes, which the boundary rule of `lattice` then decides.
 //!
 //! Named anatomical views ([`NamedView`], `--view`) and turntable frames ([`orbit_rotation`],
 //! `--orbit`) are rotations composed with `R`: see [`view_rotation`].

@@ -2,7 +2,7 @@
 //! value range and combined with an opacity curve into a transfer function.
 //!
 //! viridis, magma, inferno and plasma are matplotlib's 256-entry tables
-//! ([`crate::colormap_data`]). grayscale is 33 evenly spaced greys from black to white.
+//! (`colormap_data`). grayscale is 33 evenly spaced greys from black to white.
 //! "Cool to Warm" is ParaView's default diverging map: its control points (0: 0.231373,
 //! 0.298039, 0.752941; 0.5: 0.865003 grey; 1: 0.705882, 0.0156863, 0.14902) interpolated in
 //! Moreland's Msh colour space (K. Moreland, "Diverging Color Maps for Scientific

@@ -1,15 +1,15 @@
 //! The RZSweep renderer of przsweep: a sweep-plane cell-projection renderer for regular grids.
 //!
-//! A plane parallel to the image sweeps each leaf in increasing depth ([`sweep`]); at every
-//! vertex event the faces first reached are projected ([`raster`]) into per-pixel intersection
-//! lists ([`lists`]; for `average`, `linear` and `exact` with the transfer function evaluated
-//! once per crossing, [`classified`]), and segments between consecutive crossings are integrated
+//! A plane parallel to the image sweeps each leaf in increasing depth (`sweep`); at every
+//! vertex event the faces first reached are projected (`raster`) into per-pixel intersection
+//! lists (`lists`; for `average`, `linear` and `exact` with the transfer function evaluated
+//! once per crossing, `classified`), and segments between consecutive crossings are integrated
 //! by one of the [`integrate`] methods and composited front to back. [`render`] walks the leaves of a
 //! [`przsweep_octree::bricks::BrickSource`] in visibility order over tiles in parallel.
 //! [`camera`], [`transfer`] and [`scene`] fix what an image means (SPEC.md sections 2, 3, 6);
 //! [`reference`](mod@reference) is the slow, independent ray marcher the renderer is measured against.
-//! [`shading`] is the optional gradient shading of a scene's `[shading]` table, swept by
-//! [`leaf_sweep`] only when asked for. [`traverse`] is the second engine (the default): the
+//! `shading` is the optional gradient shading of a scene's `[shading]` table, swept by
+//! `leaf_sweep` only when asked for. [`traverse`] is the second engine (the default): the
 //! same crossings found per pixel by a 3-axis DDA inside each leaf, in SIMD lanes. [`presets`], [`colormaps`], [`opacity`] and
 //! [`tf_import`] build transfer functions the way ParaView and 3D Slicer users give them.
 

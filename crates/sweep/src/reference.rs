@@ -3,7 +3,7 @@
 //!
 //! Each pixel's ray, in grid coordinates ([`View::grid_ray`]), is clipped to the grid's box
 //! `[0, n - 1]` by the slab method (a ray inside a boundary plane is inside under the
-//! half-open rule of [`crate::lattice`]: `0 <= g < n - 1`) and cut into `m = ceil(chord / step)` equal steps of `h = chord / m <= step`.
+//! half-open rule of `lattice`: `0 <= g < n - 1`) and cut into `m = ceil(chord / step)` equal steps of `h = chord / m <= step`.
 //! On each step the transfer function is taken at the midpoint value `s_mid` of the
 //! trilinear field (interpolated here from [`InCoreVolume::sample`], not shared with the
 //! sweep) and the step integrated exactly for that constant colour and extinction:
@@ -121,7 +121,7 @@ fn shaded_colour(c: [f64; 3], grad: DVec3, s: &Shading, l: DVec3, h: DVec3) -> [
 /// The ray parameters `(t_in, t_out)` where `origin + t dir` is inside the box
 /// `[0, extent]` (slab method), or `None` if it misses the box. A ray parallel to a slab
 /// (`dir[a] == 0`) is inside it when `0 <= origin[a] < extent[a]` (half-open, the rule of
-/// [`crate::lattice`]).
+/// `lattice`).
 pub fn clip_to_box(origin: DVec3, dir: DVec3, extent: DVec3) -> Option<(f64, f64)> {
     let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
     for axis in 0..3 {

@@ -219,7 +219,7 @@ impl RenderScratch {
 }
 
 /// A transfer function prepared for rendering: the table for classified crossings
-/// ([`TfTable`]) and the f32 tables of the traversal's lanes ([`LaneTf`]).
+/// (`TfTable`) and the f32 tables of the traversal's lanes ([`LaneTf`]).
 #[derive(Debug, Clone)]
 pub struct TfTables {
     /// For classified crossings.
