@@ -124,6 +124,12 @@ pub(super) struct Line<'a> {
 /// that ends the header, or the whole file for a detached header); `path` names it in errors.
 pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
     let err = |number: usize, msg: String| Error::new(path, format!("line {number}: {msg}"));
+    // A named field with a bad value, and a valid header this reader does not handle.
+    let bad_field = |field: &str, number: usize, msg: String| {
+        Error::header(path, field, format!("line {number}: {msg}"))
+    };
+    let unsupported =
+        |number: usize, msg: String| Error::unsupported(path, format!("line {number}: {msg}"));
     let mut lines = split_lines(bytes);
     let Some((first, _)) = lines.next() else {
         return Err(Error::new(path, "empty file: not an NRRD header"));
@@ -179,12 +185,13 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
     }
     let get = |name: &str| fields.iter().find(|(n, _)| *n == name).map(|(_, l)| l);
     let required = |name: &str| {
-        get(name).ok_or_else(|| Error::new(path, format!("missing required field {name:?}")))
+        get(name)
+            .ok_or_else(|| Error::header(path, name, format!("missing required field {name:?}")))
     };
 
     let dimension = required("dimension")?;
     if dimension.value != "3" {
-        return Err(err(
+        return Err(unsupported(
             dimension.number,
             format!(
                 "dimension {:?}: only 3-D volumes are supported",
@@ -195,19 +202,20 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
     let sizes = required("sizes")?;
     let dims = parse_three(sizes.value, |s| s.parse::<usize>().ok().filter(|&v| v > 0))
         .ok_or_else(|| {
-            err(
+            bad_field(
+                "sizes",
                 sizes.number,
                 format!("sizes {:?}: expected 3 positive integers", sizes.value),
             )
         })?;
     let type_line = required("type")?;
-    let dtype = parse_type(type_line.value).map_err(|m| err(type_line.number, m))?;
+    let dtype = parse_type(type_line.value).map_err(|m| bad_field("type", type_line.number, m))?;
     let encoding = required("encoding")?;
     let gzip = match encoding.value.to_ascii_lowercase().as_str() {
         "raw" => false,
         "gzip" | "gz" => true,
         other => {
-            return Err(err(
+            return Err(unsupported(
                 encoding.number,
                 format!("encoding {other:?} is not supported (supported: raw, gzip)"),
             ))
@@ -218,7 +226,8 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
             "little" => Endian::Little,
             "big" => Endian::Big,
             v => {
-                return Err(err(
+                return Err(bad_field(
+                    "endian",
                     l.number,
                     format!("endian {v:?}: expected little or big"),
                 ))
@@ -226,8 +235,9 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
         },
         None if dtype.size() == 1 => Endian::Little,
         None => {
-            return Err(Error::new(
+            return Err(Error::header(
                 path,
+                "endian",
                 format!("missing field \"endian\" (required for type {dtype})"),
             ))
         }
@@ -245,12 +255,13 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
     let skip = |name: &str| -> Result<u64> {
         match get(name) {
             None => Ok(0),
-            Some(l) if l.value == "-1" => Err(err(
+            Some(l) if l.value == "-1" => Err(unsupported(
                 l.number,
                 format!("{name} -1 (data at the end of the file) is not supported"),
             )),
             Some(l) => l.value.parse::<u64>().map_err(|_| {
-                err(
+                bad_field(
+                    name,
                     l.number,
                     format!("{name} {:?}: expected a non-negative integer", l.value),
                 )

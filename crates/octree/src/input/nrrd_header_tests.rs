@@ -308,3 +308,24 @@ proptest! {
         let _ = parse(&text);
     }
 }
+
+#[test]
+fn refusals_say_their_kind_and_field() {
+    let missing = parse("NRRD0004\ndimension: 3\ntype: short\nencoding: raw\n").unwrap_err();
+    assert!(
+        matches!(&missing, Error::BadHeader { field, .. } if field == "sizes"),
+        "{missing:?}"
+    );
+    let bad = parse(&BASE.replace("endian: little", "endian: middle")).unwrap_err();
+    assert!(
+        matches!(&bad, Error::BadHeader { field, .. } if field == "endian"),
+        "{bad:?}"
+    );
+    let bz2 = parse(&BASE.replace("encoding: raw", "encoding: bzip2")).unwrap_err();
+    assert!(matches!(bz2, Error::Unsupported { .. }), "{bz2:?}");
+    assert_eq!(bz2.to_string(), format!("h.nhdr: {}", bz2.message()));
+    assert!(
+        bz2.message().starts_with("line 6: encoding \"bzip2\""),
+        "{bz2}"
+    );
+}

@@ -175,6 +175,27 @@ fn flipped_leaf_byte_passes_without_verification_and_only_that_leaf_fails() {
     }
     // A failed check is not cached as verified: the leaf keeps failing.
     assert!(store.leaf_bytes(victim).is_err());
+    // The error says which leaf, and where it starts in the file.
+    let err = store.leaf_bytes(victim).unwrap_err();
+    let at = leaves[victim].offset;
+    assert!(
+        matches!(err, crate::Error::CorruptStore { leaf: Some(5), offset: Some(o), .. } if o == at),
+        "{err:?}"
+    );
+    // Cut short after opening: the truncation names the leaf and the file's length.
+    let short = b.len() as u64 - 1;
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&path)
+        .unwrap()
+        .set_len(short)
+        .unwrap();
+    let last = store.leaf_count() - 1;
+    let err = store.leaf_bytes(last).unwrap_err();
+    assert!(
+        matches!(err, crate::Error::CorruptStore { leaf: Some(l), offset: Some(o), .. } if l == last && o == short),
+        "{err:?}"
+    );
 }
 
 #[test]
