@@ -359,14 +359,14 @@ fn the_engine_flag_and_scene_key_choose_the_engine_and_stats_name_it() {
     args.extend(["--stats", "o.json"]);
     common::run_ok(d, &args);
     assert_eq!(stats("o.json")["engine"], "traverse");
-    // A bad name: one error line naming the volume and the flag, no image.
+    // A bad name: one error line naming the flag and the choices, no image.
     let mut args = base.to_vec();
     args.extend(["--engine", "raycast", "--output", "bad.png"]);
     let out = common::run(d, &args);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(
-        err.starts_with("error:") && err.contains("v.przs") && err.contains("--engine"),
+        err.starts_with("error:") && err.contains("--engine") && err.contains("traverse, sweep"),
         "{err}"
     );
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
