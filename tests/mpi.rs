@@ -1,4 +1,4 @@
-//! `mpirun -n N przsweep render` end to end (SPEC.md section 7): the image is the single-process
+//! `mpirun -n N przsweep render` end to end: the image is the single-process
 //! image for 1-4 ranks and both schedules, and a corrupt leaf ends the job with one `error:` line
 //! naming a rank and the checksum problem, within a bounded time and with no image left behind.
 //! Through the binary's fault-injection hook (`PRZSWEEP_FAULT`) a worker stuck inside an item, a

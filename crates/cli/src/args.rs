@@ -1,4 +1,4 @@
-//! The command line of SPEC.md section 7, as clap types.
+//! The command line (the subcommands and flags the README lists), as clap types.
 
 use crate::choice::{choice, Choice};
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -162,7 +162,7 @@ pub struct RenderArgs {
     /// The image to write: .png or .exr.
     #[arg(long, short)]
     pub output: PathBuf,
-    /// A scene file (TOML, SPEC.md section 6).
+    /// A scene file (TOML; the keys are described in docs/model.md).
     #[arg(long)]
     pub scene: Option<PathBuf>,
     /// Image size WxH.

@@ -18,7 +18,7 @@ pub enum Schedule {
 /// How items reach the workers.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Assignment {
-    /// Round-robin over the workers in plan order, fixed in advance (the seed's way).
+    /// Round-robin over the workers in plan order, fixed in advance.
     Static,
     /// A worker asks the master for its next item when it is done with the last one.
     Dynamic,
@@ -27,7 +27,7 @@ pub enum Assignment {
 /// How results reach the final image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Compositing {
-    /// Every result goes to the master, which composites it (the seed's way).
+    /// Every result goes to the master, which composites it.
     Gather,
     /// Direct send (IceT style): rank r owns a band of rows, receives the parts of all results
     /// that fall in it, composites them, and sends the finished band to the master.
@@ -184,7 +184,7 @@ fn check_tiles_disjoint(plan: &JobPlan) -> Result<(), String> {
 ///
 /// With one rank, rank 0 renders everything. With workers, the master (if `master_renders`)
 /// takes the last `n_items / ranks` items (at most an equal share, since it also serves and
-/// composites) and the rest are dealt round-robin over the workers, ranks 1.. (the seed's deal).
+/// composites) and the rest are dealt round-robin over the workers (ranks 1 and up).
 pub(crate) fn static_share(
     n_items: usize,
     rank: usize,

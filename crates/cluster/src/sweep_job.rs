@@ -271,7 +271,7 @@ impl<'a> SweepRenderer<'a> {
             for (row, y) in (r.y0..r.y1).enumerate() {
                 let at = (y - union.y0) as usize * w + (r.x0 - union.x0) as usize;
                 for (col, p) in part.pixels[row * pw..(row + 1) * pw].iter().enumerate() {
-                    // Front-to-back `over` (SPEC.md section 4): later leaves lie behind; a
+                    // Front-to-back `over` (docs/model.md): later leaves lie behind; a
                     // per-ray statistic combines in any order.
                     self.mode.combine(&mut pixels[at + col], p.map(f64::from));
                 }

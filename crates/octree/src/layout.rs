@@ -2,14 +2,15 @@
 //!
 //! A leaf of leaf size `L` owns the cells `[l*L, min((l+1)*L, n-1))` along each axis, so every
 //! cell lies in exactly one leaf and neighbouring leaves share the vertices on their common
-//! face (ALGORITHM.md, out-of-core). Border leaves may be smaller (ragged). A leaf is stored
+//! face (docs/out-of-core.md). Border leaves may be smaller (ragged). A leaf is stored
 //! with a ghost layer of one vertex on every side, `[c0-1, c1+1]`, clamped into the volume by
 //! replicating the border sample, so that gradients by central differences need no neighbour.
 //!
 //! The octree is the implicit one over a cube of `2^depth` leaves per axis, keeping only the
 //! nodes that meet the leaf grid. Leaves are numbered in depth-first order with children in
 //! Morton order (x bit lowest), so the leaves of every subtree are contiguous: a node is a
-//! leaf range, and the store writes leaves in this order (fig. 4.3 and 4.4 of the seed).
+//! leaf range, and the store writes leaves in this order, so that a subtree's leaves are
+//! contiguous on disk too.
 
 /// The ghost layer width, in vertices, stored on each side of a leaf.
 pub const GHOST: usize = 1;

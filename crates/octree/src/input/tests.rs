@@ -145,7 +145,7 @@ fn raw_opts(dims: [usize; 3], dtype: DType) -> InputOptions {
     }
 }
 
-/// The index of sample (i, j, k) in a 5x4x3 volume (SPEC section 1: i + nx * (j + ny * k)).
+/// The index of sample (i, j, k) in a 5x4x3 volume (x fastest: i + nx * (j + ny * k)).
 fn index_5x4x3(i: usize, j: usize, k: usize) -> usize {
     i + 5 * (j + 4 * k)
 }
