@@ -10,14 +10,14 @@ use przsweep_sweep::camera::View;
 use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::integrate::{IntegratorKind, Rgba};
 use przsweep_sweep::modes::RenderMode;
-use przsweep_sweep::raster::Rect;
 use przsweep_sweep::render::{
     combine_partial_in, place_tile, render_leaf_partials, render_tiles, split_rect, Engine,
     LeafPlan, RenderContext, TfTables,
 };
 use przsweep_sweep::scene::Shading;
-use przsweep_sweep::stats::RenderStats;
 use przsweep_sweep::transfer::TransferFunction;
+use przsweep_sweep::Rect;
+use przsweep_sweep::RenderStats;
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Instant;
