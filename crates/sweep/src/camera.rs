@@ -225,7 +225,7 @@ pub fn view_rotation(rotate: [f64; 3], view: Option<NamedView>) -> DMat3 {
 }
 
 /// Frame `frame` of an `frames`-frame turntable about the view's vertical axis:
-/// `Ry(360 frame / frames) R` (SPEC.md section 7, `--orbit`), snapped (see [`SNAP`]).
+/// `Ry(360 frame / frames) R` (`--orbit`), snapped (see [`SNAP`]).
 pub fn orbit_rotation(base: DMat3, frame: u32, frames: u32) -> DMat3 {
     let angle = 360.0 * f64::from(frame) / f64::from(frames.max(1));
     snap_matrix(rotation_of([0.0, angle, 0.0]) * base, SNAP)

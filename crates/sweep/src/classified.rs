@@ -2,7 +2,7 @@
 //! not twice per segment (every crossing is the back of one segment and the front of the
 //! next), and the `average`, `linear` and `exact` integrands over such entries.
 //!
-//! The integrals are those of [`crate::integrate`] (SPEC.md section 4): [`Average`] is
+//! The integrals are those of [`crate::integrate`] (docs/model.md, "Integrators"): [`Average`] is
 //! Shirley–Tuchman, [`Linear`] the Williams–Max closed form of
 //! [`crate::integrate::linear`], [`Exact`] the same after splitting at the control points
 //! crossed. Only the bookkeeping differs: the located interval and the colour and extinction

@@ -97,7 +97,7 @@ pub fn fit_frame(
     let plain = unzoomed_view(camera, dims, axes, rotation);
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for p in world_corners(axes, boxes) {
-        // View space q = R (p - c) (SPEC.md section 2).
+        // View space q = R (p - c) (docs/model.md, "The camera").
         let q = rotation * (p - plain.center);
         (lo, hi) = (lo.min(q), hi.max(q));
     }

@@ -1,4 +1,4 @@
-//! The rendered image and how it is written (SPEC.md section 5): `.exr` as 32-bit float
+//! The rendered image and how it is written (docs/model.md, "Images"): `.exr` as 32-bit float
 //! premultiplied linear RGBA, `.png` as 8-bit RGB over the background. Files are written through
 //! [`AtomicOutput`] (a temp file beside the target, renamed into place), so no partial output is
 //! left.
@@ -51,7 +51,7 @@ impl Image {
 }
 
 /// The PNG value of one channel: `L + (1 - alpha) * background`, clamped to [0, 1], times 255
-/// rounded to nearest, no gamma (SPEC.md section 5).
+/// rounded to nearest, no gamma (docs/model.md, "Images").
 pub fn png_channel(l: f32, alpha: f32, background: f32) -> u8 {
     let v = (l as f64 + (1.0 - alpha as f64) * background as f64).clamp(0.0, 1.0);
     if v.is_nan() {

@@ -1,4 +1,4 @@
-//! One leaf swept into per-pixel lists (RZSweep, ALGORITHM.md steps 2-5) or traversed per
+//! One leaf swept into per-pixel lists (RZSweep) or traversed per
 //! pixel ([`crate::traverse`]), plain or shaded: the segment function and the list entry type
 //! are chosen here by type, once per leaf, so the inner loops carry no per-sample branch and
 //! an unshaded render no shading payload. A render mode ([`crate::modes`]) brings its own
@@ -87,7 +87,7 @@ fn run_leaf_with<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     }
 }
 
-/// Sweeps one leaf (RZSweep, ALGORITHM.md steps 2-5) restricted to the pixels of `clip`
+/// Sweeps one leaf (RZSweep) restricted to the pixels of `clip`
 /// (inside `lists.rect()`), compositing its segments into `lists`, the entries made by
 /// `make`, from the faces whose crossings `crossings` keeps. Returns faces projected.
 #[allow(clippy::too_many_arguments)]

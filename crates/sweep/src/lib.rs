@@ -6,7 +6,7 @@
 //! once per crossing, `classified`), and segments between consecutive crossings are integrated
 //! by one of the [`integrate`] methods and composited front to back. [`render`] walks the leaves of a
 //! [`przsweep_octree::bricks::BrickSource`] in visibility order over tiles in parallel.
-//! [`camera`], [`transfer`] and [`scene`] fix what an image means (SPEC.md sections 2, 3, 6);
+//! [`camera`], [`transfer`] and [`scene`] fix what an image means (docs/model.md);
 //! [`reference`](mod@reference) is the slow, independent ray marcher the renderer is measured against.
 //! `shading` is the optional gradient shading of a scene's `[shading]` table, swept by
 //! `leaf_sweep` only when asked for. [`traverse`] is the second engine (the default): the

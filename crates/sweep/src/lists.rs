@@ -1,4 +1,4 @@
-//! Per-pixel intersection lists with early compositing (ZSweep's target-z idea, ALGORITHM.md).
+//! Per-pixel intersection lists with early compositing (ZSweep's target-z idea).
 //!
 //! Every covered pixel keeps its pending face crossings `(depth, value)` sorted by depth.
 //! Faces arrive in sweep order, so once the sweep plane is at depth `z` no later crossing can

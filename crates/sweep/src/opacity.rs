@@ -3,7 +3,7 @@
 //!
 //! ParaView and 3D Slicer state a transfer function's opacity as `a` in [0, 1], the opacity of
 //! a slab one *scalar opacity unit distance* `u` thick (world units; VTK's default is 1). Our
-//! transfer function (SPEC section 3) wants extinction `tau` per world unit instead. A slab of
+//! transfer function (docs/model.md) wants extinction `tau` per world unit instead. A slab of
 //! thickness `u` at constant `tau` lets through `exp(-tau u)`, so `1 - a = exp(-tau u)`, i.e.
 //!
 //! ```text

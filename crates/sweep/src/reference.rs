@@ -1,5 +1,6 @@
 //! The slow, independent reference renderer: a fine fixed-step ray marcher through the
-//! trilinear field that integrates SPEC.md section 3 directly, for tests and accuracy runs.
+//! trilinear field that integrates the emission-absorption model (docs/model.md) directly,
+//! for tests and accuracy runs.
 //!
 //! Each pixel's ray, in grid coordinates ([`View::grid_ray`]), is clipped to the grid's box
 //! `[0, n - 1]` by the slab method (a ray inside a boundary plane is inside under the
@@ -47,7 +48,7 @@ fn cell_at(dims: [usize; 3], g: DVec3) -> ([usize; 3], [f64; 3]) {
     (base, frac)
 }
 
-/// The trilinear field of SPEC.md section 1 at grid coordinates `g` (vertex `(i,j,k)` at
+/// The trilinear field of the volume (docs/model.md) at grid coordinates `g` (vertex `(i,j,k)` at
 /// `g = (i,j,k)`), clamped to the grid's box.
 pub fn trilinear_at(volume: &InCoreVolume, g: DVec3) -> f64 {
     let (base, frac) = cell_at(volume.info().dims, g);

@@ -1,5 +1,5 @@
-//! The render driver: leaves in visibility order, swept one at a time (RZSweep per leaf,
-//! ALGORITHM.md), over image tiles in parallel ([`Schedule::Tiles`]) or as per-leaf partial
+//! The render driver: leaves in visibility order, swept one at a time (RZSweep per leaf),
+//! over image tiles in parallel ([`Schedule::Tiles`]) or as per-leaf partial
 //! images composited front to back ([`Schedule::Leaves`], what the cluster distributes).
 
 use crate::camera::View;
@@ -42,7 +42,7 @@ pub const OPAQUE_ALPHA: f64 = 1.0 - 1e-6;
 /// schedule); 160 keeps 25 tiles at 800x800 for load balance across threads.
 pub const DEFAULT_TILE_SIZE: u32 = 160;
 
-/// How the work is split (SPEC.md section 7, `--schedule`).
+/// How the work is split (`--schedule`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Schedule {
     /// Image tiles rendered in parallel; each tile walks the leaves front to back.
@@ -544,7 +544,7 @@ fn to_image(width: u32, height: u32, accum: &[Rgba]) -> Image {
     }
 }
 
-/// Renders `source` under `view` and `tf` (SPEC.md sections 2-4).
+/// Renders `source` under `view` and `tf` (docs/model.md: camera, transfer function, integrators).
 pub fn render(
     source: &dyn BrickSource,
     view: &View,

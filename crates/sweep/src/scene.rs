@@ -1,4 +1,4 @@
-//! The scene file of SPEC.md section 6: camera, transfer function, integrator, background
+//! The scene file (docs/model.md, "Scenes"): camera, transfer function, integrator, background
 //! and the optional `[shading]` table, read from TOML with every problem a one-line error.
 
 use crate::camera::{Camera, NamedView};

@@ -1,5 +1,5 @@
 //! A leaf's samples as the sweep sees them, and the per-segment integrands of the four
-//! integrators (SPEC.md section 4) behind [`SegmentFn`].
+//! integrators (docs/model.md, "Integrators") behind [`SegmentFn`].
 
 use crate::camera::View;
 use crate::integrate::{integrate_pieces, EndValueIntegrator, Rgba};
@@ -73,7 +73,7 @@ impl<'a> LeafSamples<'a> {
         self.data[p[0] + self.pdims[0] * (p[1] + self.pdims[1] * p[2])] as f64
     }
 
-    /// The trilinear field (SPEC.md section 1) at grid position `g`, interpolated in the cell
+    /// The trilinear field (docs/model.md, "The volume") at grid position `g`, interpolated in the cell
     /// whose lowest corner is `cell` (local coordinates clamped into [0, 1]).
     pub fn trilinear(&self, g: DVec3, cell: [u32; 3]) -> f64 {
         let t: [f64; 3] = std::array::from_fn(|a| (g[a] - cell[a] as f64).clamp(0.0, 1.0));

@@ -1,4 +1,4 @@
-//! Gradient shading, the optional effect of a scene's `[shading]` table (SPEC.md section 6):
+//! Gradient shading, the optional effect of a scene's `[shading]` table (docs/model.md, "Scenes"):
 //! normals from the field's gradient, Blinn–Phong on the emitted colour.
 //!
 //! # Definition

@@ -1,4 +1,4 @@
-//! Counters of one render, for `--stats` (SPEC.md section 7) and for the report.
+//! Counters of one render, for `--stats` and for the report.
 
 use serde::Serialize;
 

@@ -1,4 +1,5 @@
-//! The RZSweep vertex sweep over one box of grid vertices (ALGORITHM.md, RZSweep steps 2-5).
+//! The RZSweep vertex sweep over one box of grid vertices: vertices in depth order, each
+//! cell face reported once, when the sweep reaches its nearest vertex.
 //!
 //! Two orders, the same events. [`SweepOrder::Heap`] is the seed's: a min-heap keyed by depth
 //! (ties by vertex index) pops the box's vertices nearest first; each popped vertex is marked

@@ -1,4 +1,4 @@
-//! The transfer function: piecewise-linear colour and extinction over the scalar (SPEC.md section 3).
+//! The transfer function: piecewise-linear colour and extinction over the scalar (docs/model.md).
 
 use crate::Error;
 
@@ -57,7 +57,7 @@ impl TransferFunction {
     }
 
     /// Colour and extinction at scalar `v`: linear between control points, zero outside
-    /// `[first.v, last.v]` (SPEC.md section 3).
+    /// `[first.v, last.v]` (docs/model.md).
     pub fn eval(&self, v: f64) -> ([f64; 3], f64) {
         self.eval_located(v, self.upper_index(v))
     }

@@ -2,7 +2,7 @@
 //! value range is known.
 //!
 //! Exactly one of these gives the function:
-//! - `points = [[v, r, g, b, tau], ...]`: extinction per world unit (SPEC section 3);
+//! - `points = [[v, r, g, b, tau], ...]`: extinction per world unit (docs/model.md);
 //! - `points_opacity = [[v, r, g, b, a], ...]`: opacity `a` in [0, 1] per `unit_distance`
 //!   world units (ParaView's way, [`crate::opacity`]);
 //! - `preset = "NAME"`: [`crate::presets`];
