@@ -22,7 +22,7 @@ use crate::sweep::{clip_box, vertex_screen, SweepScratch};
 use crate::transfer::TransferFunction;
 use crate::traverse::scalar::traverse_leaf;
 use crate::traverse::simd::{traverse_leaf_lanes, LaneIsa, LaneLeaf};
-use crate::traverse::{Crossings, Engine, LaneTf, LeafPass};
+use crate::traverse::{keeps_plane, Crossings, Engine, LaneTf, LeafPass};
 
 /// What one leaf took: faces projected (sweep) and crossings found (traverse).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -114,6 +114,9 @@ pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
     let Some((lo, hi)) = clip_box(&m, o, leaf.cell_lo, leaf.cell_hi, xr, yr) else {
         return 0;
     };
+    // The planes `crossings` keeps, per axis (every plane unless `slices`).
+    let thinned = crossings != Crossings::All;
+    let strides = crossings.strides(&leaf);
     let mut faces = 0u64;
     sweep.sweep(
         &m,
@@ -126,12 +129,11 @@ pub(crate) fn sweep_leaf<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
                 return;
             }
             let f = face.normal;
-            if crossings != Crossings::All
-                && !crossings.keeps(
-                    f,
+            if thinned
+                && !keeps_plane(
                     i64::from(face.origin[f]),
                     i64::from(leaf.cell_lo[f]),
-                    i64::from(leaf.cell_hi[f]),
+                    strides[f],
                 )
             {
                 return;

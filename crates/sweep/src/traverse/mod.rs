@@ -26,6 +26,7 @@ pub use simd::LaneTf;
 
 use crate::camera::View;
 use crate::integrate::IntegratorKind;
+use przsweep_octree::layout::Leaf;
 use std::fmt;
 use std::str::FromStr;
 
@@ -136,11 +137,18 @@ impl Crossings {
         }
     }
 
-    /// Whether the plane `c` of family `f` is kept in a leaf spanning `lo..=hi` along `f`.
-    #[inline]
-    pub(crate) fn keeps(self, f: usize, c: i64, lo: i64, hi: i64) -> bool {
-        (c - lo).rem_euclid(self.stride(f, lo, hi)) == 0
+    /// [`Crossings::stride`] of each axis in `leaf`, worked out once per leaf.
+    pub(crate) fn strides(self, leaf: &Leaf) -> [i64; 3] {
+        std::array::from_fn(|f| {
+            self.stride(f, i64::from(leaf.cell_lo[f]), i64::from(leaf.cell_hi[f]))
+        })
     }
+}
+
+/// Whether plane `c` is kept by a family whose kept planes run every `stride` from `lo`.
+#[inline]
+pub(crate) fn keeps_plane(c: i64, lo: i64, stride: i64) -> bool {
+    (c - lo).rem_euclid(stride) == 0
 }
 
 /// How one leaf is drawn: the engine, and the crossings it keeps.

@@ -109,6 +109,7 @@ impl LeafPlanes {
             scale = scale.max(view.grid_ray(px, py).0.abs().max_element());
         }
         let scale = 4.0 * (2.0 + scale);
+        let strides = crossings.strides(leaf);
         let mut families = Vec::new();
         let mut edge_on = Vec::new();
         for f in 0..3 {
@@ -127,7 +128,7 @@ impl LeafPlanes {
                 inv,
                 est: [ea, eb],
                 sure: [ea, eb].map(|e| SURE_REL * scale * (1.0 + e.abs())),
-                stride: crossings.stride(f, i64::from(leaf.cell_lo[f]), i64::from(leaf.cell_hi[f])),
+                stride: strides[f],
             });
         }
         LeafPlanes {

@@ -3,7 +3,7 @@
 //! keeps fewer crossings on oblique views and all of them on axis-aligned ones, and that its
 //! error against the fine-step reference marcher grows with the step and stays small.
 
-use super::Crossings;
+use super::{keeps_plane, Crossings};
 use crate::camera::{Camera, View};
 use crate::integrate::IntegratorKind;
 use crate::reference::render_reference;
@@ -63,12 +63,14 @@ fn the_stride_keeps_the_leaf_faces_and_divides_the_leaf() {
     };
     // Non-dominant axes: the two boundary planes only.
     assert_eq!(s.stride(0, 32, 64), 32);
-    assert!(s.keeps(0, 32, 32, 64) && s.keeps(0, 64, 32, 64) && !s.keeps(0, 48, 32, 64));
+    let x = s.stride(0, 32, 64);
+    assert!(keeps_plane(32, 32, x) && keeps_plane(64, 32, x) && !keeps_plane(48, 32, x));
     // Dominant: the step where it divides the width, else its largest divisor below it.
     assert_eq!(s.stride(1, 32, 64), 4);
     assert_eq!(s.stride(1, 0, 30), 3);
     assert_eq!(s.stride(1, 224, 255), 1);
-    assert!(s.keeps(1, 36, 32, 64) && !s.keeps(1, 34, 32, 64) && s.keeps(1, 64, 32, 64));
+    let y = s.stride(1, 32, 64);
+    assert!(keeps_plane(36, 32, y) && !keeps_plane(34, 32, y) && keeps_plane(64, 32, y));
     // Every plane otherwise.
     assert_eq!(Crossings::All.stride(0, 0, 32), 1);
     let one = Crossings::Slices {
