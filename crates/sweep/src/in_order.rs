@@ -83,9 +83,10 @@ where
                     }
                 }
             }
+            let stop = g.error.is_some();
             drop(g);
             advanced.notify_all();
-            if shared.lock().map(|g| g.error.is_some()).unwrap_or(true) {
+            if stop {
                 return;
             }
         }
