@@ -21,7 +21,7 @@ use crate::stats::RenderStats;
 use crate::sweep::{clip_box, vertex_screen, SweepScratch};
 use crate::transfer::TransferFunction;
 use crate::traverse::scalar::traverse_leaf;
-use crate::traverse::simd::{traverse_leaf_lanes, LaneIsa, LaneLeaf};
+use crate::traverse::simd::{traverse_leaf_lanes, LaneIntegrator, LaneIsa, LaneLeaf};
 use crate::traverse::{keeps_plane, Crossings, Engine, LaneTf, LeafPass};
 
 /// What one leaf took: faces projected (sweep) and crossings found (traverse).
@@ -216,6 +216,13 @@ macro_rules! with_end_value_integrator {
             }
         }
     };
+}
+
+impl EndValueKind {
+    /// The kernel of the f32 lanes that integrates as this integrator does.
+    pub(crate) fn lanes(self) -> LaneIntegrator {
+        with_end_value_integrator!(self, integrator => integrator.lanes())
+    }
 }
 
 impl PlainIntegrand {

@@ -28,6 +28,7 @@ pub mod image_out;
 pub mod in_order;
 pub mod integrate;
 mod lattice;
+mod leaf_major;
 mod leaf_sweep;
 pub mod legend;
 mod lists;

@@ -229,6 +229,11 @@ impl TfTables {
     pub fn tf(&self) -> &TransferFunction {
         self.table.tf()
     }
+
+    /// The f32 tables of the lanes.
+    pub(crate) fn lanes(&self) -> &LaneTf {
+        &self.lanes
+    }
 }
 
 /// Reads leaf `id` into `buf` and checks its size.
@@ -591,30 +596,39 @@ pub fn render(
                     place_tile(&mut accum, whole, tile, &px);
                 }
             }
-            Schedule::Leaves => {
-                // Leaves front to back on every thread, each partial composited as soon as
-                // those in front of it are (no barrier); at most 16 per thread wait for an
-                // earlier one, which bounds the memory held by finished partials.
-                let threads = rayon::current_num_threads().max(1);
-                let mode = opts.mode;
-                (accum, stats) = crate::in_order::map_in_order(
-                    &plans,
-                    threads,
-                    16 * threads,
-                    || RenderScratch::with_tables(tables.clone()),
-                    |scratch, _, plan| {
-                        let mut st = RenderStats::default();
-                        let part = render_leaf_partial(&cx, plan, scratch, &mut st)?;
-                        tick();
-                        Ok((part, st))
-                    },
-                    (accum, stats),
-                    |(accum, stats), (part, st): (PartialImage, RenderStats)| {
-                        stats.merge(&st);
-                        combine_partial_in(mode, accum, whole, &part);
-                    },
-                )?;
-            }
+            Schedule::Leaves => match crate::leaf_major::lanes_kind(&cx) {
+                // Each leaf read once, its pixels split among the threads, in place.
+                Some(kind) => {
+                    let st = crate::leaf_major::render_leaves_in_place(
+                        &cx, kind, &plans, &tables, &mut accum, &tick,
+                    )?;
+                    stats.merge(&st);
+                }
+                None => {
+                    // Leaves front to back on every thread, each partial composited as soon as
+                    // those in front of it are (no barrier); at most 16 per thread wait for an
+                    // earlier one, which bounds the memory held by finished partials.
+                    let threads = rayon::current_num_threads().max(1);
+                    let mode = opts.mode;
+                    (accum, stats) = crate::in_order::map_in_order(
+                        &plans,
+                        threads,
+                        16 * threads,
+                        || RenderScratch::with_tables(tables.clone()),
+                        |scratch, _, plan| {
+                            let mut st = RenderStats::default();
+                            let part = render_leaf_partial(&cx, plan, scratch, &mut st)?;
+                            tick();
+                            Ok((part, st))
+                        },
+                        (accum, stats),
+                        |(accum, stats), (part, st): (PartialImage, RenderStats)| {
+                            stats.merge(&st);
+                            combine_partial_in(mode, accum, whole, &part);
+                        },
+                    )?;
+                }
+            },
         }
         finish_pixels(opts.mode, tf, &mut accum);
         Ok(RenderOutput {

@@ -675,6 +675,10 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
             let block = Block::new(clip, rect, w, x0, y0);
             let front_alpha =
                 std::array::from_fn(|j| block.index[j].map_or(1.0, |i| accum[i][3] as f32));
+            // Opaque lanes take nothing more (Acc::alive): a block of them needs no rays.
+            if front_alpha.iter().all(|&a| a >= LANE_OPAQUE) {
+                continue;
+            }
             let (setup, any) = set_up_rays(&planes, view, lo, t_ref, &block, front_alpha);
             if any {
                 counts += chunk::<V>(
