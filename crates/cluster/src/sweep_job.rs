@@ -11,8 +11,7 @@ use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::integrate::{IntegratorKind, Rgba};
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::render::{
-    combine_partial_in, place_tile, render_leaf_partials, render_tiles, split_rect, Engine,
-    LeafPlan, RenderContext, TfTables,
+    render_leaf_group, render_rect, split_rect, Engine, LeafPlan, RenderContext, TfTables,
 };
 use przsweep_sweep::scene::Shading;
 use przsweep_sweep::transfer::TransferFunction;
@@ -181,18 +180,22 @@ impl<'a> SweepRenderer<'a> {
         }
     }
 
-    /// The pixels of `tile` (f64, rows top to bottom), rendered as sub-tiles in parallel.
+    /// The pixels of `tile` (f64, rows top to bottom): its leaves in place, or sub-tiles in
+    /// parallel ([`render_rect`]).
     fn render_tile_item(&self, tile: Rect, stats: &mut RenderStats) -> Result<Vec<Rgba>, Error> {
-        let subs = split_rect(tile, self.sub_tile);
         let parallel = self.threads != 1;
         let cx = self.context();
-        let done = self
-            .on_threads(|| render_tiles(&cx, &self.plans, &subs, &self.tables, parallel, &|| {}))?;
-        let mut pixels = vec![[0.0; 4]; tile.width() as usize * tile.height() as usize];
-        for (sub, px, st) in done {
-            stats.merge(&st);
-            place_tile(&mut pixels, tile, sub, &px);
-        }
+        let (pixels, st) = self.on_threads(|| {
+            render_rect(
+                &cx,
+                &self.plans,
+                tile,
+                &self.tables,
+                parallel,
+                self.sub_tile,
+            )
+        })?;
+        stats.merge(&st);
         Ok(pixels)
     }
 
@@ -219,15 +222,10 @@ impl<'a> SweepRenderer<'a> {
         };
         let parallel = self.threads != 1;
         let cx = self.context();
-        let parts = self
-            .on_threads(|| render_leaf_partials(&cx, &group, &self.tables, parallel, &|| {}))
+        let (pixels, st) = self
+            .on_threads(|| render_leaf_group(&cx, &group, union, &self.tables, parallel))
             .map_err(|e| e.to_string())?;
-        let mut pixels = vec![[0.0; 4]; union.width() as usize * union.height() as usize];
-        for (part, st) in parts {
-            stats.merge(&st);
-            // Front to back (later leaves lie behind); a per-ray statistic in any order.
-            combine_partial_in(self.mode, &mut pixels, union, &part);
-        }
+        stats.merge(&st);
         Ok((union, pixels))
     }
 }

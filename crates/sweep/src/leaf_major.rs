@@ -23,9 +23,6 @@ use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
 use rayon::prelude::*;
 
-/// Image rows per band: a task of one thread within one leaf.
-const BAND_ROWS: u32 = 8;
-
 /// The end-value integrator whose lanes render `cx` in place, or `None` when `cx` needs
 /// something the lanes do not do (the vertex sweep, shading, a clip region, another mode,
 /// `trilinear`): then the leaves schedule takes partial images.
@@ -60,80 +57,123 @@ fn read_leaf(source: &dyn BrickSource, id: usize, buf: &mut Vec<f32>) -> Result<
     Ok(())
 }
 
-/// Whether every pixel of `rect` in `accum` (an image `width` pixels wide) is opaque. Scans
-/// row by row and stops at the first pixel that is not, which in a render that is not yet
-/// opaque comes early.
-fn all_opaque(accum: &[Rgba], width: usize, rect: Rect) -> bool {
+/// Whether every pixel of `rect` in `accum` (the pixels of `target`) is opaque. Scans row
+/// by row and stops at the first pixel that is not, which in a render that is not yet opaque
+/// comes early.
+fn all_opaque(accum: &[Rgba], target: Rect, rect: Rect) -> bool {
+    let w = target.width() as usize;
     (rect.y0..rect.y1).all(|y| {
-        let row = y as usize * width;
-        accum[row + rect.x0 as usize..row + rect.x1 as usize]
-            .iter()
-            .all(|p| p[3] >= OPAQUE_ALPHA)
+        let row = (y - target.y0) as usize * w;
+        let (a, b) = (
+            (rect.x0 - target.x0) as usize,
+            (rect.x1 - target.x0) as usize,
+        );
+        accum[row + a..row + b].iter().all(|p| p[3] >= OPAQUE_ALPHA)
     })
 }
 
-/// Renders `plans` (front to back) of `cx` with the lanes of `kind` into `accum`, the
-/// whole image, on the current rayon pool; `tick` is called once per leaf.
+/// Image rows per band for a leaf `rows` high on `threads` threads: about eight bands per
+/// thread (so that the last band of a leaf keeps a thread idle only briefly), an even number
+/// (two rows of lane blocks), at least 2 and at most 16.
+fn band_rows(rows: u32, threads: usize) -> u32 {
+    let per = rows.div_ceil(8 * threads.max(1) as u32);
+    (per.div_ceil(2) * 2).clamp(2, 16)
+}
+
+/// Renders the leaves of `plans` (front to back) of `cx` that meet `target` with the lanes of
+/// `kind`, compositing into `accum`, the pixels of `target` (rows top to bottom, behind what
+/// they hold). With `parallel`, the bands of each leaf run on the current rayon pool and the
+/// next leaf is read meanwhile; else everything runs on the calling thread. `tick` is called
+/// once per leaf that meets `target`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn render_leaves_in_place(
     cx: &RenderContext,
     kind: EndValueKind,
     plans: &[LeafPlan],
     tables: &TfTables,
+    target: Rect,
     accum: &mut [Rgba],
+    parallel: bool,
     tick: &(dyn Fn() + Sync),
 ) -> Result<RenderStats, Error> {
     let (source, view) = (cx.source, cx.view);
-    let width = view.width as usize;
+    let width = target.width() as usize;
     let pass = LeafPass::new(Engine::Traverse, cx.integrator, view);
     let lane_kind = kind.lanes();
     let isa = LaneIsa::best();
+    let threads = if parallel {
+        rayon::current_num_threads()
+    } else {
+        1
+    };
+    let visible: Vec<(LeafPlan, Rect)> = plans
+        .iter()
+        .map(|p| (*p, p.rect.intersect(&target)))
+        .filter(|(_, clip)| !clip.is_empty())
+        .collect();
     let mut stats = RenderStats::default();
     let (mut cur, mut next) = (Vec::new(), Vec::new());
-    if let Some(first) = plans.first() {
+    if let Some((first, _)) = visible.first() {
         read_leaf(source, first.id, &mut cur)?;
     }
-    for (k, plan) in plans.iter().enumerate() {
-        let upcoming = plans.get(k + 1);
-        let opaque = all_opaque(accum, width, plan.rect);
+    for (k, &(plan, clip)) in visible.iter().enumerate() {
+        let upcoming = visible.get(k + 1).map(|(p, _)| p.id);
+        let opaque = all_opaque(accum, target, clip);
+        let band_h = band_rows(clip.height(), threads);
         let traverse = |accum: &mut [Rgba]| -> TraverseCounts {
             if opaque {
                 return TraverseCounts::default();
             }
             let leaf = source.layout().leaf(plan.id);
             let samples = LeafSamples::new(&cur, leaf).expect("size checked by read_leaf");
-            let r = plan.rect;
-            let rows = &mut accum[r.y0 as usize * width..r.y1 as usize * width];
-            rows.par_chunks_mut(BAND_ROWS as usize * width)
-                .enumerate()
-                .map(|(b, band)| {
-                    let y0 = r.y0 + b as u32 * BAND_ROWS;
-                    let rect = Rect {
-                        x0: 0,
-                        y0,
-                        x1: view.width,
-                        y1: (y0 + BAND_ROWS).min(r.y1),
-                    };
-                    let lanes = LaneLeaf {
-                        view,
-                        samples: &samples,
-                        tf: tables.lanes(),
-                        kind: lane_kind,
-                        crossings: pass.crossings,
-                        clip: r.intersect(&rect),
-                        rect,
-                    };
-                    traverse_leaf_lanes(&lanes, band, isa)
-                })
-                .reduce(TraverseCounts::default, |mut a, b| {
-                    a += b;
-                    a
-                })
+            let rows =
+                (clip.y0 - target.y0) as usize * width..(clip.y1 - target.y0) as usize * width;
+            let band = |(b, pixels): (usize, &mut [Rgba])| {
+                let y0 = clip.y0 + b as u32 * band_h;
+                let rect = Rect {
+                    x0: target.x0,
+                    y0,
+                    x1: target.x1,
+                    y1: (y0 + band_h).min(clip.y1),
+                };
+                let lanes = LaneLeaf {
+                    view,
+                    samples: &samples,
+                    tf: tables.lanes(),
+                    kind: lane_kind,
+                    crossings: pass.crossings,
+                    clip: clip.intersect(&rect),
+                    rect,
+                };
+                traverse_leaf_lanes(&lanes, pixels, isa)
+            };
+            let add = |mut a: TraverseCounts, b: TraverseCounts| {
+                a += b;
+                a
+            };
+            let bands = band_h as usize * width;
+            if parallel {
+                accum[rows]
+                    .par_chunks_mut(bands)
+                    .enumerate()
+                    .map(band)
+                    .reduce(TraverseCounts::default, add)
+            } else {
+                accum[rows]
+                    .chunks_mut(bands)
+                    .enumerate()
+                    .map(band)
+                    .fold(TraverseCounts::default(), add)
+            }
         };
-        // The next leaf is read while this one is traversed.
-        let (read, counts) = rayon::join(
-            || upcoming.map(|p| read_leaf(source, p.id, &mut next)),
-            || traverse(accum),
-        );
+        let read_next = |next: &mut Vec<f32>| upcoming.map(|id| read_leaf(source, id, next));
+        let (read, counts) = if parallel {
+            // The next leaf is read while this one is traversed.
+            rayon::join(|| read_next(&mut next), || traverse(accum))
+        } else {
+            let counts = traverse(accum);
+            (read_next(&mut next), counts)
+        };
         if let Some(read) = read {
             read?;
         }

@@ -61,7 +61,12 @@ fn in_place_leaves_match_tiles_for_every_lane_integrator_and_view() {
     ];
     // Oblique views, an axis-aligned one (rays in the leaves' boundary planes) and one with
     // a single zero direction component.
-    let views = [[30.0, 45.0, 0.0], [-20.0, 135.0, 70.0], [0.0, 0.0, 0.0], [0.0, 90.0, 0.0]];
+    let views = [
+        [30.0, 45.0, 0.0],
+        [-20.0, 135.0, 70.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 90.0, 0.0],
+    ];
     for integrator in integrators {
         for rotate in views {
             for threads in [1, 3] {
@@ -76,7 +81,10 @@ fn in_place_leaves_match_tiles_for_every_lane_integrator_and_view() {
 fn opaque_leaves_behind_are_skipped_and_the_image_is_unchanged() {
     // So dense that the first leaves make every pixel opaque.
     let vol = smooth_field([33, 33, 33], 4);
-    let tf = tf(&[(0.0, [1.0, 0.6, 0.2], 500.0), (100.0, [0.2, 0.6, 1.0], 500.0)]);
+    let tf = tf(&[
+        (0.0, [1.0, 0.6, 0.2], 500.0),
+        (100.0, [0.2, 0.6, 1.0], 500.0),
+    ]);
     let st = agree(&vol, [30.0, 45.0, 0.0], &tf, IntegratorKind::Exact, 2);
     assert!(
         st.leaves_skipped_opaque > 0,
@@ -107,5 +115,53 @@ fn only_what_the_lanes_do_is_rendered_in_place() {
     };
     for o in [sweep, mip, trilinear] {
         assert_eq!(kind(&o), None, "{o:?}");
+    }
+}
+
+#[test]
+fn a_rectangle_of_the_image_in_place_equals_its_tile_on_one_thread_or_many() {
+    use crate::render::{render_tile, RenderScratch, TfTables};
+    let vol = smooth_field([23, 19, 17], 4);
+    let tf = ramp_tf();
+    let v = view([61, 47], [-20.0, 135.0, 70.0], &vol);
+    let o = RenderOptions::default();
+    let cx = RenderContext::new(&vol, &v, &tf, &o);
+    let (plans, _) = plan_leaves(&vol, &v, &tf);
+    let tables = TfTables::new(&tf);
+    // A rectangle that cuts through leaves on every side.
+    let target = Rect {
+        x0: 13,
+        y0: 7,
+        x1: 29,
+        y1: 20,
+    };
+    let mut st = RenderStats::default();
+    let tile = render_tile(&cx, &plans, target, &mut RenderScratch::new(), &mut st).unwrap();
+    let n = (target.width() * target.height()) as usize;
+    for parallel in [false, true] {
+        let mut px = vec![[0.0; 4]; n];
+        let kind = lanes_kind(&cx).unwrap();
+        let s = render_leaves_in_place(
+            &cx,
+            kind,
+            &plans,
+            &tables,
+            target,
+            &mut px,
+            parallel,
+            &|| {},
+        )
+        .unwrap();
+        let e = px
+            .iter()
+            .zip(&tile)
+            .flat_map(|(a, b)| (0..4).map(move |c| (a[c] - b[c]).abs()))
+            .fold(0.0, f64::max);
+        assert!(e < 1e-6, "parallel {parallel}: {e}");
+        assert_eq!((s.crossings, s.segments), (st.crossings, st.segments));
+        assert!(
+            s.leaves_rendered < plans.len() as u64,
+            "only the leaves meeting the rectangle"
+        );
     }
 }

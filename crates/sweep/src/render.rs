@@ -15,8 +15,8 @@ use crate::lists::{ListEntry, PixelLists};
 use crate::modes::RenderMode;
 use crate::raster::Rect;
 pub use crate::render_loops::{
-    combine_partial_in, image_tiles, place_tile, render_leaf_partials, render_tiles, split_rect,
-    TileResult,
+    combine_partial_in, image_tiles, place_tile, render_leaf_group, render_leaf_partials,
+    render_rect, render_tiles, split_rect, TileResult,
 };
 use crate::scene::Shading;
 use crate::segments::LeafSamples;
@@ -600,7 +600,7 @@ pub fn render(
                 // Each leaf read once, its pixels split among the threads, in place.
                 Some(kind) => {
                     let st = crate::leaf_major::render_leaves_in_place(
-                        &cx, kind, &plans, &tables, &mut accum, &tick,
+                        &cx, kind, &plans, &tables, whole, &mut accum, true, &tick,
                     )?;
                     stats.merge(&st);
                 }

@@ -4,6 +4,7 @@
 //! after another; and where their pixels go (placed, or combined front to back).
 
 use crate::integrate::Rgba;
+use crate::leaf_major::{lanes_kind, render_leaves_in_place};
 use crate::modes::RenderMode;
 use crate::raster::Rect;
 use crate::render::{
@@ -107,6 +108,76 @@ pub fn render_leaf_partials(
         let mut scratch = RenderScratch::with_tables(tables.clone());
         group.iter().map(|p| render_one(&mut scratch, p)).collect()
     }
+}
+
+/// The pixels of `target` (f64, rows top to bottom) and their counters: the leaves of
+/// `plans` that meet it, front to back, each read once and traversed in place when the lanes
+/// apply ([`crate::leaf_major`]), else sub-tiles of edge `sub_tile` ([`render_tiles`]); on
+/// the current rayon pool when `parallel`. A cluster rank's tile item.
+pub fn render_rect(
+    cx: &RenderContext,
+    plans: &[LeafPlan],
+    target: Rect,
+    tables: &Arc<TfTables>,
+    parallel: bool,
+    sub_tile: u32,
+) -> Result<(Vec<Rgba>, RenderStats), Error> {
+    let mut pixels = vec![[0.0; 4]; target.width() as usize * target.height() as usize];
+    if let Some(kind) = lanes_kind(cx) {
+        let st = render_leaves_in_place(
+            cx,
+            kind,
+            plans,
+            tables,
+            target,
+            &mut pixels,
+            parallel,
+            &|| {},
+        )?;
+        return Ok((pixels, st));
+    }
+    let subs = split_rect(target, sub_tile);
+    let mut stats = RenderStats::default();
+    for (sub, px, st) in render_tiles(cx, plans, &subs, tables, parallel, &|| {})? {
+        stats.merge(&st);
+        place_tile(&mut pixels, target, sub, &px);
+    }
+    Ok((pixels, stats))
+}
+
+/// The leaves `group` (front to back) composited over the union `union` of their rectangles:
+/// its f64 pixels and their counters. In place when the lanes apply (each leaf read once,
+/// its pixels split among the threads), else each leaf into a partial image
+/// ([`render_leaf_partials`]) combined in order; on the current rayon pool when `parallel`.
+/// A cluster rank's leaf-group item.
+pub fn render_leaf_group(
+    cx: &RenderContext,
+    group: &[LeafPlan],
+    union: Rect,
+    tables: &Arc<TfTables>,
+    parallel: bool,
+) -> Result<(Vec<Rgba>, RenderStats), Error> {
+    let mut pixels = vec![[0.0; 4]; union.width() as usize * union.height() as usize];
+    if let Some(kind) = lanes_kind(cx) {
+        let st = render_leaves_in_place(
+            cx,
+            kind,
+            group,
+            tables,
+            union,
+            &mut pixels,
+            parallel,
+            &|| {},
+        )?;
+        return Ok((pixels, st));
+    }
+    let mut stats = RenderStats::default();
+    for (part, st) in render_leaf_partials(cx, group, tables, parallel, &|| {})? {
+        stats.merge(&st);
+        // Front to back (later leaves lie behind); a per-ray statistic in any order.
+        combine_partial_in(cx.mode, &mut pixels, union, &part);
+    }
+    Ok((pixels, stats))
 }
 
 /// Copies the pixels `px` of `tile` into `accum`, the pixels of rectangle `target` (which
