@@ -13,6 +13,7 @@
 //! module doc says what stays f64).
 
 pub(crate) mod lanes;
+mod outline;
 pub(crate) mod rays;
 pub mod scalar;
 pub mod simd;

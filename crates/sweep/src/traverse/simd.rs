@@ -37,6 +37,7 @@
 //! that no optical depth overflows f32.
 
 use super::lanes::{LaneArray, Lanes, Portable, WIDTH};
+use super::outline::Outline;
 use super::rays::{thin_run, LeafPlanes, Origins};
 use super::scalar::TraverseCounts;
 use super::Crossings;
@@ -670,8 +671,19 @@ fn leaf_kernel<V: Lanes>(leaf: &LaneLeaf, accum: &mut [Rgba]) -> TraverseCounts 
     }
     let mut counts = TraverseCounts::default();
     let w = rect.width() as usize;
+    let outline = Outline::new(view, l);
     for y0 in (clip.y0..clip.y1).step_by(BLOCK_H) {
+        // Blocks wholly outside the leaf's outline on these rows set up no rays.
+        let rows = Rect {
+            y0,
+            y1: (y0 + BLOCK_H as u32).min(clip.y1),
+            ..clip
+        };
+        let (xa, xb) = outline.columns(rows);
         for x0 in (clip.x0..clip.x1).step_by(BLOCK_W) {
+            if x0 + BLOCK_W as u32 <= xa || xb <= x0 {
+                continue;
+            }
             let block = Block::new(clip, rect, w, x0, y0);
             let front_alpha =
                 std::array::from_fn(|j| block.index[j].map_or(1.0, |i| accum[i][3] as f32));
