@@ -12,6 +12,8 @@
 //! pixels at a time in f32 lanes ([`simd`], AVX-512 or AVX2+FMA where the CPU has them; its
 //! module doc says what stays f64).
 
+mod lane_integral;
+mod lane_tf;
 pub(crate) mod lanes;
 mod outline;
 pub(crate) mod rays;

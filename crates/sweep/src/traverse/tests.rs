@@ -231,7 +231,7 @@ fn f32_weights_match_the_f64_closed_form() {
         let t0 = Portable::from_array(std::array::from_fn(|i| lane(i, &|c| c.1)));
         let t1 = Portable::from_array(std::array::from_fn(|i| lane(i, &|c| c.2)));
         let (c0, c1) = ([0.9f32, 0.0, 0.5], [0.1f32, 1.0, 0.5]);
-        let got = super::simd::piece_for_tests(l, t0, t1, c0, c1);
+        let got = super::lane_integral::piece_for_tests(l, t0, t1, c0, c1);
         for (i, &(l, a, b)) in chunk.iter().enumerate() {
             let (w_f, w_b, alpha) = linear_weights(l, a, b);
             let want = [0, 1, 2].map(|c| w_f * c0[c] as f64 + w_b * c1[c] as f64);
