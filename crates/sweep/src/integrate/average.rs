@@ -1,41 +1,13 @@
 //! The `average` integrator (Shirley & Tuchman 1990): mean colour and mean extinction.
 
-use super::{EndValueIntegrator, LaneIntegrator, Rgba, Shade, TfEntry};
-use crate::transfer::TransferFunction;
+use super::{LaneIntegrator, Rgba};
 
 /// Shirley–Tuchman: colour = mean of `c(s_f)`, `c(s_b)`, alpha = `1 - exp(-l (tau_f + tau_b) / 2)`.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Average;
 
-impl EndValueIntegrator for Average {
-    fn segment(&self, tf: &TransferFunction, length: f64, s_front: f64, s_back: f64) -> Rgba {
-        let (cf, tau_f) = tf.eval(s_front);
-        let (cb, tau_b) = tf.eval(s_back);
-        average_segment(length, cf, tau_f, cb, tau_b)
-    }
-
-    #[inline]
-    fn classified(&self, _tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba {
-        average_segment(length, f.rgb, f.tau, b.rgb, b.tau)
-    }
-
-    /// Shirley–Tuchman on the shaded end colours.
-    fn shaded(
-        &self,
-        tf: &TransferFunction,
-        length: f64,
-        (s_f, sh_f): (f64, Shade),
-        (s_b, sh_b): (f64, Shade),
-    ) -> Rgba {
-        let (cf, tau_f) = sh_f.eval(tf, s_f);
-        let (cb, tau_b) = sh_b.eval(tf, s_b);
-        average_segment(length, cf, tau_f, cb, tau_b)
-    }
-
-    fn lanes(&self) -> LaneIntegrator {
-        LaneIntegrator::Average
-    }
-}
+// Shirley–Tuchman on the end colours (shaded or not).
+end_colour_integrator!(Average, average_segment, LaneIntegrator::Average);
 
 /// Premultiplied colour and opacity of a segment of `length` with end colours `c_f`, `c_b` and
 /// extinctions `tau_f`, `tau_b`, by the `average` rule:

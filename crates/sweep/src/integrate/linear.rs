@@ -59,43 +59,15 @@
 
 use super::special::{dawson, erfcx};
 use super::thin::{thin_weights, THIN_MAX_DEPTH};
-use super::{clamp_between, EndValueIntegrator, LaneIntegrator, Rgba, Shade, TfEntry};
-use crate::transfer::TransferFunction;
+use super::{clamp_between, LaneIntegrator, Rgba};
 
 /// Extinction and colour linear between the segment's end values (control points in between
 /// are ignored), integrated in closed form.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Linear;
 
-impl EndValueIntegrator for Linear {
-    fn segment(&self, tf: &TransferFunction, length: f64, s_front: f64, s_back: f64) -> Rgba {
-        let (c_f, tau_f) = tf.eval(s_front);
-        let (c_b, tau_b) = tf.eval(s_back);
-        linear_segment(length, c_f, tau_f, c_b, tau_b)
-    }
-
-    #[inline]
-    fn classified(&self, _tf: &TransferFunction, length: f64, f: &TfEntry, b: &TfEntry) -> Rgba {
-        linear_segment(length, f.rgb, f.tau, b.rgb, b.tau)
-    }
-
-    /// The linear closed form on the shaded end colours.
-    fn shaded(
-        &self,
-        tf: &TransferFunction,
-        length: f64,
-        (s_f, sh_f): (f64, Shade),
-        (s_b, sh_b): (f64, Shade),
-    ) -> Rgba {
-        let (c_f, tau_f) = sh_f.eval(tf, s_f);
-        let (c_b, tau_b) = sh_b.eval(tf, s_b);
-        linear_segment(length, c_f, tau_f, c_b, tau_b)
-    }
-
-    fn lanes(&self) -> LaneIntegrator {
-        LaneIntegrator::Linear
-    }
-}
+// The linear closed form on the end colours (shaded or not).
+end_colour_integrator!(Linear, linear_segment, LaneIntegrator::Linear);
 
 /// Premultiplied colour and opacity of a segment of `length` whose colour and extinction go
 /// linearly from `(c_f, tau_f)` at the front to `(c_b, tau_b)` at the back.

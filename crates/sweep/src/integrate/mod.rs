@@ -9,6 +9,56 @@
 //! linear along the segment), and `trilinear` is [`integrate_pieces`] over samples of the true
 //! field. (Pattern: VTK's homogeneous / linear / partial pre-integration ray integrators.)
 
+// (Defined before the integrators' modules, which use it.)
+/// Implements [`EndValueIntegrator`] for an integrator that needs only the colour and
+/// extinction at a segment's two ends: `$closed(length, c_f, tau_f, c_b, tau_b)` (its closed
+/// form, in its own file) on the transfer function's values, on classified ends as they are,
+/// and on the shaded end colours; `$lanes` is its lane kernel.
+macro_rules! end_colour_integrator {
+    ($ty:ty, $closed:path, $lanes:expr) => {
+        impl $crate::integrate::EndValueIntegrator for $ty {
+            fn segment(
+                &self,
+                tf: &$crate::transfer::TransferFunction,
+                length: f64,
+                s_front: f64,
+                s_back: f64,
+            ) -> $crate::integrate::Rgba {
+                let (c_f, tau_f) = tf.eval(s_front);
+                let (c_b, tau_b) = tf.eval(s_back);
+                $closed(length, c_f, tau_f, c_b, tau_b)
+            }
+
+            #[inline]
+            fn classified(
+                &self,
+                _tf: &$crate::transfer::TransferFunction,
+                length: f64,
+                f: &$crate::classified::TfEntry,
+                b: &$crate::classified::TfEntry,
+            ) -> $crate::integrate::Rgba {
+                $closed(length, f.rgb, f.tau, b.rgb, b.tau)
+            }
+
+            fn shaded(
+                &self,
+                tf: &$crate::transfer::TransferFunction,
+                length: f64,
+                (s_f, sh_f): (f64, $crate::shading::Shade),
+                (s_b, sh_b): (f64, $crate::shading::Shade),
+            ) -> $crate::integrate::Rgba {
+                let (c_f, tau_f) = sh_f.eval(tf, s_f);
+                let (c_b, tau_b) = sh_b.eval(tf, s_b);
+                $closed(length, c_f, tau_f, c_b, tau_b)
+            }
+
+            fn lanes(&self) -> $crate::traverse::simd::LaneIntegrator {
+                $lanes
+            }
+        }
+    };
+}
+
 mod average;
 mod exact;
 pub mod linear;
