@@ -11,7 +11,7 @@ use crate::protocol::DecodeError;
 pub(crate) const MAGIC: [u8; 4] = *b"PRZC";
 
 /// The protocol version this build speaks; a frame of another version is refused.
-pub const PROTOCOL_VERSION: u8 = 2;
+pub const PROTOCOL_VERSION: u8 = 3;
 
 /// Size of the frame header in bytes.
 pub const HEADER_BYTES: usize = 24;

@@ -2,6 +2,10 @@
 //! rendered by a [`WorkRenderer`], and composited into one image on rank 0, over in-process
 //! threads ([`run_in_process`]) or MPI (feature `mpi`, [`MpiTransport`]).
 //!
+//! [`RenderJob`] is one render as such a job: the render's settings, the work split and the
+//! ranks in, the finished image and its statistics out (one rank is the single-process
+//! render).
+//!
 //! Rank 0 is the master: it deals out work (dynamic assignment), composites, and returns the
 //! image; it also renders items between messages unless `JobPlan::master_renders` is off.
 //! Ranks 1.. are workers.
@@ -14,7 +18,9 @@ mod framing;
 mod master;
 #[cfg(feature = "mpi")]
 mod mpi;
+mod peak_rss;
 mod protocol;
+mod render_job;
 mod schedule;
 mod sweep_job;
 mod threads;
@@ -28,8 +34,13 @@ pub use error::{JobError, TransportError};
 pub use framing::{HEADER_BYTES, PROTOCOL_VERSION};
 #[cfg(feature = "mpi")]
 pub use mpi::MpiTransport;
+pub use peak_rss::peak_rss_bytes;
 pub use protocol::{
     load_balance, Counters, DecodeError, ItemResult, Message, PixelRect, RankStats, WorkItem,
+};
+pub use render_job::{
+    JobHooks, JobReport, NoHooks, RenderJob, RenderJobError, RenderResult, Strategy,
+    CLUSTER_TILE_SIZE,
 };
 pub use schedule::{
     heartbeat_interval, Assignment, Compositing, JobPlan, Schedule, DEFAULT_STALL_LIMIT,

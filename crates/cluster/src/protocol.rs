@@ -60,12 +60,18 @@ pub struct Counters {
     pub segments: u64,
     /// Gradient evaluations (shading).
     pub gradient_evaluations: u64,
+    /// The longest per-pixel intersection list seen (the sweep engine; a maximum, not a sum).
+    pub longest_list: u64,
+    /// Leaf visits skipped because every pixel under the leaf was already opaque.
+    pub leaves_skipped_opaque: u64,
+    /// Leaf visits skipped in a `mip` / `minip` render because no pixel could change.
+    pub leaves_skipped_mode: u64,
     /// Seconds the renderer reports it was busy.
     pub busy_seconds: f64,
 }
 
 impl Counters {
-    /// Adds `other` to `self`, field by field.
+    /// Adds `other` to `self`, field by field (the longest list is the larger of the two).
     pub fn add(&mut self, other: &Counters) {
         self.leaves_loaded += other.leaves_loaded;
         self.bytes_read += other.bytes_read;
@@ -73,6 +79,9 @@ impl Counters {
         self.crossings += other.crossings;
         self.segments += other.segments;
         self.gradient_evaluations += other.gradient_evaluations;
+        self.longest_list = self.longest_list.max(other.longest_list);
+        self.leaves_skipped_opaque += other.leaves_skipped_opaque;
+        self.leaves_skipped_mode += other.leaves_skipped_mode;
         self.busy_seconds += other.busy_seconds;
     }
 }
@@ -403,6 +412,9 @@ mod tests {
             crossings: 8,
             segments: 9,
             gradient_evaluations: 11,
+            longest_list: 12,
+            leaves_skipped_opaque: 13,
+            leaves_skipped_mode: 14,
             busy_seconds: 0.25,
         };
         vec![

@@ -20,6 +20,16 @@ pub enum Assignment {
     Dynamic,
 }
 
+impl Assignment {
+    /// The command-line name: `static` or `dynamic`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Assignment::Static => "static",
+            Assignment::Dynamic => "dynamic",
+        }
+    }
+}
+
 /// How results reach the final image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Compositing {
@@ -28,6 +38,16 @@ pub enum Compositing {
     /// Direct send (IceT style): rank r owns a band of rows, receives the parts of all results
     /// that fall in it, composites them, and sends the finished band to the master.
     DirectSend,
+}
+
+impl Compositing {
+    /// The command-line name: `gather` or `direct-send`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Compositing::Gather => "gather",
+            Compositing::DirectSend => "direct-send",
+        }
+    }
 }
 
 /// Everything a job needs; every rank must be given the same plan.

@@ -260,6 +260,9 @@ impl WorkRenderer for SweepRenderer<'_> {
             crossings: stats.crossings,
             segments: stats.segments,
             gradient_evaluations: stats.gradient_evaluations,
+            longest_list: stats.longest_list,
+            leaves_skipped_opaque: stats.leaves_skipped_opaque,
+            leaves_skipped_mode: stats.leaves_skipped_mode,
             busy_seconds: start.elapsed().as_secs_f64(),
         };
         Ok(ItemResult {

@@ -1,12 +1,16 @@
 //! `przsweep render`: a store (out of core) or an input volume (read into memory) to an image.
+//! The command parses and checks the flags, builds the render job (the cluster's
+//! [`przsweep_cluster::RenderJob`]: one rank over the in-process transport here, every rank of
+//! the launcher under MPI), runs it, and writes the image and the job's report.
 
 use crate::args::RenderArgs;
-use przsweep_octree::Result;
-use przsweep_sweep::render::{render as render_volume, work_units, RenderOptions, RenderOutput};
+use przsweep_cluster::{RenderJob, RenderJobError, RenderResult};
+use przsweep_octree::{Error, Result};
+use std::sync::atomic::AtomicU64;
 
-use super::render_prepare::{background, prepare, render_options, Prepared};
+use super::render_prepare::{background, prepare, render_job, render_options};
 use super::render_report::{
-    commit_outputs, common_stats, insert_peak_rss, peak_rss_bytes, rayon_threads, with_bar,
+    commit_outputs, common_stats, counter_stats, driver_stats, insert_peak_rss, with_bar,
 };
 
 /// Renders `a.volume` as the scene and flags say, and writes the image (and stats).
@@ -21,52 +25,42 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     if let Some(frames) = p.orbit {
         return super::render_orbit::render_orbit(a, &p, &opts, frames);
     }
-    let out = render_with_bar(&p, &opts, !a.quiet)?;
-    let seconds = p.opened.elapsed().as_secs_f64();
-    // Read at the end of the render, before the image writer's buffers (docs/out-of-core.md).
-    let peak_rss = peak_rss_bytes();
-    let mut stats = None;
-    if a.stats.is_some() {
-        let threads = if opts.threads == 0 {
-            rayon_threads()
-        } else {
-            opts.threads
-        };
-        let mut json = common_stats(a, &p, 1, threads);
-        json.extend(
-            serde_json::json!({
-                "seconds": seconds,
-                "leaves_loaded": p.source.leaves_loaded(),
-                "bytes_read": p.source.bytes_read(),
-                "faces_projected": out.stats.faces_projected,
-                "crossings": out.stats.crossings,
-                "segments": out.stats.segments,
-                "longest_list": out.stats.longest_list,
-                "leaves_skipped_empty": out.stats.leaves_skipped_empty,
-                "leaves_skipped_opaque": out.stats.leaves_skipped_opaque,
-                "leaves_skipped_mode": out.stats.leaves_skipped_mode,
-                "leaves_clipped": out.stats.leaves_clipped,
-                "gradient_evaluations": out.stats.gradient_evaluations,
-                "tile_size": opts.tile_size,
-            })
-            .as_object()
-            .cloned()
-            .unwrap_or_default(),
-        );
-        insert_peak_rss(&mut json, peak_rss);
-        stats = Some(json);
-    }
+    let job = render_job(&p, &p.view, &opts).timed_from(p.opened);
+    let counter = opts.progress.as_deref();
+    let out = run_in_process(a, &job, counter, !a.quiet)?;
+    let report = &out.report;
+    let stats = a.stats.as_ref().map(|_| {
+        let mut json = common_stats(a, &p, report.ranks(), report.threads);
+        json.insert("seconds".into(), report.seconds.into());
+        json.extend(counter_stats(report));
+        json.extend(driver_stats(report));
+        insert_peak_rss(&mut json, report.peak_rss_bytes);
+        json
+    });
     let (image, png) = super::render_look::finish_image(a, &p, out.image);
     commit_outputs(a, &image, background(&p.scene), png, stats)
 }
 
-/// Renders while a thread draws a bar from `opts.progress` (tiles or leaves done); no bar
-/// and no thread when `show` is false or stderr is not a terminal.
-fn render_with_bar(p: &Prepared, opts: &RenderOptions, show: bool) -> Result<RenderOutput> {
-    let run = || render_volume(p.source.as_ref(), &p.view, &p.tf, opts);
-    let Some(counter) = opts.progress.as_deref() else {
+/// Runs `job` as one rank in this process while a thread draws a bar from `counter` (tiles
+/// or leaves done); no bar and no thread when `show` is false or stderr is not a terminal.
+fn run_in_process(
+    a: &RenderArgs,
+    job: &RenderJob,
+    counter: Option<&AtomicU64>,
+    show: bool,
+) -> Result<RenderResult> {
+    let run = || job.run_in_process(1).map_err(|e| job_error(a, e));
+    let Some(counter) = counter else {
         return run();
     };
-    let total = work_units(p.source.as_ref(), &p.view, &p.tf, opts);
-    with_bar(total, "render", counter, show, run)
+    with_bar(job.work_units(), "render", counter, show, run)
+}
+
+/// The error of a failed job in this process: the render's own (which names its file), or
+/// the job's naming the volume.
+pub(super) fn job_error(a: &RenderArgs, e: RenderJobError) -> Error {
+    match e {
+        RenderJobError::Setup(e) | RenderJobError::Render(e) => e,
+        RenderJobError::Job(e) => Error::new(&a.volume, e.to_string()),
+    }
 }

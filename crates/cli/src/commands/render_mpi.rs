@@ -8,25 +8,20 @@ mod faults;
 
 use super::render_orbit::{orbit_stats, FrameFiles};
 use super::render_prepare::{
-    background, frame_tables, prepare, render_options, Prepared, Strategy,
+    background, frame_tables, prepare, render_job, render_options, Prepared,
 };
 use super::render_report::{
-    commit_outputs, common_stats, insert_peak_rss, peak_rss_bytes, rayon_threads,
+    cluster_stats, commit_outputs, common_stats, counter_stats, insert_peak_rss, rayon_threads,
+    strategy_stats,
 };
 use crate::args::RenderArgs;
 use przsweep_cluster::{
-    load_balance, plan_job, run_job_with, JobOutput, Message, MpiTransport, RankStats,
-    SweepRenderer, Transport, DEFAULT_STALL_LIMIT,
+    peak_rss_bytes, JobError, Message, MpiTransport, RenderJob, RenderJobError, RenderResult,
+    Transport, DEFAULT_STALL_LIMIT,
 };
 use przsweep_octree::{Error, Result};
-use przsweep_sweep::camera::View;
-use przsweep_sweep::image_out::Image;
-use przsweep_sweep::render::{plan_leaves_with, LeafPlanning, LeafTable, TfTables};
-use std::sync::Arc;
+use przsweep_sweep::render::RenderOptions;
 use std::time::{Duration, Instant};
-
-/// Tile edge of a work item under MPI when --tile-size is not given.
-const MPI_TILE_SIZE: u32 = 128;
 
 /// How long a rank whose setup failed waits for rank 0 to end the job before it exits.
 const FAILED_RANK_WAIT: Duration = Duration::from_secs(30);
@@ -79,21 +74,16 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     };
     // A send that a live rank has not received within the stall limit is to a lost rank.
     transport.set_send_limit(Some(faults.stall_limit));
+    let opts = frame_options(a, &p, threads, rank);
     if let Some(frames) = p.orbit {
-        return render_orbit(a, &transport, &p, threads, frames, &faults);
+        return render_orbit(a, &transport, &p, &opts, frames, &faults);
     }
     faults::trace(rank, "prepared");
-    let prepared = frame_tables(&p, &render_options(a, &p));
-    faults::trace(rank, "tables_made");
-    let frame = match run_frame(
-        &transport,
-        &p,
-        &p.view,
-        (&prepared.0, &prepared.1),
-        threads,
-        &faults,
-    ) {
-        Ok(Some(frame)) => frame,
+    let job = render_job(&p, &p.view, &opts)
+        .with_stall_limit(Some(faults.stall_limit))
+        .timed_from(p.opened);
+    let out = match run_frame(&transport, &job, &faults) {
+        Ok(Some(out)) => out,
         // A worker: rank 0 has the image (or the error) now.
         Ok(None) => return Ok(()),
         Err(line) => {
@@ -101,16 +91,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
             abort_job(&transport);
         }
     };
-    let seconds = p.opened.elapsed().as_secs_f64();
-    let written = write_outputs(
-        a,
-        &p,
-        &frame.out,
-        seconds,
-        threads,
-        (frame.skipped_empty, frame.clipped),
-        frame.work_items,
-    );
+    let written = write_outputs(a, &p, out);
     faults::trace(rank, "written");
     if let Err(e) = written {
         eprintln!("error: rank 0: {e}");
@@ -122,16 +103,20 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// What rank 0 gets from one frame's job.
-struct FrameOutput {
-    /// The composited image and the ranks' statistics.
-    out: JobOutput,
-    /// Leaves skipped because the transfer function is zero on them.
-    skipped_empty: u64,
-    /// Leaves skipped because they lie outside the clip region.
-    clipped: u64,
-    /// The job's work items.
-    work_items: usize,
+/// The render options of every frame under MPI: `threads` per rank, no progress counter, and
+/// the tables that every frame shares made once (the leaves the settings leave out, the
+/// transfer function's tables); `rank` is for the `trace:` line.
+fn frame_options(a: &RenderArgs, p: &Prepared, threads: usize, rank: usize) -> RenderOptions {
+    let opts = render_options(a, p);
+    let (leaf_table, tf_tables) = frame_tables(p, &opts);
+    faults::trace(rank, "tables_made");
+    RenderOptions {
+        threads,
+        progress: None,
+        leaf_table: Some(leaf_table),
+        tf_tables: Some(tf_tables),
+        ..opts
+    }
 }
 
 /// What the environment says about failures: the stall limit and the fault to inject.
@@ -152,68 +137,26 @@ impl Faults {
     }
 }
 
-/// Renders `view` as one cluster job on every rank: rank 0 gets the image (`Some`), the
-/// workers `None`. On a failure rank 0 gets the error line to print before it ends the job
-/// (`Err`); a worker that fails reports to rank 0 and never returns.
+/// Runs `job` on every rank: rank 0 gets the image (`Some`), the workers `None`. On a
+/// failure rank 0 gets the error line to print before it ends the job (`Err`); a worker that
+/// fails reports to rank 0 and never returns.
 fn run_frame(
     transport: &MpiTransport,
-    p: &Prepared,
-    view: &View,
-    (table, tables): (&LeafTable, &Arc<TfTables>),
-    threads: usize,
+    job: &RenderJob,
     faults: &Faults,
-) -> std::result::Result<Option<FrameOutput>, String> {
+) -> std::result::Result<Option<RenderResult>, String> {
     let rank = transport.rank();
-    faults::trace(rank, "frame_start");
-    let clip = p.clip_region();
-    let LeafPlanning {
-        plans,
-        skipped_empty,
-        clipped,
-    } = plan_leaves_with(p.source.as_ref(), view, table);
-    faults::trace(rank, "planned");
-    let mut job = job_plan(view, &p.strategy, &plans);
-    job.stall_limit = Some(faults.stall_limit);
-    job.mode = p.scene.mode;
-    let renderer = match SweepRenderer::new(
-        p.source.as_ref(),
-        view,
-        &p.tf,
-        p.scene.integrator,
-        plans,
-        threads,
-    ) {
-        Ok(r) => r
-            .with_shading(p.scene.shading)
-            .with_engine(p.scene.engine)
-            .with_mode(p.scene.mode)
-            .with_clip(clip.clone())
-            .with_tf_tables(tables.clone()),
-        Err(e) if rank == 0 => return Err(format!("rank 0: {e}")),
-        Err(e) => fail_setup(transport, &e),
-    };
-    faults::trace(rank, "renderer_ready");
-    let faulty = faults::FaultyRenderer::new(&renderer, faults.fault, rank);
+    let hooks = faults::FaultHooks::new(faults.fault, rank);
     // Rank 0's own render thread stuck past the stall limit cannot be joined: print the
     // error and end the job from inside.
-    let abandon = |cause: &przsweep_cluster::JobError| {
+    let abandon = |cause: &JobError| {
         eprintln!("error: {cause}");
         abort_job(transport);
     };
-    let outcome = run_job_with(transport, &faulty, &job, &abandon);
-    faults::trace(rank, "job_end");
-    match outcome {
-        Ok(Some(mut out)) => {
-            // A per-ray statistic gets its colour once, on the finished image.
-            renderer.finish(&mut out.rgba);
-            Ok(Some(FrameOutput {
-                out,
-                skipped_empty,
-                clipped,
-                work_items: job.items.len(),
-            }))
-        }
-        Ok(None) => Ok(None),
+    match job.run_on(transport, &hooks, &abandon) {
+        Ok(out) => Ok(out),
+        Err(RenderJobError::Setup(e)) if rank == 0 => Err(format!("rank 0: {e}")),
+        Err(RenderJobError::Setup(e)) => fail_setup(transport, &e),
         // Rank 0 names the failing rank.
         Err(cause) if rank == 0 => Err(cause.to_string()),
         // A worker fails here only when rank 0 is gone.
@@ -228,7 +171,7 @@ fn render_orbit(
     a: &RenderArgs,
     transport: &MpiTransport,
     p: &Prepared,
-    threads: usize,
+    opts: &RenderOptions,
     frames: u32,
     faults: &Faults,
 ) -> Result<()> {
@@ -237,21 +180,11 @@ fn render_orbit(
     let mut records = Vec::new();
     let mut write_seconds = 0.0;
     let bar = przsweep_octree::progress::bar(u64::from(frames), "orbit", rank == 0 && !a.quiet);
-    // The leaves the settings leave out and the transfer function's tables are made once
-    // for all frames.
-    let prepared = frame_tables(p, &render_options(a, p));
     for f in 0..frames {
         let view = p.frame_view(f);
-        let start = Instant::now();
-        let frame = match run_frame(
-            transport,
-            p,
-            &view,
-            (&prepared.0, &prepared.1),
-            threads,
-            faults,
-        ) {
-            Ok(Some(frame)) => frame,
+        let job = render_job(p, &view, opts).with_stall_limit(Some(faults.stall_limit));
+        let out = match run_frame(transport, &job, faults) {
+            Ok(Some(out)) => out,
             Ok(None) => continue,
             Err(line) => {
                 eprintln!("error: {line}");
@@ -260,26 +193,15 @@ fn render_orbit(
                 abort_job(transport);
             }
         };
-        let out = &frame.out;
-        let c = &out.counters;
-        let record = serde_json::json!({
-            "frame": f,
-            "seconds": start.elapsed().as_secs_f64(),
-            "leaves_loaded": c.leaves_loaded,
-            "bytes_read": c.bytes_read,
-            "faces_projected": c.faces_projected,
-            "crossings": c.crossings,
-            "segments": c.segments,
-            "gradient_evaluations": c.gradient_evaluations,
-            "leaves_skipped_empty": frame.skipped_empty,
-            "leaves_clipped": frame.clipped,
-            "bytes_sent": out.bytes_sent(),
-            "load_balance": load_balance(&out.ranks),
-            "work_items": frame.work_items,
-        });
-        records.push(record.as_object().cloned().unwrap_or_default());
+        let report = &out.report;
+        let mut record = serde_json::Map::new();
+        record.insert("frame".into(), f.into());
+        record.insert("seconds".into(), report.seconds.into());
+        record.extend(counter_stats(report));
+        record.extend(cluster_stats(report, false));
+        records.push(record);
         let writing = Instant::now();
-        let (image, png) = super::render_look::finish_image(a, p, job_image(out));
+        let (image, png) = super::render_look::finish_image(a, p, out.image);
         if let Err(e) = files.write(f, &image, background(&p.scene), png) {
             eprintln!("error: rank 0: {e}");
             // The workers wait for the next frame: end them; no frame stays behind.
@@ -296,9 +218,10 @@ fn render_orbit(
     let seconds = p.opened.elapsed().as_secs_f64() - write_seconds;
     let peak_rss = peak_rss_bytes();
     let stats = a.stats.as_ref().map(|_| {
-        let mut json = common_stats(a, p, transport.size(), threads);
+        let mut json = common_stats(a, p, transport.size(), opts.threads);
         json.extend(orbit_stats(records, seconds, write_seconds));
-        json.extend(strategy_stats(&p.strategy));
+        let tile_size = p.strategy.tile_edge(transport.size());
+        json.extend(strategy_stats(&p.strategy, tile_size));
         insert_peak_rss(&mut json, peak_rss);
         json
     });
@@ -308,51 +231,6 @@ fn render_orbit(
         std::process::exit(1);
     }
     Ok(())
-}
-
-/// The composited image of a job, clamped into [0, 1].
-fn job_image(out: &JobOutput) -> Image {
-    Image {
-        width: out.width,
-        height: out.height,
-        pixels: out
-            .rgba
-            .iter()
-            .map(|c| c.map(|v| v.clamp(0.0, 1.0)))
-            .collect(),
-    }
-}
-
-/// The --stats keys of the work split under MPI.
-fn strategy_stats(s: &Strategy) -> serde_json::Map<String, serde_json::Value> {
-    let json = serde_json::json!({
-        "assignment": format!("{:?}", s.assignment).to_lowercase(),
-        "compositing": match s.compositing {
-            przsweep_cluster::Compositing::Gather => "gather",
-            przsweep_cluster::Compositing::DirectSend => "direct-send",
-        },
-        "tile_size": s.tile_size.unwrap_or(MPI_TILE_SIZE),
-        "group_size": s.group_size,
-    });
-    json.as_object().cloned().unwrap_or_default()
-}
-
-/// The job's work items for the resolved flags.
-fn job_plan(
-    view: &View,
-    s: &Strategy,
-    plans: &[przsweep_sweep::render::LeafPlan],
-) -> przsweep_cluster::JobPlan {
-    plan_job(
-        view.width,
-        view.height,
-        plans,
-        s.schedule,
-        s.tile_size.unwrap_or(MPI_TILE_SIZE),
-        s.group_size,
-        s.assignment,
-        s.compositing,
-    )
 }
 
 /// How long rank 0 waits after printing its error line before MPI_Abort: the launcher
@@ -393,59 +271,18 @@ fn fail_setup(transport: &MpiTransport, e: &Error) -> ! {
 }
 
 /// Rank 0: writes the image and, if asked, the --stats JSON.
-fn write_outputs(
-    a: &RenderArgs,
-    p: &Prepared,
-    out: &JobOutput,
-    seconds: f64,
-    threads: usize,
-    (skipped_empty, clipped): (u64, u64),
-    work_items: usize,
-) -> Result<()> {
-    // Rank 0's own peak (the ranks' stats do not carry theirs), before the image writer's.
-    let peak_rss = peak_rss_bytes();
-    let image = job_image(out);
-    if a.stats.is_none() {
-        let (image, png) = super::render_look::finish_image(a, p, image);
-        return commit_outputs(a, &image, background(&p.scene), png, None);
-    }
-    let mut json = common_stats(a, p, out.ranks.len(), threads);
-    let per_rank: Vec<serde_json::Value> = out.ranks.iter().map(rank_json).collect();
-    json.extend(
-        serde_json::json!({
-            "seconds": seconds,
-            "leaves_loaded": out.counters.leaves_loaded,
-            "bytes_read": out.counters.bytes_read,
-            "faces_projected": out.counters.faces_projected,
-            "crossings": out.counters.crossings,
-            "segments": out.counters.segments,
-            "gradient_evaluations": out.counters.gradient_evaluations,
-            "leaves_skipped_empty": skipped_empty,
-            "leaves_clipped": clipped,
-            "bytes_sent": out.bytes_sent(),
-            "load_balance": load_balance(&out.ranks),
-            "per_rank": per_rank,
-            "work_items": work_items,
-        })
-        .as_object()
-        .cloned()
-        .unwrap_or_default(),
-    );
-    json.extend(strategy_stats(&p.strategy));
-    insert_peak_rss(&mut json, peak_rss);
-    let (image, png) = super::render_look::finish_image(a, p, image);
-    commit_outputs(a, &image, background(&p.scene), png, Some(json))
-}
-
-/// One rank's line of the --stats `per_rank` list.
-fn rank_json(r: &RankStats) -> serde_json::Value {
-    serde_json::json!({
-        "rank": r.rank,
-        "items_rendered": r.items_rendered,
-        "busy_seconds": r.render_seconds,
-        "composite_seconds": r.composite_seconds,
-        "bytes_sent": r.bytes_sent,
-        "messages_sent": r.messages_sent,
-        "leaves_loaded": r.counters.leaves_loaded,
-    })
+fn write_outputs(a: &RenderArgs, p: &Prepared, out: RenderResult) -> Result<()> {
+    let report = &out.report;
+    let stats = a.stats.as_ref().map(|_| {
+        let mut json = common_stats(a, p, report.ranks(), report.threads);
+        json.insert("seconds".into(), report.seconds.into());
+        json.extend(counter_stats(report));
+        json.extend(cluster_stats(report, true));
+        json.extend(strategy_stats(&p.strategy, report.tile_size));
+        // Rank 0's own peak (the ranks' stats do not carry theirs).
+        insert_peak_rss(&mut json, report.peak_rss_bytes);
+        json
+    });
+    let (image, png) = super::render_look::finish_image(a, p, out.image);
+    commit_outputs(a, &image, background(&p.scene), png, stats)
 }

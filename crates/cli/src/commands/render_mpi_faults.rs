@@ -7,7 +7,7 @@
 //! second thread, and `stall:0` makes the first of them stick (its watchdog must end the job). The hook is compiled into every build and does nothing unless
 //! the variable is set.
 
-use przsweep_cluster::{ItemResult, WorkItem, WorkRenderer};
+use przsweep_cluster::{JobHooks, WorkItem};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -99,21 +99,19 @@ pub fn fault_from_env(rank: usize) -> Result<Option<Fault>, String> {
     Ok((target == rank).then_some(fault))
 }
 
-/// A renderer that injects `fault` (if any) on its first item and otherwise renders as `inner`
-/// (tracing each item's start and end).
-pub struct FaultyRenderer<'a> {
-    inner: &'a dyn WorkRenderer,
+/// The render job's hooks of one rank: inject `fault` (if any) on the rank's first item of
+/// each job, and trace each item's start and end and the job's phases.
+pub struct FaultHooks {
     fault: Option<Fault>,
     fired: AtomicBool,
     /// This rank, for `trace:` lines.
     rank: usize,
 }
 
-impl<'a> FaultyRenderer<'a> {
-    /// Wraps `inner`; with `fault == None` it only forwards.
-    pub fn new(inner: &'a dyn WorkRenderer, fault: Option<Fault>, rank: usize) -> Self {
-        FaultyRenderer {
-            inner,
+impl FaultHooks {
+    /// The hooks of rank `rank`; with `fault == None` they only trace.
+    pub fn new(fault: Option<Fault>, rank: usize) -> Self {
+        FaultHooks {
             fault,
             fired: AtomicBool::new(false),
             rank,
@@ -121,17 +119,20 @@ impl<'a> FaultyRenderer<'a> {
     }
 }
 
-impl WorkRenderer for FaultyRenderer<'_> {
-    fn render(&self, item: &WorkItem) -> Result<ItemResult, String> {
+impl JobHooks for FaultHooks {
+    fn event(&self, name: &str) {
+        trace(self.rank, name);
+    }
+    fn item_start(&self, item: &WorkItem) {
         if let Some(fault) = self.fault {
             if !self.fired.swap(true, Ordering::SeqCst) {
                 inject(fault);
             }
         }
         trace(self.rank, &format!("item_start {}", item.id()));
-        let out = self.inner.render(item);
+    }
+    fn item_end(&self, item: &WorkItem) {
         trace(self.rank, &format!("item_end {}", item.id()));
-        out
     }
 }
 

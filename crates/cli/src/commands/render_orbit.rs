@@ -1,19 +1,19 @@
 //! `render --orbit N`: a turntable of N frames about the image's vertical axis, frame `f`
 //! with the rotation `Ry(360 f / N) R`, written as IMAGE with the frame number before the
 //! extension. The volume is opened, the transfer function chosen and --fit computed once
-//! (`prepare`); each frame is one render of the same source. Frames go to temp files that are
+//! (`prepare`); each frame is one render job of the same source. Frames go to temp files that are
 //! renamed into place together at the end, with --stats: a failure leaves none of them. The
 //! MPI loop (`render_mpi.rs`) uses the same [`FrameFiles`] and [`orbit_stats`].
 
-use super::render_prepare::{background, frame_tables, Prepared};
-use super::render_report::{
-    common_stats, insert_peak_rss, peak_rss_bytes, rayon_threads, stats_output, with_bar,
-};
+use super::render::job_error;
+use super::render_prepare::{background, frame_tables, render_job, Prepared};
+use super::render_report::{common_stats, counter_stats, insert_peak_rss, stats_output, with_bar};
 use crate::args::RenderArgs;
+use przsweep_cluster::peak_rss_bytes;
 use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::image_out::{encode_image, Image, PngOptions};
-use przsweep_sweep::render::{render as render_volume, work_units, RenderOptions};
+use przsweep_sweep::render::RenderOptions;
 use serde_json::{Map, Value};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -145,14 +145,14 @@ pub(super) fn orbit_stats(
     json
 }
 
-/// Renders the `frames` frames of an orbit in this process and commits them with --stats.
+/// Renders the `frames` frames of an orbit in this process, each one render job of one rank,
+/// and commits them with --stats.
 pub(super) fn render_orbit(
     a: &RenderArgs,
     p: &Prepared,
     opts: &RenderOptions,
     frames: u32,
 ) -> Result<()> {
-    let source = p.source.as_ref();
     let counter = opts
         .progress
         .clone()
@@ -166,36 +166,30 @@ pub(super) fn render_orbit(
         tf_tables: Some(tf_tables),
         ..opts.clone()
     };
+    let views: Vec<_> = (0..frames).map(|f| p.frame_view(f)).collect();
     // One bar over every frame's tiles (or leaves).
-    let total: u64 = (0..frames)
-        .map(|f| work_units(source, &p.frame_view(f), &p.tf, &opts))
+    let total: u64 = views
+        .iter()
+        .map(|view| render_job(p, view, &opts).work_units())
         .sum();
     let mut files = FrameFiles::new(a, frames);
     let mut records = Vec::with_capacity(frames as usize);
     let mut write_seconds = 0.0;
     let mut longest_list = 0;
+    let mut threads = 0;
     with_bar(total, "orbit", &counter, !a.quiet, || -> Result<()> {
-        for f in 0..frames {
-            let view = p.frame_view(f);
-            let (loaded, read) = (source.leaves_loaded(), source.bytes_read());
-            let start = Instant::now();
-            let out = render_volume(source, &view, &p.tf, &opts)?;
-            let seconds = start.elapsed().as_secs_f64();
-            let st = &out.stats;
-            longest_list = longest_list.max(st.longest_list);
-            let record = serde_json::json!({
-                "frame": f,
-                "seconds": seconds,
-                "leaves_loaded": source.leaves_loaded() - loaded,
-                "bytes_read": source.bytes_read() - read,
-                "faces_projected": st.faces_projected,
-                "crossings": st.crossings,
-                "segments": st.segments,
-                "leaves_skipped_empty": st.leaves_skipped_empty,
-                "leaves_skipped_opaque": st.leaves_skipped_opaque,
-                "gradient_evaluations": st.gradient_evaluations,
-            });
-            records.push(record.as_object().cloned().unwrap_or_default());
+        for (f, view) in (0..frames).zip(&views) {
+            let out = render_job(p, view, &opts)
+                .run_in_process(1)
+                .map_err(|e| job_error(a, e))?;
+            let report = &out.report;
+            longest_list = longest_list.max(report.counters.longest_list);
+            threads = report.threads;
+            let mut record = Map::new();
+            record.insert("frame".into(), f.into());
+            record.insert("seconds".into(), report.seconds.into());
+            record.extend(counter_stats(report));
+            records.push(record);
             let writing = Instant::now();
             let (image, png) = super::render_look::finish_image(a, p, out.image);
             files.write(f, &image, background(&p.scene), png)?;
@@ -206,11 +200,6 @@ pub(super) fn render_orbit(
     let seconds = p.opened.elapsed().as_secs_f64() - write_seconds;
     let peak_rss = peak_rss_bytes();
     let stats = a.stats.as_ref().map(|_| {
-        let threads = if opts.threads == 0 {
-            rayon_threads()
-        } else {
-            opts.threads
-        };
         let mut json = common_stats(a, p, 1, threads);
         json.extend(orbit_stats(records, seconds, write_seconds));
         json.insert("tile_size".into(), opts.tile_size.into());

@@ -6,7 +6,7 @@ use super::render_report::rayon_threads;
 use crate::args::RenderArgs;
 use crate::outputs::check_outputs;
 use crate::volume::{is_store, open_input};
-use przsweep_cluster::{Assignment, Compositing};
+use przsweep_cluster::{Assignment, Compositing, RenderJob, Strategy};
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::input::check_regular_file;
 use przsweep_octree::memory::check_fits;
@@ -60,22 +60,6 @@ impl Prepared {
     }
 }
 
-/// The work-split flags: --schedule, --assignment, --compositing, --tile-size, --group-size.
-#[derive(Debug, Clone, Copy)]
-#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
-pub(super) struct Strategy {
-    /// Tiles or leaves.
-    pub schedule: Schedule,
-    /// Static or dynamic (MPI only).
-    pub assignment: Assignment,
-    /// Gather or direct send (MPI only).
-    pub compositing: Compositing,
-    /// --tile-size, if given.
-    pub tile_size: Option<u32>,
-    /// Leaves per work item (MPI only).
-    pub group_size: usize,
-}
-
 /// What every frame of an orbit shares, made once: the leaves the render's settings leave
 /// out (the same for every view) and the transfer function's tables.
 pub(super) fn frame_tables(p: &Prepared, opts: &RenderOptions) -> (Arc<LeafTable>, Arc<TfTables>) {
@@ -86,6 +70,20 @@ pub(super) fn frame_tables(p: &Prepared, opts: &RenderOptions) -> (Arc<LeafTable
     )
 }
 
+/// The render job of `view` (the view of `p`, or a frame of its orbit) with the settings,
+/// threads, progress counter and shared tables of `opts` and the work split of the flags.
+pub(super) fn render_job<'a>(
+    p: &'a Prepared,
+    view: &'a View,
+    opts: &'a RenderOptions,
+) -> RenderJob<'a> {
+    let cx = RenderContext::new(p.source.as_ref(), view, &p.tf, opts);
+    RenderJob::new(cx, p.strategy)
+        .with_threads(opts.threads)
+        .with_progress(opts.progress.clone())
+        .with_tables(opts.leaf_table.clone(), opts.tf_tables.clone())
+}
+
 /// The engine options of the flags and scene, with a progress counter.
 pub(super) fn render_options(a: &RenderArgs, p: &Prepared) -> RenderOptions {
     RenderOptions {
@@ -93,10 +91,7 @@ pub(super) fn render_options(a: &RenderArgs, p: &Prepared) -> RenderOptions {
         engine: p.scene.engine,
         threads: a.threads.unwrap_or(0),
         schedule: p.strategy.schedule,
-        tile_size: p
-            .strategy
-            .tile_size
-            .unwrap_or(RenderOptions::default().tile_size),
+        tile_size: p.strategy.tile_edge(1),
         shading: p.scene.shading,
         mode: p.scene.mode,
         clip: p.clip_region(),

@@ -1,11 +1,13 @@
 //! What `przsweep render` does after rendering, in one process and under MPI alike: the
-//! --stats keys every render has, the peak memory, the progress bar, and the image and stats
-//! committed together.
+//! --stats keys every render has, the keys of a render job's report, the progress bar, and
+//! the image and stats committed together.
 
 use crate::args::RenderArgs;
+use przsweep_cluster::{JobReport, RankStats, Strategy};
 use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::integrate::IntegratorKind;
+use serde_json::{Map, Value};
 use std::io::Write as _;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -110,25 +112,8 @@ pub(super) fn common_stats(
     json.as_object().cloned().unwrap_or_default()
 }
 
-/// The process's peak resident set size so far (`VmHWM` in `/proc/self/status`), in bytes;
-/// `None` where that file does not exist (not Linux) or has no such line.
-pub(super) fn peak_rss_bytes() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    parse_vm_hwm(&status)
-}
-
-/// The `VmHWM:  <n> kB` line of a `/proc/PID/status` text, in bytes.
-fn parse_vm_hwm(status: &str) -> Option<u64> {
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let mut words = line["VmHWM:".len()..].split_whitespace();
-    let kib: u64 = words.next()?.parse().ok()?;
-    match words.next() {
-        Some("kB") => kib.checked_mul(1024),
-        _ => None,
-    }
-}
-
-/// Adds `peak_rss_bytes` to the --stats JSON when it is known (the key is left out elsewhere).
+/// Adds `peak_rss_bytes` (the library's reading) to the --stats JSON when it is known (the
+/// key is left out elsewhere).
 pub(super) fn insert_peak_rss(
     json: &mut serde_json::Map<String, serde_json::Value>,
     peak_rss: Option<u64>,
@@ -145,26 +130,73 @@ pub(super) fn rayon_threads() -> usize {
         .unwrap_or(1)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// The --stats keys of a render job's counters, the same for a whole render and for one
+/// frame of an orbit, in one process and under MPI.
+pub(super) fn counter_stats(r: &JobReport) -> Map<String, Value> {
+    let c = &r.counters;
+    let json = serde_json::json!({
+        "leaves_loaded": c.leaves_loaded,
+        "bytes_read": c.bytes_read,
+        "faces_projected": c.faces_projected,
+        "crossings": c.crossings,
+        "segments": c.segments,
+        "gradient_evaluations": c.gradient_evaluations,
+        "leaves_skipped_empty": r.leaves_skipped_empty,
+        "leaves_skipped_opaque": c.leaves_skipped_opaque,
+        "leaves_clipped": r.leaves_clipped,
+    });
+    json.as_object().cloned().unwrap_or_default()
+}
 
-    #[test]
-    fn vm_hwm_is_read_in_bytes_from_a_status_text() {
-        let status =
-            "Name:\tprzsweep\nVmPeak:\t  20000 kB\nVmHWM:\t    1234 kB\nVmRSS:\t 1000 kB\n";
-        assert_eq!(parse_vm_hwm(status), Some(1234 * 1024));
-        assert_eq!(parse_vm_hwm("VmRSS:\t 1000 kB\n"), None);
-        assert_eq!(parse_vm_hwm("VmHWM:\t lots kB\n"), None);
-        assert_eq!(parse_vm_hwm("VmHWM:\t 12 pages\n"), None);
-    }
+/// The --stats keys of a render on one rank beyond [`counter_stats`]: what the render
+/// driver's tiles and lists did.
+pub(super) fn driver_stats(r: &JobReport) -> Map<String, Value> {
+    let json = serde_json::json!({
+        "longest_list": r.counters.longest_list,
+        "leaves_skipped_mode": r.counters.leaves_skipped_mode,
+        "tile_size": r.tile_size,
+    });
+    json.as_object().cloned().unwrap_or_default()
+}
 
-    #[test]
-    fn this_process_has_a_peak_rss_on_linux() {
-        let peak = peak_rss_bytes();
-        if cfg!(target_os = "linux") {
-            // A running test binary holds at least its code and stacks: more than 1 MiB.
-            assert!(peak.is_some_and(|b| b > 1 << 20), "{peak:?}");
-        }
+/// The --stats keys of a job on several ranks beyond [`counter_stats`] (`per_rank` with
+/// `with_ranks`; an orbit's frames leave it out).
+pub(super) fn cluster_stats(r: &JobReport, with_ranks: bool) -> Map<String, Value> {
+    let mut json = serde_json::json!({
+        "bytes_sent": r.bytes_sent(),
+        "load_balance": r.load_balance(),
+        "work_items": r.work_items,
+    })
+    .as_object()
+    .cloned()
+    .unwrap_or_default();
+    if with_ranks {
+        let per_rank = r.per_rank.iter().map(rank_json).collect();
+        json.insert("per_rank".into(), Value::Array(per_rank));
     }
+    json
+}
+
+/// The --stats keys of the work split of a job on several ranks.
+pub(super) fn strategy_stats(s: &Strategy, tile_size: u32) -> Map<String, Value> {
+    let json = serde_json::json!({
+        "assignment": s.assignment.name(),
+        "compositing": s.compositing.name(),
+        "tile_size": tile_size,
+        "group_size": s.group_size,
+    });
+    json.as_object().cloned().unwrap_or_default()
+}
+
+/// One rank's line of the --stats `per_rank` list.
+fn rank_json(r: &RankStats) -> Value {
+    serde_json::json!({
+        "rank": r.rank,
+        "items_rendered": r.items_rendered,
+        "busy_seconds": r.render_seconds,
+        "composite_seconds": r.composite_seconds,
+        "bytes_sent": r.bytes_sent,
+        "messages_sent": r.messages_sent,
+        "leaves_loaded": r.counters.leaves_loaded,
+    })
 }

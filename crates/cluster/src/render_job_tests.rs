@@ -1,0 +1,327 @@
+//! Tests of the render job: one in-process rank gives the render driver's image bit for bit
+//! and its counters, three ranks give it within the compositing tolerance, and a failure keeps
+//! its cause.
+
+use super::*;
+use przsweep_octree::bricks::InCoreVolume;
+use przsweep_octree::generate::{Generator, Synthetic};
+use przsweep_octree::input::VolumeInfo;
+use przsweep_octree::layout::Layout;
+use przsweep_octree::DType;
+use przsweep_sweep::camera::Camera;
+use przsweep_sweep::integrate::IntegratorKind;
+use przsweep_sweep::modes::RenderMode;
+use przsweep_sweep::render::{Engine, RenderOutput};
+use przsweep_sweep::scene::default_transfer_for_range;
+use std::sync::atomic::Ordering;
+
+const W: u32 = 53;
+const H: u32 = 41;
+
+fn volume() -> InCoreVolume {
+    let mut g = Generator::new(Synthetic::MarschnerLobb, [21, 18, 16], DType::F32).unwrap();
+    InCoreVolume::from_source(&mut g, 4).unwrap()
+}
+
+fn setup(vol: &dyn BrickSource) -> (View, TransferFunction) {
+    let camera = Camera {
+        size: [W, H],
+        rotate: [25.0, 40.0, 10.0],
+        zoom: 1.1,
+    };
+    let view = View::new(&camera, vol.info().dims, vol.info().axes);
+    let (lo, hi) = vol.node_range(0);
+    (view, default_transfer_for_range(lo as f64, hi as f64))
+}
+
+/// The render driver's output for `opts` (what the single-process render wrote before the
+/// job existed).
+fn driver(
+    vol: &dyn BrickSource,
+    view: &View,
+    tf: &TransferFunction,
+    opts: &RenderOptions,
+) -> RenderOutput {
+    render(vol, view, tf, opts).unwrap()
+}
+
+/// The options of a render with `schedule`, `mode`, `engine`, 2 threads and 16-pixel tiles.
+fn options(schedule: Schedule, mode: RenderMode, engine: Engine) -> RenderOptions {
+    RenderOptions {
+        schedule,
+        mode,
+        engine,
+        integrator: IntegratorKind::default(),
+        threads: 2,
+        tile_size: 16,
+        ..RenderOptions::default()
+    }
+}
+
+/// The job of `opts` split as `schedule` (16-pixel tiles, groups of 3 leaves) with `opts`'
+/// threads.
+fn job<'a>(
+    vol: &'a dyn BrickSource,
+    view: &'a View,
+    tf: &'a TransferFunction,
+    opts: &'a RenderOptions,
+    assignment: Assignment,
+    compositing: Compositing,
+) -> RenderJob<'a> {
+    let strategy = Strategy {
+        schedule: opts.schedule,
+        assignment,
+        compositing,
+        tile_size: Some(opts.tile_size),
+        group_size: 3,
+    };
+    RenderJob::new(RenderContext::new(vol, view, tf, opts), strategy).with_threads(opts.threads)
+}
+
+fn max_diff(a: &Image, b: &Image) -> f32 {
+    assert_eq!((a.width, a.height), (b.width, b.height));
+    a.pixels
+        .iter()
+        .zip(&b.pixels)
+        .flat_map(|(p, q)| (0..4).map(move |c| (p[c] - q[c]).abs()))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn one_rank_gives_the_drivers_image_and_counters_exactly() {
+    let vol = volume();
+    let (view, tf) = setup(&vol);
+    for schedule in [Schedule::Tiles, Schedule::Leaves] {
+        for mode in [RenderMode::Composite, RenderMode::Mip, RenderMode::Mean] {
+            for engine in [Engine::Traverse, Engine::Sweep] {
+                let opts = options(schedule, mode, engine);
+                let want = driver(&vol, &view, &tf, &opts);
+                let (loaded, read) = (vol.leaves_loaded(), vol.bytes_read());
+                let got = job(
+                    &vol,
+                    &view,
+                    &tf,
+                    &opts,
+                    Assignment::Dynamic,
+                    Compositing::Gather,
+                )
+                .run_in_process(1)
+                .unwrap();
+                let loads = (vol.leaves_loaded() - loaded, vol.bytes_read() - read);
+                let case = format!("{schedule:?} {mode:?} {engine:?}");
+                assert_eq!(got.image, want.image, "{case}");
+                let (c, s) = (&got.report.counters, &want.stats);
+                assert_eq!(
+                    [
+                        c.faces_projected,
+                        c.crossings,
+                        c.segments,
+                        c.longest_list,
+                        c.leaves_skipped_opaque,
+                        c.leaves_skipped_mode,
+                        c.gradient_evaluations,
+                        got.report.leaves_skipped_empty,
+                        got.report.leaves_clipped,
+                    ],
+                    [
+                        s.faces_projected,
+                        s.crossings,
+                        s.segments,
+                        s.longest_list,
+                        s.leaves_skipped_opaque,
+                        s.leaves_skipped_mode,
+                        s.gradient_evaluations,
+                        s.leaves_skipped_empty,
+                        s.leaves_clipped,
+                    ],
+                    "{case}"
+                );
+                // What the volume counted during the job (the driver's own count).
+                assert_eq!((c.leaves_loaded, c.bytes_read), loads, "{case}");
+                assert!(c.leaves_loaded > 0, "{case}");
+                let r = &got.report;
+                assert_eq!(
+                    (r.ranks(), r.work_items, r.tile_size, r.threads),
+                    (1, 1, 16, 2),
+                    "{case}"
+                );
+                assert_eq!(r.per_rank[0].items_rendered, 1, "{case}");
+                assert!(r.seconds > 0.0 && r.seconds.is_finite(), "{case}");
+            }
+        }
+    }
+}
+
+#[test]
+fn three_ranks_give_the_drivers_image_within_the_compositing_tolerance() {
+    let vol = volume();
+    let (view, tf) = setup(&vol);
+    let strategies = [
+        (Assignment::Dynamic, Compositing::Gather),
+        (Assignment::Static, Compositing::DirectSend),
+        (Assignment::Static, Compositing::Gather),
+        (Assignment::Dynamic, Compositing::DirectSend),
+    ];
+    let mut n = 0;
+    for schedule in [Schedule::Tiles, Schedule::Leaves] {
+        for mode in [RenderMode::Composite, RenderMode::Mip] {
+            let opts = options(schedule, mode, Engine::Traverse);
+            let want = driver(&vol, &view, &tf, &opts).image;
+            let (assignment, compositing) = strategies[n % strategies.len()];
+            n += 1;
+            let got = job(&vol, &view, &tf, &opts, assignment, compositing)
+                .run_in_process(3)
+                .unwrap();
+            let case = format!("{schedule:?} {mode:?} {assignment:?} {compositing:?}");
+            let diff = max_diff(&got.image, &want);
+            assert!(diff <= 1e-5, "{case}: {diff}");
+            let r = &got.report;
+            assert_eq!(r.ranks(), 3, "{case}");
+            let items: u32 = r.per_rank.iter().map(|p| p.items_rendered).sum();
+            assert_eq!(items as usize, r.work_items, "{case}");
+            assert!(r.work_items > 1 && r.bytes_sent() > 0, "{case}");
+            assert!(r.load_balance() >= 1.0, "{case}");
+        }
+    }
+}
+
+#[test]
+fn one_rank_counts_progress_up_to_its_work_units() {
+    let vol = volume();
+    let (view, tf) = setup(&vol);
+    for schedule in [Schedule::Tiles, Schedule::Leaves] {
+        let opts = options(schedule, RenderMode::Composite, Engine::Traverse);
+        let counter = Arc::new(AtomicU64::new(0));
+        let job = job(
+            &vol,
+            &view,
+            &tf,
+            &opts,
+            Assignment::Dynamic,
+            Compositing::Gather,
+        )
+        .with_progress(Some(counter.clone()));
+        let total = job.work_units();
+        assert!(total > 1, "{schedule:?}");
+        job.run_in_process(1).unwrap();
+        assert_eq!(counter.load(Ordering::Relaxed), total, "{schedule:?}");
+    }
+}
+
+#[test]
+fn seconds_count_from_the_instant_given() {
+    let vol = volume();
+    let (view, tf) = setup(&vol);
+    let opts = options(Schedule::Tiles, RenderMode::Composite, Engine::Traverse);
+    let start = Instant::now() - Duration::from_secs(5);
+    let out = job(
+        &vol,
+        &view,
+        &tf,
+        &opts,
+        Assignment::Dynamic,
+        Compositing::Gather,
+    )
+    .timed_from(start)
+    .run_in_process(1)
+    .unwrap();
+    assert!(out.report.seconds >= 5.0, "{}", out.report.seconds);
+}
+
+/// A volume whose read of one leaf fails.
+struct FailingSource {
+    inner: InCoreVolume,
+    bad_leaf: usize,
+}
+
+impl BrickSource for FailingSource {
+    fn info(&self) -> &VolumeInfo {
+        self.inner.info()
+    }
+    fn layout(&self) -> &Layout {
+        self.inner.layout()
+    }
+    fn leaf_range(&self, leaf: usize) -> (f32, f32) {
+        self.inner.leaf_range(leaf)
+    }
+    fn node_range(&self, node: usize) -> (f32, f32) {
+        self.inner.node_range(node)
+    }
+    fn read_leaf(&self, leaf: usize, out: &mut Vec<f32>) -> przsweep_octree::Result<()> {
+        if leaf == self.bad_leaf {
+            return Err(Error::new(
+                "store.przs",
+                format!("leaf {leaf}: checksum mismatch"),
+            ));
+        }
+        self.inner.read_leaf(leaf, out)
+    }
+}
+
+#[test]
+fn a_failed_read_is_the_drivers_own_error_on_one_rank_and_names_a_rank_on_three() {
+    let vol = volume();
+    let (view, tf) = setup(&vol);
+    let opts = options(Schedule::Tiles, RenderMode::Composite, Engine::Traverse);
+    let plans =
+        przsweep_sweep::render::plan_leaves_in(&RenderContext::new(&vol, &view, &tf, &opts)).plans;
+    let bad_leaf = plans[plans.len() / 2].id;
+    let source = FailingSource {
+        inner: volume(),
+        bad_leaf,
+    };
+    for schedule in [Schedule::Tiles, Schedule::Leaves] {
+        let opts = options(schedule, RenderMode::Composite, Engine::Traverse);
+        let want = render(&source, &view, &tf, &opts).unwrap_err();
+        let job = job(
+            &source,
+            &view,
+            &tf,
+            &opts,
+            Assignment::Dynamic,
+            Compositing::Gather,
+        );
+        assert_eq!(
+            job.run_in_process(1).unwrap_err(),
+            RenderJobError::Render(want),
+            "{schedule:?}"
+        );
+        let err = job.run_in_process(3).unwrap_err();
+        let RenderJobError::Job(e) = &err else {
+            panic!("{schedule:?}: {err:?}");
+        };
+        assert!(e.rank() < 3, "{e}");
+        let cause = format!("store.przs: leaf {bad_leaf}: checksum mismatch");
+        assert!(e.to_string().ends_with(&cause), "{e}");
+    }
+}
+
+#[test]
+fn a_job_needs_a_rank() {
+    let vol = volume();
+    let (view, tf) = setup(&vol);
+    let opts = options(Schedule::Tiles, RenderMode::Composite, Engine::Traverse);
+    let err = job(
+        &vol,
+        &view,
+        &tf,
+        &opts,
+        Assignment::Dynamic,
+        Compositing::Gather,
+    )
+    .run_in_process(0)
+    .unwrap_err();
+    assert!(err.to_string().contains("at least one rank"), "{err}");
+}
+
+#[test]
+fn the_tile_edge_defaults_by_rank_count() {
+    let s = Strategy::default();
+    assert_eq!(s.tile_edge(1), DEFAULT_TILE_SIZE);
+    assert_eq!(s.tile_edge(4), CLUSTER_TILE_SIZE);
+    let given = Strategy {
+        tile_size: Some(24),
+        ..s
+    };
+    assert_eq!((given.tile_edge(1), given.tile_edge(4)), (24, 24));
+}
