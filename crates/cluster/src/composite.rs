@@ -84,7 +84,12 @@ impl<'a> RegionCompositor<'a> {
                 piece.width, piece.height, piece.x0, piece.y0, t.width, t.height, t.x0, t.y0
             ));
         }
+        let whole =
+            (piece.x0, piece.y0, piece.width, piece.height) == (t.x0, t.y0, t.width, t.height);
         match self.schedule {
+            // A tile that is the whole target (a one-rank job's one item) is taken, not
+            // copied: tiles do not overlap, so it is the only one.
+            Schedule::Tiles if whole => self.target.rgba = piece.rgba,
             Schedule::Tiles => self.apply(&piece),
             Schedule::Leaves => {
                 self.early.insert(slot, piece);
@@ -226,6 +231,17 @@ mod tests {
             px,
             vec![[0.5; 4], [0.0; 4], [0.0; 4], [0.0; 4], [1.0; 4], [1.0; 4]]
         );
+    }
+
+    #[test]
+    fn a_tile_of_the_whole_target_is_the_result() {
+        let slot_of: HashMap<u32, usize> = [(7, 0)].into_iter().collect();
+        let mut c = RegionCompositor::new((1, 2, 2, 3), Schedule::Tiles, &slot_of);
+        let mut tile = solid(1, 2, 2, 3, [0.25; 4]);
+        tile.rgba[4] = [0.75; 4];
+        c.accept(7, tile.clone()).unwrap();
+        assert!(c.is_complete());
+        assert_eq!(c.into_pixels(), tile);
     }
 
     #[test]

@@ -25,6 +25,7 @@ mod schedule;
 mod sweep_job;
 mod threads;
 mod transport;
+mod whole_image;
 mod worker;
 
 #[cfg(test)]

@@ -16,18 +16,16 @@ use crate::schedule::{Assignment, Compositing, JobPlan, Schedule, DEFAULT_STALL_
 use crate::sweep_job::{plan_job, SweepRenderer};
 use crate::threads::{run_in_process, ThreadTransport};
 use crate::transport::Transport;
+use crate::whole_image::WholeImage;
 use crate::{run_job_with, JobError, JobOutput, WorkRenderer};
-use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
-use przsweep_sweep::camera::View;
 use przsweep_sweep::image_out::Image;
 use przsweep_sweep::render::{
-    plan_leaves_with, render, work_units, LeafPlanning, LeafTable, RenderContext, RenderOptions,
-    TfTables, DEFAULT_TILE_SIZE,
+    plan_leaves_with, work_units, LeafPlanning, LeafTable, RenderContext, RenderOptions, TfTables,
+    DEFAULT_TILE_SIZE,
 };
-use przsweep_sweep::transfer::TransferFunction;
 use std::sync::atomic::AtomicU64;
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Tile edge of a work item on several ranks when the strategy gives none.
@@ -262,9 +260,8 @@ impl<'a> RenderJob<'a> {
     /// transport ([`ThreadTransport`]): one rank on the calling thread, several on threads of
     /// their own (sharing the volume). The single-process render is `run_in_process(1)`.
     pub fn run_in_process(&self, ranks: usize) -> Result<RenderResult, RenderJobError> {
-        let mut network = ThreadTransport::network(ranks);
         if ranks <= 1 {
-            let Some(transport) = network.pop() else {
+            let Some(transport) = ThreadTransport::network(ranks).pop() else {
                 return Err(RenderJobError::Job(JobError::Plan {
                     rank: 0,
                     message: "a job needs at least one rank".into(),
@@ -274,7 +271,6 @@ impl<'a> RenderJob<'a> {
                 .run_rank(&transport, &NoHooks, &|_| {}, true)
                 .and_then(|out| out.ok_or_else(|| no_image(0)));
         }
-        drop(network);
         let results = run_in_process(ranks, |t| self.run_rank(t, &NoHooks, &|_| {}, true));
         let mut outcomes = Vec::with_capacity(ranks);
         for (rank, result) in results.into_iter().enumerate() {
@@ -416,14 +412,7 @@ impl<'a> RenderJob<'a> {
             mode: cx.mode,
         };
         hooks.event("planned");
-        let renderer = WholeImage {
-            source: cx.source,
-            view: cx.view,
-            tf: cx.tf,
-            opts: self.driver_options(),
-            error: Mutex::new(None),
-            planning: Mutex::new((0, 0)),
-        };
+        let renderer = WholeImage::new(cx.source, cx.view, cx.tf, self.driver_options());
         hooks.event("renderer_ready");
         let hooked = Hooked {
             inner: &renderer,
@@ -434,11 +423,7 @@ impl<'a> RenderJob<'a> {
         let out = match outcome {
             Ok(out) => out,
             Err(e) => {
-                let own = renderer
-                    .error
-                    .into_inner()
-                    .unwrap_or_else(PoisonError::into_inner);
-                return Err(match own {
+                return Err(match renderer.into_error() {
                     Some(own) if own_errors => RenderJobError::Render(own),
                     _ => RenderJobError::Job(e),
                 });
@@ -447,10 +432,7 @@ impl<'a> RenderJob<'a> {
         let Some(out) = out else {
             return Ok(None);
         };
-        let (skipped_empty, clipped) = renderer
-            .planning
-            .into_inner()
-            .unwrap_or_else(PoisonError::into_inner);
+        let (skipped_empty, clipped) = renderer.planning();
         let planned = Planned {
             skipped_empty,
             clipped,
@@ -520,70 +502,6 @@ impl WorkRenderer for Hooked<'_> {
         let out = self.inner.render(item);
         self.hooks.item_end(item);
         out
-    }
-}
-
-/// The renderer of a one-rank job: its one item is the whole image, which the render driver
-/// renders on all the rank's threads (tiles in parallel, or the leaves pipeline).
-struct WholeImage<'a> {
-    source: &'a dyn BrickSource,
-    view: &'a View,
-    tf: &'a TransferFunction,
-    opts: RenderOptions,
-    /// The driver's own error, kept for [`RenderJobError::Render`].
-    error: Mutex<Option<Error>>,
-    /// The driver's leaves skipped as empty and clipped.
-    planning: Mutex<(u64, u64)>,
-}
-
-impl WorkRenderer for WholeImage<'_> {
-    fn render(&self, item: &WorkItem) -> Result<ItemResult, String> {
-        let (width, height) = (self.view.width, self.view.height);
-        if *item
-            != (WorkItem::Tile {
-                id: item.id(),
-                x0: 0,
-                y0: 0,
-                x1: width,
-                y1: height,
-            })
-        {
-            return Err(format!(
-                "work item {} is not the whole {width}x{height} image",
-                item.id()
-            ));
-        }
-        let start = Instant::now();
-        let (loaded0, bytes0) = (self.source.leaves_loaded(), self.source.bytes_read());
-        let out = render(self.source, self.view, self.tf, &self.opts).map_err(|e| {
-            let text = e.to_string();
-            *self.error.lock().unwrap_or_else(PoisonError::into_inner) = Some(e);
-            text
-        })?;
-        let st = &out.stats;
-        *self.planning.lock().unwrap_or_else(PoisonError::into_inner) =
-            (st.leaves_skipped_empty, st.leaves_clipped);
-        let counters = Counters {
-            leaves_loaded: self.source.leaves_loaded().saturating_sub(loaded0),
-            bytes_read: self.source.bytes_read().saturating_sub(bytes0),
-            faces_projected: st.faces_projected,
-            crossings: st.crossings,
-            segments: st.segments,
-            gradient_evaluations: st.gradient_evaluations,
-            longest_list: st.longest_list,
-            leaves_skipped_opaque: st.leaves_skipped_opaque,
-            leaves_skipped_mode: st.leaves_skipped_mode,
-            busy_seconds: start.elapsed().as_secs_f64(),
-        };
-        Ok(ItemResult {
-            x0: 0,
-            y0: 0,
-            width,
-            height,
-            // Finished and clamped by the driver already; placed as they are.
-            rgba: out.image.pixels,
-            counters,
-        })
     }
 }
 

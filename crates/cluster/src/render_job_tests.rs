@@ -3,16 +3,17 @@
 //! its cause.
 
 use super::*;
-use przsweep_octree::bricks::InCoreVolume;
+use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::generate::{Generator, Synthetic};
 use przsweep_octree::input::VolumeInfo;
 use przsweep_octree::layout::Layout;
 use przsweep_octree::DType;
-use przsweep_sweep::camera::Camera;
+use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::modes::RenderMode;
-use przsweep_sweep::render::{Engine, RenderOutput};
+use przsweep_sweep::render::{render, Engine, RenderOutput};
 use przsweep_sweep::scene::default_transfer_for_range;
+use przsweep_sweep::transfer::TransferFunction;
 use std::sync::atomic::Ordering;
 
 const W: u32 = 53;

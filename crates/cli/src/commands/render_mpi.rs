@@ -1,6 +1,7 @@
 //! `przsweep render` under an MPI launcher (`mpirun -n N`): every rank opens the volume and
-//! renders work items of the cluster job (crates/cluster over MPI); rank 0 composites, writes
-//! the image and --stats, and is the only rank that prints an `error:` line. With --orbit,
+//! runs its part of the render job (`przsweep_cluster::RenderJob` over MPI, with this file's
+//! fault hooks); rank 0 writes the image and the job's report as --stats, and is the only rank
+//! that prints an `error:` line. With --orbit,
 //! every rank loops over the frames (one job per frame) and rank 0 writes each frame.
 
 #[path = "render_mpi_faults.rs"]
@@ -74,11 +75,11 @@ pub fn render(a: &RenderArgs) -> Result<()> {
     };
     // A send that a live rank has not received within the stall limit is to a lost rank.
     transport.set_send_limit(Some(faults.stall_limit));
+    faults::trace(rank, "prepared");
     let opts = frame_options(a, &p, threads, rank);
     if let Some(frames) = p.orbit {
         return render_orbit(a, &transport, &p, &opts, frames, &faults);
     }
-    faults::trace(rank, "prepared");
     let job = render_job(&p, &p.view, &opts)
         .with_stall_limit(Some(faults.stall_limit))
         .timed_from(p.opened);
