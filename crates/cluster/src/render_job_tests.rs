@@ -15,6 +15,7 @@ use przsweep_sweep::render::{render, Engine, RenderOutput};
 use przsweep_sweep::scene::default_transfer_for_range;
 use przsweep_sweep::transfer::TransferFunction;
 use std::sync::atomic::Ordering;
+use std::sync::Mutex;
 
 const W: u32 = 53;
 const H: u32 = 41;
@@ -325,4 +326,76 @@ fn the_tile_edge_defaults_by_rank_count() {
         ..s
     };
     assert_eq!((given.tile_edge(1), given.tile_edge(4)), (24, 24));
+}
+
+/// Hooks that write down what they see, in order.
+#[derive(Default)]
+struct Recorder {
+    seen: Mutex<Vec<String>>,
+}
+
+impl JobHooks for Recorder {
+    fn event(&self, name: &str) {
+        self.seen.lock().unwrap().push(name.to_string());
+    }
+    fn item_start(&self, item: &WorkItem) {
+        self.seen
+            .lock()
+            .unwrap()
+            .push(format!("start {}", item.id()));
+    }
+    fn item_end(&self, item: &WorkItem) {
+        self.seen.lock().unwrap().push(format!("end {}", item.id()));
+    }
+}
+
+#[test]
+fn hooks_see_the_phases_and_every_item_of_their_rank() {
+    let vol = volume();
+    let (view, tf) = setup(&vol);
+    for ranks in [1, 3] {
+        for schedule in [Schedule::Tiles, Schedule::Leaves] {
+            let opts = options(schedule, RenderMode::Composite, Engine::Traverse);
+            let job = job(
+                &vol,
+                &view,
+                &tf,
+                &opts,
+                Assignment::Dynamic,
+                Compositing::Gather,
+            );
+            let results = crate::run_in_process(ranks, |t| {
+                let hooks = Recorder::default();
+                let out = job.run_on(t, &hooks, &|_| {}).unwrap();
+                (out.map(|r| r.report), hooks.seen.into_inner().unwrap())
+            });
+            let case = format!("{ranks} ranks, {schedule:?}");
+            let mut started = 0;
+            let mut report = None;
+            for result in results {
+                let (out, seen) = result.unwrap();
+                report = report.or(out);
+                let phases: Vec<&str> = seen
+                    .iter()
+                    .map(String::as_str)
+                    .filter(|s| !s.starts_with("start ") && !s.starts_with("end "))
+                    .collect();
+                assert_eq!(
+                    phases,
+                    ["frame_start", "planned", "renderer_ready", "job_end"],
+                    "{case}"
+                );
+                // Items one after another, each between its start and its end, all between
+                // the renderer ready and the job's end.
+                let items = &seen[3..seen.len() - 1];
+                for pair in items.chunks(2) {
+                    let id = pair[0].strip_prefix("start ").expect(&case);
+                    assert_eq!(pair.get(1), Some(&format!("end {id}")), "{case}");
+                    started += 1;
+                }
+            }
+            let report = report.expect("rank 0 has the report");
+            assert_eq!(started, report.work_items, "{case}");
+        }
+    }
 }
