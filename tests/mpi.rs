@@ -1,5 +1,5 @@
 //! `mpirun -n N przsweep render` end to end: the image is the single-process
-//! image for 1-4 ranks and both schedules, and a corrupt leaf ends the job with one `error:` line
+//! image for 1-4 ranks and both schedules (one rank: bit for bit, with the same counters), and a corrupt leaf ends the job with one `error:` line
 //! naming a rank and the checksum problem, within a bounded time and with no image left behind.
 //! Through the binary's fault-injection hook (`PRZSWEEP_FAULT`) a worker stuck inside an item, a
 //! frozen worker and a killed one each end the job without an image, and the first two are named;
@@ -250,6 +250,64 @@ fn rays_in_a_leaf_boundary_plane_count_once_on_every_rank_count() {
         })
         .collect();
     check_all(dir, &cases);
+}
+
+/// `mpirun -n 1` is the single-process render (a render job of one rank): the same image
+/// bit for bit and the same counters, under both schedules and a per-ray statistic.
+#[test]
+fn one_rank_is_the_single_process_render_bit_for_bit() {
+    let Some(tmp) = setup() else { return };
+    let dir = tmp.path();
+    let mut cases = Vec::new();
+    let mut pairs = Vec::new();
+    for schedule in ["tiles", "leaves"] {
+        for mode in ["composite", "mean"] {
+            let name = format!("{schedule}-{mode}");
+            let flags = ["--schedule", schedule, "--mode", mode];
+            let (single, stats) = (format!("one-{name}.exr"), format!("one-{name}.json"));
+            let mut args = vec!["render", "ml.przs", "-o", &single, "--stats", &stats];
+            args.extend(flags);
+            run_ok(dir, &with_view(&args));
+            let (image, json) = (format!("mpi-{name}.exr"), format!("mpi-{name}.json"));
+            let mut all = flags.to_vec();
+            all.extend(["--stats", &json]);
+            let expect = Expect::Matches {
+                reference: single.clone(),
+                frames: None,
+                quiet: false,
+                stats: Some(json.clone()),
+            };
+            cases.push(Case::render(1, "ml.przs", &image, &with_view(&all), expect));
+            pairs.push((name, single, stats, image, json));
+        }
+    }
+    check_all(dir, &cases);
+    for (name, single, stats, image, json) in pairs {
+        let (want, got) = (
+            read_image(&dir.join(&single)),
+            read_image(&dir.join(&image)),
+        );
+        let same_bits = want.rgba.len() == got.rgba.len()
+            && want
+                .rgba
+                .iter()
+                .zip(&got.rgba)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same_bits, "{name}: the images differ in their bits");
+        let (want, got) = (read_json(&dir.join(&stats)), read_json(&dir.join(&json)));
+        for key in [
+            "leaves_loaded",
+            "bytes_read",
+            "crossings",
+            "segments",
+            "faces_projected",
+            "leaves_skipped_empty",
+            "leaves_skipped_opaque",
+            "tile_size",
+        ] {
+            assert_eq!(got[key], want[key], "{name}: {key}");
+        }
+    }
 }
 
 #[test]
