@@ -12,16 +12,16 @@ use super::render_prepare::{
     background, frame_tables, prepare, render_job, render_options, Prepared,
 };
 use super::render_report::{
-    cluster_stats, commit_outputs, common_stats, counter_stats, insert_peak_rss, rayon_threads,
-    strategy_stats,
+    commit_outputs, common_stats, counter_stats, insert_peak_rss, rayon_threads,
 };
 use crate::args::RenderArgs;
 use przsweep_cluster::{
-    peak_rss_bytes, JobError, Message, MpiTransport, RenderJob, RenderJobError, RenderResult,
-    Transport, DEFAULT_STALL_LIMIT,
+    peak_rss_bytes, JobError, JobReport, Message, MpiTransport, RankStats, RenderJob,
+    RenderJobError, RenderResult, Strategy, Transport, DEFAULT_STALL_LIMIT,
 };
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::render::RenderOptions;
+use serde_json::{Map, Value};
 use std::time::{Duration, Instant};
 
 /// How long a rank whose setup failed waits for rank 0 to end the job before it exits.
@@ -286,4 +286,46 @@ fn write_outputs(a: &RenderArgs, p: &Prepared, out: RenderResult) -> Result<()> 
     });
     let (image, png) = super::render_look::finish_image(a, p, out.image);
     commit_outputs(a, &image, background(&p.scene), png, stats)
+}
+
+/// The --stats keys of a job on several ranks beyond [`counter_stats`] (`per_rank` with
+/// `with_ranks`; an orbit's frames leave it out).
+pub(super) fn cluster_stats(r: &JobReport, with_ranks: bool) -> Map<String, Value> {
+    let mut json = serde_json::json!({
+        "bytes_sent": r.bytes_sent(),
+        "load_balance": r.load_balance(),
+        "work_items": r.work_items,
+    })
+    .as_object()
+    .cloned()
+    .unwrap_or_default();
+    if with_ranks {
+        let per_rank = r.per_rank.iter().map(rank_json).collect();
+        json.insert("per_rank".into(), Value::Array(per_rank));
+    }
+    json
+}
+
+/// The --stats keys of the work split of a job on several ranks.
+pub(super) fn strategy_stats(s: &Strategy, tile_size: u32) -> Map<String, Value> {
+    let json = serde_json::json!({
+        "assignment": s.assignment.name(),
+        "compositing": s.compositing.name(),
+        "tile_size": tile_size,
+        "group_size": s.group_size,
+    });
+    json.as_object().cloned().unwrap_or_default()
+}
+
+/// One rank's line of the --stats `per_rank` list.
+fn rank_json(r: &RankStats) -> Value {
+    serde_json::json!({
+        "rank": r.rank,
+        "items_rendered": r.items_rendered,
+        "busy_seconds": r.render_seconds,
+        "composite_seconds": r.composite_seconds,
+        "bytes_sent": r.bytes_sent,
+        "messages_sent": r.messages_sent,
+        "leaves_loaded": r.counters.leaves_loaded,
+    })
 }

@@ -3,7 +3,7 @@
 //! the image and stats committed together.
 
 use crate::args::RenderArgs;
-use przsweep_cluster::{JobReport, RankStats, Strategy};
+use przsweep_cluster::JobReport;
 use przsweep_octree::store::{commit_all, remove_stale_temps, AtomicOutput};
 use przsweep_octree::{Error, Result};
 use przsweep_sweep::integrate::IntegratorKind;
@@ -157,46 +157,4 @@ pub(super) fn driver_stats(r: &JobReport) -> Map<String, Value> {
         "tile_size": r.tile_size,
     });
     json.as_object().cloned().unwrap_or_default()
-}
-
-/// The --stats keys of a job on several ranks beyond [`counter_stats`] (`per_rank` with
-/// `with_ranks`; an orbit's frames leave it out).
-pub(super) fn cluster_stats(r: &JobReport, with_ranks: bool) -> Map<String, Value> {
-    let mut json = serde_json::json!({
-        "bytes_sent": r.bytes_sent(),
-        "load_balance": r.load_balance(),
-        "work_items": r.work_items,
-    })
-    .as_object()
-    .cloned()
-    .unwrap_or_default();
-    if with_ranks {
-        let per_rank = r.per_rank.iter().map(rank_json).collect();
-        json.insert("per_rank".into(), Value::Array(per_rank));
-    }
-    json
-}
-
-/// The --stats keys of the work split of a job on several ranks.
-pub(super) fn strategy_stats(s: &Strategy, tile_size: u32) -> Map<String, Value> {
-    let json = serde_json::json!({
-        "assignment": s.assignment.name(),
-        "compositing": s.compositing.name(),
-        "tile_size": tile_size,
-        "group_size": s.group_size,
-    });
-    json.as_object().cloned().unwrap_or_default()
-}
-
-/// One rank's line of the --stats `per_rank` list.
-fn rank_json(r: &RankStats) -> Value {
-    serde_json::json!({
-        "rank": r.rank,
-        "items_rendered": r.items_rendered,
-        "busy_seconds": r.render_seconds,
-        "composite_seconds": r.composite_seconds,
-        "bytes_sent": r.bytes_sent,
-        "messages_sent": r.messages_sent,
-        "leaves_loaded": r.counters.leaves_loaded,
-    })
 }
