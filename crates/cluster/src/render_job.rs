@@ -376,6 +376,7 @@ impl<'a> RenderJob<'a> {
         // A per-ray statistic gets its colour once, on the finished image.
         renderer.finish(&mut out.rgba);
         let planned = Planned {
+            clamped: false,
             skipped_empty,
             clipped,
             work_items: plan.items.len(),
@@ -434,6 +435,7 @@ impl<'a> RenderJob<'a> {
         };
         let (skipped_empty, clipped) = renderer.planning();
         let planned = Planned {
+            clamped: true,
             skipped_empty,
             clipped,
             work_items: plan.items.len(),
@@ -442,16 +444,21 @@ impl<'a> RenderJob<'a> {
         Ok(Some(self.result(out, planned, started)))
     }
 
-    /// Rank 0's result from the job's output (its pixels finished) and the planning.
+    /// Rank 0's result from the job's output (its pixels finished; clamped into [0, 1] here
+    /// unless `planned.clamped` says the renderer did) and the planning.
     fn result(&self, out: JobOutput, planned: Planned, started: Instant) -> RenderResult {
+        let pixels = if planned.clamped {
+            out.rgba
+        } else {
+            out.rgba
+                .into_iter()
+                .map(|c| c.map(|v| v.clamp(0.0, 1.0)))
+                .collect()
+        };
         let image = Image {
             width: out.width,
             height: out.height,
-            pixels: out
-                .rgba
-                .into_iter()
-                .map(|c| c.map(|v| v.clamp(0.0, 1.0)))
-                .collect(),
+            pixels,
         };
         let seconds = started.elapsed().as_secs_f64();
         let threads = match self.threads {
@@ -476,6 +483,8 @@ impl<'a> RenderJob<'a> {
 
 /// What the job's planning decided, for its report.
 struct Planned {
+    /// The pixels are clamped already (the render driver's image).
+    clamped: bool,
     skipped_empty: u64,
     clipped: u64,
     work_items: usize,

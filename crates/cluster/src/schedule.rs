@@ -178,6 +178,10 @@ impl Layout {
 
 /// Tiles may not overlap, so that placing them in any arrival order gives the same image.
 fn check_tiles_disjoint(plan: &JobPlan) -> Result<(), String> {
+    // One tile overlaps nothing (a one-rank job's whole image): no pixel map needed.
+    if plan.items.len() <= 1 {
+        return Ok(());
+    }
     let mut owner: Vec<Option<u32>> = vec![None; plan.width as usize * plan.height as usize];
     for item in &plan.items {
         if let WorkItem::Tile { id, x0, y0, x1, y1 } = *item {

@@ -166,11 +166,9 @@ pub(super) fn render_orbit(
         tf_tables: Some(tf_tables),
         ..opts.clone()
     };
-    let views: Vec<_> = (0..frames).map(|f| p.frame_view(f)).collect();
     // One bar over every frame's tiles (or leaves).
-    let total: u64 = views
-        .iter()
-        .map(|view| render_job(p, view, &opts).work_units())
+    let total: u64 = (0..frames)
+        .map(|f| render_job(p, &p.frame_view(f), &opts).work_units())
         .sum();
     let mut files = FrameFiles::new(a, frames);
     let mut records = Vec::with_capacity(frames as usize);
@@ -178,8 +176,9 @@ pub(super) fn render_orbit(
     let mut longest_list = 0;
     let mut threads = 0;
     with_bar(total, "orbit", &counter, !a.quiet, || -> Result<()> {
-        for (f, view) in (0..frames).zip(&views) {
-            let out = render_job(p, view, &opts)
+        for f in 0..frames {
+            let view = p.frame_view(f);
+            let out = render_job(p, &view, &opts)
                 .run_in_process(1)
                 .map_err(|e| job_error(a, e))?;
             let report = &out.report;
