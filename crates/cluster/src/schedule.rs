@@ -20,6 +20,16 @@ pub enum Assignment {
     Dynamic,
 }
 
+impl Assignment {
+    /// The command-line name: `static` or `dynamic`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Assignment::Static => "static",
+            Assignment::Dynamic => "dynamic",
+        }
+    }
+}
+
 /// How results reach the final image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Compositing {
@@ -28,6 +38,16 @@ pub enum Compositing {
     /// Direct send (IceT style): rank r owns a band of rows, receives the parts of all results
     /// that fall in it, composites them, and sends the finished band to the master.
     DirectSend,
+}
+
+impl Compositing {
+    /// The command-line name: `gather` or `direct-send`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Compositing::Gather => "gather",
+            Compositing::DirectSend => "direct-send",
+        }
+    }
 }
 
 /// Everything a job needs; every rank must be given the same plan.
@@ -158,6 +178,10 @@ impl Layout {
 
 /// Tiles may not overlap, so that placing them in any arrival order gives the same image.
 fn check_tiles_disjoint(plan: &JobPlan) -> Result<(), String> {
+    // One tile overlaps nothing (a one-rank job's whole image): no pixel map needed.
+    if plan.items.len() <= 1 {
+        return Ok(());
+    }
     let mut owner: Vec<Option<u32>> = vec![None; plan.width as usize * plan.height as usize];
     for item in &plan.items {
         if let WorkItem::Tile { id, x0, y0, x1, y1 } = *item {
