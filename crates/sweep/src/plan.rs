@@ -23,6 +23,21 @@ pub struct LeafPlan {
     pub rect: Rect,
 }
 
+/// The screen positions (pixels, depth) of `leaf`'s eight corners: corner `c` has the upper
+/// coordinate along axis `a` where bit `a` of `c` is set.
+pub(crate) fn leaf_corners_on_screen(view: &View, leaf: &Leaf) -> [glam::DVec3; 8] {
+    std::array::from_fn(|c| {
+        let g: [u32; 3] = std::array::from_fn(|a| {
+            if (c >> a) & 1 == 1 {
+                leaf.cell_hi[a]
+            } else {
+                leaf.cell_lo[a]
+            }
+        });
+        vertex_screen(&view.grid_to_screen, view.screen_offset, g)
+    })
+}
+
 /// The pixels whose centres may lie in the projection of `leaf` (the 8 corners' bounding box,
 /// widened by [`BOX_MARGIN`]).
 pub fn leaf_screen_rect(view: &View, leaf: &Leaf) -> Rect {
@@ -32,15 +47,7 @@ pub fn leaf_screen_rect(view: &View, leaf: &Leaf) -> Rect {
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
-    for c in 0..8 {
-        let g: [u32; 3] = std::array::from_fn(|a| {
-            if (c >> a) & 1 == 1 {
-                leaf.cell_hi[a]
-            } else {
-                leaf.cell_lo[a]
-            }
-        });
-        let s = vertex_screen(&view.grid_to_screen, view.screen_offset, g);
+    for s in leaf_corners_on_screen(view, leaf) {
         (xmin, xmax, ymin, ymax) = (xmin.min(s.x), xmax.max(s.x), ymin.min(s.y), ymax.max(s.y));
     }
     let image = Rect {

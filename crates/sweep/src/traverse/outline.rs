@@ -11,8 +11,8 @@
 //! crossings on the closed box, and the plan's rectangle uses the same margin).
 
 use crate::camera::View;
+use crate::plan::leaf_corners_on_screen;
 use crate::raster::{Rect, BOX_MARGIN};
-use crate::sweep::vertex_screen;
 use przsweep_octree::layout::Leaf;
 
 /// How far outside the hull (pixels) a centre may lie and still be counted in: the
@@ -29,17 +29,7 @@ pub(crate) struct Outline {
 impl Outline {
     /// The outline of `leaf` under `view`.
     pub fn new(view: &View, leaf: &Leaf) -> Outline {
-        let corners = std::array::from_fn(|c| {
-            let g: [u32; 3] = std::array::from_fn(|a| {
-                if (c >> a) & 1 == 1 {
-                    leaf.cell_hi[a]
-                } else {
-                    leaf.cell_lo[a]
-                }
-            });
-            let s = vertex_screen(&view.grid_to_screen, view.screen_offset, g);
-            [s.x, s.y]
-        });
+        let corners = leaf_corners_on_screen(view, leaf).map(|s| [s.x, s.y]);
         Outline { corners }
     }
 
