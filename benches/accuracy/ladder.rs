@@ -168,7 +168,7 @@ fn scale_extinction(
     volume: &InCoreVolume,
     rows: &[Vec<f64>],
 ) -> Result<(TransferFunction, f64), String> {
-    let base = transfer_from_rows(rows)?;
+    let base = transfer_from_rows(rows).map_err(|e| e.to_string())?;
     let info = przsweep_octree::bricks::BrickSource::info(volume);
     let [nx, ny, nz] = info.dims;
     let sz = info.axes.spacing()[2];
@@ -193,7 +193,10 @@ fn scale_extinction(
         .iter()
         .map(|r| vec![r[0], r[1], r[2], r[3], r[4] * scale])
         .collect();
-    Ok((transfer_from_rows(&scaled)?, scale))
+    Ok((
+        transfer_from_rows(&scaled).map_err(|e| e.to_string())?,
+        scale,
+    ))
 }
 
 fn case(

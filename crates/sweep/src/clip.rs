@@ -32,21 +32,29 @@ impl ClipSpec {
     pub fn from_rows(
         boxed: Option<Vec<Vec<f64>>>,
         planes: Option<Vec<Vec<f64>>>,
-    ) -> Result<ClipSpec, String> {
+    ) -> Result<ClipSpec, crate::Error> {
         let boxed = match boxed {
             None => None,
             Some(rows) => {
-                let corner = |r: &Vec<f64>| -> Result<[f64; 3], String> {
+                let corner = |r: &Vec<f64>| -> Result<[f64; 3], crate::Error> {
                     r.as_slice().try_into().map_err(|_| {
-                        format!("[clip] box: a corner has {} numbers, expected 3", r.len())
+                        clip_error(
+                            "box",
+                            None,
+                            format!("a corner has {} numbers, expected 3", r.len()),
+                        )
                     })
                 };
                 match rows.as_slice() {
                     [a, b] => Some([corner(a)?, corner(b)?]),
                     _ => {
-                        return Err(format!(
-                            "[clip] box: {} corners, expected 2 ([[x0, y0, z0], [x1, y1, z1]])",
-                            rows.len()
+                        return Err(clip_error(
+                            "box",
+                            None,
+                            format!(
+                                "{} corners, expected 2 ([[x0, y0, z0], [x1, y1, z1]])",
+                                rows.len()
+                            ),
                         ))
                     }
                 }
@@ -58,13 +66,14 @@ impl ClipSpec {
             .enumerate()
             .map(|(i, r)| {
                 r.as_slice().try_into().map_err(|_| {
-                    format!(
-                        "[clip] planes: row {i} has {} numbers, expected 4 (nx, ny, nz, d)",
-                        r.len()
+                    clip_error(
+                        "planes",
+                        Some(i),
+                        format!("has {} numbers, expected 4 (nx, ny, nz, d)", r.len()),
                     )
                 })
             })
-            .collect::<Result<Vec<[f64; 4]>, String>>()?;
+            .collect::<Result<Vec<[f64; 4]>, crate::Error>>()?;
         let spec = ClipSpec { boxed, planes };
         spec.check()?;
         Ok(spec)
@@ -72,23 +81,35 @@ impl ClipSpec {
 
     /// Checks the numbers: finite, a box with `x0 <= x1` per axis, planes with a non-zero
     /// normal. The message names the key.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), crate::Error> {
         if let Some([lo, hi]) = self.boxed {
             if lo.iter().chain(&hi).any(|v| !v.is_finite()) {
-                return Err(format!("[clip] box: {:?} must be finite", [lo, hi]));
+                return Err(clip_error(
+                    "box",
+                    None,
+                    format!("{:?} must be finite", [lo, hi]),
+                ));
             }
             if (0..3).any(|a| lo[a] > hi[a]) {
-                return Err(format!(
-                    "[clip] box: the first corner {lo:?} must not exceed the second {hi:?} on any axis"
+                return Err(clip_error(
+                    "box",
+                    None,
+                    format!(
+                        "the first corner {lo:?} must not exceed the second {hi:?} on any axis"
+                    ),
                 ));
             }
         }
         for (i, p) in self.planes.iter().enumerate() {
             if p.iter().any(|v| !v.is_finite()) {
-                return Err(format!("[clip] planes: row {i} {p:?} must be finite"));
+                return Err(clip_error(
+                    "planes",
+                    Some(i),
+                    format!("{p:?} must be finite"),
+                ));
             }
             if p[..3].iter().all(|&v| v == 0.0) {
-                return Err(format!("[clip] planes: row {i} has a zero normal"));
+                return Err(clip_error("planes", Some(i), "has a zero normal".into()));
             }
         }
         Ok(())
@@ -109,6 +130,11 @@ impl ClipSpec {
         }
         out
     }
+}
+
+/// A [`crate::Error::Clip`] about the `[clip]` key `key` (in plane row `row`, when in one).
+fn clip_error(key: &'static str, row: Option<usize>, problem: String) -> crate::Error {
+    crate::Error::Clip { key, row, problem }
 }
 
 /// The clip region in grid coordinates: keep `g` with `m . g <= d` for every `(m, d)`.
@@ -307,15 +333,33 @@ mod tests {
             planes: vec![],
         };
         assert!(b([0.0; 3], [1.0, f64::NAN, 1.0]).check().is_err());
-        assert!(b([0.0, 2.0, 0.0], [1.0; 3])
-            .check()
-            .unwrap_err()
-            .contains("[clip] box"));
+        let e = b([0.0, 2.0, 0.0], [1.0; 3]).check().unwrap_err();
+        assert!(
+            matches!(
+                e,
+                crate::Error::Clip {
+                    key: "box",
+                    row: None,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(e.to_string().starts_with("[clip] box: the first corner"));
         let p = ClipSpec {
             boxed: None,
-            planes: vec![[0.0, 0.0, 0.0, 1.0]],
+            planes: vec![[1.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]],
         };
-        assert!(p.check().unwrap_err().contains("zero normal"));
+        let e = p.check().unwrap_err();
+        assert!(matches!(
+            e,
+            crate::Error::Clip {
+                key: "planes",
+                row: Some(1),
+                ..
+            }
+        ));
+        assert_eq!(e.to_string(), "[clip] planes: row 1 has a zero normal");
     }
 
     #[test]

@@ -34,7 +34,7 @@ const COOL_TO_WARM: [(f64, [f64; 3]); 3] = [
 
 /// The colour map `name` as control points `(t, [r, g, b])` with `t` from 0 to 1. Names are
 /// case-insensitive and ignore spaces, `-` and `_` ("Cool to Warm" = "cool-to-warm").
-pub fn colormap(name: &str) -> Result<Vec<(f64, [f64; 3])>, String> {
+pub fn colormap(name: &str) -> Result<Vec<(f64, [f64; 3])>, crate::Error> {
     let key: String = name
         .chars()
         .filter(|c| !matches!(c, ' ' | '-' | '_'))
@@ -61,10 +61,9 @@ pub fn colormap(name: &str) -> Result<Vec<(f64, [f64; 3])>, String> {
             })
             .collect(),
         _ => {
-            return Err(format!(
-                "unknown colour map {name:?} (known: {})",
-                COLORMAP_NAMES.join(", ")
-            ))
+            return Err(crate::Error::UnknownColormap {
+                name: name.to_string(),
+            })
         }
     })
 }
@@ -77,7 +76,7 @@ pub fn colormap_transfer(
     opacity: Option<&[(f64, f64)]>,
     range: (f64, f64),
     unit_distance: f64,
-) -> Result<TransferFunction, String> {
+) -> Result<TransferFunction, crate::Error> {
     let (lo, hi) = widen(range);
     let colours: Vec<(f64, [f64; 3])> = colormap(name)?
         .into_iter()
@@ -307,6 +306,11 @@ mod tests {
         .unwrap();
         assert!(tf.is_zero_on(100.0, 150.0));
         assert!(!tf.is_zero_on(150.0, 200.0));
-        assert!(colormap("jet").unwrap_err().contains("viridis"));
+        let e = colormap("jet").unwrap_err();
+        assert!(matches!(e, crate::Error::UnknownColormap { ref name } if name == "jet"));
+        assert!(e
+            .to_string()
+            .starts_with("unknown colour map \"jet\" (known: "));
+        assert!(e.to_string().contains("viridis"));
     }
 }

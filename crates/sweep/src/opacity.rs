@@ -44,9 +44,7 @@ pub fn check_unit_distance(u: f64) -> Result<(), crate::Error> {
     if u.is_finite() && u > 0.0 {
         Ok(())
     } else {
-        Err(crate::Error::Invalid(format!(
-            "unit distance {u} must be finite and positive"
-        )))
+        Err(crate::Error::UnitDistance { value: u })
     }
 }
 
@@ -68,26 +66,27 @@ fn interpolate<const N: usize>(curve: &[(f64, [f64; N])], x: f64) -> [f64; N] {
 /// point (so a step is a single point). `what` names the curve in errors.
 fn clean_curve<const N: usize>(
     curve: &[(f64, [f64; N])],
-    what: &str,
-) -> Result<Vec<(f64, [f64; N])>, String> {
+    what: &'static str,
+) -> Result<Vec<(f64, [f64; N])>, crate::Error> {
     if curve.is_empty() {
-        return Err(format!("the {what} curve has no points"));
+        return Err(crate::Error::EmptyCurve { curve: what });
     }
     let mut out: Vec<(f64, [f64; N])> = Vec::with_capacity(curve.len());
     for (n, &(x, y)) in curve.iter().enumerate() {
         if !x.is_finite() || y.iter().any(|c| !c.is_finite()) {
-            return Err(format!(
-                "{what} point {}: every number must be finite",
-                n + 1
-            ));
+            return Err(crate::Error::NonFiniteCurvePoint {
+                curve: what,
+                point: n + 1,
+            });
         }
         match out.last_mut() {
             Some(last) if x < last.0 => {
-                return Err(format!(
-                    "{what} point {}: values decrease ({x} after {})",
-                    n + 1,
-                    last.0
-                ))
+                return Err(crate::Error::CurveDecreasing {
+                    curve: what,
+                    point: n + 1,
+                    value: x,
+                    previous: last.0,
+                })
             }
             Some(last) if x == last.0 => *last = (x, y),
             _ => out.push((x, y)),
@@ -103,7 +102,7 @@ pub fn from_colour_and_opacity(
     colours: &[(f64, [f64; 3])],
     opacities: &[(f64, f64)],
     unit_distance: f64,
-) -> Result<TransferFunction, String> {
+) -> Result<TransferFunction, crate::Error> {
     check_unit_distance(unit_distance)?;
     let colours = clean_curve(colours, "colour")?;
     let opac: Vec<(f64, [f64; 1])> = opacities.iter().map(|&(x, a)| (x, [a])).collect();
@@ -113,10 +112,10 @@ pub fn from_colour_and_opacity(
         .enumerate()
         .find(|(_, (_, [a]))| !(0.0..=1.0).contains(a))
     {
-        return Err(format!(
-            "opacity point {}: opacity {a} is outside [0, 1]",
-            n + 1
-        ));
+        return Err(crate::Error::CurveOpacity {
+            point: n + 1,
+            value: *a,
+        });
     }
     let mut xs: Vec<f64> = colours
         .iter()
@@ -133,12 +132,13 @@ pub fn from_colour_and_opacity(
             tau: opacity_to_extinction(interpolate(&opac, v)[0], unit_distance),
         })
         .collect();
-    Ok(TransferFunction::new(points)?)
+    TransferFunction::new(points)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Error;
 
     #[test]
     fn opacity_and_extinction_round_trip() {
@@ -191,23 +191,49 @@ mod tests {
     #[test]
     fn merging_rejects_bad_curves() {
         let c = [(0.0, [0.0; 3])];
-        assert!(from_colour_and_opacity(&c, &[], 1.0)
-            .unwrap_err()
-            .contains("no points"));
-        assert!(from_colour_and_opacity(&c, &[(0.0, 1.2)], 1.0)
-            .unwrap_err()
-            .contains("outside [0, 1]"));
-        assert!(from_colour_and_opacity(&c, &[(1.0, 0.2), (0.0, 0.1)], 1.0)
-            .unwrap_err()
-            .contains("decrease"));
-        assert!(from_colour_and_opacity(&c, &[(0.0, 0.1)], 0.0)
-            .unwrap_err()
-            .contains("unit distance"));
-        assert!(
-            from_colour_and_opacity(&[(f64::NAN, [0.0; 3])], &[(0.0, 0.1)], 1.0)
-                .unwrap_err()
-                .contains("finite")
+        let err = |c: &[(f64, [f64; 3])], o: &[(f64, f64)], u| {
+            from_colour_and_opacity(c, o, u).unwrap_err()
+        };
+        let e = err(&c, &[], 1.0);
+        assert_eq!(e, Error::EmptyCurve { curve: "opacity" });
+        assert_eq!(e.to_string(), "the opacity curve has no points");
+        let e = err(&c, &[(0.0, 1.2)], 1.0);
+        assert_eq!(
+            e,
+            Error::CurveOpacity {
+                point: 1,
+                value: 1.2
+            }
         );
+        assert_eq!(
+            e.to_string(),
+            "opacity point 1: opacity 1.2 is outside [0, 1]"
+        );
+        let e = err(&c, &[(1.0, 0.2), (0.0, 0.1)], 1.0);
+        assert!(matches!(
+            e,
+            Error::CurveDecreasing {
+                curve: "opacity",
+                point: 2,
+                ..
+            }
+        ));
+        assert_eq!(
+            e.to_string(),
+            "opacity point 2: values decrease (0 after 1)"
+        );
+        let e = err(&c, &[(0.0, 0.1)], 0.0);
+        assert_eq!(e, Error::UnitDistance { value: 0.0 });
+        assert_eq!(e.to_string(), "unit distance 0 must be finite and positive");
+        let e = err(&[(f64::NAN, [0.0; 3])], &[(0.0, 0.1)], 1.0);
+        assert_eq!(
+            e,
+            Error::NonFiniteCurvePoint {
+                curve: "colour",
+                point: 1
+            }
+        );
+        assert_eq!(e.to_string(), "colour point 1: every number must be finite");
         // A repeated value keeps the last point.
         let tf = from_colour_and_opacity(&c, &[(0.0, 0.1), (0.0, 0.3)], 1.0).unwrap();
         assert_eq!(tf.points().len(), 1);

@@ -93,7 +93,7 @@ pub fn preset(
     name: &str,
     unit_distance: f64,
     data_range: (f64, f64),
-) -> Result<TransferFunction, String> {
+) -> Result<TransferFunction, crate::Error> {
     if name.eq_ignore_ascii_case("ramp") {
         let (lo, hi) = widen(data_range);
         return from_colour_and_opacity(
@@ -105,11 +105,8 @@ pub fn preset(
     let p = SLICER
         .iter()
         .find(|p| p.name.eq_ignore_ascii_case(name))
-        .ok_or_else(|| {
-            format!(
-                "unknown preset {name:?} (known: {})",
-                PRESET_NAMES.join(", ")
-            )
+        .ok_or_else(|| crate::Error::UnknownPreset {
+            name: name.to_string(),
         })?;
     let opacity = parse_vtk_function(p.scalar_opacity, 2)?;
     let colour = parse_vtk_function(p.colour_transfer, 4)?;
@@ -121,9 +118,9 @@ pub fn preset(
 /// `tf` moved along the value axis by `shift` (every control point's value plus `shift`),
 /// like the Shift slider of 3D Slicer's volume rendering module: a CT preset in Hounsfield
 /// units fits data stored as `HU + 1024` with `shift = 1024`.
-pub fn shifted(tf: &TransferFunction, shift: f64) -> Result<TransferFunction, String> {
+pub fn shifted(tf: &TransferFunction, shift: f64) -> Result<TransferFunction, crate::Error> {
     if !shift.is_finite() {
-        return Err(format!("shift {shift} must be a finite number"));
+        return Err(crate::Error::Shift { value: shift });
     }
     let points = tf
         .points()
@@ -133,7 +130,7 @@ pub fn shifted(tf: &TransferFunction, shift: f64) -> Result<TransferFunction, St
             ..*p
         })
         .collect();
-    Ok(TransferFunction::new(points)?)
+    TransferFunction::new(points)
 }
 
 /// A value range made usable: non-finite becomes `[0, 1]`, an empty one `[lo, lo + 1]`.
@@ -161,9 +158,11 @@ mod tests {
             assert!(tf.max_tau().is_finite());
         }
         assert!(preset("ct-bone", 1.0, (0.0, 1.0)).is_ok());
-        assert!(preset("CT-Nothing", 1.0, (0.0, 1.0))
-            .unwrap_err()
-            .contains("CT-Bone"));
+        let e = preset("CT-Nothing", 1.0, (0.0, 1.0)).unwrap_err();
+        assert!(matches!(e, crate::Error::UnknownPreset { ref name } if name == "CT-Nothing"));
+        assert!(e.to_string().contains("CT-Bone"));
+        let e = shifted(&preset("ct-bone", 1.0, (0.0, 1.0)).unwrap(), f64::NAN).unwrap_err();
+        assert_eq!(e.to_string(), "shift NaN must be a finite number");
     }
 
     #[test]

@@ -163,11 +163,26 @@ struct ShadingTable {
     light: Option<Vec<f64>>,
 }
 
-/// A fixed-length row: serde's arrays silently drop extra elements, so rows come in as
-/// vectors and are checked here.
-fn fixed<T: Copy + Default, const N: usize>(row: Vec<T>, what: &str) -> Result<[T; N], String> {
-    <[T; N]>::try_from(row.as_slice())
-        .map_err(|_| format!("{what}: expected {N} numbers, found {}", row.len()))
+/// A fixed-length row of the setting `key` in the scene `path`: serde's arrays silently drop
+/// extra elements, so rows come in as vectors and are checked here.
+fn fixed<T: Copy + Default, const N: usize>(
+    row: Vec<T>,
+    path: &Path,
+    key: &str,
+) -> Result<[T; N], Error> {
+    <[T; N]>::try_from(row.as_slice()).map_err(|_| {
+        bad_key(
+            path,
+            key,
+            format!("expected {N} numbers, found {}", row.len()),
+        )
+    })
+}
+
+/// An error about the setting `key` (such as `[camera] size`) of the scene `path`, printed
+/// `PATH: KEY: PROBLEM` ([`Error::BadHeader`] with the key as its field).
+pub(crate) fn bad_key(path: &Path, key: &str, problem: impl std::fmt::Display) -> Error {
+    Error::header(path, key, format!("{key}: {problem}"))
 }
 
 impl Scene {
@@ -194,44 +209,54 @@ impl Scene {
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Scene, Error> {
         let file: SceneFile =
             toml::from_str(text).map_err(|e| Error::new(path, toml_message(text, &e)))?;
-        let bad = |msg: String| Error::new(path, msg);
         let mut scene = Scene::default();
         if let Some(c) = file.camera {
             if let Some(size) = c.size {
-                let size = fixed(size, "[camera] size").map_err(bad)?;
-                check_image_size(size).map_err(|m| bad(format!("[camera] size: {m}")))?;
+                let size = fixed(size, path, "[camera] size")?;
+                check_image_size(size).map_err(|m| bad_key(path, "[camera] size", m))?;
                 scene.camera.size = size;
             }
             if let Some(r) = c.rotate {
-                let r: [f64; 3] = fixed(r, "[camera] rotate").map_err(bad)?;
+                let r: [f64; 3] = fixed(r, path, "[camera] rotate")?;
                 if r.iter().any(|a| !a.is_finite()) {
-                    return Err(bad(format!("[camera] rotate: angles {r:?} must be finite")));
+                    return Err(bad_key(
+                        path,
+                        "[camera] rotate",
+                        format!("angles {r:?} must be finite"),
+                    ));
                 }
                 scene.camera.rotate = r;
             }
             if let Some(z) = c.zoom {
                 if !(z.is_finite() && z > 0.0) {
-                    return Err(bad(format!(
-                        "[camera] zoom: {z} must be finite and positive"
-                    )));
+                    return Err(bad_key(
+                        path,
+                        "[camera] zoom",
+                        format!("{z} must be finite and positive"),
+                    ));
                 }
                 scene.camera.zoom = z;
             }
             if let Some(f) = c.focus {
-                let f: [f64; 3] = fixed(f, "[camera] focus").map_err(bad)?;
+                let f: [f64; 3] = fixed(f, path, "[camera] focus")?;
                 if f.iter().any(|a| !a.is_finite()) {
-                    return Err(bad(format!("[camera] focus: {f:?} must be finite")));
+                    return Err(bad_key(
+                        path,
+                        "[camera] focus",
+                        format!("{f:?} must be finite"),
+                    ));
                 }
                 scene.focus = Some(f);
             }
             if let Some(v) = c.view {
-                scene.view = Some(v.parse().map_err(|m| bad(format!("[camera] view: {m}")))?);
+                scene.view = Some(v.parse().map_err(|m| bad_key(path, "[camera] view", m))?);
             }
             if let Some(fit) = c.fit {
                 if fit && (c.zoom.is_some() || scene.focus.is_some()) {
-                    return Err(bad(
-                        "[camera] fit chooses zoom and focus: give fit or zoom and focus, not both"
-                            .into(),
+                    return Err(Error::header(
+                        path,
+                        "[camera] fit",
+                        "[camera] fit chooses zoom and focus: give fit or zoom and focus, not both",
                     ));
                 }
                 scene.fit = fit;
@@ -253,24 +278,28 @@ impl Scene {
         if let Some(r) = file.render {
             if let Some(n) = r.subdivide {
                 if !(1..=MAX_SUBDIVIDE).contains(&n) {
-                    return Err(bad(format!(
-                        "[render] subdivide: {n} is not in 1..={MAX_SUBDIVIDE}"
-                    )));
+                    return Err(bad_key(
+                        path,
+                        "[render] subdivide",
+                        format!("{n} is not in 1..={MAX_SUBDIVIDE}"),
+                    ));
                 }
                 scene.subdivide = Some(n);
             }
             if let Some(n) = r.slice_step {
                 if !(1..=MAX_SLICE_STEP).contains(&n) {
-                    return Err(bad(format!(
-                        "[render] slice_step: {n} is not in 1..={MAX_SLICE_STEP}"
-                    )));
+                    return Err(bad_key(
+                        path,
+                        "[render] slice_step",
+                        format!("{n} is not in 1..={MAX_SLICE_STEP}"),
+                    ));
                 }
                 scene.slice_step = Some(n);
             }
             if let Some(name) = r.integrator {
                 let kind: IntegratorKind = name
                     .parse()
-                    .map_err(|m| bad(format!("[render] integrator: {m}")))?;
+                    .map_err(|m| bad_key(path, "[render] integrator", m))?;
                 scene.integrator = kind
                     .with_subdivide(
                         scene
@@ -282,30 +311,39 @@ impl Scene {
             if let Some(name) = r.engine {
                 scene.engine = name
                     .parse()
-                    .map_err(|m| bad(format!("[render] engine: {m}")))?;
+                    .map_err(|m| bad_key(path, "[render] engine", m))?;
             }
             if let Some(name) = r.mode {
                 scene.mode = name
                     .parse()
-                    .map_err(|m| bad(format!("[render] mode: {m}")))?;
+                    .map_err(|m| bad_key(path, "[render] mode", m))?;
             }
             if let Some(bg) = r.background {
-                let bg: [f64; 3] = fixed(bg, "[render] background").map_err(bad)?;
+                let bg: [f64; 3] = fixed(bg, path, "[render] background")?;
                 if bg.iter().any(|c| !(0.0..=1.0).contains(c)) {
-                    return Err(bad(format!(
-                        "[render] background: {bg:?} must be in [0, 1]"
-                    )));
+                    return Err(bad_key(
+                        path,
+                        "[render] background",
+                        format!("{bg:?} must be in [0, 1]"),
+                    ));
                 }
                 scene.background = bg;
             }
         }
         if let Some(c) = file.clip {
-            scene.clip = Some(ClipSpec::from_rows(c.boxed, c.planes).map_err(bad)?);
+            let spec = ClipSpec::from_rows(c.boxed, c.planes).map_err(|e| {
+                let key = match &e {
+                    crate::Error::Clip { key, .. } => format!("[clip] {key}"),
+                    _ => "[clip]".to_string(),
+                };
+                Error::header(path, &key, e.to_string())
+            })?;
+            scene.clip = Some(spec);
         }
         if let Some(s) = file.shading {
             let d = Shading::default();
             let light = match s.light {
-                Some(l) => fixed(l, "[shading] light").map_err(bad)?,
+                Some(l) => fixed(l, path, "[shading] light")?,
                 None => d.light,
             };
             let sh = Shading {
@@ -322,16 +360,20 @@ impl Scene {
                 ("shininess", sh.shininess),
             ] {
                 if !(v.is_finite() && v >= 0.0) {
-                    return Err(bad(format!(
-                        "[shading] {name}: {v} must be finite and >= 0"
-                    )));
+                    return Err(bad_key(
+                        path,
+                        &format!("[shading] {name}"),
+                        format!("{v} must be finite and >= 0"),
+                    ));
                 }
             }
             let l = sh.light;
             if l.iter().any(|x| !x.is_finite()) || l.iter().all(|&x| x == 0.0) {
-                return Err(bad(format!(
-                    "[shading] light: {l:?} must be a finite non-zero direction"
-                )));
+                return Err(bad_key(
+                    path,
+                    "[shading] light",
+                    format!("{l:?} must be a finite non-zero direction"),
+                ));
             }
             scene.shading = Some(sh);
         }
@@ -357,7 +399,7 @@ pub fn check_image_size(size: [u32; 2]) -> Result<(), crate::Error> {
 }
 
 /// Builds a transfer function from rows `[v, r, g, b, tau]`, checking each row's length.
-pub fn transfer_from_rows(rows: &[Vec<f64>]) -> Result<TransferFunction, String> {
+pub fn transfer_from_rows(rows: &[Vec<f64>]) -> Result<TransferFunction, crate::Error> {
     let points = rows
         .iter()
         .enumerate()
@@ -367,14 +409,14 @@ pub fn transfer_from_rows(rows: &[Vec<f64>]) -> Result<TransferFunction, String>
                 rgb: [r, g, b],
                 tau,
             }),
-            _ => Err(format!(
-                "control point {}: expected 5 numbers [v, r, g, b, tau], found {}",
-                n + 1,
-                row.len()
-            )),
+            _ => Err(crate::Error::PointLength {
+                point: n + 1,
+                layout: "[v, r, g, b, tau]",
+                found: row.len(),
+            }),
         })
         .collect::<Result<Vec<_>, _>>()?;
-    Ok(TransferFunction::new(points)?)
+    TransferFunction::new(points)
 }
 
 /// A simple transfer function from a value range alone (the command line's default is

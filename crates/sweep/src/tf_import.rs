@@ -23,30 +23,46 @@ use crate::colormaps::interpolate_diverging;
 use crate::opacity::from_colour_and_opacity;
 use crate::presets::RAMP_OPACITY;
 use crate::transfer::TransferFunction;
+use crate::Error as SettingError;
 use przsweep_octree::Error;
 use std::path::Path;
 
+/// A [`SettingError::VtkFunction`] saying `message`.
+fn vtk_function(message: String) -> SettingError {
+    SettingError::VtkFunction { message }
+}
+
+/// A [`SettingError::ParaviewJson`] about the member `key` (when one is at fault).
+fn json(key: Option<&'static str>, message: impl Into<String>) -> SettingError {
+    SettingError::ParaviewJson {
+        key,
+        message: message.into(),
+    }
+}
+
 /// Parses a VTK function string `N x0 y0 ...`: the count `N` (a multiple of `stride`) and
 /// then exactly `N` finite numbers, returned as rows of `stride`.
-pub fn parse_vtk_function(text: &str, stride: usize) -> Result<Vec<Vec<f64>>, String> {
+pub fn parse_vtk_function(text: &str, stride: usize) -> Result<Vec<Vec<f64>>, SettingError> {
     let mut words = text.split_whitespace();
-    let count_word = words.next().ok_or("an empty function line")?;
+    let count_word = words
+        .next()
+        .ok_or_else(|| vtk_function("an empty function line".into()))?;
     let count: usize = count_word
         .parse()
-        .map_err(|_| format!("the count {count_word:?} is not a whole number"))?;
+        .map_err(|_| vtk_function(format!("the count {count_word:?} is not a whole number")))?;
     let numbers = words
         .map(|w| {
             w.parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("{w:?} is not a finite number"))
+                .ok_or_else(|| vtk_function(format!("{w:?} is not a finite number")))
         })
-        .collect::<Result<Vec<f64>, String>>()?;
+        .collect::<Result<Vec<f64>, SettingError>>()?;
     if count == 0 || !count.is_multiple_of(stride) || numbers.len() != count {
-        return Err(format!(
+        return Err(vtk_function(format!(
             "the count {count} must be a positive multiple of {stride} and match the {} numbers after it",
             numbers.len()
-        ));
+        )));
     }
     Ok(numbers.chunks(stride).map(<[f64]>::to_vec).collect())
 }
@@ -64,43 +80,57 @@ pub fn load_transfer_file(path: &Path, unit_distance: f64) -> Result<TransferFun
     let parsed = match ext.as_str() {
         "json" => parse_paraview_json(&text, unit_distance),
         "vp" => parse_slicer_vp(&text, unit_distance),
-        _ => Err("unknown transfer function file type (the name must end in .json or .vp)".into()),
+        _ => {
+            return Err(Error::unsupported(
+                path,
+                "unknown transfer function file type (the name must end in .json or .vp)",
+            ))
+        }
     };
-    parsed.map_err(|m| Error::new(path, m))
+    parsed.map_err(|e| Error::new(path, e.to_string()))
 }
 
 /// Parses ParaView colour-map JSON (see the module doc).
-pub fn parse_paraview_json(text: &str, unit_distance: f64) -> Result<TransferFunction, String> {
-    let value: serde_json::Value =
-        serde_json::from_str(text).map_err(|e| format!("invalid ParaView colour map JSON: {e}"))?;
+pub fn parse_paraview_json(
+    text: &str,
+    unit_distance: f64,
+) -> Result<TransferFunction, SettingError> {
+    let value: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| json(None, format!("invalid ParaView colour map JSON: {e}")))?;
     let map = match &value {
-        serde_json::Value::Array(maps) => maps.first().ok_or("an empty list of colour maps")?,
+        serde_json::Value::Array(maps) => maps
+            .first()
+            .ok_or_else(|| json(None, "an empty list of colour maps"))?,
         other => other,
     };
     let map = map
         .as_object()
-        .ok_or("a colour map must be a JSON object")?;
-    let numbers = |key: &str| -> Result<Option<Vec<f64>>, String> {
+        .ok_or_else(|| json(None, "a colour map must be a JSON object"))?;
+    let numbers = |key: &'static str| -> Result<Option<Vec<f64>>, SettingError> {
         let Some(v) = map.get(key) else {
             return Ok(None);
         };
         let list = v
             .as_array()
-            .ok_or(format!("{key} must be a list of numbers"))?;
+            .ok_or_else(|| json(Some(key), format!("{key} must be a list of numbers")))?;
         list.iter()
             .map(|x| {
                 x.as_f64()
                     .filter(|x| x.is_finite())
-                    .ok_or(format!("{key} holds {x}, not a finite number"))
+                    .ok_or_else(|| json(Some(key), format!("{key} holds {x}, not a finite number")))
             })
-            .collect::<Result<Vec<f64>, String>>()
+            .collect::<Result<Vec<f64>, SettingError>>()
             .map(Some)
     };
-    let rgb = numbers("RGBPoints")?.ok_or("no RGBPoints in the colour map")?;
+    let rgb = numbers("RGBPoints")?
+        .ok_or_else(|| json(Some("RGBPoints"), "no RGBPoints in the colour map"))?;
     if rgb.is_empty() || rgb.len() % 4 != 0 {
-        return Err(format!(
-            "RGBPoints has {} numbers, not a positive multiple of 4 (x, r, g, b)",
-            rgb.len()
+        return Err(json(
+            Some("RGBPoints"),
+            format!(
+                "RGBPoints has {} numbers, not a positive multiple of 4 (x, r, g, b)",
+                rgb.len()
+            ),
         ));
     }
     let mut colours: Vec<(f64, [f64; 3])> =
@@ -114,10 +144,13 @@ pub fn parse_paraview_json(text: &str, unit_distance: f64) -> Result<TransferFun
     }
     let opacity: Vec<(f64, f64)> = match numbers("Points")? {
         Some(p) if p.is_empty() || p.len() % 4 != 0 => {
-            return Err(format!(
-            "Points has {} numbers, not a positive multiple of 4 (x, opacity, midpoint, sharpness)",
-            p.len()
-        ))
+            return Err(json(
+                Some("Points"),
+                format!(
+                    "Points has {} numbers, not a positive multiple of 4 (x, opacity, midpoint, sharpness)",
+                    p.len()
+                ),
+            ))
         }
         Some(p) => p.chunks(4).map(|c| (c[0], c[1])).collect(),
         None => {
@@ -149,17 +182,20 @@ fn resample_diverging(colours: &[(f64, [f64; 3])], n: usize) -> Vec<(f64, [f64; 
 }
 
 /// Parses a Slicer `.vp` volume property file (see the module doc).
-pub fn parse_slicer_vp(text: &str, unit_distance: f64) -> Result<TransferFunction, String> {
+pub fn parse_slicer_vp(text: &str, unit_distance: f64) -> Result<TransferFunction, SettingError> {
     let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
     if lines.len() < 9 {
-        return Err(format!(
-            "a Slicer volume property file has 9 lines (6 numbers, then the scalar opacity, gradient opacity and colour functions), found {}",
-            lines.len()
-        ));
+        return Err(SettingError::VpTooShort { found: lines.len() });
     }
-    let opacity =
-        parse_vtk_function(lines[6], 2).map_err(|m| format!("line 7 (scalar opacity): {m}"))?;
-    let colour = parse_vtk_function(lines[8], 4).map_err(|m| format!("line 9 (colour): {m}"))?;
+    let function = |line: usize, part: &'static str, stride: usize| {
+        parse_vtk_function(lines[line - 1], stride).map_err(|e| SettingError::VpLine {
+            line,
+            part,
+            source: Box::new(e),
+        })
+    };
+    let opacity = function(7, "scalar opacity", 2)?;
+    let colour = function(9, "colour", 4)?;
     let opacity: Vec<(f64, f64)> = opacity.iter().map(|r| (r[0], r[1])).collect();
     let colour: Vec<(f64, [f64; 3])> = colour.iter().map(|r| (r[0], [r[1], r[2], r[3]])).collect();
     from_colour_and_opacity(&colour, &opacity, unit_distance)
@@ -250,5 +286,43 @@ mod tests {
         assert!(parse_vtk_function("4 0 1 2", 2).is_err());
         assert!(parse_vtk_function("2 0 nan", 2).is_err());
         assert!(parse_vtk_function("", 2).is_err());
+    }
+
+    #[test]
+    fn parse_errors_say_the_line_or_member() {
+        let e = parse_slicer_vp("1\n1\n", 1.0).unwrap_err();
+        assert_eq!(e, SettingError::VpTooShort { found: 2 });
+        assert_eq!(
+            e.to_string(),
+            "a Slicer volume property file has 9 lines (6 numbers, then the scalar opacity, \
+             gradient opacity and colour functions), found 2"
+        );
+        let e = parse_slicer_vp(&VP.replace("8 -3024", "6 -3024"), 1.0).unwrap_err();
+        assert!(matches!(
+            e,
+            SettingError::VpLine {
+                line: 7,
+                part: "scalar opacity",
+                ..
+            }
+        ));
+        assert_eq!(
+            e.to_string(),
+            "line 7 (scalar opacity): the count 6 must be a positive multiple of 2 and match \
+             the 8 numbers after it"
+        );
+        let e = parse_paraview_json(r#"{"RGBPoints": [0, 0, 0]}"#, 1.0).unwrap_err();
+        assert!(matches!(
+            e,
+            SettingError::ParaviewJson {
+                key: Some("RGBPoints"),
+                ..
+            }
+        ));
+        let e = parse_paraview_json(r#"[{"RGBPoints": [0, 0, 0, 0], "Points": "x"}]"#, 1.0);
+        assert_eq!(
+            e.unwrap_err().to_string(),
+            "Points must be a list of numbers"
+        );
     }
 }

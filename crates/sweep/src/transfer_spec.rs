@@ -16,7 +16,7 @@
 use crate::colormaps::colormap_transfer;
 use crate::opacity::{check_unit_distance, opacity_to_extinction};
 use crate::presets::preset;
-use crate::scene::transfer_from_rows;
+use crate::scene::{bad_key, transfer_from_rows};
 use crate::tf_import::load_transfer_file;
 use crate::transfer::TransferFunction;
 use przsweep_octree::Error;
@@ -67,7 +67,7 @@ pub enum TransferSpec {
 
 impl TransferSpec {
     /// The transfer function for a volume whose values span `data_range`.
-    pub fn resolve(&self, data_range: (f64, f64)) -> Result<TransferFunction, String> {
+    pub fn resolve(&self, data_range: (f64, f64)) -> Result<TransferFunction, crate::Error> {
         match self {
             TransferSpec::Fixed(tf) => Ok(tf.clone()),
             TransferSpec::Preset {
@@ -102,22 +102,22 @@ impl TransferSpec {
 pub fn transfer_from_opacity_rows(
     rows: &[Vec<f64>],
     unit_distance: f64,
-) -> Result<TransferFunction, String> {
+) -> Result<TransferFunction, crate::Error> {
     check_unit_distance(unit_distance)?;
     let mut converted = Vec::with_capacity(rows.len());
     for (n, row) in rows.iter().enumerate() {
         let &[v, r, g, b, a] = row.as_slice() else {
-            return Err(format!(
-                "control point {}: expected 5 numbers [v, r, g, b, opacity], found {}",
-                n + 1,
-                row.len()
-            ));
+            return Err(crate::Error::PointLength {
+                point: n + 1,
+                layout: "[v, r, g, b, opacity]",
+                found: row.len(),
+            });
         };
         if !(0.0..=1.0).contains(&a) {
-            return Err(format!(
-                "control point {}: opacity {a} is outside [0, 1]",
-                n + 1
-            ));
+            return Err(crate::Error::PointOpacity {
+                point: n + 1,
+                value: a,
+            });
         }
         converted.push(vec![v, r, g, b, opacity_to_extinction(a, unit_distance)]);
     }
@@ -130,7 +130,8 @@ pub(crate) fn spec_from_table(
     t: TransferTable,
     scene_path: &Path,
 ) -> Result<(TransferSpec, &'static str), Error> {
-    let bad = |m: String| Error::new(scene_path, format!("[transfer] {m}"));
+    let bad = |m: String| Error::header(scene_path, "[transfer]", format!("[transfer] {m}"));
+    let keyed = |key: &str, m: crate::Error| bad_key(scene_path, &format!("[transfer] {key}"), m);
     let given: Vec<&str> = [
         ("points", t.points.is_some()),
         ("points_opacity", t.points_opacity.is_some()),
@@ -164,21 +165,20 @@ pub(crate) fn spec_from_table(
         ));
     }
     let u = t.unit_distance.unwrap_or(1.0);
-    check_unit_distance(u).map_err(|m| bad(format!("unit_distance: {m}")))?;
+    check_unit_distance(u).map_err(|m| keyed("unit_distance", m))?;
     if let Some(rows) = t.points {
-        let tf = transfer_from_rows(&rows).map_err(|m| bad(format!("points: {m}")))?;
+        let tf = transfer_from_rows(&rows).map_err(|m| keyed("points", m))?;
         return Ok((TransferSpec::Fixed(tf), "scene"));
     }
     if let Some(rows) = t.points_opacity {
-        let tf = transfer_from_opacity_rows(&rows, u)
-            .map_err(|m| bad(format!("points_opacity: {m}")))?;
+        let tf = transfer_from_opacity_rows(&rows, u).map_err(|m| keyed("points_opacity", m))?;
         return Ok((TransferSpec::Fixed(tf), "scene"));
     }
     if let Some(name) = t.preset {
         // Checked now so a misspelt name fails before the volume is opened.
-        let tf = preset(&name, u, (0.0, 1.0)).map_err(|m| bad(format!("preset: {m}")))?;
+        let tf = preset(&name, u, (0.0, 1.0)).map_err(|m| keyed("preset", m))?;
         let shift = t.shift.unwrap_or(0.0);
-        crate::presets::shifted(&tf, shift).map_err(|m| bad(format!("shift: {m}")))?;
+        crate::presets::shifted(&tf, shift).map_err(|m| keyed("shift", m))?;
         let spec = TransferSpec::Preset {
             name,
             unit_distance: u,
@@ -199,11 +199,15 @@ pub(crate) fn spec_from_table(
                 .enumerate()
                 .map(|(n, r)| match r.as_slice() {
                     &[v, a] => Ok((v, a)),
-                    _ => Err(bad(format!(
-                        "opacity point {}: expected 2 numbers [v, opacity], found {}",
-                        n + 1,
-                        r.len()
-                    ))),
+                    _ => Err(bad_key(
+                        scene_path,
+                        "[transfer] opacity",
+                        format!(
+                            "opacity point {}: expected 2 numbers [v, opacity], found {}",
+                            n + 1,
+                            r.len()
+                        ),
+                    )),
                 })
                 .collect::<Result<Vec<_>, _>>()
         })
@@ -213,9 +217,11 @@ pub(crate) fn spec_from_table(
         Some(r) => match r.as_slice() {
             &[lo, hi] if lo.is_finite() && hi.is_finite() && hi > lo => Some((lo, hi)),
             _ => {
-                return Err(bad(format!(
-                    "range: {r:?} must be two finite numbers lo < hi"
-                )))
+                return Err(bad_key(
+                    scene_path,
+                    "[transfer] range",
+                    format!("{r:?} must be two finite numbers lo < hi"),
+                ))
             }
         },
     };
@@ -226,8 +232,7 @@ pub(crate) fn spec_from_table(
         unit_distance: u,
     };
     // Checked now against a stand-in range so that bad names and curves fail early.
-    spec.resolve((0.0, 1.0))
-        .map_err(|m| bad(format!("colormap: {m}")))?;
+    spec.resolve((0.0, 1.0)).map_err(|m| keyed("colormap", m))?;
     Ok((spec, "scene"))
 }
 
@@ -237,8 +242,8 @@ mod tests {
     use crate::transfer_spec::TransferSpec;
     use std::path::Path;
 
-    fn parse(text: &str) -> Result<Scene, String> {
-        Scene::from_toml_str(text, Path::new("dir/scene.toml")).map_err(|e| e.to_string())
+    fn parse(text: &str) -> Result<Scene, przsweep_octree::Error> {
+        Scene::from_toml_str(text, Path::new("dir/scene.toml"))
     }
 
     #[test]
@@ -283,7 +288,24 @@ mod tests {
 
     #[test]
     fn bad_tables_are_errors() {
-        let err = |t: &str| parse(t).unwrap_err();
+        let err = |t: &str| parse(t).unwrap_err().to_string();
+        let field = |t: &str| match parse(t).unwrap_err() {
+            przsweep_octree::Error::BadHeader { field, .. } => field,
+            e => panic!("{t}: {e:?}"),
+        };
+        assert_eq!(
+            field("[transfer]\npreset = \"CT-Bones\"\n"),
+            "[transfer] preset"
+        );
+        assert_eq!(field("[transfer]\nunit_distance = 2\n"), "[transfer]");
+        assert_eq!(
+            err("[transfer]\ncolormap = \"magma\"\nrange = [3, 1]\n"),
+            "dir/scene.toml: [transfer] range: [3.0, 1.0] must be two finite numbers lo < hi"
+        );
+        assert_eq!(
+            err("[transfer]\npoints_opacity = [[0, 0, 0, 0, 1.5]]\n"),
+            "dir/scene.toml: [transfer] points_opacity: control point 1: opacity 1.5 is outside [0, 1]"
+        );
         assert!(
             err("[transfer]\npreset = \"CT-Bone\"\ncolormap = \"viridis\"\n")
                 .contains("exactly one")

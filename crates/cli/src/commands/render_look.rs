@@ -52,6 +52,7 @@ pub(super) fn choose_transfer(
             } else {
                 transfer_from_rows(&rows)
             }
+            .map_err(|e| e.to_string())
         });
         return Ok((tf.map_err(|m| bad(format!("--tf: {m}")))?, "command line"));
     }

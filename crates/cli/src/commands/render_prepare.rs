@@ -272,7 +272,7 @@ fn resolve_scene(a: &RenderArgs) -> Result<Scene> {
     if let Some(size) = a.size {
         scene.camera.size = size;
     }
-    check_image_size(scene.camera.size).map_err(|m| Error::new(&a.volume, m))?;
+    check_image_size(scene.camera.size).map_err(|m| Error::new(&a.volume, m.to_string()))?;
     if let Some(r) = a.rotate {
         scene.camera.rotate = r;
     }
