@@ -33,13 +33,28 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
-    /// A header (of a store or an input file) with a missing or invalid field.
+    /// A header (of a store, an input file or a scene) with a missing or invalid field.
     #[error("{}", one_line(path, message))]
     BadHeader {
         /// The file.
         path: PathBuf,
-        /// The header field at fault, as the format names it.
+        /// The header field at fault, as the format names it (a scene's key, such as
+        /// `[camera] size`).
         field: String,
+        /// The line of a text header the field is on, numbered from 1, when known.
+        line: Option<usize>,
+        /// What is wrong.
+        message: String,
+    },
+    /// An input file whose syntax is broken (an XML tag not closed, a compressed stream that
+    /// ends early), at byte `offset` when known.
+    #[error("{}", one_line(path, message))]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// The byte offset the problem was found at: in the file, or for data that is
+        /// decoded first, in the decoded bytes (the message says which).
+        offset: Option<u64>,
         /// What is wrong.
         message: String,
     },
@@ -126,6 +141,36 @@ impl Error {
         Error::BadHeader {
             path: path.as_ref().to_path_buf(),
             field: field.to_string(),
+            line: None,
+            message: message.into(),
+        }
+    }
+
+    /// Makes an error about the header field `field` on line `line` (from 1) of the text
+    /// header of `path`; the message says the line itself, as `line N: ...`.
+    pub fn header_line(
+        path: impl AsRef<Path>,
+        field: &str,
+        line: usize,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::BadHeader {
+            path: path.as_ref().to_path_buf(),
+            field: field.to_string(),
+            line: Some(line),
+            message: message.into(),
+        }
+    }
+
+    /// Makes an error about broken syntax in `path`, at byte `offset` when known.
+    pub fn malformed(
+        path: impl AsRef<Path>,
+        offset: Option<u64>,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::Malformed {
+            path: path.as_ref().to_path_buf(),
+            offset,
             message: message.into(),
         }
     }
@@ -153,6 +198,7 @@ impl Error {
             Error::Io { path, .. }
             | Error::CorruptStore { path, .. }
             | Error::BadHeader { path, .. }
+            | Error::Malformed { path, .. }
             | Error::Unsupported { path, .. }
             | Error::TooLarge { path, .. }
             | Error::Invalid { path, .. } => path,
@@ -170,6 +216,7 @@ impl Error {
             } => io_message(context, *kind, detail),
             Error::CorruptStore { message, .. }
             | Error::BadHeader { message, .. }
+            | Error::Malformed { message, .. }
             | Error::Unsupported { message, .. }
             | Error::TooLarge { message, .. }
             | Error::Invalid { message, .. } => message.clone(),
@@ -183,6 +230,7 @@ impl Error {
             Error::Io { path, .. }
             | Error::CorruptStore { path, .. }
             | Error::BadHeader { path, .. }
+            | Error::Malformed { path, .. }
             | Error::Unsupported { path, .. }
             | Error::TooLarge { path, .. }
             | Error::Invalid { path, .. } => *path = new.as_ref().to_path_buf(),

@@ -71,7 +71,7 @@ fn read_attrs(path: &Path) -> Result<ImageAttrs> {
         .read_until(tags::PIXEL_DATA)
         .open_file(path)
         .map_err(|e| dicom_error(path, "not a readable DICOM file", e))?;
-    ImageAttrs::read(&obj).map_err(|m| Error::new(path, m))
+    ImageAttrs::read(&obj, path)
 }
 
 /// Opens a DICOM input: a directory (one series; `opts.series` picks one of several) or one
@@ -151,9 +151,7 @@ fn open_series_dir(dir: &Path, opts: &InputOptions) -> Result<DicomSource> {
         return open_multi_frame(&files[0].0);
     }
     let (first_path, first) = &files[0];
-    first
-        .check_greyscale()
-        .map_err(|m| Error::new(first_path, m))?;
+    first.check_greyscale(first_path)?;
     let orientation = first
         .orientation
         .ok_or_else(|| Error::new(first_path, "no ImageOrientationPatient"))?;
@@ -195,13 +193,13 @@ fn open_series_dir(dir: &Path, opts: &InputOptions) -> Result<DicomSource> {
                 first_path.display()
             ));
         }
-        a.check_greyscale().map_err(|m| Error::new(p, m))?;
+        a.check_greyscale(p)?;
         positions.push(
             a.position
                 .ok_or_else(|| Error::new(p, "no ImagePositionPatient"))?,
         );
     }
-    let g = stack_geometry(orientation, spacing, &positions).map_err(|m| Error::new(dir, m))?;
+    let g = stack_geometry(orientation, spacing, &positions, dir)?;
     let rescale = g
         .order
         .iter()
@@ -226,8 +224,8 @@ fn open_series_dir(dir: &Path, opts: &InputOptions) -> Result<DicomSource> {
 /// GridFrameOffsetVector along the normal from ImagePositionPatient.
 fn open_multi_frame(path: &Path) -> Result<DicomSource> {
     let obj = open_file(path).map_err(|e| dicom_error(path, "not a readable DICOM file", e))?;
-    let a = ImageAttrs::read(&obj).map_err(|m| Error::new(path, m))?;
-    a.check_greyscale().map_err(|m| Error::new(path, m))?;
+    let a = ImageAttrs::read(&obj, path)?;
+    a.check_greyscale(path)?;
     let bad = |m: &str| Error::new(path, m.to_string());
     let orientation = a
         .orientation
@@ -267,7 +265,7 @@ fn open_multi_frame(path: &Path) -> Result<DicomSource> {
             .map(|&o| std::array::from_fn(|r| origin[r] + (o - offsets[0]) * n[r]))
             .collect()
     };
-    let g = stack_geometry(orientation, spacing, &positions).map_err(|m| Error::new(path, m))?;
+    let g = stack_geometry(orientation, spacing, &positions, path)?;
     Ok(DicomSource {
         info: VolumeInfo {
             path: path.to_path_buf(),
@@ -334,8 +332,7 @@ impl DicomSource {
                         Error::new(file, format!("{what}: no RLE fragment for frame {frame}"))
                     })?;
                 let pixels = self.info.dims[0] * self.info.dims[1];
-                let data = decode_rle_frame(fragment, pixels, 4)
-                    .map_err(|m| Error::new(file, format!("{what}: {m}")))?;
+                let data = decode_rle_frame(fragment, pixels, 4, file, &what)?;
                 f(&self.attrs, &data);
                 return Ok(());
             }
@@ -360,7 +357,7 @@ impl DicomSource {
                 let p = &paths[z];
                 let obj =
                     open_file(p).map_err(|e| dicom_error(p, "not a readable DICOM file", e))?;
-                let a = ImageAttrs::read(&obj).map_err(|m| Error::new(p, m))?;
+                let a = ImageAttrs::read(&obj, p)?;
                 if (a.rows, a.cols, a.bits_allocated)
                     != (self.attrs.rows, self.attrs.cols, self.attrs.bits_allocated)
                 {

@@ -2,10 +2,11 @@
 //! layout, rescale, geometry; and the geometry of a stack of planes (sorting, spacing checks,
 //! the axis matrix), shared by series directories and multi-frame files.
 
-use crate::{Axes, DType};
+use crate::{Axes, DType, Error, Result};
 use dicom_core::VR;
 use dicom_dictionary_std::tags;
 use dicom_object::{InMemDicomObject, Tag};
+use std::path::Path;
 
 /// Relative tolerance on the step between neighbouring planes: every plane must sit within
 /// 1% of the mean step of where a uniform grid puts it.
@@ -111,12 +112,13 @@ fn fixed<const N: usize>(v: Option<Vec<f64>>) -> Option<[f64; N]> {
 }
 
 impl ImageAttrs {
-    /// Reads the attributes; `Err` says which required one is missing or bad.
-    pub fn read(obj: &InMemDicomObject) -> Result<ImageAttrs, String> {
+    /// Reads the attributes of the file `path`; `Err` is an [`Error::BadHeader`] naming the
+    /// required one that is missing or bad.
+    pub fn read(obj: &InMemDicomObject, path: &Path) -> Result<ImageAttrs> {
         let need = |tag: Tag, name: &str| {
             int(obj, tag)
                 .filter(|&v| v > 0)
-                .ok_or_else(|| format!("missing or bad {name}"))
+                .ok_or_else(|| Error::header(path, name, format!("missing or bad {name}")))
         };
         let shared = items(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE).and_then(|s| s.first());
         let from_shared =
@@ -157,22 +159,29 @@ impl ImageAttrs {
         })
     }
 
-    /// Refuses colour images and sample layouts przsweep does not read.
-    pub fn check_greyscale(&self) -> Result<(), String> {
+    /// Refuses colour images and sample layouts przsweep does not read ([`Error::Unsupported`]
+    /// about `path`, the file these attributes are of).
+    pub fn check_greyscale(&self, path: &Path) -> Result<()> {
         if self.samples != 1 || !self.photometric.starts_with("MONOCHROME") {
-            return Err(format!(
-                "a colour image (PhotometricInterpretation {}, {} samples per pixel): only \
-                 greyscale is read",
-                self.photometric, self.samples
+            return Err(Error::unsupported(
+                path,
+                format!(
+                    "a colour image (PhotometricInterpretation {}, {} samples per pixel): only \
+                     greyscale is read",
+                    self.photometric, self.samples
+                ),
             ));
         }
         if ![8, 16, 32].contains(&self.bits_allocated)
             || self.bits_stored == 0
             || self.bits_stored > self.bits_allocated
         {
-            return Err(format!(
-                "BitsAllocated {} with BitsStored {} is not supported (8, 16 or 32 bits)",
-                self.bits_allocated, self.bits_stored
+            return Err(Error::unsupported(
+                path,
+                format!(
+                    "BitsAllocated {} with BitsStored {} is not supported (8, 16 or 32 bits)",
+                    self.bits_allocated, self.bits_stored
+                ),
             ));
         }
         Ok(())
@@ -245,12 +254,14 @@ pub struct StackGeometry {
 
 /// Sorts planes at `positions` (LPS) by their position along the normal of `orientation`
 /// and checks that they form a uniform grid (module doc of [`SPACING_TOLERANCE`]).
-/// `pixel_spacing` is (between rows, between columns).
+/// `pixel_spacing` is (between rows, between columns). Errors are about `path` (the series'
+/// directory or the multi-frame file).
 pub fn stack_geometry(
     orientation: [f64; 6],
     pixel_spacing: [f64; 2],
     positions: &[[f64; 3]],
-) -> Result<StackGeometry, String> {
+    path: &Path,
+) -> Result<StackGeometry> {
     let row = [orientation[0], orientation[1], orientation[2]];
     let col = [orientation[3], orientation[4], orientation[5]];
     let normal = [
@@ -260,8 +271,10 @@ pub fn stack_geometry(
     ];
     let norm = normal.iter().map(|v| v * v).sum::<f64>().sqrt();
     if norm.is_nan() || norm <= 0.5 {
-        return Err(format!(
-            "ImageOrientationPatient {orientation:?} is not two independent directions"
+        return Err(Error::header(
+            path,
+            "ImageOrientationPatient",
+            format!("ImageOrientationPatient {orientation:?} is not two independent directions"),
         ));
     }
     let dot = |p: &[f64; 3]| (p[0] * normal[0] + p[1] * normal[1] + p[2] * normal[2]) / norm;
@@ -269,7 +282,10 @@ pub fn stack_geometry(
     order.sort_by(|&a, &b| dot(&positions[a]).total_cmp(&dot(&positions[b])));
     let n = positions.len();
     if n < 2 {
-        return Err("a single plane: a volume needs at least 2 slices".into());
+        return Err(Error::new(
+            path,
+            "a single plane: a volume needs at least 2 slices",
+        ));
     }
     let along: Vec<f64> = order.iter().map(|&i| dot(&positions[i])).collect();
     let first = positions[order[0]];
@@ -280,9 +296,12 @@ pub fn stack_geometry(
         .windows(2)
         .position(|w| w[1] - w[0] <= 1e-6 * step_len.max(1e-6))
     {
-        return Err(format!(
-            "two slices at the same position {} mm along the slice normal",
-            along[w]
+        return Err(Error::new(
+            path,
+            format!(
+                "two slices at the same position {} mm along the slice normal",
+                along[w]
+            ),
         ));
     }
     let gaps: Vec<f64> = along.windows(2).map(|w| w[1] - w[0]).collect();
@@ -298,19 +317,25 @@ pub fn stack_geometry(
             .sqrt();
         if off > tolerance {
             if let Some(g) = gaps.iter().position(|&g| g > 1.5 * median) {
-                return Err(format!(
-                    "a slice is missing between positions {:.4} and {:.4} mm along the slice \
-                     normal (gap {:.4} mm, spacing {:.4} mm)",
-                    along[g],
-                    along[g + 1],
-                    gaps[g],
-                    median
+                return Err(Error::new(
+                    path,
+                    format!(
+                        "a slice is missing between positions {:.4} and {:.4} mm along the \
+                         slice normal (gap {:.4} mm, spacing {:.4} mm)",
+                        along[g],
+                        along[g + 1],
+                        gaps[g],
+                        median
+                    ),
                 ));
             }
-            return Err(format!(
-                "uneven slice spacing: slice {k} is {off:.4} mm off a uniform grid of step \
-                 {step_len:.4} mm (tolerance {}% of the step)",
-                SPACING_TOLERANCE * 100.0
+            return Err(Error::new(
+                path,
+                format!(
+                    "uneven slice spacing: slice {k} is {off:.4} mm off a uniform grid of step \
+                     {step_len:.4} mm (tolerance {}% of the step)",
+                    SPACING_TOLERANCE * 100.0
+                ),
             ));
         }
     }
@@ -339,7 +364,7 @@ mod tests {
             .iter()
             .map(|&k| [5.0, 6.0, 1.5 * k as f64])
             .collect();
-        let g = stack_geometry(AXIAL, [3.2, 0.8], &positions).unwrap();
+        let g = stack_geometry(AXIAL, [3.2, 0.8], &positions, Path::new("d")).unwrap();
         assert_eq!(g.order, vec![1, 3, 2, 0]);
         assert_eq!(
             g.axes.cols,
@@ -349,7 +374,7 @@ mod tests {
         // A sagittal stack: rows along LPS +y, columns along -z, slices along +x.
         let sag = [0.0, 1.0, 0.0, 0.0, 0.0, -1.0];
         let positions: Vec<[f64; 3]> = (0..3).map(|k| [2.0 * k as f64, 0.0, 0.0]).collect();
-        let g = stack_geometry(sag, [1.0, 1.0], &positions).unwrap();
+        let g = stack_geometry(sag, [1.0, 1.0], &positions, Path::new("d")).unwrap();
         // The normal row x col is LPS -x: the plane at x = 4 comes first, k steps by -2 in
         // LPS x, +2 in RAS x.
         assert_eq!(g.order, vec![2, 1, 0]);
@@ -362,17 +387,44 @@ mod tests {
     #[test]
     fn missing_duplicate_and_uneven_planes_are_refused() {
         let at = |zs: &[f64]| zs.iter().map(|&z| [0.0, 0.0, z]).collect::<Vec<_>>();
-        let e = stack_geometry(AXIAL, [1.0, 1.0], &at(&[0.0, 1.0, 2.0, 4.0, 5.0])).unwrap_err();
+        let e = stack_geometry(
+            AXIAL,
+            [1.0, 1.0],
+            &at(&[0.0, 1.0, 2.0, 4.0, 5.0]),
+            Path::new("d"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("a slice is missing between positions 2.0000 and 4.0000"),
             "{e}"
         );
-        let e = stack_geometry(AXIAL, [1.0, 1.0], &at(&[0.0, 1.0, 1.0, 2.0])).unwrap_err();
+        let e = stack_geometry(
+            AXIAL,
+            [1.0, 1.0],
+            &at(&[0.0, 1.0, 1.0, 2.0]),
+            Path::new("d"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("same position"), "{e}");
-        let e = stack_geometry(AXIAL, [1.0, 1.0], &at(&[0.0, 1.0, 2.3, 3.0])).unwrap_err();
+        let e = stack_geometry(
+            AXIAL,
+            [1.0, 1.0],
+            &at(&[0.0, 1.0, 2.3, 3.0]),
+            Path::new("d"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("uneven slice spacing"), "{e}");
         // Within the tolerance (0.5% of the step) is accepted.
-        assert!(stack_geometry(AXIAL, [1.0, 1.0], &at(&[0.0, 1.005, 2.0, 3.0])).is_ok());
+        assert!(stack_geometry(
+            AXIAL,
+            [1.0, 1.0],
+            &at(&[0.0, 1.005, 2.0, 3.0]),
+            Path::new("d")
+        )
+        .is_ok());
     }
 
     #[test]
@@ -394,7 +446,7 @@ mod tests {
             photometric: "MONOCHROME2".into(),
             samples: 1,
         };
-        assert!(grey.check_greyscale().is_ok());
+        assert!(grey.check_greyscale(Path::new("a.dcm")).is_ok());
         assert_eq!(grey.stored_range(), (0.0, 4095.0));
         let rgb = ImageAttrs {
             photometric: "RGB".into(),
@@ -402,21 +454,23 @@ mod tests {
             ..grey.clone()
         };
         assert!(rgb
-            .check_greyscale()
+            .check_greyscale(Path::new("a.dcm"))
             .unwrap_err()
+            .to_string()
             .contains("colour image (PhotometricInterpretation RGB"));
         let palette = ImageAttrs {
             photometric: "PALETTE COLOR".into(),
             ..grey.clone()
         };
-        assert!(palette.check_greyscale().is_err());
+        assert!(palette.check_greyscale(Path::new("a.dcm")).is_err());
         let odd = ImageAttrs {
             bits_allocated: 12,
             ..grey.clone()
         };
         assert!(odd
-            .check_greyscale()
+            .check_greyscale(Path::new("a.dcm"))
             .unwrap_err()
+            .to_string()
             .contains("BitsAllocated 12"));
         let signed = ImageAttrs {
             signed: true,

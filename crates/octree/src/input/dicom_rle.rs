@@ -8,23 +8,42 @@
 //! i8, `0..=127` copies the next `n + 1` bytes, `-127..=-1` repeats the next byte `1 - n`
 //! times, and `-128` does nothing.
 
+use crate::{Error, Result};
+use std::path::Path;
+
 /// The transfer syntax UID of RLE Lossless.
 pub const RLE_LOSSLESS: &str = "1.2.840.10008.1.2.5";
 
 /// Decodes one RLE frame of `pixels` samples of `bytes` bytes each into little-endian samples.
-pub fn decode_rle_frame(fragment: &[u8], pixels: usize, bytes: usize) -> Result<Vec<u8>, String> {
+/// Errors are [`Error::Malformed`] about `path`, saying `what: PROBLEM` (`what` names the
+/// frame), with the byte of the fragment the problem was found at.
+pub fn decode_rle_frame(
+    fragment: &[u8],
+    pixels: usize,
+    bytes: usize,
+    path: &Path,
+    what: &str,
+) -> Result<Vec<u8>> {
+    let bad =
+        |at: usize, m: String| Error::malformed(path, Some(at as u64), format!("{what}: {m}"));
     if fragment.len() < 64 {
-        return Err(format!(
-            "the RLE frame is {} bytes, shorter than its 64-byte header",
-            fragment.len()
+        return Err(bad(
+            0,
+            format!(
+                "the RLE frame is {} bytes, shorter than its 64-byte header",
+                fragment.len()
+            ),
         ));
     }
     let word = |n: usize| u32::from_le_bytes(fragment[4 * n..4 * n + 4].try_into().expect("4"));
     let segments = word(0) as usize;
     if segments != bytes {
-        return Err(format!(
-            "the RLE header gives {segments} segments, expected {bytes} (one per byte of a \
-             greyscale sample)"
+        return Err(bad(
+            0,
+            format!(
+                "the RLE header gives {segments} segments, expected {bytes} (one per byte of a \
+                 greyscale sample)"
+            ),
         ));
     }
     let offsets: Vec<usize> = (1..=segments).map(|n| word(n) as usize).collect();
@@ -33,13 +52,17 @@ pub fn decode_rle_frame(fragment: &[u8], pixels: usize, bytes: usize) -> Result<
     for (s, &start) in offsets.iter().enumerate() {
         let end = offsets.get(s + 1).copied().unwrap_or(fragment.len());
         if start < 64 || start > end || end > fragment.len() {
-            return Err(format!(
-                "RLE segment {s} runs from byte {start} to {end} of a {}-byte frame",
-                fragment.len()
+            return Err(bad(
+                4 * (s + 1),
+                format!(
+                    "RLE segment {s} runs from byte {start} to {end} of a {}-byte frame",
+                    fragment.len()
+                ),
             ));
         }
-        unpack_bits(&fragment[start..end], &mut plane)
-            .map_err(|e| format!("RLE segment {s}: {e}"))?;
+        unpack_bits(&fragment[start..end], &mut plane, &|i, m| {
+            bad(start + i, format!("RLE segment {s}: {m}"))
+        })?;
         // Segment 0 is the most significant byte: byte `bytes - 1 - s` of a little-endian sample.
         let at = bytes - 1 - s;
         for (o, &b) in out.chunks_exact_mut(bytes).zip(&plane) {
@@ -51,23 +74,29 @@ pub fn decode_rle_frame(fragment: &[u8], pixels: usize, bytes: usize) -> Result<
 
 /// PackBits-decodes `src` into exactly `dst.len()` bytes (G.3.1). Bytes after the last
 /// needed run (the segment's even-length padding) are ignored, as the standard allows.
-fn unpack_bits(src: &[u8], dst: &mut [u8]) -> Result<(), String> {
+/// `bad(i, message)` makes the error about byte `i` of `src`.
+fn unpack_bits(src: &[u8], dst: &mut [u8], bad: &impl Fn(usize, String) -> Error) -> Result<()> {
     let (mut i, mut o) = (0usize, 0usize);
     while o < dst.len() {
         let Some(&h) = src.get(i) else {
-            return Err(format!("it ends after {o} of {} bytes", dst.len()));
+            return Err(bad(i, format!("it ends after {o} of {} bytes", dst.len())));
         };
+        let header = i;
         i += 1;
         let n = h as i8;
         if n >= 0 {
             let len = n as usize + 1;
-            let run = src
-                .get(i..i + len)
-                .ok_or_else(|| format!("a literal run of {len} bytes passes its end"))?;
+            let run = src.get(i..i + len).ok_or_else(|| {
+                bad(
+                    header,
+                    format!("a literal run of {len} bytes passes its end"),
+                )
+            })?;
             let room = dst.len() - o;
             if len > room {
-                return Err(format!(
-                    "a run of {len} bytes overflows the frame ({room} left)"
+                return Err(bad(
+                    header,
+                    format!("a run of {len} bytes overflows the frame ({room} left)"),
                 ));
             }
             dst[o..o + len].copy_from_slice(run);
@@ -78,11 +107,12 @@ fn unpack_bits(src: &[u8], dst: &mut [u8]) -> Result<(), String> {
             let len = len as usize;
             let &b = src
                 .get(i)
-                .ok_or_else(|| "a repeat run has no byte to repeat".to_string())?;
+                .ok_or_else(|| bad(header, "a repeat run has no byte to repeat".to_string()))?;
             let room = dst.len() - o;
             if len > room {
-                return Err(format!(
-                    "a run of {len} bytes overflows the frame ({room} left)"
+                return Err(bad(
+                    header,
+                    format!("a run of {len} bytes overflows the frame ({room} left)"),
                 ));
             }
             dst[o..o + len].fill(b);
@@ -96,6 +126,11 @@ fn unpack_bits(src: &[u8], dst: &mut [u8]) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The error of byte `i` of a PackBits segment in these tests.
+    fn at(i: usize, m: String) -> Error {
+        Error::malformed("f.dcm", Some(i as u64), m)
+    }
 
     /// A slow, plain PackBits encoder (literal runs only, and repeats of three or more).
     fn pack_bits(src: &[u8]) -> Vec<u8> {
@@ -155,7 +190,10 @@ mod tests {
                     })
                     .collect();
                 let frame = encode(&samples, bytes);
-                assert_eq!(decode_rle_frame(&frame, pixels, bytes).unwrap(), samples);
+                assert_eq!(
+                    decode_rle_frame(&frame, pixels, bytes, Path::new("f.dcm"), "frame 0").unwrap(),
+                    samples
+                );
             }
         }
     }
@@ -164,11 +202,11 @@ mod tests {
     fn packbits_cases_from_the_standard() {
         // -128 is a no-op; 0 copies one byte; -2 repeats three times; 2 copies three bytes.
         let mut dst = [0u8; 7];
-        unpack_bits(&[0x80, 0x00, 9, 0xfe, 5, 0x02, 1, 2, 3], &mut dst).unwrap();
+        unpack_bits(&[0x80, 0x00, 9, 0xfe, 5, 0x02, 1, 2, 3], &mut dst, &at).unwrap();
         assert_eq!(dst, [9, 5, 5, 5, 1, 2, 3]);
         // Padding after the last run is ignored.
         let mut dst = [0u8; 1];
-        unpack_bits(&[0x00, 4, 0x00], &mut dst).unwrap();
+        unpack_bits(&[0x00, 4, 0x00], &mut dst, &at).unwrap();
         assert_eq!(dst, [4]);
     }
 
@@ -176,7 +214,11 @@ mod tests {
     fn broken_frames_are_refused_not_misread() {
         let samples: Vec<u8> = (0..400u32).flat_map(|v| (v * 1000).to_le_bytes()).collect();
         let frame = encode(&samples, 4);
-        let err = |f: &[u8], pixels: usize| decode_rle_frame(f, pixels, 4).unwrap_err();
+        let err = |f: &[u8], pixels: usize| {
+            decode_rle_frame(f, pixels, 4, Path::new("f.dcm"), "frame 0")
+                .unwrap_err()
+                .to_string()
+        };
         assert!(err(&frame[..63], 400).contains("shorter than its 64-byte header"));
         assert!(err(&frame[..frame.len() - 3], 400).contains("RLE segment 3"));
         assert!(err(&frame, 401).contains("ends after"));
@@ -190,19 +232,38 @@ mod tests {
         let mut f = frame.clone();
         f[4..8].copy_from_slice(&10u32.to_le_bytes());
         assert!(err(&f, 400).contains("RLE segment 0 runs from byte 10"));
+        let e = decode_rle_frame(&f, 400, 4, Path::new("f.dcm"), "frame 2").unwrap_err();
+        assert!(
+            matches!(
+                e,
+                Error::Malformed {
+                    offset: Some(4),
+                    ..
+                }
+            ),
+            "the offset of segment 0's start: {e:?}"
+        );
+        assert!(
+            e.to_string().starts_with("f.dcm: frame 2: RLE segment 0"),
+            "{e}"
+        );
         // A run longer than the frame.
         let mut dst = [0u8; 2];
-        assert!(unpack_bits(&[0xfd, 1], &mut dst)
+        assert!(unpack_bits(&[0xfd, 1], &mut dst, &at)
             .unwrap_err()
+            .to_string()
             .contains("overflows"));
-        assert!(unpack_bits(&[0x02, 1, 2, 3], &mut dst)
+        assert!(unpack_bits(&[0x02, 1, 2, 3], &mut dst, &at)
             .unwrap_err()
+            .to_string()
             .contains("overflows"));
-        assert!(unpack_bits(&[0x05, 1], &mut dst)
+        assert!(unpack_bits(&[0x05, 1], &mut dst, &at)
             .unwrap_err()
+            .to_string()
             .contains("passes its end"));
-        assert!(unpack_bits(&[0xfe], &mut dst)
+        assert!(unpack_bits(&[0xfe], &mut dst, &at)
             .unwrap_err()
+            .to_string()
             .contains("no byte to repeat"));
     }
 }

@@ -129,7 +129,14 @@ fn our_rle_decoder_agrees_with_dicom_rs_on_16_bit_samples() {
         .fragments()
         .unwrap()[0]
         .clone();
-    let got = crate::input::dicom_rle::decode_rle_frame(&fragment, 64 * 64, 2).unwrap();
+    let got = crate::input::dicom_rle::decode_rle_frame(
+        &fragment,
+        64 * 64,
+        2,
+        Path::new("rle.dcm"),
+        "frame 0",
+    )
+    .unwrap();
     assert_eq!(got, want);
     assert!(got.iter().any(|&b| b != 0));
 }

@@ -69,8 +69,9 @@ impl MetaImageHeader {
     }
 }
 
-/// The sample type of a MetaImage `ElementType`.
-fn parse_element_type(v: &str) -> std::result::Result<DType, String> {
+/// The sample type of a MetaImage `ElementType`; `e` makes the error of a message (as the
+/// helpers below do).
+fn parse_element_type(v: &str, e: &impl Fn(String) -> Error) -> Result<DType> {
     Ok(match v {
         "MET_UCHAR" => DType::U8,
         "MET_CHAR" => DType::I8,
@@ -81,19 +82,19 @@ fn parse_element_type(v: &str) -> std::result::Result<DType, String> {
         "MET_FLOAT" => DType::F32,
         "MET_DOUBLE" => DType::F64,
         _ => {
-            return Err(format!(
+            return Err(e(format!(
                 "ElementType {v:?} is not supported (supported: MET_UCHAR, MET_CHAR, MET_USHORT, \
                  MET_SHORT, MET_UINT, MET_INT, MET_FLOAT, MET_DOUBLE)"
-            ))
+            )))
         }
     })
 }
 
 /// Parses `n` numbers.
-fn numbers<const N: usize>(v: &str) -> std::result::Result<[f64; N], String> {
+fn numbers<const N: usize>(v: &str, e: &impl Fn(String) -> Error) -> Result<[f64; N]> {
     let parts: Vec<&str> = v.split_whitespace().collect();
     if parts.len() != N {
-        return Err(format!("expected {N} numbers, got {:?}", v));
+        return Err(e(format!("expected {N} numbers, got {:?}", v)));
     }
     let mut out = [0.0; N];
     for (o, p) in out.iter_mut().zip(parts) {
@@ -101,54 +102,52 @@ fn numbers<const N: usize>(v: &str) -> std::result::Result<[f64; N], String> {
             .parse::<f64>()
             .ok()
             .filter(|x| x.is_finite())
-            .ok_or_else(|| format!("not a finite number: {p:?}"))?;
+            .ok_or_else(|| e(format!("not a finite number: {p:?}")))?;
     }
     Ok(out)
 }
 
 /// `True`/`False` (any case, also `1`/`0`).
-fn boolean(v: &str) -> std::result::Result<bool, String> {
+fn boolean(v: &str, e: &impl Fn(String) -> Error) -> Result<bool> {
     match v.to_ascii_lowercase().as_str() {
         "true" | "1" => Ok(true),
         "false" | "0" => Ok(false),
-        _ => Err(format!("expected True or False, got {v:?}")),
+        _ => Err(e(format!("expected True or False, got {v:?}"))),
     }
 }
 
 /// Expands `ElementDataFile = FORMAT MIN MAX STEP` (a `printf` pattern with one integer).
-fn pattern_files(fmt: &str, range: &[&str]) -> std::result::Result<Vec<String>, String> {
+fn pattern_files(fmt: &str, range: &[&str], e: &impl Fn(String) -> Error) -> Result<Vec<String>> {
     let nums: Vec<i64> = range
         .iter()
         .map(|s| {
             s.parse::<i64>()
-                .map_err(|_| format!("not an integer: {s:?}"))
+                .map_err(|_| e(format!("not an integer: {s:?}")))
         })
-        .collect::<std::result::Result<_, _>>()?;
+        .collect::<Result<_>>()?;
     let (min, max, step) = match nums[..] {
         [min, max] => (min, max, 1),
         [min, max, step] => (min, max, step),
-        _ => return Err("a file pattern needs MIN MAX [STEP]".into()),
+        _ => return Err(e("a file pattern needs MIN MAX [STEP]".into())),
     };
     if step == 0 || (max - min).signum() * step.signum() < 0 {
-        return Err(format!("file pattern range {min} {max} {step} is empty"));
+        return Err(e(format!("file pattern range {min} {max} {step} is empty")));
     }
     let at = fmt
         .find('%')
-        .ok_or_else(|| format!("file pattern {fmt:?} has no %d"))?;
+        .ok_or_else(|| e(format!("file pattern {fmt:?} has no %d")))?;
     let rest = &fmt[at + 1..];
     let end = rest
         .find('d')
-        .ok_or_else(|| format!("file pattern {fmt:?}: only %d, %0Nd are supported"))?;
+        .ok_or_else(|| e(format!("file pattern {fmt:?}: only %d, %0Nd are supported")))?;
     let spec = &rest[..end];
+    let bad_width = |_| e(format!("file pattern {fmt:?}: bad width"));
     let width: usize = if spec.is_empty() {
         0
     } else if spec.starts_with('0') && spec.len() > 1 {
-        spec[1..]
-            .parse()
-            .map_err(|_| format!("file pattern {fmt:?}: bad width"))?
+        spec[1..].parse().map_err(bad_width)?
     } else {
-        spec.parse()
-            .map_err(|_| format!("file pattern {fmt:?}: bad width"))?
+        spec.parse().map_err(bad_width)?
     };
     let zero = spec.starts_with('0');
     let mut out = Vec::new();
@@ -161,7 +160,7 @@ fn pattern_files(fmt: &str, range: &[&str]) -> std::result::Result<Vec<String>, 
         };
         out.push(format!("{}{num}{}", &fmt[..at], &rest[end + 1..]));
         if out.len() > 1 << 20 {
-            return Err("file pattern names more than 2^20 files".into());
+            return Err(e("file pattern names more than 2^20 files".into()));
         }
         n += step;
     }
@@ -205,7 +204,9 @@ pub fn parse_metaimage_header(bytes: &[u8], path: &Path) -> Result<MetaImageHead
             .split_once('=')
             .ok_or_else(|| err(line_no, format!("expected \"Key = Value\", got {line:?}")))?;
         let (key, value) = (key.trim(), value.trim());
-        let e = |m: String| err(line_no, format!("{key}: {m}"));
+        let e = |m: String| {
+            Error::header_line(path, key, line_no, format!("line {line_no}: {key}: {m}"))
+        };
         match key.to_ascii_lowercase().as_str() {
             "objecttype" if !value.eq_ignore_ascii_case("image") => {
                 return Err(e(format!("{value:?} is not an Image")));
@@ -219,23 +220,23 @@ pub fn parse_metaimage_header(bytes: &[u8], path: &Path) -> Result<MetaImageHead
             }
             "dimsize" => {
                 let d: [f64; 3] =
-                    numbers(value).map_err(|m| e(format!("{m} (only 3-D images are read)")))?;
+                    numbers(value, &|m| e(format!("{m} (only 3-D images are read)")))?;
                 if d.iter().any(|&x| x < 1.0 || x.fract() != 0.0 || x > 1e15) {
                     return Err(e(format!("{value:?} are not positive sizes")));
                 }
                 dims = Some(d.map(|x| x as usize));
             }
-            "elementtype" => dtype = Some(parse_element_type(value).map_err(e)?),
-            "binarydatabyteordermsb" | "elementbyteordermsb" => msb = boolean(value).map_err(e)?,
-            "elementspacing" => spacing = Some(numbers::<3>(value).map_err(e)?),
-            "elementsize" => size = Some(numbers::<3>(value).map_err(e)?),
+            "elementtype" => dtype = Some(parse_element_type(value, &e)?),
+            "binarydatabyteordermsb" | "elementbyteordermsb" => msb = boolean(value, &e)?,
+            "elementspacing" => spacing = Some(numbers::<3>(value, &e)?),
+            "elementsize" => size = Some(numbers::<3>(value, &e)?),
             "transformmatrix" | "rotation" | "orientation" => {
-                transform = Some(numbers::<9>(value).map_err(e)?)
+                transform = Some(numbers::<9>(value, &e)?)
             }
-            "offset" | "position" | "origin" => offset = numbers::<3>(value).map_err(e)?,
+            "offset" | "position" | "origin" => offset = numbers::<3>(value, &e)?,
             "anatomicalorientation" => orientation = Some(value.to_string()),
-            "compresseddata" => compressed = boolean(value).map_err(e)?,
-            "binarydata" if !boolean(value).map_err(e)? => {
+            "compresseddata" => compressed = boolean(value, &e)?,
+            "binarydata" if !boolean(value, &e)? => {
                 return Err(e("ASCII data (BinaryData = False) is not supported".into()));
             }
             "headersize" => {
@@ -271,7 +272,7 @@ pub fn parse_metaimage_header(bytes: &[u8], path: &Path) -> Result<MetaImageHead
                         MetaDataFiles::Files(names)
                     }
                     [fmt, range @ ..] if fmt.contains('%') && !range.is_empty() => {
-                        MetaDataFiles::Files(pattern_files(fmt, range).map_err(e)?)
+                        MetaDataFiles::Files(pattern_files(fmt, range, &e)?)
                     }
                     _ => MetaDataFiles::Files(vec![value.to_string()]),
                 });
@@ -280,28 +281,31 @@ pub fn parse_metaimage_header(bytes: &[u8], path: &Path) -> Result<MetaImageHead
             _ => {}
         }
     }
-    let need = |what: &str| Error::new(path, format!("missing field {what:?}"));
+    let need = |what: &str| Error::header(path, what, format!("missing field {what:?}"));
     match ndims {
         Some(3) => {}
         Some(n) => {
-            return Err(Error::new(
+            return Err(Error::header(
                 path,
+                "NDims",
                 format!("NDims is {n}: only 3-D images are read"),
             ))
         }
         None => return Err(need("NDims")),
     }
     if channels != 1 {
-        return Err(Error::new(
+        return Err(Error::header(
             path,
+            "ElementNumberOfChannels",
             format!("ElementNumberOfChannels is {channels}: only one channel (scalars) is read"),
         ));
     }
     let data_files = data.ok_or_else(|| need("ElementDataFile"))?;
     let spacing = spacing.or(size).unwrap_or([1.0; 3]);
     if spacing.contains(&0.0) {
-        return Err(Error::new(
+        return Err(Error::header(
             path,
+            "ElementSpacing",
             format!("ElementSpacing {spacing:?} has a zero"),
         ));
     }

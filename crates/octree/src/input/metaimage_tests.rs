@@ -178,3 +178,20 @@ fn bad_headers_are_refused_with_the_line() {
     assert!(msg(&ok.replace("ElementDataFile = LOCAL\n", "")).contains("ElementDataFile"));
     assert!(msg(&format!("BinaryData = False\n{ok}")).contains("ASCII"));
 }
+
+#[test]
+fn bad_values_name_their_key_and_line() {
+    let p = Path::new("bad.mha");
+    let text = "NDims = 3\nDimSize = 2 2 2\nElementSpacing = 1 x 1\n";
+    let e = parse_metaimage_header(text.as_bytes(), p).unwrap_err();
+    assert!(
+        matches!(&e, crate::Error::BadHeader { field, line: Some(3), .. } if field == "ElementSpacing"),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "bad.mha: line 3: ElementSpacing: not a finite number: \"x\""
+    );
+    let e = parse_metaimage_header(b"DimSize = 2 2 2\n", p).unwrap_err();
+    assert!(matches!(&e, crate::Error::BadHeader { field, line: None, .. } if field == "NDims"));
+}

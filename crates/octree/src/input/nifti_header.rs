@@ -129,6 +129,12 @@ impl RawHeader {
     }
 }
 
+/// A [`Error::BadHeader`] about the header field `field` of `path`, printed
+/// `PATH: bad NIfTI header: MESSAGE`.
+fn bad(path: &Path, field: &str, message: String) -> Error {
+    Error::header(path, field, format!("bad NIfTI header: {message}"))
+}
+
 /// Shows header bytes as text for a message (printable ASCII, others escaped).
 fn shown(bytes: &[u8]) -> String {
     bytes.escape_ascii().to_string()
@@ -137,14 +143,14 @@ fn shown(bytes: &[u8]) -> String {
 /// Parses and checks a NIfTI-1 or NIfTI-2 header from its first bytes (at least 348 or
 /// 540); `path` names it in errors.
 pub fn parse_nifti_header(bytes: &[u8], path: &Path) -> Result<NiftiVolumeHeader> {
-    parse(bytes).map_err(|msg| Error::new(path, format!("bad NIfTI header: {msg}")))
-}
-
-fn parse(bytes: &[u8]) -> std::result::Result<NiftiVolumeHeader, String> {
     let expected =
         format!("expected {NIFTI1_HEADER_BYTES} (NIfTI-1) or {NIFTI2_HEADER_BYTES} (NIfTI-2)");
     let Some(first) = bytes.get(..4) else {
-        return Err(format!("it is {} bytes, {expected}", bytes.len()));
+        return Err(bad(
+            path,
+            "sizeof_hdr",
+            format!("it is {} bytes, {expected}", bytes.len()),
+        ));
     };
     let first: [u8; 4] = first.try_into().expect("4 bytes");
     // sizeof_hdr tells the version and the byte order (as nifti1_io does).
@@ -162,16 +168,24 @@ fn parse(bytes: &[u8]) -> std::result::Result<NiftiVolumeHeader, String> {
                 .map(|s| (s, big))
         })
         .ok_or_else(|| {
-            format!(
-                "sizeof_hdr is {}: {expected} (not a NIfTI file)",
-                i32::from_le_bytes(first)
+            bad(
+                path,
+                "sizeof_hdr",
+                format!(
+                    "sizeof_hdr is {}: {expected} (not a NIfTI file)",
+                    i32::from_le_bytes(first)
+                ),
             )
         })?;
     let version = if size == NIFTI1_HEADER_BYTES { 1 } else { 2 };
     if bytes.len() < size {
-        return Err(format!(
-            "it is {} bytes, expected {size} (NIfTI-{version})",
-            bytes.len()
+        return Err(bad(
+            path,
+            "sizeof_hdr",
+            format!(
+                "it is {} bytes, expected {size} (NIfTI-{version})",
+                bytes.len()
+            ),
         ));
     }
     let f = Fields { bytes, big };
@@ -180,9 +194,13 @@ fn parse(bytes: &[u8]) -> std::result::Result<NiftiVolumeHeader, String> {
             b"n+1\0" => false,
             b"ni1\0" => true,
             other => {
-                return Err(format!(
-                    "magic is \"{}\", expected \"n+1\" or \"ni1\" (not a NIfTI-1 file)",
-                    shown(other)
+                return Err(bad(
+                    path,
+                    "magic",
+                    format!(
+                        "magic is \"{}\", expected \"n+1\" or \"ni1\" (not a NIfTI-1 file)",
+                        shown(other)
+                    ),
                 ))
             }
         };
@@ -193,38 +211,52 @@ fn parse(bytes: &[u8]) -> std::result::Result<NiftiVolumeHeader, String> {
             b"n+2" => false,
             b"ni2" => true,
             _ => {
-                return Err(format!(
-                    "magic is \"{}\", expected \"n+2\" or \"ni2\" (not a NIfTI-2 file)",
-                    shown(magic)
+                return Err(bad(
+                    path,
+                    "magic",
+                    format!(
+                        "magic is \"{}\", expected \"n+2\" or \"ni2\" (not a NIfTI-2 file)",
+                        shown(magic)
+                    ),
                 ))
             }
         };
         if &magic[3..] != NIFTI2_MAGIC_TAIL {
-            return Err(format!(
-                "magic is \"{}\", expected \"{}\" (damaged by a text-mode transfer?)",
-                shown(magic),
-                shown(&[&magic[..3], &NIFTI2_MAGIC_TAIL[..]].concat())
+            return Err(bad(
+                path,
+                "magic",
+                format!(
+                    "magic is \"{}\", expected \"{}\" (damaged by a text-mode transfer?)",
+                    shown(magic),
+                    shown(&[&magic[..3], &NIFTI2_MAGIC_TAIL[..]].concat())
+                ),
             ));
         }
         (RawHeader::v2(&f), pair)
     };
-    let dims = volume_dims(&raw.dim)?;
-    let dtype = nifti_dtype(raw.datatype)?;
+    let dims = volume_dims(&raw.dim, path)?;
+    let dtype = nifti_dtype(raw.datatype, path)?;
     if raw.bitpix != 0 && raw.bitpix != 8 * dtype.size() as i64 {
-        return Err(format!(
-            "bitpix is {} but datatype {} ({dtype}) has {} bits",
-            raw.bitpix,
-            raw.datatype,
-            8 * dtype.size()
+        return Err(bad(
+            path,
+            "bitpix",
+            format!(
+                "bitpix is {} but datatype {} ({dtype}) has {} bits",
+                raw.bitpix,
+                raw.datatype,
+                8 * dtype.size()
+            ),
         ));
     }
-    let (axes, axes_from) = nifti_axes(&raw)?;
+    let (axes, axes_from) = nifti_axes(&raw, path)?;
     // A single file's samples follow the header; a pair's start anywhere in the .img file.
     let least = if pair { 0 } else { size };
     let offset = raw.vox_offset;
     if !offset.is_finite() || offset < least as f64 || offset.fract() != 0.0 || offset > 1e15 {
-        return Err(format!(
-            "vox_offset is {offset}: expected a whole number >= {least}"
+        return Err(bad(
+            path,
+            "vox_offset",
+            format!("vox_offset is {offset}: expected a whole number >= {least}"),
         ));
     }
     Ok(NiftiVolumeHeader {
@@ -236,7 +268,7 @@ fn parse(bytes: &[u8]) -> std::result::Result<NiftiVolumeHeader, String> {
         axes_from,
         endian: if big { Endian::Big } else { Endian::Little },
         vox_offset: offset as u64,
-        scaling: scaling(raw.scl_slope, raw.scl_inter)?,
+        scaling: scaling(raw.scl_slope, raw.scl_inter, path)?,
     })
 }
 
@@ -245,16 +277,22 @@ fn parse(bytes: &[u8]) -> std::result::Result<NiftiVolumeHeader, String> {
 /// should be scaled as y = scl_slope * x + scl_inter"); NaN is taken the same way, as
 /// nibabel and nifti1_io do. An infinite slope, or a non-finite intercept with a slope,
 /// is refused. The identity `(1, 0)` is no scaling.
-fn scaling(slope: f64, inter: f64) -> std::result::Result<Option<(f64, f64)>, String> {
+fn scaling(slope: f64, inter: f64, path: &Path) -> Result<Option<(f64, f64)>> {
     if slope == 0.0 || slope.is_nan() {
         return Ok(None);
     }
     if slope.is_infinite() {
-        return Err(format!("scl_slope is {slope}: must be finite"));
+        return Err(bad(
+            path,
+            "scl_slope",
+            format!("scl_slope is {slope}: must be finite"),
+        ));
     }
     if !inter.is_finite() {
-        return Err(format!(
-            "scl_inter is {inter} with scl_slope {slope}: must be finite"
+        return Err(bad(
+            path,
+            "scl_inter",
+            format!("scl_inter is {inter} with scl_slope {slope}: must be finite"),
         ));
     }
     Ok((slope, inter).ne(&(1.0, 0.0)).then_some((slope, inter)))
@@ -262,33 +300,42 @@ fn scaling(slope: f64, inter: f64) -> std::result::Result<Option<(f64, f64)>, St
 
 /// The three dims of a 3-D volume (or a 4-D one with one time point): `dim[0]` is the rank,
 /// `dim[1..=3]` must be positive and every further used dim 1.
-fn volume_dims(dim: &[i64; 8]) -> std::result::Result<[usize; 3], String> {
+fn volume_dims(dim: &[i64; 8], path: &Path) -> Result<[usize; 3]> {
     let rank = dim[0];
     if !(3..=7).contains(&rank) {
-        return Err(format!(
-            "dim[0] is {rank}: expected 3 (a volume) or 4 (with one time point)"
+        return Err(bad(
+            path,
+            "dim",
+            format!("dim[0] is {rank}: expected 3 (a volume) or 4 (with one time point)"),
         ));
     }
     if dim[4..=rank as usize].iter().any(|&d| d != 1) {
-        return Err(format!(
-            "dim is {:?}: expected a 3-D volume (or 4-D with one time point)",
-            &dim[..=rank as usize]
+        return Err(bad(
+            path,
+            "dim",
+            format!(
+                "dim is {:?}: expected a 3-D volume (or 4-D with one time point)",
+                &dim[..=rank as usize]
+            ),
         ));
     }
     let mut dims = [0usize; 3];
     for (axis, slot) in dims.iter_mut().enumerate() {
         let d = dim[axis + 1];
-        *slot = usize::try_from(d)
-            .ok()
-            .filter(|&d| d > 0)
-            .ok_or_else(|| format!("dim[{}] is {d}: must be positive", axis + 1))?;
+        *slot = usize::try_from(d).ok().filter(|&d| d > 0).ok_or_else(|| {
+            bad(
+                path,
+                "dim",
+                format!("dim[{}] is {d}: must be positive", axis + 1),
+            )
+        })?;
     }
     Ok(dims)
 }
 
 /// The sample type of NIfTI datatype `code` (`DT_*` in nifti1.h), refusing the types
 /// przsweep cannot store.
-fn nifti_dtype(code: i64) -> std::result::Result<DType, String> {
+fn nifti_dtype(code: i64, path: &Path) -> Result<DType> {
     let name = match code {
         2 => "u8",
         4 => "i16",
@@ -307,24 +354,34 @@ fn nifti_dtype(code: i64) -> std::result::Result<DType, String> {
         1792 => "complex128",
         2048 => "complex256",
         2304 => "rgba32",
-        _ => return Err(format!("datatype {code} is not a NIfTI type")),
+        _ => {
+            return Err(bad(
+                path,
+                "datatype",
+                format!("datatype {code} is not a NIfTI type"),
+            ))
+        }
     };
     let supported: Vec<String> = DType::ALL.iter().map(|d| d.name().to_string()).collect();
     DType::parse(name).ok_or_else(|| {
-        format!(
-            "datatype {code} ({name}) is not supported (supported: {})",
-            supported.join(", ")
+        Error::unsupported(
+            path,
+            format!(
+                "bad NIfTI header: datatype {code} ({name}) is not supported (supported: {})",
+                supported.join(", ")
+            ),
         )
     })
 }
 
 /// `|pixdim[1 + axis]|`, refusing zero and non-finite values.
-fn pixdim(raw: &RawHeader, axis: usize) -> std::result::Result<f64, String> {
+fn pixdim(raw: &RawHeader, axis: usize, path: &Path) -> Result<f64> {
     let p = raw.pixdim[axis + 1];
     if !p.is_finite() || p == 0.0 {
-        return Err(format!(
-            "pixdim[{}] is {p}: must be finite and non-zero",
-            axis + 1
+        return Err(bad(
+            path,
+            "pixdim",
+            format!("pixdim[{}] is {p}: must be finite and non-zero", axis + 1),
         ));
     }
     Ok(p.abs())
@@ -368,7 +425,7 @@ pub fn quaternion_rotation(b: f64, c: f64, d: f64) -> [[f64; 3]; 3] {
 
 /// The axis matrix and origin of a header (the three methods of nifti1.h), checked with
 /// [`Axes::check`], and which method gave it.
-fn nifti_axes(raw: &RawHeader) -> std::result::Result<(Axes, &'static str), String> {
+fn nifti_axes(raw: &RawHeader, path: &Path) -> Result<(Axes, &'static str)> {
     let (axes, from) = if raw.sform_code > 0 {
         // METHOD 3: x = srow_x . (i, j, k, 1), and so on: column a of A is entry a of each row.
         let rows = raw.srow;
@@ -381,16 +438,29 @@ fn nifti_axes(raw: &RawHeader) -> std::result::Result<(Axes, &'static str), Stri
         let [b, c, d, ox, oy, oz] = raw.quatern;
         let rotation = quaternion_rotation(b, c, d);
         let qfac = if raw.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
-        let scale = [pixdim(raw, 0)?, pixdim(raw, 1)?, qfac * pixdim(raw, 2)?];
+        let scale = [
+            pixdim(raw, 0, path)?,
+            pixdim(raw, 1, path)?,
+            qfac * pixdim(raw, 2, path)?,
+        ];
         // Adding 0 turns the -0 of a zero entry times qfac = -1 into +0 (printed as 0).
         let cols = std::array::from_fn(|a| rotation[a].map(|v| v * scale[a] + 0.0));
         (Axes::from_cols(cols).with_origin([ox, oy, oz]), "qform")
     } else {
         // METHOD 1 (ANALYZE 7.5): x = pixdim[1] i, and so on.
-        let spacing = [pixdim(raw, 0)?, pixdim(raw, 1)?, pixdim(raw, 2)?];
+        let spacing = [
+            pixdim(raw, 0, path)?,
+            pixdim(raw, 1, path)?,
+            pixdim(raw, 2, path)?,
+        ];
         (Axes::diagonal(spacing), "pixdim")
     };
-    axes.check()
-        .map_err(|e| format!("the {from} axis matrix {:?} {e}", axes.rows()))?;
+    axes.check().map_err(|e| {
+        bad(
+            path,
+            from,
+            format!("the {from} axis matrix {:?} {e}", axes.rows()),
+        )
+    })?;
     Ok((axes, from))
 }

@@ -276,3 +276,25 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn refusals_name_the_header_field() {
+    let p = Path::new("h.nii");
+    let mut bad = nifti_file([2, 2, 2], DType::U8, Endian::Little, &[]);
+    bad[70..72].copy_from_slice(&32i16.to_le_bytes()); // datatype complex64
+    let e = parse_nifti_header(&bad[..348], p).unwrap_err();
+    assert!(matches!(e, crate::Error::Unsupported { .. }), "{e:?}");
+    assert!(e
+        .to_string()
+        .starts_with("h.nii: bad NIfTI header: datatype 32 (complex64)"));
+    bad[70..72].copy_from_slice(&3i16.to_le_bytes());
+    let e = parse_nifti_header(&bad[..348], p).unwrap_err();
+    assert!(
+        matches!(&e, crate::Error::BadHeader { field, .. } if field == "datatype"),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "h.nii: bad NIfTI header: datatype 3 is not a NIfTI type"
+    );
+}

@@ -126,7 +126,7 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
     let err = |number: usize, msg: String| Error::new(path, format!("line {number}: {msg}"));
     // A named field with a bad value, and a valid header this reader does not handle.
     let bad_field = |field: &str, number: usize, msg: String| {
-        Error::header(path, field, format!("line {number}: {msg}"))
+        Error::header_line(path, field, number, format!("line {number}: {msg}"))
     };
     let unsupported =
         |number: usize, msg: String| Error::unsupported(path, format!("line {number}: {msg}"));
@@ -209,7 +209,7 @@ pub fn parse_nrrd_header(bytes: &[u8], path: &Path) -> Result<NrrdHeader> {
             )
         })?;
     let type_line = required("type")?;
-    let dtype = parse_type(type_line.value).map_err(|m| bad_field("type", type_line.number, m))?;
+    let dtype = parse_type(type_line.value, |m| bad_field("type", type_line.number, m))?;
     let encoding = required("encoding")?;
     let gzip = match encoding.value.to_ascii_lowercase().as_str() {
         "raw" => false,
@@ -400,8 +400,8 @@ const NRRD_TYPES: [(&[&str], Option<&str>); 11] = [
 ];
 
 /// Maps an NRRD `type` (any of teem's spellings, ignoring case and repeated spaces) to a
-/// sample type, refusing the types przsweep cannot store.
-fn parse_type(value: &str) -> std::result::Result<DType, String> {
+/// sample type, refusing the types przsweep cannot store; `bad` makes the error of a message.
+fn parse_type(value: &str, bad: impl Fn(String) -> Error) -> Result<DType> {
     let want = value
         .split_whitespace()
         .collect::<Vec<_>>()
@@ -411,15 +411,15 @@ fn parse_type(value: &str) -> std::result::Result<DType, String> {
         .iter()
         .find(|(names, _)| names.contains(&want.as_str()))
     else {
-        return Err(format!("unknown type {value:?}"));
+        return Err(bad(format!("unknown type {value:?}")));
     };
     let supported: Vec<&str> = DType::ALL.iter().map(|d| d.name()).collect();
     name.and_then(DType::parse).ok_or_else(|| {
-        format!(
+        bad(format!(
             "type {value:?} ({}) is not supported (supported: {})",
             name.unwrap_or("block"),
             supported.join(", ")
-        )
+        ))
     })
 }
 

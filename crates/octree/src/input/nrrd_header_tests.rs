@@ -321,6 +321,15 @@ fn refusals_say_their_kind_and_field() {
         matches!(&bad, Error::BadHeader { field, .. } if field == "endian"),
         "{bad:?}"
     );
+    let line = BASE.lines().position(|l| l.starts_with("type:")).unwrap() + 1;
+    let bad = parse(&BASE.replace("type: short", "type: quaternion")).unwrap_err();
+    assert!(
+        matches!(&bad, Error::BadHeader { field, line: Some(l), .. } if field == "type" && *l == line),
+        "{bad:?}"
+    );
+    assert!(bad
+        .to_string()
+        .ends_with(&format!("line {line}: unknown type \"quaternion\"")));
     let bz2 = parse(&BASE.replace("encoding: raw", "encoding: bzip2")).unwrap_err();
     assert!(matches!(bz2, Error::Unsupported { .. }), "{bz2:?}");
     assert_eq!(bz2.to_string(), format!("h.nhdr: {}", bz2.message()));

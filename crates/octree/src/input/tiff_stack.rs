@@ -32,25 +32,34 @@ fn tiff_error(path: &Path, what: &str, e: tiff::TiffError) -> Error {
     }
 }
 
-/// The sample type of the current page, refusing colour and multi-sample pages.
-fn page_type(d: &mut TiffDecoder, page: usize) -> std::result::Result<DType, String> {
-    let color = d.colortype().map_err(|e| e.to_string())?;
+/// A tag of `path` that the `tiff` crate could not read, said as it says it.
+fn tag_error(path: &Path, e: tiff::TiffError) -> Error {
+    Error::new(path, e.to_string())
+}
+
+/// The sample type of the current page of `path`, refusing colour and multi-sample pages.
+fn page_type(d: &mut TiffDecoder, page: usize, path: &Path) -> Result<DType> {
+    let color = d.colortype().map_err(|e| tag_error(path, e))?;
     let bits = match color {
         ColorType::Gray(b) => b,
         ColorType::RGB(_) | ColorType::RGBA(_) | ColorType::YCbCr(_) | ColorType::Palette(_) => {
-            return Err(format!(
-                "page {page} is a colour image ({color:?}): only greyscale stacks are read"
+            return Err(Error::unsupported(
+                path,
+                format!(
+                    "page {page} is a colour image ({color:?}): only greyscale stacks are read"
+                ),
             ))
         }
         other => {
-            return Err(format!(
-                "page {page} has several samples per pixel ({other:?}): only one is read"
+            return Err(Error::unsupported(
+                path,
+                format!("page {page} has several samples per pixel ({other:?}): only one is read"),
             ))
         }
     };
     let format = d
         .find_tag_unsigned_vec::<u16>(Tag::SampleFormat)
-        .map_err(|e| e.to_string())?
+        .map_err(|e| tag_error(path, e))?
         .and_then(|v| v.first().copied())
         .map_or(SampleFormat::Uint, SampleFormat::from_u16_exhaustive);
     Ok(match (format, bits) {
@@ -63,16 +72,19 @@ fn page_type(d: &mut TiffDecoder, page: usize) -> std::result::Result<DType, Str
         (SampleFormat::IEEEFP, 32) => DType::F32,
         (SampleFormat::IEEEFP, 64) => DType::F64,
         (f, b) => {
-            return Err(format!(
-                "page {page}: {b}-bit {f:?} samples are not supported (8, 16, 32-bit integers, \
-                 32 and 64-bit floats)"
+            return Err(Error::unsupported(
+                path,
+                format!(
+                    "page {page}: {b}-bit {f:?} samples are not supported (8, 16, 32-bit \
+                     integers, 32 and 64-bit floats)"
+                ),
             ))
         }
     })
 }
 
 /// Spacing from ImageJ's metadata, if the first page has it (module doc).
-fn imagej_spacing(d: &mut TiffDecoder) -> std::result::Result<Option<[f64; 3]>, String> {
+fn imagej_spacing(d: &mut TiffDecoder, path: &Path) -> Result<Option<[f64; 3]>> {
     let Ok(text) = d.get_tag_ascii_string(Tag::ImageDescription) else {
         return Ok(None);
     };
@@ -85,21 +97,26 @@ fn imagej_spacing(d: &mut TiffDecoder) -> std::result::Result<Option<[f64; 3]>, 
             .map(str::trim)
     };
     if let Some(c) = field("channels").filter(|c| *c != "1") {
-        return Err(format!(
-            "an ImageJ hyperstack with {c} channels: only one channel is read"
+        return Err(Error::unsupported(
+            path,
+            format!("an ImageJ hyperstack with {c} channels: only one channel is read"),
         ));
     }
-    let resolution = |d: &mut TiffDecoder, tag| -> std::result::Result<f64, String> {
-        let per_unit = match d.find_tag(tag).map_err(|e| e.to_string())? {
+    let resolution = |d: &mut TiffDecoder, tag: Tag| -> Result<f64> {
+        let per_unit = match d.find_tag(tag).map_err(|e| tag_error(path, e))? {
             Some(Value::Rational(n, m)) => n as f64 / m as f64,
             Some(Value::RationalBig(n, m)) => n as f64 / m as f64,
-            Some(v) => v.into_f64().map_err(|e| e.to_string())?,
+            Some(v) => v.into_f64().map_err(|e| tag_error(path, e))?,
             None => return Ok(1.0),
         };
         if per_unit.is_finite() && per_unit > 0.0 {
             Ok(1.0 / per_unit)
         } else {
-            Err(format!("{tag:?} {per_unit} is not a positive resolution"))
+            Err(Error::header(
+                path,
+                &format!("{tag:?}"),
+                format!("{tag:?} {per_unit} is not a positive resolution"),
+            ))
         }
     };
     let z = match field("spacing") {
@@ -107,7 +124,13 @@ fn imagej_spacing(d: &mut TiffDecoder) -> std::result::Result<Option<[f64; 3]>, 
             .parse::<f64>()
             .ok()
             .filter(|v| v.is_finite() && *v != 0.0)
-            .ok_or_else(|| format!("ImageJ spacing={s} is not a number"))?,
+            .ok_or_else(|| {
+                Error::header(
+                    path,
+                    "ImageDescription",
+                    format!("ImageJ spacing={s} is not a number"),
+                )
+            })?,
         None => 1.0,
     };
     let x = resolution(d, Tag::XResolution)?;
@@ -128,10 +151,10 @@ pub fn open_tiff(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource
     let (w, h) = d
         .dimensions()
         .map_err(|e| tiff_error(path, "reading page 0", e))?;
-    let dtype = page_type(&mut d, 0).map_err(bad)?;
+    let dtype = page_type(&mut d, 0, path)?;
     let spacing = match opts.spacing {
         Some(s) => s,
-        None => imagej_spacing(&mut d).map_err(bad)?.unwrap_or([1.0; 3]),
+        None => imagej_spacing(&mut d, path)?.unwrap_or([1.0; 3]),
     };
     let mut pages = 1usize;
     while d.more_images() {
@@ -146,7 +169,7 @@ pub fn open_tiff(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource
                 size.0, size.1
             )));
         }
-        let t = page_type(&mut d, pages).map_err(bad)?;
+        let t = page_type(&mut d, pages, path)?;
         if t != dtype {
             return Err(bad(format!(
                 "page {pages} holds {t} samples, page 0 {dtype}: all pages must be the same type"
@@ -171,8 +194,9 @@ pub fn open_tiff(path: &Path, opts: &InputOptions) -> Result<Box<dyn SliceSource
     }))
 }
 
-/// Writes decoded samples into `buf` as little-endian bytes.
-fn to_le(result: DecodingResult, buf: &mut [u8]) -> std::result::Result<(), String> {
+/// Writes decoded samples into `buf` as little-endian bytes; false when they do not fill it
+/// exactly (a page whose decoded size or type is not the one its directory declared).
+fn to_le(result: DecodingResult, buf: &mut [u8]) -> bool {
     fn put<T: Copy, const N: usize>(v: &[T], buf: &mut [u8], le: fn(T) -> [u8; N]) -> bool {
         if v.len() * N != buf.len() {
             return false;
@@ -182,7 +206,7 @@ fn to_le(result: DecodingResult, buf: &mut [u8]) -> std::result::Result<(), Stri
         }
         true
     }
-    let ok = match &result {
+    match &result {
         DecodingResult::U8(v) => put(v, buf, |x: u8| [x]),
         DecodingResult::I8(v) => put(v, buf, i8::to_le_bytes),
         DecodingResult::U16(v) => put(v, buf, u16::to_le_bytes),
@@ -192,11 +216,6 @@ fn to_le(result: DecodingResult, buf: &mut [u8]) -> std::result::Result<(), Stri
         DecodingResult::F32(v) => put(v, buf, f32::to_le_bytes),
         DecodingResult::F64(v) => put(v, buf, f64::to_le_bytes),
         _ => false,
-    };
-    if ok {
-        Ok(())
-    } else {
-        Err("the decoded page does not match its declared size and type".into())
     }
 }
 
@@ -218,7 +237,12 @@ impl SliceSource for TiffStack {
             .decoder
             .read_image()
             .map_err(|e| tiff_error(path, &format!("decoding page {z}"), e))?;
-        to_le(page, buf).map_err(|m| Error::new(path, format!("page {z}: {m}")))?;
+        if !to_le(page, buf) {
+            return Err(Error::new(
+                path,
+                format!("page {z}: the decoded page does not match its declared size and type"),
+            ));
+        }
         self.next_z += 1;
         check_samples(path, self.info.dtype, self.info.dims, z, buf)
     }

@@ -66,20 +66,39 @@ impl Tag {
     }
 }
 
-/// Reads the XML tags of a file one at a time, counting bytes so that data positions are known.
-struct TagScanner<R> {
-    inner: R,
-    pos: u64,
+/// `PATH: bad VTK image data: MESSAGE`, an [`Error::Invalid`].
+fn bad(path: &Path, message: String) -> Error {
+    Error::new(path, format!("bad VTK image data: {message}"))
 }
 
-impl<R: BufRead> TagScanner<R> {
+/// `PATH: bad VTK image data: MESSAGE` about the XML at byte `offset` ([`Error::Malformed`]).
+fn bad_xml(path: &Path, offset: Option<u64>, message: String) -> Error {
+    Error::malformed(path, offset, format!("bad VTK image data: {message}"))
+}
+
+/// `PATH: bad VTK image data: MESSAGE` about the attribute `field` ([`Error::BadHeader`]).
+fn bad_attribute(path: &Path, field: &str, message: String) -> Error {
+    Error::header(path, field, format!("bad VTK image data: {message}"))
+}
+
+/// Reads the XML tags of a file one at a time, counting bytes so that data positions are known.
+struct TagScanner<'p, R> {
+    inner: R,
+    pos: u64,
+    /// The file, for errors.
+    path: &'p Path,
+}
+
+impl<R: BufRead> TagScanner<'_, R> {
     /// Skips to the next tag and parses it; None at the end of the file. Comments, `<?...?>`
     /// and `<!...>` are skipped.
-    fn next(&mut self) -> std::result::Result<Option<Tag>, String> {
+    fn next(&mut self) -> Result<Option<Tag>> {
+        let path = self.path;
+        let read_error = |e: std::io::Error| bad(path, e.to_string());
         loop {
             // Skip text up to '<'.
             loop {
-                let buf = self.inner.fill_buf().map_err(|e| e.to_string())?;
+                let buf = self.inner.fill_buf().map_err(read_error)?;
                 if buf.is_empty() {
                     return Ok(None);
                 }
@@ -96,16 +115,21 @@ impl<R: BufRead> TagScanner<R> {
                     }
                 }
             }
+            let start = self.pos;
             let mut raw = Vec::new();
             let n = (&mut self.inner)
                 .take(MAX_TAG_BYTES as u64)
                 .read_until(b'>', &mut raw)
-                .map_err(|e| e.to_string())?;
+                .map_err(read_error)?;
             self.pos += n as u64;
             if raw.last() != Some(&b'>') {
-                return Err(format!(
-                    "an XML tag at byte {} is not closed (or longer than {MAX_TAG_BYTES} bytes)",
-                    self.pos - n as u64
+                return Err(bad_xml(
+                    path,
+                    Some(start),
+                    format!(
+                        "an XML tag at byte {start} is not closed (or longer than \
+                         {MAX_TAG_BYTES} bytes)"
+                    ),
                 ));
             }
             raw.pop();
@@ -115,10 +139,14 @@ impl<R: BufRead> TagScanner<R> {
                     let n = (&mut self.inner)
                         .take(MAX_TAG_BYTES as u64)
                         .read_until(b'>', &mut raw)
-                        .map_err(|e| e.to_string())?;
+                        .map_err(read_error)?;
                     self.pos += n as u64;
                     if n == 0 || raw.len() > MAX_TAG_BYTES {
-                        return Err("an XML comment is not closed".into());
+                        return Err(bad_xml(
+                            path,
+                            Some(start),
+                            "an XML comment is not closed".into(),
+                        ));
                     }
                     raw.pop();
                 }
@@ -127,14 +155,17 @@ impl<R: BufRead> TagScanner<R> {
             if raw.starts_with(b"?") || raw.starts_with(b"!") {
                 continue;
             }
-            let text = String::from_utf8(raw).map_err(|_| "an XML tag is not UTF-8".to_string())?;
-            return parse_tag(text.trim_end_matches('/')).map(Some);
+            let text = String::from_utf8(raw)
+                .map_err(|_| bad_xml(path, Some(start), "an XML tag is not UTF-8".into()))?;
+            return parse_tag(text.trim_end_matches('/'), path, start).map(Some);
         }
     }
 }
 
-/// Parses `name a="1" b='2'` (the text between `<` and `>`).
-fn parse_tag(text: &str) -> std::result::Result<Tag, String> {
+/// Parses `name a="1" b='2'` (the text between `<` and `>`, the tag starting at byte `start`
+/// of `path`).
+fn parse_tag(text: &str, path: &Path, start: u64) -> Result<Tag> {
+    let malformed = |m: String| bad_xml(path, Some(start), m);
     let text = text.trim();
     let name_end = text
         .find(|c: char| c.is_ascii_whitespace())
@@ -145,17 +176,17 @@ fn parse_tag(text: &str) -> std::result::Result<Tag, String> {
     while !rest.is_empty() {
         let eq = rest
             .find('=')
-            .ok_or_else(|| format!("bad attribute in <{name}>: {rest:?}"))?;
+            .ok_or_else(|| malformed(format!("bad attribute in <{name}>: {rest:?}")))?;
         let key = rest[..eq].trim().to_string();
         let after = rest[eq + 1..].trim_start();
         let quote = after
             .chars()
             .next()
             .filter(|&c| c == '"' || c == '\'')
-            .ok_or_else(|| format!("attribute {key} of <{name}> is not quoted"))?;
+            .ok_or_else(|| malformed(format!("attribute {key} of <{name}> is not quoted")))?;
         let end = after[1..]
             .find(quote)
-            .ok_or_else(|| format!("attribute {key} of <{name}> is not closed"))?;
+            .ok_or_else(|| malformed(format!("attribute {key} of <{name}> is not closed")))?;
         let value = after[1..1 + end]
             .replace("&lt;", "<")
             .replace("&gt;", ">")
@@ -168,20 +199,26 @@ fn parse_tag(text: &str) -> std::result::Result<Tag, String> {
     Ok(Tag { name, attrs })
 }
 
-/// Parses `N` whitespace-separated numbers of an attribute.
-fn numbers<const N: usize>(v: &str, what: &str) -> std::result::Result<[f64; N], String> {
+/// Parses `N` whitespace-separated numbers of the attribute `what` of `path`.
+fn numbers<const N: usize>(v: &str, what: &str, path: &Path) -> Result<[f64; N]> {
     let parts: Vec<f64> = v
         .split_whitespace()
         .map(|p| p.parse::<f64>().ok().filter(|x| x.is_finite()))
         .collect::<Option<_>>()
-        .ok_or_else(|| format!("{what} {v:?} is not a list of finite numbers"))?;
+        .ok_or_else(|| {
+            bad_attribute(
+                path,
+                what,
+                format!("{what} {v:?} is not a list of finite numbers"),
+            )
+        })?;
     parts
         .try_into()
-        .map_err(|_| format!("{what} {v:?}: expected {N} numbers"))
+        .map_err(|_| bad_attribute(path, what, format!("{what} {v:?}: expected {N} numbers")))
 }
 
-/// The sample type of a VTK `type` attribute.
-fn parse_type(v: &str) -> std::result::Result<DType, String> {
+/// The sample type of a VTK `type` attribute of `path`.
+fn parse_type(v: &str, path: &Path) -> Result<DType> {
     Ok(match v {
         "UInt8" => DType::U8,
         "Int8" => DType::I8,
@@ -192,9 +229,12 @@ fn parse_type(v: &str) -> std::result::Result<DType, String> {
         "Float32" => DType::F32,
         "Float64" => DType::F64,
         _ => {
-            return Err(format!(
-                "DataArray type {v:?} is not supported (supported: Int8, UInt8, Int16, UInt16, \
-                 Int32, UInt32, Float32, Float64)"
+            return Err(Error::unsupported(
+                path,
+                format!(
+                    "bad VTK image data: DataArray type {v:?} is not supported (supported: Int8, \
+                     UInt8, Int16, UInt16, Int32, UInt32, Float32, Float64)"
+                ),
             ))
         }
     })
@@ -206,8 +246,9 @@ pub fn read_vti_header(path: &Path) -> Result<VtiHeader> {
     let mut scan = TagScanner {
         inner: BufReader::with_capacity(1 << 16, file),
         pos: 0,
+        path,
     };
-    let bad = |m: String| Error::new(path, format!("bad VTK image data: {m}"));
+    let bad = |m: String| bad(path, m);
     let mut root = false;
     let mut endian = Endian::Little;
     let mut word = 4;
@@ -219,7 +260,7 @@ pub fn read_vti_header(path: &Path) -> Result<VtiHeader> {
     let mut arrays = Vec::new();
     let mut active = None;
     let mut appended = None;
-    while let Some(tag) = scan.next().map_err(bad)? {
+    while let Some(tag) = scan.next()? {
         match tag.name.as_str() {
             "VTKFile" => {
                 root = true;
@@ -253,18 +294,18 @@ pub fn read_vti_header(path: &Path) -> Result<VtiHeader> {
             "ImageData" => {
                 let e = tag
                     .get("WholeExtent")
-                    .ok_or_else(|| bad("no WholeExtent".into()))?;
-                extent = Some(numbers::<6>(e, "WholeExtent").map_err(bad)?);
+                    .ok_or_else(|| bad_attribute(path, "WholeExtent", "no WholeExtent".into()))?;
+                extent = Some(numbers::<6>(e, "WholeExtent", path)?);
                 let spacing = match tag.get("Spacing") {
-                    Some(s) => numbers::<3>(s, "Spacing").map_err(bad)?,
+                    Some(s) => numbers::<3>(s, "Spacing", path)?,
                     None => [1.0; 3],
                 };
                 let origin = match tag.get("Origin") {
-                    Some(s) => numbers::<3>(s, "Origin").map_err(bad)?,
+                    Some(s) => numbers::<3>(s, "Origin", path)?,
                     None => [0.0; 3],
                 };
                 let d = match tag.get("Direction") {
-                    Some(s) => numbers::<9>(s, "Direction").map_err(bad)?,
+                    Some(s) => numbers::<9>(s, "Direction", path)?,
                     None => [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
                 };
                 // Column a of D (row-major in the file) times spacing a.
@@ -278,7 +319,7 @@ pub fn read_vti_header(path: &Path) -> Result<VtiHeader> {
                     return Err(bad("several pieces: only one piece is read".into()));
                 }
                 if let (Some(e), Some(whole)) = (tag.get("Extent"), extent) {
-                    if numbers::<6>(e, "Extent").map_err(bad)? != whole {
+                    if numbers::<6>(e, "Extent", path)? != whole {
                         return Err(bad("the piece's Extent is not the WholeExtent".into()));
                     }
                 }
@@ -296,7 +337,7 @@ pub fn read_vti_header(path: &Path) -> Result<VtiHeader> {
                         "array {name:?} has {components} components: only scalars are read"
                     )));
                 }
-                let dtype = parse_type(tag.get("type").unwrap_or("")).map_err(bad)?;
+                let dtype = parse_type(tag.get("type").unwrap_or(""), path)?;
                 let format = tag.get("format").unwrap_or("ascii").to_string();
                 let at = match format.as_str() {
                     "appended" => tag

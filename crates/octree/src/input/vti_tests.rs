@@ -283,3 +283,40 @@ fn bad_files_are_refused() {
         assert_eq!(e.path(), path);
     }
 }
+
+#[test]
+fn broken_xml_says_the_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("open.vti");
+    std::fs::write(
+        &path,
+        b"<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\"",
+    )
+    .unwrap();
+    let e = open_vti(&path, &InputOptions::default()).err().unwrap();
+    assert!(
+        matches!(
+            e,
+            crate::Error::Malformed {
+                offset: Some(23),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(e
+        .message()
+        .starts_with("bad VTK image data: an XML tag at byte 23 is not closed"));
+    std::fs::write(&path, b"<VTKFile type=ImageData>").unwrap();
+    let e = open_vti(&path, &InputOptions::default()).err().unwrap();
+    assert!(
+        matches!(
+            e,
+            crate::Error::Malformed {
+                offset: Some(1),
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+}
