@@ -33,25 +33,47 @@ pub(crate) struct LeafWork {
     pub(crate) crossings: u64,
 }
 
-/// One leaf by `engine` with its segments cut to the clip `region` if there is one
-/// ([`Clipped`]), else as they are ([`run_leaf_with`]).
-#[allow(clippy::too_many_arguments)]
-fn run_leaf<E: ListEntry, S: CutSegment<E>, M: MakeEntry<E>>(
-    pass: LeafPass,
-    region: Option<&ClipRegion>,
-    view: &View,
-    samples: &LeafSamples,
-    clip: Rect,
-    sweep: &mut SweepScratch,
-    lists: &mut PixelLists<E>,
-    seg: &mut S,
-    make: &mut M,
-) -> LeafWork {
-    match region {
-        None => run_leaf_with(pass, view, samples, clip, sweep, lists, seg, make),
-        Some(r) => {
-            let mut clipped = Clipped::new(seg, r, view);
-            run_leaf_with(pass, view, samples, clip, sweep, lists, &mut clipped, make)
+/// One leaf to render, whatever its integrand: the engine's pass, the clip region (`None`
+/// keeps everything), the view, the leaf's samples and the pixels it may touch (`clip`,
+/// inside the lists' rectangle).
+#[derive(Clone, Copy)]
+pub(crate) struct LeafJob<'a> {
+    /// The engine and the crossings it keeps.
+    pub(crate) pass: LeafPass,
+    /// The clip region, if any.
+    pub(crate) region: Option<&'a ClipRegion>,
+    /// The camera.
+    pub(crate) view: &'a View,
+    /// The leaf's samples.
+    pub(crate) samples: &'a LeafSamples<'a>,
+    /// The pixels the leaf may touch.
+    pub(crate) clip: Rect,
+}
+
+impl LeafJob<'_> {
+    /// The leaf by its engine with segment function `seg` and entries made by `make`, its
+    /// segments cut to the clip region if there is one ([`Clipped`]), else as they are
+    /// ([`run_leaf_with`]).
+    fn run<E: ListEntry, S: CutSegment<E>, M: MakeEntry<E>>(
+        &self,
+        sweep: &mut SweepScratch,
+        lists: &mut PixelLists<E>,
+        seg: &mut S,
+        make: &mut M,
+    ) -> LeafWork {
+        let LeafJob {
+            pass,
+            region,
+            view,
+            samples,
+            clip,
+        } = *self;
+        match region {
+            None => run_leaf_with(pass, view, samples, clip, sweep, lists, seg, make),
+            Some(r) => {
+                let mut clipped = Clipped::new(seg, r, view);
+                run_leaf_with(pass, view, samples, clip, sweep, lists, &mut clipped, make)
+            }
         }
     }
 }
@@ -232,38 +254,24 @@ impl PlainIntegrand {
     }
 }
 
-/// [`sweep_leaf`] (or the traversal) for `trilinear` with `pieces` pieces per segment.
-#[allow(clippy::too_many_arguments)]
+/// [`sweep_leaf`] (or the traversal) for `trilinear` with `pieces` pieces per segment;
+/// `values` is the cuts' reusable buffer.
 pub(crate) fn sweep_leaf_trilinear(
-    pass: LeafPass,
-    region: Option<&ClipRegion>,
-    view: &View,
+    job: LeafJob,
     tf: &TransferFunction,
     pieces: u32,
-    samples: &LeafSamples,
-    clip: Rect,
     sweep: &mut SweepScratch,
     lists: &mut PixelLists<Entry>,
     values: &mut Vec<f64>,
 ) -> LeafWork {
     let mut seg = TrilinearCuts {
         tf,
-        view,
-        samples: *samples,
+        view: job.view,
+        samples: *job.samples,
         pieces,
         values: std::mem::take(values),
     };
-    let work = run_leaf(
-        pass,
-        region,
-        view,
-        samples,
-        clip,
-        sweep,
-        lists,
-        &mut seg,
-        &mut PlainEntries,
-    );
+    let work = job.run(sweep, lists, &mut seg, &mut PlainEntries);
     *values = seg.values;
     work
 }
@@ -272,50 +280,38 @@ pub(crate) fn sweep_leaf_trilinear(
 /// function (prepared once per render thread as `table`) is evaluated once per crossing, when
 /// it enters a list. Under [`Engine::Traverse`], `linear` and `exact` run in f32 lanes with
 /// the transfer function's tables `lane_tf` ([`crate::traverse::simd`]).
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_classified(
-    pass: LeafPass,
-    region: Option<&ClipRegion>,
-    view: &View,
+    job: LeafJob,
     table: &TfTable,
     lane_tf: &LaneTf,
     kind: EndValueKind,
-    samples: &LeafSamples,
-    clip: Rect,
     sweep: &mut SweepScratch,
     lists: &mut PixelLists<TfEntry>,
 ) -> LeafWork {
     with_end_value_integrator!(kind, integrator => {
-        classified_leaf(
-            pass, region, view, table, lane_tf, integrator, samples, clip, sweep, lists,
-        )
+        classified_leaf(job, table, lane_tf, integrator, sweep, lists)
     })
 }
 
 /// [`sweep_leaf_classified`] with the integrator's type known.
-#[allow(clippy::too_many_arguments)]
 #[inline]
 fn classified_leaf<I: EndValueIntegrator>(
-    pass: LeafPass,
-    region: Option<&ClipRegion>,
-    view: &View,
+    job: LeafJob,
     table: &TfTable,
     lane_tf: &LaneTf,
     integrator: I,
-    samples: &LeafSamples,
-    clip: Rect,
     sweep: &mut SweepScratch,
     lists: &mut PixelLists<TfEntry>,
 ) -> LeafWork {
     // A clipped render takes the scalar traversal (the lanes do not cut segments).
-    if let (Engine::Traverse, None) = (pass.engine, region) {
+    if let (Engine::Traverse, None) = (job.pass.engine, job.region) {
         let leaf = LaneLeaf {
-            view,
-            samples,
+            view: job.view,
+            samples: job.samples,
             tf: lane_tf,
             kind: integrator.lanes(),
-            crossings: pass.crossings,
-            clip,
+            crossings: job.pass.crossings,
+            clip: job.clip,
             rect: lists.rect(),
         };
         let c = traverse_leaf_lanes(&leaf, lists.colors_mut(), LaneIsa::best());
@@ -332,23 +328,16 @@ fn classified_leaf<I: EndValueIntegrator>(
         support: Support::of(tf),
     };
     let mut table = table;
-    run_leaf(
-        pass, region, view, samples, clip, sweep, lists, &mut seg, &mut table,
-    )
+    job.run(sweep, lists, &mut seg, &mut table)
 }
 
 /// [`sweep_leaf`] (or the traversal) for a non-composite render `mode`
 /// ([`crate::modes`]): plain crossings, the field linear between them for the end-value
 /// integrators and through the cuts of `trilinear`. Shading does not apply.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_mode(
-    pass: LeafPass,
-    region: Option<&ClipRegion>,
-    view: &View,
+    job: LeafJob,
     mode: RenderMode,
     integrator: IntegratorKind,
-    samples: &LeafSamples,
-    clip: Rect,
     sweep: &mut SweepScratch,
     lists: &mut PixelLists<Entry>,
     values: &mut Vec<f64>,
@@ -357,55 +346,31 @@ pub(crate) fn sweep_leaf_mode(
         IntegratorKind::Trilinear { subdivide } => {
             let mut seg = ModeTrilinear {
                 mode,
-                view,
-                samples: *samples,
+                view: job.view,
+                samples: *job.samples,
                 pieces: subdivide,
                 values: std::mem::take(values),
             };
-            let work = run_leaf(
-                pass,
-                region,
-                view,
-                samples,
-                clip,
-                sweep,
-                lists,
-                &mut seg,
-                &mut PlainEntries,
-            );
+            let work = job.run(sweep, lists, &mut seg, &mut PlainEntries);
             *values = seg.values;
             work
         }
-        _ => run_leaf(
-            pass,
-            region,
-            view,
-            samples,
-            clip,
-            sweep,
-            lists,
-            &mut ModeLinear { mode },
-            &mut PlainEntries,
-        ),
+        _ => job.run(sweep, lists, &mut ModeLinear { mode }, &mut PlainEntries),
     }
 }
 
 /// [`sweep_leaf_classified`] / [`sweep_leaf_trilinear`] shaded by `model`: the leaf's vertex gradients first (counted in
 /// `stats.gradient_evaluations`), then shaded entries and segment functions.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn sweep_leaf_shaded(
-    pass: LeafPass,
-    region: Option<&ClipRegion>,
-    view: &View,
+    job: LeafJob,
     tf: &TransferFunction,
     integrator: IntegratorKind,
     model: &ShadingModel,
     dims: [usize; 3],
-    samples: &LeafSamples,
-    clip: Rect,
     scratch: ShadedScratch,
     stats: &mut RenderStats,
 ) -> LeafWork {
+    let (view, samples) = (job.view, job.samples);
     let ShadedScratch {
         sweep,
         lists,
@@ -427,9 +392,7 @@ pub(crate) fn sweep_leaf_shaded(
                 pieces: subdivide,
                 cuts: std::mem::take(cuts),
             };
-            let work = run_leaf(
-                pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
-            );
+            let work = job.run(sweep, lists, &mut seg, &mut make);
             *cuts = seg.cuts;
             work
         }
@@ -443,9 +406,7 @@ pub(crate) fn sweep_leaf_shaded(
                     integrator,
                     support,
                 };
-                run_leaf(
-                    pass, region, view, samples, clip, sweep, lists, &mut seg, &mut make,
-                )
+                job.run(sweep, lists, &mut seg, &mut make)
             })
         }
     }

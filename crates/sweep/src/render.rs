@@ -8,8 +8,8 @@ use crate::clip::ClipRegion;
 use crate::image_out::Image;
 use crate::integrate::{IntegratorKind, Rgba};
 use crate::leaf_sweep::{
-    sweep_leaf_classified, sweep_leaf_mode, sweep_leaf_shaded, sweep_leaf_trilinear, LeafWork,
-    PlainIntegrand, ShadedScratch,
+    sweep_leaf_classified, sweep_leaf_mode, sweep_leaf_shaded, sweep_leaf_trilinear, LeafJob,
+    LeafWork, PlainIntegrand, ShadedScratch,
 };
 use crate::lists::{ListEntry, PixelLists};
 use crate::modes::RenderMode;
@@ -249,53 +249,74 @@ fn load_leaf<'a>(
     })
 }
 
-/// Walks `plans` (front to back) over `tile` with lists of entry type `E`, sweeping every
-/// leaf whose rectangle meets the tile with `sweep_one(leaf, clip, lists, stats)` (which
-/// returns the faces projected or crossings found), until the tile is opaque.
-#[allow(clippy::too_many_arguments)]
-fn walk_tile<E: ListEntry>(
-    engine: Engine,
-    mode: RenderMode,
-    view: &View,
-    source: &dyn BrickSource,
-    plans: &[LeafPlan],
+/// One tile's walk over `plans` (front to back), whatever its list entries: the context,
+/// the engine's pass, the tile and the buffers every integrand shares.
+struct TileWalk<'a, 'b> {
+    cx: &'a RenderContext<'a>,
+    pass: LeafPass,
+    plans: &'a [LeafPlan],
     tile: Rect,
-    lists: &mut PixelLists<E>,
-    samples: &mut Vec<f32>,
-    stats: &mut RenderStats,
-    mut sweep_one: impl FnMut(&LeafSamples, Rect, &mut PixelLists<E>, &mut RenderStats) -> LeafWork,
-) -> Result<Vec<Rgba>, Error> {
-    match engine {
-        Engine::Sweep => lists.reset(tile),
-        // The traversal composites into the colours only.
-        Engine::Traverse => lists.reset_colors(tile),
+    samples: &'b mut Vec<f32>,
+    stats: &'b mut RenderStats,
+}
+
+impl TileWalk<'_, '_> {
+    /// Walks the plans with lists of entry type `E`, rendering every leaf whose rectangle
+    /// meets the tile with `sweep_one(job, lists, stats)` (which returns the faces projected
+    /// or crossings found), until the tile is opaque.
+    fn run<E: ListEntry>(
+        self,
+        lists: &mut PixelLists<E>,
+        mut sweep_one: impl FnMut(LeafJob, &mut PixelLists<E>, &mut RenderStats) -> LeafWork,
+    ) -> Result<Vec<Rgba>, Error> {
+        let TileWalk {
+            cx,
+            pass,
+            plans,
+            tile,
+            samples,
+            stats,
+        } = self;
+        let (source, view, mode) = (cx.source, cx.view, cx.mode);
+        match cx.engine {
+            Engine::Sweep => lists.reset(tile),
+            // The traversal composites into the colours only.
+            Engine::Traverse => lists.reset_colors(tile),
+        }
+        let mut opaque = false;
+        let mut first_not_opaque = 0;
+        for plan in plans {
+            let clip = plan.rect.intersect(&tile);
+            if clip.is_empty() {
+                continue;
+            }
+            if opaque {
+                stats.leaves_skipped_opaque += 1;
+                continue;
+            }
+            if mode_settled(mode, source, view, plan.id, clip, lists) {
+                stats.leaves_skipped_mode += 1;
+                continue;
+            }
+            let leaf_samples = load_leaf(source, plan.id, samples)?;
+            stats.leaves_rendered += 1;
+            let job = LeafJob {
+                pass,
+                region: cx.clip,
+                view,
+                samples: &leaf_samples,
+                clip,
+            };
+            let work = sweep_one(job, lists, stats);
+            stats.faces_projected += work.faces;
+            stats.crossings += work.crossings;
+            source.release(plan.id);
+            opaque = mode.is_composite() && lists.opaque_from(&mut first_not_opaque, OPAQUE_ALPHA);
+        }
+        stats.segments += std::mem::take(&mut lists.segments);
+        stats.longest_list = stats.longest_list.max(lists.longest as u64);
+        Ok(lists.colors().to_vec())
     }
-    let mut opaque = false;
-    let mut first_not_opaque = 0;
-    for plan in plans {
-        let clip = plan.rect.intersect(&tile);
-        if clip.is_empty() {
-            continue;
-        }
-        if opaque {
-            stats.leaves_skipped_opaque += 1;
-            continue;
-        }
-        if mode_settled(mode, source, view, plan.id, clip, lists) {
-            stats.leaves_skipped_mode += 1;
-            continue;
-        }
-        let leaf_samples = load_leaf(source, plan.id, samples)?;
-        stats.leaves_rendered += 1;
-        let work = sweep_one(&leaf_samples, clip, lists, stats);
-        stats.faces_projected += work.faces;
-        stats.crossings += work.crossings;
-        source.release(plan.id);
-        opaque = mode.is_composite() && lists.opaque_from(&mut first_not_opaque, OPAQUE_ALPHA);
-    }
-    stats.segments += std::mem::take(&mut lists.segments);
-    stats.longest_list = stats.longest_list.max(lists.longest as u64);
-    Ok(lists.colors().to_vec())
 }
 
 /// Everything a render reads besides its buffers and the work split: the volume, the view,
@@ -379,7 +400,7 @@ pub fn render_tile(
         engine,
         shading,
         mode,
-        clip: region,
+        ..
     } = *cx;
     let RenderScratch {
         sweep,
@@ -392,24 +413,18 @@ pub fn render_tile(
         gradients,
         cuts,
     } = scratch;
-    let pass = LeafPass::new(engine, integrator, view);
+    let walk = TileWalk {
+        cx,
+        pass: LeafPass::new(engine, integrator, view),
+        plans,
+        tile,
+        samples,
+        stats,
+    };
     if !mode.is_composite() {
-        return walk_tile(
-            engine,
-            mode,
-            view,
-            source,
-            plans,
-            tile,
-            lists,
-            samples,
-            stats,
-            |ls, clip, l, _| {
-                sweep_leaf_mode(
-                    pass, region, view, mode, integrator, ls, clip, sweep, l, values,
-                )
-            },
-        );
+        return walk.run(lists, |job, l, _| {
+            sweep_leaf_mode(job, mode, integrator, sweep, l, values)
+        });
     }
     match shading {
         None => match PlainIntegrand::of(integrator) {
@@ -421,63 +436,26 @@ pub fn render_tile(
                     _ => tf_tables.insert(Arc::new(TfTables::new(tf))),
                 };
                 let (table, lanes) = (&tables.table, &tables.lanes);
-                walk_tile(
-                    engine,
-                    mode,
-                    view,
-                    source,
-                    plans,
-                    tile,
-                    classified_lists,
-                    samples,
-                    stats,
-                    |ls, clip, l, _| {
-                        sweep_leaf_classified(
-                            pass, region, view, table, lanes, kind, ls, clip, sweep, l,
-                        )
-                    },
-                )
+                walk.run(classified_lists, |job, l, _| {
+                    sweep_leaf_classified(job, table, lanes, kind, sweep, l)
+                })
             }
-            PlainIntegrand::Trilinear(pieces) => walk_tile(
-                engine,
-                mode,
-                view,
-                source,
-                plans,
-                tile,
-                lists,
-                samples,
-                stats,
-                |ls, clip, l, _| {
-                    sweep_leaf_trilinear(pass, region, view, tf, pieces, ls, clip, sweep, l, values)
-                },
-            ),
+            PlainIntegrand::Trilinear(pieces) => walk.run(lists, |job, l, _| {
+                sweep_leaf_trilinear(job, tf, pieces, sweep, l, values)
+            }),
         },
         Some(shading) => {
             let model = ShadingModel::new(shading, view);
             let dims = source.info().dims;
-            walk_tile(
-                engine,
-                mode,
-                view,
-                source,
-                plans,
-                tile,
-                shaded_lists,
-                samples,
-                stats,
-                |ls, clip, l, st| {
-                    let scratch = ShadedScratch {
-                        sweep,
-                        lists: l,
-                        gradients,
-                        cuts,
-                    };
-                    sweep_leaf_shaded(
-                        pass, region, view, tf, integrator, &model, dims, ls, clip, scratch, st,
-                    )
-                },
-            )
+            walk.run(shaded_lists, |job, l, st| {
+                let scratch = ShadedScratch {
+                    sweep,
+                    lists: l,
+                    gradients,
+                    cuts,
+                };
+                sweep_leaf_shaded(job, tf, integrator, &model, dims, scratch, st)
+            })
         }
     }
 }
