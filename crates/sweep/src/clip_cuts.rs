@@ -13,7 +13,7 @@ use crate::clip::{cut_weight, lerp_entry, CutSegment};
 use crate::integrate::{EndValueIntegrator, Tint};
 use crate::lists::Entry;
 use crate::modes::{ModeLinear, ModeTrilinear};
-use crate::segments::{EndValuesOf, LeafSamples, TrilinearCuts};
+use crate::segments::{EndValuesOf, FieldCuts, LeafSamples, TrilinearCuts};
 use crate::shading::{Shade, ShadedEntry, ShadedTrilinearCuts};
 use glam::DVec3;
 
@@ -46,8 +46,10 @@ impl CutSegment<Entry> for ModeLinear {
     }
 }
 
-impl CutSegment<Entry> for TrilinearCuts<'_> {
-    fn cut(&mut self, px: u32, py: u32, front: Entry, back: Entry, t: f64) -> Entry {
+impl FieldCuts<'_> {
+    /// The entry at depth `t` of the segment `front`..`back` of pixel `(px, py)`: the true
+    /// trilinear field there, in the cell containing the segment's midpoint.
+    fn cut(&self, px: u32, py: u32, front: Entry, back: Entry, t: f64) -> Entry {
         let (g, cell) = cut_point(
             self.view,
             &self.samples,
@@ -63,20 +65,15 @@ impl CutSegment<Entry> for TrilinearCuts<'_> {
     }
 }
 
+impl CutSegment<Entry> for TrilinearCuts<'_> {
+    fn cut(&mut self, px: u32, py: u32, front: Entry, back: Entry, t: f64) -> Entry {
+        self.cuts.cut(px, py, front, back, t)
+    }
+}
+
 impl CutSegment<Entry> for ModeTrilinear<'_> {
     fn cut(&mut self, px: u32, py: u32, front: Entry, back: Entry, t: f64) -> Entry {
-        let (g, cell) = cut_point(
-            self.view,
-            &self.samples,
-            (px, py),
-            front.depth,
-            back.depth,
-            t,
-        );
-        Entry {
-            depth: t,
-            value: self.samples.trilinear(g, cell),
-        }
+        self.cuts.cut(px, py, front, back, t)
     }
 }
 

@@ -12,7 +12,7 @@ use crate::integrate::{Average, EndValueIntegrator, Exact, IntegratorKind, Linea
 use crate::lists::{Entry, ListEntry, MakeEntry, PixelLists, PlainEntries, SegmentFn};
 use crate::modes::{ModeLinear, ModeTrilinear, RenderMode};
 use crate::raster::{raster_face_uv, Rect};
-use crate::segments::{LeafSamples, Support, TrilinearCuts};
+use crate::segments::{FieldCuts, LeafSamples, Support, TrilinearCuts};
 use crate::shading::{
     LeafGradients, Shade, ShadedEndValuesOf, ShadedEntries, ShadedEntry, ShadedTrilinearCuts,
     ShadingModel,
@@ -50,7 +50,18 @@ pub(crate) struct LeafJob<'a> {
     pub(crate) clip: Rect,
 }
 
-impl LeafJob<'_> {
+impl<'a> LeafJob<'a> {
+    /// The leaf's [`FieldCuts`] of `pieces` pieces, holding the reusable buffer `values`
+    /// (taken; the caller puts it back).
+    fn field_cuts(&self, pieces: u32, values: &mut Vec<f64>) -> FieldCuts<'a> {
+        FieldCuts {
+            view: self.view,
+            samples: *self.samples,
+            pieces,
+            values: std::mem::take(values),
+        }
+    }
+
     /// The leaf by its engine with segment function `seg` and entries made by `make`, its
     /// segments cut to the clip region if there is one ([`Clipped`]), else as they are
     /// ([`run_leaf_with`]).
@@ -266,13 +277,10 @@ pub(crate) fn sweep_leaf_trilinear(
 ) -> LeafWork {
     let mut seg = TrilinearCuts {
         tf,
-        view: job.view,
-        samples: *job.samples,
-        pieces,
-        values: std::mem::take(values),
+        cuts: job.field_cuts(pieces, values),
     };
     let work = job.run(sweep, lists, &mut seg, &mut PlainEntries);
-    *values = seg.values;
+    *values = seg.cuts.values;
     work
 }
 
@@ -346,13 +354,10 @@ pub(crate) fn sweep_leaf_mode(
         IntegratorKind::Trilinear { subdivide } => {
             let mut seg = ModeTrilinear {
                 mode,
-                view: job.view,
-                samples: *job.samples,
-                pieces: subdivide,
-                values: std::mem::take(values),
+                cuts: job.field_cuts(subdivide, values),
             };
             let work = job.run(sweep, lists, &mut seg, &mut PlainEntries);
-            *values = seg.values;
+            *values = seg.cuts.values;
             work
         }
         _ => job.run(sweep, lists, &mut ModeLinear { mode }, &mut PlainEntries),

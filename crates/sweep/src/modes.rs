@@ -16,7 +16,7 @@
 
 use crate::integrate::{over, Rgba};
 use crate::lists::{Entry, SegmentFn};
-use crate::segments::{fill_cuts, LeafSamples};
+use crate::segments::FieldCuts;
 use crate::transfer::TransferFunction;
 use std::fmt;
 use std::str::FromStr;
@@ -227,33 +227,16 @@ impl SegmentFn for ModeLinear {
 pub struct ModeTrilinear<'a> {
     /// The mode (not [`RenderMode::Composite`]).
     pub mode: RenderMode,
-    /// The view, for the pixel rays.
-    pub view: &'a crate::camera::View,
-    /// The leaf's samples.
-    pub samples: LeafSamples<'a>,
-    /// Pieces per segment.
-    pub pieces: u32,
-    /// Scratch for the cut values.
-    pub values: Vec<f64>,
+    /// The segment's cuts.
+    pub cuts: FieldCuts<'a>,
 }
 
 impl SegmentFn for ModeTrilinear<'_> {
     fn segment(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Rgba {
-        let samples = &self.samples;
-        let ends = [(front.depth, front.value), (back.depth, back.value)];
-        let cut = |g, cell| samples.trilinear(g, cell);
-        match fill_cuts(
-            self.view,
-            samples,
-            self.pieces,
-            (px, py),
-            ends,
-            cut,
-            &mut self.values,
-        ) {
+        match self.cuts.fill(px, py, front, back) {
             Some(length) => self
                 .mode
-                .segment_state(SegmentField::pieces(length, &self.values)),
+                .segment_state(SegmentField::pieces(length, &self.cuts.values)),
             None => [0.0; 4],
         }
     }

@@ -189,27 +189,29 @@ impl<I: EndValueIntegrator> SegmentFn for EndValuesOf<'_, I> {
     }
 }
 
-/// `trilinear`: the segment cut into `pieces` equal pieces with the true trilinear field of
-/// the leaf evaluated at the cuts (in the cell containing the segment's midpoint).
-pub struct TrilinearCuts<'a> {
-    /// The transfer function.
-    pub tf: &'a TransferFunction,
+/// The segment cut into `pieces` equal pieces with the true trilinear field of the leaf
+/// evaluated at the cuts (in the cell containing the segment's midpoint): what `trilinear`
+/// integrates ([`TrilinearCuts`]) and the render modes take ([`crate::modes::ModeTrilinear`]).
+pub struct FieldCuts<'a> {
     /// The view, for the pixel rays.
     pub view: &'a View,
     /// The leaf's samples.
     pub samples: LeafSamples<'a>,
     /// Number of pieces per segment.
     pub pieces: u32,
-    /// Scratch for the cut values.
+    /// The field at the last segment's cuts, front to back (scratch reused per segment).
     pub values: Vec<f64>,
 }
 
-impl SegmentFn for TrilinearCuts<'_> {
-    fn segment(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Rgba {
+impl FieldCuts<'_> {
+    /// Fills [`FieldCuts::values`] for the segment `front`..`back` of pixel `(px, py)`
+    /// ([`fill_cuts`]) and returns its length, or None if it is empty or NaN.
+    #[inline]
+    pub fn fill(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Option<f64> {
         let samples = &self.samples;
         let ends = [(front.depth, front.value), (back.depth, back.value)];
         let cut = |g, cell| samples.trilinear(g, cell);
-        match fill_cuts(
+        fill_cuts(
             self.view,
             samples,
             self.pieces,
@@ -217,8 +219,22 @@ impl SegmentFn for TrilinearCuts<'_> {
             ends,
             cut,
             &mut self.values,
-        ) {
-            Some(length) => integrate_pieces(self.tf, length, &self.values),
+        )
+    }
+}
+
+/// `trilinear`: the transfer function integrated piece by piece over the [`FieldCuts`].
+pub struct TrilinearCuts<'a> {
+    /// The transfer function.
+    pub tf: &'a TransferFunction,
+    /// The segment's cuts.
+    pub cuts: FieldCuts<'a>,
+}
+
+impl SegmentFn for TrilinearCuts<'_> {
+    fn segment(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Rgba {
+        match self.cuts.fill(px, py, front, back) {
+            Some(length) => integrate_pieces(self.tf, length, &self.cuts.values),
             None => [0.0; 4],
         }
     }
