@@ -138,12 +138,7 @@ impl Error {
 
     /// Makes an error about the header field `field` of `path`.
     pub fn header(path: impl AsRef<Path>, field: &str, message: impl Into<String>) -> Self {
-        Error::BadHeader {
-            path: path.as_ref().to_path_buf(),
-            field: field.to_string(),
-            line: None,
-            message: message.into(),
-        }
+        Self::header_at(path, field, None, message)
     }
 
     /// Makes an error about the header field `field` on line `line` (from 1) of the text
@@ -154,10 +149,20 @@ impl Error {
         line: usize,
         message: impl Into<String>,
     ) -> Self {
+        Self::header_at(path, field, Some(line), message)
+    }
+
+    /// [`Error::BadHeader`] with every field given.
+    fn header_at(
+        path: impl AsRef<Path>,
+        field: &str,
+        line: Option<usize>,
+        message: impl Into<String>,
+    ) -> Self {
         Error::BadHeader {
             path: path.as_ref().to_path_buf(),
             field: field.to_string(),
-            line: Some(line),
+            line,
             message: message.into(),
         }
     }

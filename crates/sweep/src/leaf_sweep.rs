@@ -64,8 +64,27 @@ impl<'a> LeafJob<'a> {
 
     /// The leaf by its engine with segment function `seg` and entries made by `make`, its
     /// segments cut to the clip region if there is one ([`Clipped`]), else as they are
-    /// ([`run_leaf_with`]).
+    /// ([`LeafJob::run_with`]).
     fn run<E: ListEntry, S: CutSegment<E>, M: MakeEntry<E>>(
+        &self,
+        sweep: &mut SweepScratch,
+        lists: &mut PixelLists<E>,
+        seg: &mut S,
+        make: &mut M,
+    ) -> LeafWork {
+        match self.region {
+            None => self.run_with(sweep, lists, seg, make),
+            Some(r) => {
+                let mut clipped = Clipped::new(seg, r, self.view);
+                self.run_with(sweep, lists, &mut clipped, make)
+            }
+        }
+    }
+
+    /// The leaf by its engine, its segments as `seg` makes them: [`sweep_leaf`], or
+    /// [`traverse_leaf`] compositing into the lists' colours (the lists themselves stay
+    /// empty).
+    fn run_with<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
         &self,
         sweep: &mut SweepScratch,
         lists: &mut PixelLists<E>,
@@ -74,47 +93,25 @@ impl<'a> LeafJob<'a> {
     ) -> LeafWork {
         let LeafJob {
             pass,
-            region,
             view,
             samples,
             clip,
+            ..
         } = *self;
-        match region {
-            None => run_leaf_with(pass, view, samples, clip, sweep, lists, seg, make),
-            Some(r) => {
-                let mut clipped = Clipped::new(seg, r, view);
-                run_leaf_with(pass, view, samples, clip, sweep, lists, &mut clipped, make)
-            }
-        }
-    }
-}
-
-/// One leaf by `engine`: [`sweep_leaf`], or [`traverse_leaf`] compositing into the lists'
-/// colours (the lists themselves stay empty).
-#[allow(clippy::too_many_arguments)]
-fn run_leaf_with<E: ListEntry, S: SegmentFn<E>, M: MakeEntry<E>>(
-    pass: LeafPass,
-    view: &View,
-    samples: &LeafSamples,
-    clip: Rect,
-    sweep: &mut SweepScratch,
-    lists: &mut PixelLists<E>,
-    seg: &mut S,
-    make: &mut M,
-) -> LeafWork {
-    match pass.engine {
-        Engine::Sweep => LeafWork {
-            faces: sweep_leaf(view, pass.crossings, samples, clip, sweep, lists, seg, make),
-            crossings: 0,
-        },
-        Engine::Traverse => {
-            let rect = lists.rect();
-            let accum = lists.colors_mut();
-            let c = traverse_leaf(view, pass.crossings, samples, clip, rect, accum, seg, make);
-            lists.segments += c.segments;
-            LeafWork {
-                faces: 0,
-                crossings: c.crossings,
+        match pass.engine {
+            Engine::Sweep => LeafWork {
+                faces: sweep_leaf(view, pass.crossings, samples, clip, sweep, lists, seg, make),
+                crossings: 0,
+            },
+            Engine::Traverse => {
+                let rect = lists.rect();
+                let accum = lists.colors_mut();
+                let c = traverse_leaf(view, pass.crossings, samples, clip, rect, accum, seg, make);
+                lists.segments += c.segments;
+                LeafWork {
+                    faces: 0,
+                    crossings: c.crossings,
+                }
             }
         }
     }
