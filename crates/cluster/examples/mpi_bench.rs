@@ -9,6 +9,10 @@
 //!  [--leaf 32] [--threads 1] [--repeats 3] [--md out.md] [--items-json items.json]`
 //! Without `--store` every rank generates Marschner–Lobb 128^3 (u8) in memory.
 
+#[path = "scale_model/items_file.rs"]
+mod items_file;
+
+use items_file::{ItemSet, ItemTiming, ItemsFile};
 use przsweep_cluster::{
     load_balance, plan_job, run_job, Assignment, Compositing, ItemResult, JobPlan, Message,
     MpiTransport, Schedule, SweepRenderer, Transport, WorkRenderer,
@@ -98,17 +102,22 @@ fn name<T: std::fmt::Debug>(x: T) -> String {
 }
 
 /// One item of a per-item timing set, as JSON.
-fn item_json(id: u32, seconds: f64, r: &ItemResult, bytes: usize) -> String {
-    format!(
-        "{{\"id\":{id},\"seconds\":{seconds:.9},\"x0\":{},\"y0\":{},\"width\":{},\"height\":{},\
-         \"result_bytes\":{bytes},\"leaves_loaded\":{}}}",
-        r.x0, r.y0, r.width, r.height, r.counters.leaves_loaded
-    )
+fn item_timing(id: u32, seconds: f64, r: &ItemResult, bytes: usize) -> ItemTiming {
+    ItemTiming {
+        id,
+        seconds,
+        x0: r.x0,
+        y0: r.y0,
+        width: r.width,
+        height: r.height,
+        result_bytes: bytes as u64,
+        leaves_loaded: r.counters.leaves_loaded,
+    }
 }
 
 /// Renders every item of `plan` alone and times it; also times compositing every result into
-/// a whole image with `over`. Returns the set as JSON.
-fn item_set(renderer: &SweepRenderer, plan: &JobPlan, label: &str) -> Result<String, String> {
+/// a whole image with `over`.
+fn item_set(renderer: &SweepRenderer, plan: &JobPlan, label: &str) -> Result<ItemSet, String> {
     let (w, h) = (plan.width as usize, plan.height as usize);
     let mut image = vec![[0.0f32; 4]; w * h];
     let (mut composite_seconds, mut pixels) = (0.0, 0u64);
@@ -123,7 +132,7 @@ fn item_set(renderer: &SweepRenderer, plan: &JobPlan, label: &str) -> Result<Str
         }
         .encode()
         .len();
-        items.push(item_json(item.id(), seconds, &r, bytes));
+        items.push(item_timing(item.id(), seconds, &r, bytes));
         let start = Instant::now();
         for row in 0..r.height as usize {
             let at = (r.y0 as usize + row) * w + r.x0 as usize;
@@ -141,14 +150,15 @@ fn item_set(renderer: &SweepRenderer, plan: &JobPlan, label: &str) -> Result<Str
     }
     .encode()
     .len();
-    Ok(format!(
-        "{{\"label\":\"{label}\",\"schedule\":\"{}\",\"width\":{w},\"height\":{h},\
-         \"composite_seconds_per_pixel\":{:.12},\"message_overhead_bytes\":{empty_piece},\
-         \"items\":[\n{}\n]}}",
-        name(plan.schedule),
-        composite_seconds / pixels.max(1) as f64,
-        items.join(",\n")
-    ))
+    Ok(ItemSet {
+        label: label.to_string(),
+        schedule: name(plan.schedule),
+        width: plan.width,
+        height: plan.height,
+        composite_seconds_per_pixel: composite_seconds / pixels.max(1) as f64,
+        message_overhead_bytes: empty_piece as u64,
+        items,
+    })
 }
 
 fn run() -> Result<(), String> {
@@ -262,7 +272,7 @@ fn run() -> Result<(), String> {
                 Compositing::Gather,
             )
         };
-        let sets = [
+        let sets = vec![
             item_set(
                 &renderer,
                 &plan(Schedule::Tiles, TILE, GROUP),
@@ -272,13 +282,12 @@ fn run() -> Result<(), String> {
             item_set(&renderer, &plan(Schedule::Leaves, TILE, GROUP), "leaves x4")?,
             item_set(&renderer, &plan(Schedule::Leaves, TILE, 1), "leaves x1")?,
         ];
-        let json = format!(
-            "{{\"volume\":\"{:?} leaf {}\",\"sets\":[\n{}\n]}}\n",
-            info.dims,
-            f.leaf,
-            sets.join(",\n")
-        );
-        std::fs::write(path, json).map_err(|e| format!("{}: {e}", path.display()))?;
+        let file = ItemsFile {
+            volume: format!("{:?} leaf {}", info.dims, f.leaf),
+            sets,
+        };
+        let json = serde_json::to_string_pretty(&file).map_err(|e| e.to_string())?;
+        std::fs::write(path, json + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
         println!("wrote {}", path.display());
     }
     Ok(())

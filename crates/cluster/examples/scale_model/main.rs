@@ -32,9 +32,9 @@
 //! Compositing is assumed to overlap rendering on the same rank (it runs between items, so it
 //! really delays that rank's next item a little). Memory, disk and start-up are not modelled.
 
-mod json;
+mod items_file;
 
-use json::Json;
+use items_file::ItemsFile;
 use std::collections::BinaryHeap;
 
 /// One measured work item.
@@ -66,35 +66,30 @@ struct Model {
 
 fn read_sets(path: &str) -> Result<Vec<Set>, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
-    let doc = Json::parse(&text).map_err(|e| format!("{path}: {e}"))?;
-    let mut sets = Vec::new();
-    for s in doc.list("sets").map_err(|e| format!("{path}: {e}"))? {
-        let one = || -> Result<Set, String> {
-            let items = s
-                .list("items")?
+    let file: ItemsFile = serde_json::from_str(&text).map_err(|e| format!("{path}: {e}"))?;
+    let sets = file
+        .sets
+        .into_iter()
+        .map(|s| Set {
+            label: s.label,
+            leaves: s.schedule == "leaves",
+            width: s.width,
+            height: s.height,
+            composite_per_pixel: s.composite_seconds_per_pixel,
+            overhead: s.message_overhead_bytes as f64,
+            items: s
+                .items
                 .iter()
-                .map(|i| {
-                    Ok(Item {
-                        seconds: i.num("seconds")?,
-                        y0: i.num("y0")? as u32,
-                        width: i.num("width")? as u32,
-                        height: i.num("height")? as u32,
-                        result_bytes: i.num("result_bytes")?,
-                    })
+                .map(|i| Item {
+                    seconds: i.seconds,
+                    y0: i.y0,
+                    width: i.width,
+                    height: i.height,
+                    result_bytes: i.result_bytes as f64,
                 })
-                .collect::<Result<Vec<_>, String>>()?;
-            Ok(Set {
-                label: s.text("label")?.to_string(),
-                leaves: s.text("schedule")? == "leaves",
-                width: s.num("width")? as u32,
-                height: s.num("height")? as u32,
-                composite_per_pixel: s.num("composite_seconds_per_pixel")?,
-                overhead: s.num("message_overhead_bytes")?,
-                items,
-            })
-        };
-        sets.push(one().map_err(|e| format!("{path}: {e}"))?);
-    }
+                .collect(),
+        })
+        .collect();
     Ok(sets)
 }
 
