@@ -18,8 +18,9 @@ use crate::lattice::{closed_axes, face_owns, plane_crossing};
 use crate::sweep::Face;
 use glam::DVec3;
 
-/// A half-open rectangle of pixels: columns `x0..x1`, rows `y0..y1`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// A half-open rectangle of pixels: columns `x0..x1`, rows `y0..y1`. Serde gives it the
+/// four fields in this order, so a message can carry it as it carries four `u32`s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Rect {
     /// First column.
     pub x0: u32,
@@ -166,6 +167,19 @@ pub fn raster_face_uv(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rect_serialises_as_its_four_fields() {
+        let r = Rect {
+            x0: 1,
+            y0: 2,
+            x1: 30,
+            y1: 40,
+        };
+        let text = serde_json::to_string(&r).unwrap();
+        assert_eq!(text, r#"{"x0":1,"y0":2,"x1":30,"y1":40}"#);
+        assert_eq!(serde_json::from_str::<Rect>(&text).unwrap(), r);
+    }
     use crate::camera::{Camera, View};
     use crate::sweep::vertex_screen;
 
