@@ -69,6 +69,19 @@ pub struct Node {
 }
 
 impl Node {
+    /// A node at `level` whose leaves, children and box are filled in later by the build.
+    fn unfilled(level: u32) -> Node {
+        Node {
+            level,
+            leaf_start: 0,
+            leaf_end: 0,
+            first_child: u32::MAX,
+            child_mask: 0,
+            cell_lo: [0; 3],
+            cell_hi: [0; 3],
+        }
+    }
+
     /// True for a node at the leaf level.
     pub fn is_leaf(&self) -> bool {
         self.first_child == u32::MAX
@@ -109,15 +122,7 @@ impl Layout {
             id_of_grid: vec![u32::MAX; grid.iter().product()],
         };
         // Breadth of the tree is built depth-first: the root first, then each subtree.
-        layout.nodes.push(Node {
-            level: 0,
-            leaf_start: 0,
-            leaf_end: 0,
-            first_child: u32::MAX,
-            child_mask: 0,
-            cell_lo: [0; 3],
-            cell_hi: [0; 3],
-        });
+        layout.nodes.push(Node::unfilled(0));
         layout.build(0, [0; 3]);
         layout
     }
@@ -154,15 +159,7 @@ impl Layout {
             }
             let first = self.nodes.len();
             for _ in &children {
-                self.nodes.push(Node {
-                    level: level + 1,
-                    leaf_start: 0,
-                    leaf_end: 0,
-                    first_child: u32::MAX,
-                    child_mask: 0,
-                    cell_lo: [0; 3],
-                    cell_hi: [0; 3],
-                });
+                self.nodes.push(Node::unfilled(level + 1));
             }
             self.nodes[id].first_child = first as u32;
             self.nodes[id].child_mask = mask;

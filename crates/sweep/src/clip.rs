@@ -376,17 +376,7 @@ mod tests {
         assert_eq!(cut_weight(1.0, 1.0, 1.0), 0.0);
     }
 
-    fn scene_err(text: &str) -> String {
-        let e = crate::scene::Scene::from_toml_str(text, std::path::Path::new("scene.toml"))
-            .unwrap_err();
-        let s = e.to_string();
-        assert!(s.contains("scene.toml") && !s.contains('\n'), "{s}");
-        s
-    }
-
-    fn scene(text: &str) -> crate::scene::Scene {
-        crate::scene::Scene::from_toml_str(text, std::path::Path::new("scene.toml")).unwrap()
-    }
+    use crate::scene::test_scenes::{scene, scene_err};
 
     #[test]
     fn clip_table_parses_and_rejects_bad_rows() {

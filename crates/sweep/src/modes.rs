@@ -343,17 +343,7 @@ mod tests {
         assert!(!RenderMode::Mean.settled(&s, 0.0, 0.0));
     }
 
-    fn scene_err(text: &str) -> String {
-        let e = crate::scene::Scene::from_toml_str(text, std::path::Path::new("scene.toml"))
-            .unwrap_err();
-        let s = e.to_string();
-        assert!(s.contains("scene.toml") && !s.contains('\n'), "{s}");
-        s
-    }
-
-    fn scene(text: &str) -> crate::scene::Scene {
-        crate::scene::Scene::from_toml_str(text, std::path::Path::new("scene.toml")).unwrap()
-    }
+    use crate::scene::test_scenes::{scene, scene_err};
 
     #[test]
     fn mode_key_parses_and_rejects_unknown_names() {

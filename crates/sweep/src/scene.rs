@@ -482,6 +482,26 @@ fn toml_message(text: &str, err: &toml::de::Error) -> String {
     }
 }
 
+/// Scene parsing for other modules' tests: `scene.toml` names the file in errors.
+#[cfg(test)]
+pub(crate) mod test_scenes {
+    use super::Scene;
+    use std::path::Path;
+
+    /// The scene of `text`, which must parse.
+    pub(crate) fn scene(text: &str) -> Scene {
+        Scene::from_toml_str(text, Path::new("scene.toml")).unwrap()
+    }
+
+    /// The error of `text`, checked to name the file on one line.
+    pub(crate) fn scene_err(text: &str) -> String {
+        let e = Scene::from_toml_str(text, Path::new("scene.toml")).unwrap_err();
+        let s = e.to_string();
+        assert!(s.contains("scene.toml") && !s.contains('\n'), "{s}");
+        s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -76,13 +76,8 @@ impl<'a> LeafSamples<'a> {
     /// The trilinear field (docs/model.md, "The volume") at grid position `g`, interpolated in the cell
     /// whose lowest corner is `cell` (local coordinates clamped into [0, 1]).
     pub fn trilinear(&self, g: DVec3, cell: [u32; 3]) -> f64 {
-        let t: [f64; 3] = std::array::from_fn(|a| (g[a] - cell[a] as f64).clamp(0.0, 1.0));
         let (mut v, mut lo, mut hi) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
-        for c in 0..8u32 {
-            let corner: [u32; 3] = std::array::from_fn(|a| cell[a] + ((c >> a) & 1));
-            let w: f64 = (0..3)
-                .map(|a| if (c >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
-                .product();
+        for (corner, w) in trilinear_weights(g, cell) {
             let s = self.at(corner);
             (lo, hi) = (lo.min(s), hi.max(s));
             v += w * s;
@@ -187,6 +182,21 @@ impl<I: EndValueIntegrator> SegmentFn for EndValuesOf<'_, I> {
             integrator.segment(tf, length, front.value, back.value)
         })
     }
+}
+
+/// The eight corners of the cell whose lowest corner is `cell`, each with its trilinear
+/// weight at grid position `g` (local coordinates clamped into [0, 1]): corner `c` has
+/// offset bit `a` of `c` along axis `a` and weight `prod_a (t_a or 1 - t_a)`.
+#[inline]
+pub fn trilinear_weights(g: DVec3, cell: [u32; 3]) -> impl Iterator<Item = ([u32; 3], f64)> {
+    let t: [f64; 3] = std::array::from_fn(|a| (g[a] - cell[a] as f64).clamp(0.0, 1.0));
+    (0..8u32).map(move |c| {
+        let corner: [u32; 3] = std::array::from_fn(|a| cell[a] + ((c >> a) & 1));
+        let w: f64 = (0..3)
+            .map(|a| if (c >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
+            .product();
+        (corner, w)
+    })
 }
 
 /// The segment cut into `pieces` equal pieces with the true trilinear field of the leaf

@@ -38,7 +38,7 @@ use crate::camera::View;
 use crate::integrate::{integrate_pieces, EndValueIntegrator, Rgba, Tint};
 use crate::lists::{Entry, ListEntry, MakeEntry, SegmentFn};
 use crate::scene::Shading;
-use crate::segments::{fill_cuts, EndValuesOf, LeafSamples};
+use crate::segments::{fill_cuts, trilinear_weights, EndValuesOf, LeafSamples};
 use crate::transfer::TransferFunction;
 use glam::{DMat3, DVec3};
 
@@ -260,13 +260,8 @@ impl LeafGradients {
     /// The gradient at grid position `g`: trilinear in the 8 vertex gradients of the cell
     /// whose lowest corner is `cell` (local coordinates clamped into [0, 1]).
     pub fn trilinear(&self, g: DVec3, cell: [u32; 3]) -> [f64; 3] {
-        let t: [f64; 3] = std::array::from_fn(|a| (g[a] - cell[a] as f64).clamp(0.0, 1.0));
         let mut out = [0.0; 3];
-        for c in 0..8u32 {
-            let corner: [u32; 3] = std::array::from_fn(|a| cell[a] + ((c >> a) & 1));
-            let w: f64 = (0..3)
-                .map(|a| if (c >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
-                .product();
+        for (corner, w) in trilinear_weights(g, cell) {
             let d = self.at(corner);
             for a in 0..3 {
                 out[a] += w * d[a];
