@@ -76,13 +76,8 @@ impl<'a> LeafSamples<'a> {
     /// The trilinear field (docs/model.md, "The volume") at grid position `g`, interpolated in the cell
     /// whose lowest corner is `cell` (local coordinates clamped into [0, 1]).
     pub fn trilinear(&self, g: DVec3, cell: [u32; 3]) -> f64 {
-        let t: [f64; 3] = std::array::from_fn(|a| (g[a] - cell[a] as f64).clamp(0.0, 1.0));
         let (mut v, mut lo, mut hi) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
-        for c in 0..8u32 {
-            let corner: [u32; 3] = std::array::from_fn(|a| cell[a] + ((c >> a) & 1));
-            let w: f64 = (0..3)
-                .map(|a| if (c >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
-                .product();
+        for (corner, w) in trilinear_weights(g, cell) {
             let s = self.at(corner);
             (lo, hi) = (lo.min(s), hi.max(s));
             v += w * s;
@@ -189,27 +184,44 @@ impl<I: EndValueIntegrator> SegmentFn for EndValuesOf<'_, I> {
     }
 }
 
-/// `trilinear`: the segment cut into `pieces` equal pieces with the true trilinear field of
-/// the leaf evaluated at the cuts (in the cell containing the segment's midpoint).
-pub struct TrilinearCuts<'a> {
-    /// The transfer function.
-    pub tf: &'a TransferFunction,
+/// The eight corners of the cell whose lowest corner is `cell`, each with its trilinear
+/// weight at grid position `g` (local coordinates clamped into [0, 1]): corner `c` has
+/// offset bit `a` of `c` along axis `a` and weight `prod_a (t_a or 1 - t_a)`.
+#[inline]
+pub fn trilinear_weights(g: DVec3, cell: [u32; 3]) -> impl Iterator<Item = ([u32; 3], f64)> {
+    let t: [f64; 3] = std::array::from_fn(|a| (g[a] - cell[a] as f64).clamp(0.0, 1.0));
+    (0..8u32).map(move |c| {
+        let corner: [u32; 3] = std::array::from_fn(|a| cell[a] + ((c >> a) & 1));
+        let w: f64 = (0..3)
+            .map(|a| if (c >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
+            .product();
+        (corner, w)
+    })
+}
+
+/// The segment cut into `pieces` equal pieces with the true trilinear field of the leaf
+/// evaluated at the cuts (in the cell containing the segment's midpoint): what `trilinear`
+/// integrates ([`TrilinearCuts`]) and the render modes take ([`crate::modes::ModeTrilinear`]).
+pub struct FieldCuts<'a> {
     /// The view, for the pixel rays.
     pub view: &'a View,
     /// The leaf's samples.
     pub samples: LeafSamples<'a>,
     /// Number of pieces per segment.
     pub pieces: u32,
-    /// Scratch for the cut values.
+    /// The field at the last segment's cuts, front to back (scratch reused per segment).
     pub values: Vec<f64>,
 }
 
-impl SegmentFn for TrilinearCuts<'_> {
-    fn segment(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Rgba {
+impl FieldCuts<'_> {
+    /// Fills [`FieldCuts::values`] for the segment `front`..`back` of pixel `(px, py)`
+    /// ([`fill_cuts`]) and returns its length, or None if it is empty or NaN.
+    #[inline]
+    pub fn fill(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Option<f64> {
         let samples = &self.samples;
         let ends = [(front.depth, front.value), (back.depth, back.value)];
         let cut = |g, cell| samples.trilinear(g, cell);
-        match fill_cuts(
+        fill_cuts(
             self.view,
             samples,
             self.pieces,
@@ -217,8 +229,22 @@ impl SegmentFn for TrilinearCuts<'_> {
             ends,
             cut,
             &mut self.values,
-        ) {
-            Some(length) => integrate_pieces(self.tf, length, &self.values),
+        )
+    }
+}
+
+/// `trilinear`: the transfer function integrated piece by piece over the [`FieldCuts`].
+pub struct TrilinearCuts<'a> {
+    /// The transfer function.
+    pub tf: &'a TransferFunction,
+    /// The segment's cuts.
+    pub cuts: FieldCuts<'a>,
+}
+
+impl SegmentFn for TrilinearCuts<'_> {
+    fn segment(&mut self, px: u32, py: u32, front: Entry, back: Entry) -> Rgba {
+        match self.cuts.fill(px, py, front, back) {
+            Some(length) => integrate_pieces(self.tf, length, &self.cuts.values),
             None => [0.0; 4],
         }
     }
