@@ -3,10 +3,8 @@
 //! its cause.
 
 use super::*;
-use przsweep_octree::bricks::{BrickSource, InCoreVolume};
+use przsweep_octree::bricks::{BrickSource, FailingLeaf, InCoreVolume};
 use przsweep_octree::generate::{Generator, Synthetic};
-use przsweep_octree::input::VolumeInfo;
-use przsweep_octree::layout::Layout;
 use przsweep_octree::DType;
 use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::integrate::IntegratorKind;
@@ -230,36 +228,6 @@ fn seconds_count_from_the_instant_given() {
     assert!(out.report.seconds >= 5.0, "{}", out.report.seconds);
 }
 
-/// A volume whose read of one leaf fails.
-struct FailingSource {
-    inner: InCoreVolume,
-    bad_leaf: usize,
-}
-
-impl BrickSource for FailingSource {
-    fn info(&self) -> &VolumeInfo {
-        self.inner.info()
-    }
-    fn layout(&self) -> &Layout {
-        self.inner.layout()
-    }
-    fn leaf_range(&self, leaf: usize) -> (f32, f32) {
-        self.inner.leaf_range(leaf)
-    }
-    fn node_range(&self, node: usize) -> (f32, f32) {
-        self.inner.node_range(node)
-    }
-    fn read_leaf(&self, leaf: usize, out: &mut Vec<f32>) -> przsweep_octree::Result<()> {
-        if leaf == self.bad_leaf {
-            return Err(Error::new(
-                "store.przs",
-                format!("leaf {leaf}: checksum mismatch"),
-            ));
-        }
-        self.inner.read_leaf(leaf, out)
-    }
-}
-
 #[test]
 fn a_failed_read_is_the_drivers_own_error_on_one_rank_and_names_a_rank_on_three() {
     let vol = volume();
@@ -268,9 +236,10 @@ fn a_failed_read_is_the_drivers_own_error_on_one_rank_and_names_a_rank_on_three(
     let plans =
         przsweep_sweep::render::plan_leaves_in(&RenderContext::new(&vol, &view, &tf, &opts)).plans;
     let bad_leaf = plans[plans.len() / 2].id;
-    let source = FailingSource {
+    let source = FailingLeaf {
         inner: volume(),
         bad_leaf,
+        path: "store.przs".into(),
     };
     for schedule in [Schedule::Tiles, Schedule::Leaves] {
         let opts = options(schedule, RenderMode::Composite, Engine::Traverse);

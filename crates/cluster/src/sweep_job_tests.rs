@@ -3,10 +3,8 @@
 
 use super::*;
 use crate::{run_in_process, run_job, JobOutput};
-use przsweep_octree::bricks::InCoreVolume;
+use przsweep_octree::bricks::{FailingLeaf, InCoreVolume};
 use przsweep_octree::generate::{Generator, Synthetic};
-use przsweep_octree::input::VolumeInfo;
-use przsweep_octree::layout::Layout;
 use przsweep_octree::DType;
 use przsweep_sweep::camera::Camera;
 use przsweep_sweep::render::{plan_leaves, render, RenderOptions};
@@ -250,36 +248,6 @@ fn plan_job_tiles_the_image_and_groups_leaves_in_order() {
     );
 }
 
-/// A volume whose read of one leaf fails.
-struct FailingSource {
-    inner: InCoreVolume,
-    bad_leaf: usize,
-}
-
-impl BrickSource for FailingSource {
-    fn info(&self) -> &VolumeInfo {
-        self.inner.info()
-    }
-    fn layout(&self) -> &Layout {
-        self.inner.layout()
-    }
-    fn leaf_range(&self, leaf: usize) -> (f32, f32) {
-        self.inner.leaf_range(leaf)
-    }
-    fn node_range(&self, node: usize) -> (f32, f32) {
-        self.inner.node_range(node)
-    }
-    fn read_leaf(&self, leaf: usize, out: &mut Vec<f32>) -> przsweep_octree::Result<()> {
-        if leaf == self.bad_leaf {
-            return Err(Error::new(
-                "store.przs",
-                format!("leaf {leaf}: checksum mismatch"),
-            ));
-        }
-        self.inner.read_leaf(leaf, out)
-    }
-}
-
 #[test]
 fn a_failing_leaf_read_ends_the_job_with_its_rank_and_cause() {
     let vol = volume();
@@ -299,9 +267,10 @@ fn a_failing_leaf_read_ends_the_job_with_its_rank_and_cause() {
                 Compositing::DirectSend,
             );
             let results = run_in_process(ranks, |t| {
-                let source = FailingSource {
+                let source = FailingLeaf {
                     inner: volume(),
                     bad_leaf,
+                    path: "store.przs".into(),
                 };
                 let r = SweepRenderer::new(
                     &source,

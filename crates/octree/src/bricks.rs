@@ -205,3 +205,43 @@ impl BrickSource for InCoreVolume {
         self.loaded.load(std::sync::atomic::Ordering::Relaxed)
     }
 }
+
+/// A [`BrickSource`] whose read of one leaf fails as a corrupt leaf would (`STORE: leaf N:
+/// checksum mismatch`, with `path` as the store's name), everything else being `inner`'s: for
+/// testing how code built on brick sources handles a failed read.
+pub struct FailingLeaf<S> {
+    /// The source that serves every other read.
+    pub inner: S,
+    /// The leaf whose read fails.
+    pub bad_leaf: usize,
+    /// The file name the error gives.
+    pub path: std::path::PathBuf,
+}
+
+impl<S: BrickSource> BrickSource for FailingLeaf<S> {
+    fn info(&self) -> &VolumeInfo {
+        self.inner.info()
+    }
+
+    fn layout(&self) -> &Layout {
+        self.inner.layout()
+    }
+
+    fn leaf_range(&self, leaf: usize) -> (f32, f32) {
+        self.inner.leaf_range(leaf)
+    }
+
+    fn node_range(&self, node: usize) -> (f32, f32) {
+        self.inner.node_range(node)
+    }
+
+    fn read_leaf(&self, leaf: usize, out: &mut Vec<f32>) -> Result<()> {
+        if leaf == self.bad_leaf {
+            return Err(Error::new(
+                &self.path,
+                format!("leaf {leaf}: checksum mismatch"),
+            ));
+        }
+        self.inner.read_leaf(leaf, out)
+    }
+}

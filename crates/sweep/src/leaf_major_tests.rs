@@ -6,7 +6,7 @@ use crate::integrate::IntegratorKind;
 use crate::render::{plan_leaves, render, RenderOptions, Schedule};
 use crate::test_fields::{max_diff, ramp_tf, smooth_field, tf, view};
 use crate::transfer::TransferFunction;
-use przsweep_octree::bricks::InCoreVolume;
+use przsweep_octree::bricks::{FailingLeaf, InCoreVolume};
 
 /// The schedule's options on `threads` threads (tiles of 16 pixels).
 fn opts(integrator: IntegratorKind, schedule: Schedule, threads: usize) -> RenderOptions {
@@ -166,36 +166,6 @@ fn a_rectangle_of_the_image_in_place_equals_its_tile_on_one_thread_or_many() {
     }
 }
 
-/// A volume whose read of one leaf fails.
-struct FailingSource {
-    inner: InCoreVolume,
-    bad_leaf: usize,
-}
-
-impl BrickSource for FailingSource {
-    fn info(&self) -> &przsweep_octree::input::VolumeInfo {
-        self.inner.info()
-    }
-    fn layout(&self) -> &przsweep_octree::layout::Layout {
-        self.inner.layout()
-    }
-    fn leaf_range(&self, leaf: usize) -> (f32, f32) {
-        self.inner.leaf_range(leaf)
-    }
-    fn node_range(&self, node: usize) -> (f32, f32) {
-        self.inner.node_range(node)
-    }
-    fn read_leaf(&self, leaf: usize, out: &mut Vec<f32>) -> przsweep_octree::Result<()> {
-        if leaf == self.bad_leaf {
-            return Err(Error::new(
-                "store.przs",
-                format!("leaf {leaf}: checksum mismatch"),
-            ));
-        }
-        self.inner.read_leaf(leaf, out)
-    }
-}
-
 #[test]
 fn a_failed_read_ends_the_render_with_its_error_on_any_number_of_threads() {
     let tf = ramp_tf();
@@ -204,7 +174,11 @@ fn a_failed_read_ends_the_render_with_its_error_on_any_number_of_threads() {
         let v = view([61, 47], [30.0, 45.0, 0.0], &inner);
         let (plans, _) = plan_leaves(&inner, &v, &tf);
         let bad_leaf = plans[pos.min(plans.len() - 1)].id;
-        let source = FailingSource { inner, bad_leaf };
+        let source = FailingLeaf {
+            inner,
+            bad_leaf,
+            path: "store.przs".into(),
+        };
         let o = opts(IntegratorKind::Exact, Schedule::Leaves, threads);
         let e = render(&source, &v, &tf, &o).unwrap_err();
         assert!(
