@@ -21,6 +21,8 @@ const F32_BYTES: u64 = 4;
 const PAGE: u64 = 4096;
 /// Mapped pages a fault may bring in around the faulting one (Linux `fault_around_bytes`).
 const FAULT_AROUND: u64 = 64 << 10;
+/// Released leaves' pages the store may keep mapped before it drops them all at once.
+const RELEASE_BATCH: u64 = przsweep_octree::store::RELEASE_BATCH_BYTES as u64;
 /// Sweep scratch per vertex of the swept box: a u64 depth key, a (u64, u32) sorted entry
 /// padded to 16 bytes and a u32 bucket count (crates/sweep/src/sweep.rs, `SweepScratch`).
 const SWEEP_BYTES_PER_VERTEX: u64 = 8 + 16 + 4;
@@ -48,7 +50,8 @@ struct Case {
 /// The bound of docs/out-of-core.md above a baseline measured with the same image size,
 /// tile size and threads (which holds the binary, the image buffers and the thread stacks):
 /// per thread, one leaf's f32 copy, its mapped pages, the sweep scratch and one tile's lists
-/// and colours; plus the per-leaf and per-node tables.
+/// and colours; plus the released leaves' pages not yet dropped and the per-leaf and per-node
+/// tables.
 fn bound_above_baseline(c: &Case, sample_bytes: u64) -> u64 {
     // A leaf stores (L + 1) owned vertices plus one ghost vertex each side per axis.
     let padded = (LEAF_SIZE + 3).pow(3);
@@ -62,7 +65,7 @@ fn bound_above_baseline(c: &Case, sample_bytes: u64) -> u64 {
     let pixel = 4 + ENTRY_BYTES * cap * 3 / 2 + 32;
     let tile = TILE_SIZE * TILE_SIZE * (pixel + 32);
     let per_thread = leaf_f32 + mapped + sweep + tile;
-    THREADS * per_thread + c.leaves * BYTES_PER_LEAF + c.nodes * BYTES_PER_NODE
+    THREADS * per_thread + RELEASE_BATCH + c.leaves * BYTES_PER_LEAF + c.nodes * BYTES_PER_NODE
 }
 
 /// Generates a Marschner–Lobb f32 store of `n^3` vertices at `path`; returns its size.

@@ -26,7 +26,7 @@ mod tests_bad;
 pub use atomic::{
     check_target, commit_all, remove_stale_temps, temp_path, AtomicOutput, TEMP_MARK,
 };
-pub use read::{OpenOptions, Store};
+pub use read::{OpenOptions, Store, RELEASE_BATCH_BYTES};
 pub use verify::{verify, VerifyReport};
 pub use write::{estimated_store_bytes, write, WriteOptions, DEFAULT_LEAF_SIZE};
 

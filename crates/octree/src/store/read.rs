@@ -16,6 +16,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// `fault_around_bytes`, a power of two), which [`Store::release`] drops as a whole.
 const FAULT_AROUND_BYTES: usize = 64 << 10;
 
+/// How many bytes of released leaves' pages may stay mapped before all are dropped at once
+/// ([`Store::release`]).
+pub const RELEASE_BATCH_BYTES: usize = 8 << 20;
+
 /// How to open a store.
 #[derive(Debug, Clone)]
 pub struct OpenOptions {
@@ -51,6 +55,8 @@ pub struct Store {
     verified: Vec<AtomicU64>,
     leaves_loaded: AtomicU64,
     bytes_touched: AtomicU64,
+    /// Bytes of released leaves' windows whose pages may still be mapped.
+    release_pending: std::sync::atomic::AtomicUsize,
 }
 
 impl Store {
@@ -275,6 +281,7 @@ impl Store {
             verified: (0..words).map(|_| AtomicU64::new(0)).collect(),
             leaves_loaded: AtomicU64::new(0),
             bytes_touched: AtomicU64::new(0),
+            release_pending: std::sync::atomic::AtomicUsize::new(0),
         })
     }
 
@@ -451,26 +458,41 @@ impl Store {
     /// A read fault also maps the cached pages of the whole `FAULT_AROUND_BYTES` window
     /// around it, pages of neighbouring leaves included (often leaves the renderer never
     /// reads, so never releases): dropping only the leaf's own span let those accumulate,
-    /// O(volume read) resident (docs/out-of-core.md). So the whole windows are dropped; a
-    /// neighbour another thread is reading just faults its pages back in from the cache.
+    /// O(volume read) resident (docs/out-of-core.md). So what a leaf's reads mapped is
+    /// counted as its span widened to whole windows.
+    ///
+    /// The pages are not dropped leaf by leaf: every drop of a mapping's pages is a TLB
+    /// shootdown that interrupts the other threads of the process (on a virtual machine a
+    /// hypervisor exit per core; dropping per leaf cost 15% of a 2-thread render). Instead,
+    /// once the released leaves' windows add up to [`RELEASE_BATCH_BYTES`], every page of the
+    /// mapping is dropped at once. So at most that many bytes of released leaves stay mapped;
+    /// a leaf another thread is reading just faults its pages back in from the cache.
     pub fn release(&self, id: usize) {
-        if let Some(&(offset, length)) = self.spans.get(id) {
-            let base = self.map.as_ptr() as usize;
-            let window = FAULT_AROUND_BYTES;
-            let start = ((base + offset) & !(window - 1)).max(base) - base;
-            let end = (base + offset + length)
-                .div_ceil(window)
-                .saturating_mul(window)
-                .min(base + self.map.len())
-                - base;
-            // SAFETY: MADV_DONTNEED on a read-only, private file mapping only discards the
-            // page cache view: later reads fault the same bytes back in from the file, so
-            // slices borrowed from the mapping keep seeing the same contents.
-            let _ = unsafe {
-                self.map
-                    .unchecked_advise_range(UncheckedAdvice::DontNeed, start, end - start)
-            };
+        let Some(&(offset, length)) = self.spans.get(id) else {
+            return;
+        };
+        let base = self.map.as_ptr() as usize;
+        let window = FAULT_AROUND_BYTES;
+        let start = ((base + offset) & !(window - 1)).max(base) - base;
+        let end = (base + offset + length)
+            .div_ceil(window)
+            .saturating_mul(window)
+            .min(base + self.map.len())
+            - base;
+        let mapped = end - start;
+        let pending = self.release_pending.fetch_add(mapped, Ordering::Relaxed) + mapped;
+        if pending < RELEASE_BATCH_BYTES {
+            return;
         }
+        // (Two threads crossing the limit at once both drop: harmless, and rare.)
+        self.release_pending.store(0, Ordering::Relaxed);
+        // SAFETY: MADV_DONTNEED on a read-only, private file mapping only discards the
+        // page cache view: later reads fault the same bytes back in from the file, so
+        // slices borrowed from the mapping keep seeing the same contents.
+        let _ = unsafe {
+            self.map
+                .unchecked_advise_range(UncheckedAdvice::DontNeed, 0, self.map.len())
+        };
     }
 
     /// Leaf reads so far (every `leaf_bytes`, typed view or `read_leaf` counts once).
