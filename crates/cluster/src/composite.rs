@@ -33,7 +33,7 @@ impl<'a> RegionCompositor<'a> {
             y0,
             width,
             height,
-            rgba: vec![[0.0; 4]; width as usize * height as usize],
+            rgba: przsweep_sweep::prefault::written_vec([0.0; 4], width as usize * height as usize),
         };
         RegionCompositor {
             target,

@@ -194,7 +194,7 @@ fn serve_with(
     let mut compositor =
         RegionCompositor::new(target, cx.plan.schedule, &cx.layout.slot_of).with_mode(cx.plan.mode);
     let mut image = if direct {
-        vec![[0.0f32; 4]; width as usize * height as usize]
+        przsweep_sweep::prefault::written_vec([0.0f32; 4], width as usize * height as usize)
     } else {
         Vec::new()
     };

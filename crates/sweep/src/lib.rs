@@ -35,6 +35,7 @@ mod lists;
 pub mod modes;
 pub mod opacity;
 mod plan;
+pub mod prefault;
 pub mod presets;
 mod raster;
 pub mod reference;

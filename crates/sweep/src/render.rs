@@ -553,7 +553,7 @@ pub fn render(
             clipped,
         } = planning(&cx, opts);
         let (w, h) = (view.width, view.height);
-        let mut accum = vec![[0.0; 4]; w as usize * h as usize];
+        let mut accum = crate::prefault::written_vec([0.0; 4], w as usize * h as usize);
         let mut stats = RenderStats {
             leaves_total: source.layout().leaves().len() as u64,
             leaves_skipped_empty: skipped_empty,

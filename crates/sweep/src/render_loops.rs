@@ -6,6 +6,7 @@
 use crate::integrate::Rgba;
 use crate::leaf_major::{lanes_kind, render_leaves_in_place};
 use crate::modes::RenderMode;
+use crate::prefault::written_vec;
 use crate::raster::Rect;
 use crate::render::{
     render_leaf_partial, render_tile, LeafPlan, PartialImage, RenderContext, RenderScratch,
@@ -122,7 +123,7 @@ pub fn render_rect(
     parallel: bool,
     sub_tile: u32,
 ) -> Result<(Vec<Rgba>, RenderStats), Error> {
-    let mut pixels = vec![[0.0; 4]; target.width() as usize * target.height() as usize];
+    let mut pixels = written_vec([0.0; 4], target.width() as usize * target.height() as usize);
     if let Some(kind) = lanes_kind(cx) {
         let st = render_leaves_in_place(
             cx,
@@ -157,7 +158,7 @@ pub fn render_leaf_group(
     tables: &Arc<TfTables>,
     parallel: bool,
 ) -> Result<(Vec<Rgba>, RenderStats), Error> {
-    let mut pixels = vec![[0.0; 4]; union.width() as usize * union.height() as usize];
+    let mut pixels = written_vec([0.0; 4], union.width() as usize * union.height() as usize);
     if let Some(kind) = lanes_kind(cx) {
         let st = render_leaves_in_place(
             cx,
