@@ -13,8 +13,8 @@
 
 use criterion::{Criterion, SamplingMode};
 use przsweep_cluster::{
-    load_balance, plan_job, run_in_process, run_job, Assignment, Compositing, JobOutput, JobPlan,
-    Schedule, SweepRenderer, Transport,
+    load_balance, plan_job, run_in_process, run_job, Assignment, Compositing, Grouping, JobOutput,
+    JobPlan, Schedule, SweepRenderer, Transport,
 };
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::generate::{Generator, Synthetic};
@@ -83,7 +83,7 @@ impl Case {
             &self.plans,
             schedule,
             TILE,
-            GROUP,
+            Grouping::Fixed(GROUP),
             Assignment::Dynamic,
             Compositing::Gather,
         );

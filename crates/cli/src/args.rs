@@ -225,8 +225,9 @@ pub struct RenderArgs {
     /// where each tile is one work item, split into 64-pixel sub-tiles for the threads).
     #[arg(long)]
     pub tile_size: Option<u32>,
-    /// Leaves per work item for --schedule leaves under MPI (default 4), consecutive in
-    /// visibility order.
+    /// Leaves per work item for --schedule leaves under MPI, consecutive in visibility order
+    /// (default: guided, each item a quarter of the leaves left on 2 ranks, shrinking to 4
+    /// at the end, so that the ranks finish together).
     #[arg(long)]
     pub group_size: Option<usize>,
     /// Write render statistics as JSON.

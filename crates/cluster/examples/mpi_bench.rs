@@ -14,8 +14,8 @@ mod items_file;
 
 use items_file::{ItemSet, ItemTiming, ItemsFile};
 use przsweep_cluster::{
-    load_balance, plan_job, run_job, Assignment, Compositing, ItemResult, JobPlan, Message,
-    MpiTransport, Schedule, SweepRenderer, Transport, WorkRenderer,
+    load_balance, plan_job, run_job, Assignment, Compositing, Grouping, ItemResult, JobPlan,
+    Message, MpiTransport, Schedule, SweepRenderer, Transport, WorkRenderer,
 };
 use przsweep_octree::bricks::{BrickSource, InCoreVolume};
 use przsweep_octree::generate::{Generator, Synthetic};
@@ -209,7 +209,7 @@ fn run() -> Result<(), String> {
                         &plans,
                         schedule,
                         TILE,
-                        GROUP,
+                        Grouping::Fixed(GROUP),
                         assignment,
                         compositing,
                     );
@@ -267,7 +267,7 @@ fn run() -> Result<(), String> {
                 &plans,
                 schedule,
                 tile,
-                group,
+                Grouping::Fixed(group),
                 Assignment::Dynamic,
                 Compositing::Gather,
             )

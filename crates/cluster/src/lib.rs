@@ -26,6 +26,7 @@ mod sweep_job;
 mod threads;
 mod transport;
 mod whole_image;
+mod work_split;
 mod worker;
 
 #[cfg(test)]
@@ -50,6 +51,9 @@ pub use schedule::{
 pub use sweep_job::{plan_job, SweepRenderer, SUB_TILE};
 pub use threads::{run_in_process, ThreadTransport};
 pub use transport::{Envelope, Received, Transport};
+pub use work_split::{
+    group_sizes, tile_cost, tiles_by_cost, Grouping, GUIDED_MAX, GUIDED_MIN, GUIDED_SHARES,
+};
 
 use schedule::Layout;
 use std::time::Duration;

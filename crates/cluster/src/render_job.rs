@@ -17,6 +17,7 @@ use crate::sweep_job::{plan_job, SweepRenderer};
 use crate::threads::{run_in_process, ThreadTransport};
 use crate::transport::Transport;
 use crate::whole_image::WholeImage;
+use crate::work_split::Grouping;
 use crate::{run_job_with, JobError, JobOutput, WorkRenderer};
 use przsweep_octree::Error;
 use przsweep_sweep::image_out::Image;
@@ -43,8 +44,9 @@ pub struct Strategy {
     pub compositing: Compositing,
     /// The tile edge, if one is given (else [`Strategy::tile_edge`]'s default).
     pub tile_size: Option<u32>,
-    /// Leaves per work item of the leaves schedule (several ranks only).
-    pub group_size: usize,
+    /// Leaves per work item of the leaves schedule (several ranks only); `None`: guided, the
+    /// items shrinking towards the end ([`Grouping::Guided`]).
+    pub group_size: Option<usize>,
 }
 
 impl Default for Strategy {
@@ -54,7 +56,7 @@ impl Default for Strategy {
             assignment: Assignment::Dynamic,
             compositing: Compositing::Gather,
             tile_size: None,
-            group_size: 4,
+            group_size: None,
         }
     }
 }
@@ -68,6 +70,14 @@ impl Strategy {
         } else {
             CLUSTER_TILE_SIZE
         })
+    }
+
+    /// How leaf groups are sized on `ranks` ranks: the size given, else guided.
+    pub fn grouping(&self, ranks: usize) -> Grouping {
+        match self.group_size {
+            Some(size) => Grouping::Fixed(size),
+            None => Grouping::Guided { ranks },
+        }
     }
 }
 
@@ -340,7 +350,7 @@ impl<'a> RenderJob<'a> {
             &plans,
             s.schedule,
             tile_size,
-            s.group_size,
+            s.grouping(transport.size()),
             s.assignment,
             s.compositing,
         );

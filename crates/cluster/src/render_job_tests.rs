@@ -73,7 +73,7 @@ fn job<'a>(
         assignment,
         compositing,
         tile_size: Some(opts.tile_size),
-        group_size: 3,
+        group_size: Some(3),
     };
     RenderJob::new(RenderContext::new(vol, view, tf, opts), strategy).with_threads(opts.threads)
 }

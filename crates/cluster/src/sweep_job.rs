@@ -3,6 +3,7 @@
 
 use crate::protocol::{Counters, ItemResult, WorkItem};
 use crate::schedule::{Assignment, Compositing, JobPlan, Schedule};
+use crate::work_split::{group_sizes, tiles_by_cost, Grouping};
 use crate::WorkRenderer;
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
@@ -274,9 +275,11 @@ impl WorkRenderer for SweepRenderer<'_> {
     }
 }
 
-/// The job for a `width x height` image: a grid of `tile_size` tiles (row-major), or the
-/// visibility-ordered `plans` in consecutive groups of `group_size` leaves (`order` = group
-/// index, front to back); rank 0 renders too (`master_renders`).
+/// The work items of a `width x height` render of `plans` (front to back) under
+/// `schedule`: tiles of `tile_size` pixels, dealt the most expensive first
+/// ([`crate::work_split::tiles_by_cost`]), or consecutive groups of leaves as `grouping` says
+/// ([`crate::work_split::group_sizes`]; `order` is the group's index, front to back). Rank 0
+/// renders too (`master_renders`).
 #[allow(clippy::too_many_arguments)]
 pub fn plan_job(
     width: u32,
@@ -284,39 +287,46 @@ pub fn plan_job(
     plans: &[LeafPlan],
     schedule: Schedule,
     tile_size: u32,
-    group_size: usize,
+    grouping: Grouping,
     assignment: Assignment,
     compositing: Compositing,
 ) -> JobPlan {
     let items = match schedule {
-        Schedule::Tiles => split_rect(
-            Rect {
+        Schedule::Tiles => {
+            let whole = Rect {
                 x0: 0,
                 y0: 0,
                 x1: width,
                 y1: height,
-            },
-            tile_size,
-        )
-        .into_iter()
-        .enumerate()
-        .map(|(i, t)| WorkItem::Tile {
-            id: i as u32,
-            x0: t.x0,
-            y0: t.y0,
-            x1: t.x1,
-            y1: t.y1,
-        })
-        .collect(),
-        Schedule::Leaves => plans
-            .chunks(group_size.max(1))
-            .enumerate()
-            .map(|(i, group)| WorkItem::Leaves {
-                id: i as u32,
-                order: i as u32,
-                leaves: group.iter().map(|p| p.id as u32).collect(),
-            })
-            .collect(),
+            };
+            tiles_by_cost(split_rect(whole, tile_size), plans)
+                .into_iter()
+                .enumerate()
+                .map(|(i, t)| WorkItem::Tile {
+                    id: i as u32,
+                    x0: t.x0,
+                    y0: t.y0,
+                    x1: t.x1,
+                    y1: t.y1,
+                })
+                .collect()
+        }
+        Schedule::Leaves => {
+            let mut rest = plans;
+            group_sizes(plans.len(), grouping)
+                .into_iter()
+                .enumerate()
+                .map(|(i, size)| {
+                    let (group, after) = rest.split_at(size);
+                    rest = after;
+                    WorkItem::Leaves {
+                        id: i as u32,
+                        order: i as u32,
+                        leaves: group.iter().map(|p| p.id as u32).collect(),
+                    }
+                })
+                .collect()
+        }
     };
     JobPlan {
         width,

@@ -102,8 +102,25 @@ fn every_rank_count_and_strategy_gives_the_single_process_image() {
         for schedule in [Schedule::Tiles, Schedule::Leaves] {
             for assignment in [Assignment::Static, Assignment::Dynamic] {
                 for compositing in [Compositing::Gather, Compositing::DirectSend] {
-                    let plan = plan_job(W, H, &plans, schedule, 16, 3, assignment, compositing);
-                    let what = format!("{ranks} ranks {schedule:?} {assignment:?} {compositing:?}");
+                    // Fixed groups of 3 leaves, or guided groups (the default) for the ranks.
+                    let grouping = if assignment == Assignment::Static {
+                        Grouping::Fixed(3)
+                    } else {
+                        Grouping::Guided { ranks }
+                    };
+                    let plan = plan_job(
+                        W,
+                        H,
+                        &plans,
+                        schedule,
+                        16,
+                        grouping,
+                        assignment,
+                        compositing,
+                    );
+                    let what = format!(
+                        "{ranks} ranks {schedule:?} {grouping:?} {assignment:?} {compositing:?}"
+                    );
                     let out = run(&plan, ranks, 1).unwrap_or_else(|e| panic!("{what}: {e}"));
                     let diff = max_diff(&out, &want);
                     assert!(diff <= 1e-5, "{what}: max diff {diff}");
@@ -134,7 +151,7 @@ fn the_sweep_engine_reaches_the_ranks_and_agrees() {
             &plans,
             schedule,
             16,
-            3,
+            Grouping::Fixed(3),
             Assignment::Dynamic,
             Compositing::Gather,
         );
@@ -159,7 +176,7 @@ fn threads_inside_a_rank_give_the_same_image() {
             &plans,
             schedule,
             1000,
-            7,
+            Grouping::Fixed(7),
             Assignment::Dynamic,
             Compositing::DirectSend,
         );
@@ -202,7 +219,7 @@ fn plan_job_tiles_the_image_and_groups_leaves_in_order() {
         &plans,
         Schedule::Tiles,
         4,
-        3,
+        Grouping::Fixed(3),
         Assignment::Static,
         Compositing::Gather,
     );
@@ -225,7 +242,7 @@ fn plan_job_tiles_the_image_and_groups_leaves_in_order() {
         &plans,
         Schedule::Leaves,
         4,
-        3,
+        Grouping::Fixed(3),
         Assignment::Static,
         Compositing::Gather,
     );
@@ -262,7 +279,7 @@ fn a_failing_leaf_read_ends_the_job_with_its_rank_and_cause() {
                 &plans,
                 schedule,
                 16,
-                3,
+                Grouping::Fixed(3),
                 Assignment::Dynamic,
                 Compositing::DirectSend,
             );

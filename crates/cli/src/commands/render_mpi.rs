@@ -312,7 +312,7 @@ pub(super) fn strategy_stats(s: &Strategy, tile_size: u32) -> Map<String, Value>
         "assignment": s.assignment.name(),
         "compositing": s.compositing.name(),
         "tile_size": tile_size,
-        "group_size": s.group_size,
+        "group_size": s.group_size.map_or(serde_json::json!("guided"), |n| serde_json::json!(n)),
     });
     json.as_object().cloned().unwrap_or_default()
 }

@@ -246,7 +246,7 @@ fn resolve_strategy(a: &RenderArgs) -> Result<Strategy> {
         assignment,
         compositing,
         tile_size: a.tile_size,
-        group_size: a.group_size.unwrap_or(4),
+        group_size: a.group_size,
     })
 }
 
