@@ -10,8 +10,9 @@ use crate::protocol::DecodeError;
 /// The first four bytes of every frame.
 pub(crate) const MAGIC: [u8; 4] = *b"PRZC";
 
-/// The protocol version this build speaks; a frame of another version is refused.
-pub const PROTOCOL_VERSION: u8 = 3;
+/// The protocol version this build speaks; a frame of another version is refused. Version 4
+/// sends pixels as one byte string (pixel_bytes.rs).
+pub const PROTOCOL_VERSION: u8 = 4;
 
 /// Size of the frame header in bytes.
 pub const HEADER_BYTES: usize = 24;

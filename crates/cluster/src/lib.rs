@@ -19,6 +19,7 @@ mod master;
 #[cfg(feature = "mpi")]
 mod mpi;
 mod peak_rss;
+mod pixel_bytes;
 mod protocol;
 mod render_job;
 mod schedule;

@@ -98,6 +98,7 @@ pub struct ItemResult {
     /// Height in pixels.
     pub height: u32,
     /// Row-major premultiplied RGBA, `width * height` entries.
+    #[serde(with = "crate::pixel_bytes")]
     pub rgba: Vec<[f32; 4]>,
     /// What rendering the item cost.
     pub counters: Counters,
@@ -115,6 +116,7 @@ pub struct PixelRect {
     /// Height in pixels.
     pub height: u32,
     /// Row-major premultiplied RGBA, `width * height` entries.
+    #[serde(with = "crate::pixel_bytes")]
     pub rgba: Vec<[f32; 4]>,
 }
 
