@@ -46,24 +46,12 @@ pub(crate) fn lanes_kind(cx: &RenderContext) -> Option<EndValueKind> {
     }
 }
 
-/// Reads leaf `id` into `buf` (the store's pages released once copied) and checks its size.
+/// Reads leaf `id` into `buf` and checks its size ([`crate::render::load_leaf`]); the store's
+/// pages are released once copied, also when the read failed.
 fn read_leaf(source: &dyn BrickSource, id: usize, buf: &mut Vec<f32>) -> Result<(), Error> {
-    source.will_need(id);
-    let read = source.read_leaf(id, buf);
+    let loaded = crate::render::load_leaf(source, id, buf).map(drop);
     source.release(id);
-    read?;
-    let leaf = source.layout().leaf(id);
-    if buf.len() != leaf.padded_len() {
-        return Err(Error::new(
-            &source.info().path,
-            format!(
-                "leaf {id}: {} samples, expected {}",
-                buf.len(),
-                leaf.padded_len()
-            ),
-        ));
-    }
-    Ok(())
+    loaded
 }
 
 /// The rows of `target` cut into bands of `height` rows, each its own slice of pixels.

@@ -237,7 +237,7 @@ impl TfTables {
 }
 
 /// Reads leaf `id` into `buf` and checks its size.
-fn load_leaf<'a>(
+pub(crate) fn load_leaf<'a>(
     source: &dyn BrickSource,
     id: usize,
     buf: &'a mut Vec<f32>,
