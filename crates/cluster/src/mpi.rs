@@ -143,6 +143,18 @@ impl MpiTransport {
     }
 }
 
+/// How long a receive keeps its sleeps short: the replies a rank waits for at a job's start
+/// (its first items) and end (the last results) come within a few milliseconds.
+const QUICK_WAIT: Duration = Duration::from_millis(20);
+
+/// The longest sleep between two looks during [`QUICK_WAIT`]: such a reply is seen within
+/// 0.2 ms (with 2 ms the first items of a 0.2 s render at 2 ranks came 2-5 ms late).
+const QUICK_PAUSE: Duration = Duration::from_micros(200);
+
+/// The longest sleep between two looks after [`QUICK_WAIT`]: an idle rank wakes about 500
+/// times a second.
+const IDLE_PAUSE: Duration = Duration::from_millis(2);
+
 impl Transport for MpiTransport {
     fn rank(&self) -> usize {
         self.world.rank() as usize
@@ -218,7 +230,8 @@ impl Transport for MpiTransport {
         }
     }
     fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError> {
-        let deadline = Instant::now() + timeout;
+        let start = Instant::now();
+        let deadline = start + timeout;
         let mut pause = Duration::from_micros(20);
         loop {
             self.pull_arrived()?;
@@ -230,7 +243,12 @@ impl Transport for MpiTransport {
                 return Ok(None);
             }
             std::thread::sleep(pause.min(deadline - now));
-            pause = (pause * 2).min(Duration::from_millis(2));
+            let cap = if now - start < QUICK_WAIT {
+                QUICK_PAUSE
+            } else {
+                IDLE_PAUSE
+            };
+            pause = (pause * 2).min(cap);
         }
     }
     fn abort(&self, code: i32) {
