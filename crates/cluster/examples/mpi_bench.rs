@@ -32,7 +32,8 @@ use std::time::Instant;
 
 /// Tile edge of a tile item (the CLI's MPI default).
 const TILE: u32 = 128;
-/// Leaves per leaf item (the CLI's MPI default).
+/// Leaves per leaf item of the per-item timings for the scale model (`--items-json`; the
+/// table's jobs group leaves as the CLI does by default, guided for the rank count).
 const GROUP: usize = 4;
 
 /// Command-line flags.
@@ -190,7 +191,8 @@ fn run() -> Result<(), String> {
     let _ = writeln!(
         md,
         "{size} MPI rank(s), {}x{} of {:?} ({n_leaves} non-empty leaves), tile {TILE} px, \
-         {GROUP} leaves per item, {} thread(s) per rank; time = median of {} on rank 0.\n",
+         guided leaf groups (the CLI's default), {} thread(s) per rank; time = median of {} \
+         on rank 0.\n",
         f.size, f.size, info.dims, f.threads, f.repeats
     );
     let _ = writeln!(
@@ -209,7 +211,7 @@ fn run() -> Result<(), String> {
                         &plans,
                         schedule,
                         TILE,
-                        Grouping::Fixed(GROUP),
+                        Grouping::Guided { ranks: size },
                         assignment,
                         compositing,
                     );
