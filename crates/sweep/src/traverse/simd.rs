@@ -415,14 +415,20 @@ fn chunk<V: Lanes>(
             tn[f] = kk[f].lt(n[f]).select(kk[f].fma(k.step[f], t0[f]), k.inf);
         }
         let t = tn[0].min(tn[1].min(tn[2]));
-        let live = t.lt(k.inf).and(acc.alive());
+        // `walking`: the lane's ray still has a crossing in the leaf; `live`: and the pixel is
+        // not yet opaque. The walk (which plane, which cell, which samples) follows `walking`
+        // only, so that the next crossing's loads never wait for this crossing's compositing
+        // (the opacity): the loads of later crossings overlap the arithmetic of earlier ones.
+        // An opaque lane walks on without contributing (its terms are masked by `live`).
+        let walking = t.lt(k.inf);
+        let live = walking.and(acc.alive());
         let bits = live.bits();
         if bits == 0 {
             break;
         }
-        let m0 = live.and(tn[0].eq(t));
-        let m1 = live.and(tn[1].eq(t)).and(m0.andnot(V::all_set()));
-        let m2 = live.and(m0.or(m1).andnot(V::all_set()));
+        let m0 = walking.and(tn[0].eq(t));
+        let m1 = walking.and(tn[1].eq(t)).and(m0.andnot(V::all_set()));
+        let m2 = walking.and(m0.or(m1).andnot(V::all_set()));
         let m = [m0, m1, m2];
         // The crossing's plane (leaf-relative, exact) and position.
         // The face's corner: the plane along the normal, the cell (clamped into the leaf)
@@ -441,12 +447,12 @@ fn chunk<V: Lanes>(
             .add(k.g)
             .fma(k.py_dim, cell[1].add(k.g))
             .fma(k.sx, cell[0].add(k.g));
-        let base = live.select(base, zero);
+        let base = walking.select(base, zero);
         let sa = m0.select(k.sx, one);
         let sb = m2.select(k.sx, k.sy);
-        // SAFETY: live lanes address owned vertices of the leaf (the corner in 0..=n - 1 along
-        // the spanning axes, the plane in 0..=n along the normal, plus the ghost layer), the
-        // others the first samples; all inside the padded block.
+        // SAFETY: walking lanes address owned vertices of the leaf (the corner in 0..=n - 1
+        // along the spanning axes, the plane in 0..=n along the normal, plus the ghost layer),
+        // the others the first samples; all inside the padded block.
         let (s00, s10, s01, s11) = unsafe {
             (
                 V::gather(data, base),
