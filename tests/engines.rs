@@ -335,6 +335,39 @@ fn the_engine_flag_and_scene_key_choose_the_engine_and_stats_name_it() {
 }
 
 #[test]
+fn without_the_flag_the_lanes_renders_take_leaves_and_the_others_tiles() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ml_store(d, "v.przs", "20,20,20", None);
+    let schedule = |name: &str, extra: &[&str]| {
+        let json = format!("{name}.json");
+        let png = format!("{name}.png");
+        let mut args = vec![
+            "render", "v.przs", "--size", "40x40", "--rotate", "30,45,0", "--quiet", "--output",
+            &png, "--stats", &json,
+        ];
+        args.extend_from_slice(extra);
+        run_ok(d, &args);
+        read_json(&d.join(&json))["schedule"].clone()
+    };
+    // What the lanes render in place: leaves (each leaf read once).
+    assert_eq!(schedule("exact", &[]), "leaves");
+    assert_eq!(schedule("slices", &["--integrator", "slices"]), "leaves");
+    // Everything else: tiles.
+    assert_eq!(schedule("mip", &["--mode", "mip"]), "tiles");
+    assert_eq!(schedule("tri", &["--integrator", "trilinear"]), "tiles");
+    assert_eq!(schedule("sweep", &["--engine", "sweep"]), "tiles");
+    std::fs::write(d.join("shade.toml"), "[shading]\n").unwrap();
+    assert_eq!(schedule("shaded", &["--scene", "shade.toml"]), "tiles");
+    // The flag wins either way.
+    assert_eq!(schedule("t", &["--schedule", "tiles"]), "tiles");
+    assert_eq!(
+        schedule("l", &["--schedule", "leaves", "--mode", "mip"]),
+        "leaves"
+    );
+}
+
+#[test]
 fn the_mode_flag_overrides_the_scene_and_stats_name_it() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

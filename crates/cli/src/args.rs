@@ -197,7 +197,9 @@ pub struct RenderArgs {
     /// For `slices`: keep every Nth plane of the axis the view looks most along (default 1).
     #[arg(long, value_name = "N")]
     pub slice_step: Option<u32>,
-    /// Work split: tiles (image space, the default) or leaves (object space).
+    /// Work split: tiles (image space) or leaves (object space). Default: leaves where the
+    /// traversal's SIMD lanes render them in place (unshaded, unclipped `composite` renders
+    /// with `slices`, `average`, `linear` or `exact`: each leaf read once), else tiles.
     #[arg(long, value_parser = schedule_choice())]
     pub schedule: Option<Schedule>,
     /// Per-leaf engine: traverse (per-pixel exact traversal, the default) or sweep (the

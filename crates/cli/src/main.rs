@@ -6,6 +6,7 @@
 mod args;
 mod choice;
 mod commands;
+mod error_line;
 mod outputs;
 mod volume;
 
@@ -26,7 +27,7 @@ fn main() -> ExitCode {
             .location()
             .map(|l| format!(" at {}:{}", l.file(), l.line()))
             .unwrap_or_default();
-        eprintln!("error: internal error (please report): {msg}{loc}");
+        crate::error_line::print_error(format_args!("internal error (please report): {msg}{loc}"));
     }));
     // Temp outputs go on SIGINT/SIGTERM; a SIGBUS on a mapped store is one error line.
     przsweep_octree::cleanup::install_signal_handlers();
@@ -46,7 +47,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            crate::error_line::print_error(format_args!("{e}"));
             ExitCode::FAILURE
         }
     }
@@ -72,7 +73,7 @@ fn usage_error(e: clap::Error) -> ExitCode {
                 .collect();
             let line = joined.join(" ");
             let line = line.strip_prefix("error:").map(str::trim).unwrap_or(&line);
-            eprintln!("error: {line} (see przsweep --help)");
+            crate::error_line::print_error(format_args!("{line} (see przsweep --help)"));
             ExitCode::from(2)
         }
     }

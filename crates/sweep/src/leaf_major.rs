@@ -17,7 +17,7 @@
 //! arithmetic as a tile walk, so the image is the tiles schedule's up to the lanes' grouping
 //! (a block's truncation degree is chosen for its sixteen lanes together: within 5e-9).
 
-use crate::integrate::Rgba;
+use crate::integrate::{IntegratorKind, Rgba};
 use crate::leaf_sweep::{EndValueKind, PlainIntegrand};
 use crate::modes::RenderMode;
 use crate::plan::LeafPlan;
@@ -44,6 +44,23 @@ pub(crate) fn lanes_kind(cx: &RenderContext) -> Option<EndValueKind> {
         (true, PlainIntegrand::EndValues(kind)) => Some(kind),
         _ => None,
     }
+}
+
+/// Whether a render with these settings takes the in-place leaves under `--schedule leaves`
+/// (the traversal, unshaded, unclipped, compositing, an integrator of the lanes): the same
+/// test as [`lanes_kind`], on the settings before a render context exists.
+pub fn renders_in_place(
+    engine: Engine,
+    integrator: IntegratorKind,
+    shaded: bool,
+    clipped: bool,
+    mode: RenderMode,
+) -> bool {
+    engine == Engine::Traverse
+        && !shaded
+        && !clipped
+        && mode == RenderMode::Composite
+        && matches!(PlainIntegrand::of(integrator), PlainIntegrand::EndValues(_))
 }
 
 /// Reads leaf `id` into `buf` and checks its size ([`crate::render::load_leaf`]); the store's

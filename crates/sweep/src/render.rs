@@ -7,6 +7,7 @@ use crate::classified::{TfEntry, TfTable};
 use crate::clip::ClipRegion;
 use crate::image_out::Image;
 use crate::integrate::{IntegratorKind, Rgba};
+pub use crate::leaf_major::renders_in_place;
 use crate::leaf_sweep::{
     sweep_leaf_classified, sweep_leaf_mode, sweep_leaf_shaded, sweep_leaf_trilinear, LeafJob,
     LeafWork, PlainIntegrand, ShadedScratch,

@@ -88,14 +88,14 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         // A worker: rank 0 has the image (or the error) now.
         Ok(None) => return Ok(()),
         Err(line) => {
-            eprintln!("error: {line}");
+            crate::error_line::print_error(format_args!("{line}"));
             abort_job(&transport);
         }
     };
     let written = write_outputs(a, &p, out);
     faults::trace(rank, "written");
     if let Err(e) = written {
-        eprintln!("error: rank 0: {e}");
+        crate::error_line::print_error(format_args!("rank 0: {e}"));
         // Every worker has finished the job: end MPI normally, then fail.
         drop(p);
         drop(transport);
@@ -151,7 +151,7 @@ fn run_frame(
     // Rank 0's own render thread stuck past the stall limit cannot be joined: print the
     // error and end the job from inside.
     let abandon = |cause: &JobError| {
-        eprintln!("error: {cause}");
+        crate::error_line::print_error(format_args!("{cause}"));
         abort_job(transport);
     };
     match job.run_on(transport, &hooks, &abandon) {
@@ -188,7 +188,7 @@ fn render_orbit(
             Ok(Some(out)) => out,
             Ok(None) => continue,
             Err(line) => {
-                eprintln!("error: {line}");
+                crate::error_line::print_error(format_args!("{line}"));
                 // No frame stays behind.
                 drop(files);
                 abort_job(transport);
@@ -204,7 +204,7 @@ fn render_orbit(
         let writing = Instant::now();
         let (image, png) = super::render_look::finish_image(a, p, out.image);
         if let Err(e) = files.write(f, &image, background(&p.scene), png) {
-            eprintln!("error: rank 0: {e}");
+            crate::error_line::print_error(format_args!("rank 0: {e}"));
             // The workers wait for the next frame: end them; no frame stays behind.
             drop(files);
             abort_job(transport);
@@ -227,7 +227,7 @@ fn render_orbit(
         json
     });
     if let Err(e) = files.commit(a, stats) {
-        eprintln!("error: rank 0: {e}");
+        crate::error_line::print_error(format_args!("rank 0: {e}"));
         // Every worker has finished its last job: fail without aborting MPI.
         std::process::exit(1);
     }
@@ -254,7 +254,7 @@ fn abort_job(transport: &MpiTransport) -> ! {
 fn fail_setup(transport: &MpiTransport, e: &Error) -> ! {
     let rank = transport.rank();
     if rank == 0 {
-        eprintln!("error: rank 0: {e}");
+        crate::error_line::print_error(format_args!("rank 0: {e}"));
         abort_job(transport);
     }
     let report = Message::Error {

@@ -16,7 +16,9 @@ use przsweep_sweep::camera::{orbit_rotation, view_rotation, Camera, View};
 use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::fit::{fit_frame, fit_turntable, visible_boxes};
 use przsweep_sweep::integrate::IntegratorKind;
-use przsweep_sweep::render::{LeafTable, RenderContext, RenderOptions, Schedule, TfTables};
+use przsweep_sweep::render::{
+    renders_in_place, LeafTable, RenderContext, RenderOptions, Schedule, TfTables,
+};
 use przsweep_sweep::scene::{check_image_size, Scene, MAX_SLICE_STEP, MAX_SUBDIVIDE};
 use przsweep_sweep::transfer::TransferFunction;
 use std::path::Path;
@@ -175,7 +177,7 @@ pub(super) fn prepare(a: &RenderArgs) -> Result<Prepared> {
     let orbit = super::render_orbit::orbit_frames(a)?;
     let scene = resolve_scene(a)?;
     check_image_memory(a, scene.camera.size)?;
-    let strategy = resolve_strategy(a)?;
+    let strategy = resolve_strategy(a, &scene)?;
     let opened = Instant::now();
     let source = open_volume(a)?;
     let (tf, tf_source) = super::render_look::choose_transfer(a, &scene, source.as_ref())?;
@@ -230,9 +232,24 @@ impl Prepared {
     }
 }
 
-/// Parses the work-split flags (the same in one process and under MPI).
-fn resolve_strategy(a: &RenderArgs) -> Result<Strategy> {
-    let schedule = a.schedule.unwrap_or(Schedule::Tiles);
+/// Parses the work-split flags (the same in one process and under MPI, so that `mpirun -n 1`
+/// renders as one process does). Without `--schedule`: leaves where the traversal's lanes
+/// render them in place (each leaf read once; measured 5-12% faster than tiles on the
+/// headline scene), tiles for everything else (shading, clipping, the modes, `trilinear`,
+/// the vertex sweep), whose leaves would take partial images.
+fn resolve_strategy(a: &RenderArgs, scene: &Scene) -> Result<Strategy> {
+    let in_place = renders_in_place(
+        scene.engine,
+        scene.integrator,
+        scene.shading.is_some(),
+        scene.clip.is_some(),
+        scene.mode,
+    );
+    let schedule = a.schedule.unwrap_or(if in_place {
+        Schedule::Leaves
+    } else {
+        Schedule::Tiles
+    });
     let assignment = a.assignment.unwrap_or(Assignment::Dynamic);
     let compositing = a.compositing.unwrap_or(Compositing::Gather);
     if a.tile_size == Some(0) {
