@@ -71,6 +71,28 @@ pub struct Counters {
 }
 
 impl Counters {
+    /// The counters of one rendered item: the render driver's `stats`, the leaves and bytes
+    /// the item read from its source, and the seconds it took.
+    pub fn of_render(
+        stats: &przsweep_sweep::RenderStats,
+        leaves_loaded: u64,
+        bytes_read: u64,
+        busy_seconds: f64,
+    ) -> Counters {
+        Counters {
+            leaves_loaded,
+            bytes_read,
+            faces_projected: stats.faces_projected,
+            crossings: stats.crossings,
+            segments: stats.segments,
+            gradient_evaluations: stats.gradient_evaluations,
+            longest_list: stats.longest_list,
+            leaves_skipped_opaque: stats.leaves_skipped_opaque,
+            leaves_skipped_mode: stats.leaves_skipped_mode,
+            busy_seconds,
+        }
+    }
+
     /// Adds `other` to `self`, field by field (the longest list is the larger of the two).
     pub fn add(&mut self, other: &Counters) {
         self.leaves_loaded += other.leaves_loaded;

@@ -251,19 +251,13 @@ impl WorkRenderer for SweepRenderer<'_> {
             }
             WorkItem::Leaves { leaves, .. } => self.render_leaves_item(leaves, &mut stats)?,
         };
-        let counters = Counters {
-            // Deltas of the source's own counts: exact when this rank owns its source.
-            leaves_loaded: self.source.leaves_loaded().saturating_sub(loaded0),
-            bytes_read: self.source.bytes_read().saturating_sub(bytes0),
-            faces_projected: stats.faces_projected,
-            crossings: stats.crossings,
-            segments: stats.segments,
-            gradient_evaluations: stats.gradient_evaluations,
-            longest_list: stats.longest_list,
-            leaves_skipped_opaque: stats.leaves_skipped_opaque,
-            leaves_skipped_mode: stats.leaves_skipped_mode,
-            busy_seconds: start.elapsed().as_secs_f64(),
-        };
+        // Deltas of the source's own counts: exact when this rank owns its source.
+        let counters = Counters::of_render(
+            &stats,
+            self.source.leaves_loaded().saturating_sub(loaded0),
+            self.source.bytes_read().saturating_sub(bytes0),
+            start.elapsed().as_secs_f64(),
+        );
         Ok(ItemResult {
             x0: rect.x0,
             y0: rect.y0,

@@ -84,18 +84,12 @@ impl WorkRenderer for WholeImage<'_> {
         let st = &out.stats;
         *self.planning.lock().unwrap_or_else(PoisonError::into_inner) =
             (st.leaves_skipped_empty, st.leaves_clipped);
-        let counters = Counters {
-            leaves_loaded: self.source.leaves_loaded().saturating_sub(loaded0),
-            bytes_read: self.source.bytes_read().saturating_sub(bytes0),
-            faces_projected: st.faces_projected,
-            crossings: st.crossings,
-            segments: st.segments,
-            gradient_evaluations: st.gradient_evaluations,
-            longest_list: st.longest_list,
-            leaves_skipped_opaque: st.leaves_skipped_opaque,
-            leaves_skipped_mode: st.leaves_skipped_mode,
-            busy_seconds: start.elapsed().as_secs_f64(),
-        };
+        let counters = Counters::of_render(
+            st,
+            self.source.leaves_loaded().saturating_sub(loaded0),
+            self.source.bytes_read().saturating_sub(bytes0),
+            start.elapsed().as_secs_f64(),
+        );
         Ok(ItemResult {
             x0: 0,
             y0: 0,
