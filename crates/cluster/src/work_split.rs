@@ -64,12 +64,9 @@ pub fn tile_cost(tile: Rect, plans: &[LeafPlan]) -> u64 {
     plans
         .iter()
         .map(|p| {
+            // An empty overlap has width or height 0 (they saturate).
             let both = p.rect.intersect(&tile);
-            if both.is_empty() {
-                0
-            } else {
-                u64::from(both.width()) * u64::from(both.height())
-            }
+            u64::from(both.width()) * u64::from(both.height())
         })
         .sum()
 }

@@ -36,19 +36,22 @@ use std::sync::{Mutex, RwLock};
 /// something the lanes do not do (the vertex sweep, shading, a clip region, another mode,
 /// `trilinear`): then the leaves schedule takes partial images.
 pub(crate) fn lanes_kind(cx: &RenderContext) -> Option<EndValueKind> {
-    let plain = cx.engine == Engine::Traverse
-        && cx.shading.is_none()
-        && cx.clip.is_none()
-        && cx.mode == RenderMode::Composite;
-    match (plain, PlainIntegrand::of(cx.integrator)) {
+    let in_place = renders_in_place(
+        cx.engine,
+        cx.integrator,
+        cx.shading.is_some(),
+        cx.clip.is_some(),
+        cx.mode,
+    );
+    match (in_place, PlainIntegrand::of(cx.integrator)) {
         (true, PlainIntegrand::EndValues(kind)) => Some(kind),
         _ => None,
     }
 }
 
 /// Whether a render with these settings takes the in-place leaves under `--schedule leaves`
-/// (the traversal, unshaded, unclipped, compositing, an integrator of the lanes): the same
-/// test as [`lanes_kind`], on the settings before a render context exists.
+/// (the traversal, unshaded, unclipped, compositing, an integrator of the lanes), on the
+/// settings alone, before a render context exists; [`lanes_kind`] asks it too.
 pub fn renders_in_place(
     engine: Engine,
     integrator: IntegratorKind,
