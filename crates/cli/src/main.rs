@@ -12,6 +12,7 @@ mod volume;
 
 use args::{Cli, Command};
 use clap::Parser;
+use error_line::print_error;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -27,7 +28,7 @@ fn main() -> ExitCode {
             .location()
             .map(|l| format!(" at {}:{}", l.file(), l.line()))
             .unwrap_or_default();
-        crate::error_line::print_error(format_args!("internal error (please report): {msg}{loc}"));
+        print_error(format_args!("internal error (please report): {msg}{loc}"));
     }));
     // Temp outputs go on SIGINT/SIGTERM; a SIGBUS on a mapped store is one error line.
     przsweep_octree::cleanup::install_signal_handlers();
@@ -47,7 +48,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            crate::error_line::print_error(format_args!("{e}"));
+            print_error(&e);
             ExitCode::FAILURE
         }
     }
@@ -73,7 +74,7 @@ fn usage_error(e: clap::Error) -> ExitCode {
                 .collect();
             let line = joined.join(" ");
             let line = line.strip_prefix("error:").map(str::trim).unwrap_or(&line);
-            crate::error_line::print_error(format_args!("{line} (see przsweep --help)"));
+            print_error(format_args!("{line} (see przsweep --help)"));
             ExitCode::from(2)
         }
     }

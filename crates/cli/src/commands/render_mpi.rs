@@ -15,6 +15,7 @@ use super::render_report::{
     commit_outputs, common_stats, counter_stats, insert_peak_rss, rayon_threads,
 };
 use crate::args::RenderArgs;
+use crate::error_line::print_error;
 use przsweep_cluster::{
     peak_rss_bytes, JobError, JobReport, Message, MpiTransport, RankStats, RenderJob,
     RenderJobError, RenderResult, Strategy, Transport, DEFAULT_STALL_LIMIT,
@@ -88,14 +89,14 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         // A worker: rank 0 has the image (or the error) now.
         Ok(None) => return Ok(()),
         Err(line) => {
-            crate::error_line::print_error(format_args!("{line}"));
+            print_error(&line);
             abort_job(&transport);
         }
     };
     let written = write_outputs(a, &p, out);
     faults::trace(rank, "written");
     if let Err(e) = written {
-        crate::error_line::print_error(format_args!("rank 0: {e}"));
+        print_error(format_args!("rank 0: {e}"));
         // Every worker has finished the job: end MPI normally, then fail.
         drop(p);
         drop(transport);
@@ -151,7 +152,7 @@ fn run_frame(
     // Rank 0's own render thread stuck past the stall limit cannot be joined: print the
     // error and end the job from inside.
     let abandon = |cause: &JobError| {
-        crate::error_line::print_error(format_args!("{cause}"));
+        print_error(cause);
         abort_job(transport);
     };
     match job.run_on(transport, &hooks, &abandon) {
@@ -188,7 +189,7 @@ fn render_orbit(
             Ok(Some(out)) => out,
             Ok(None) => continue,
             Err(line) => {
-                crate::error_line::print_error(format_args!("{line}"));
+                print_error(&line);
                 // No frame stays behind.
                 drop(files);
                 abort_job(transport);
@@ -204,7 +205,7 @@ fn render_orbit(
         let writing = Instant::now();
         let (image, png) = super::render_look::finish_image(a, p, out.image);
         if let Err(e) = files.write(f, &image, background(&p.scene), png) {
-            crate::error_line::print_error(format_args!("rank 0: {e}"));
+            print_error(format_args!("rank 0: {e}"));
             // The workers wait for the next frame: end them; no frame stays behind.
             drop(files);
             abort_job(transport);
@@ -227,7 +228,7 @@ fn render_orbit(
         json
     });
     if let Err(e) = files.commit(a, stats) {
-        crate::error_line::print_error(format_args!("rank 0: {e}"));
+        print_error(format_args!("rank 0: {e}"));
         // Every worker has finished its last job: fail without aborting MPI.
         std::process::exit(1);
     }
@@ -254,7 +255,7 @@ fn abort_job(transport: &MpiTransport) -> ! {
 fn fail_setup(transport: &MpiTransport, e: &Error) -> ! {
     let rank = transport.rank();
     if rank == 0 {
-        crate::error_line::print_error(format_args!("rank 0: {e}"));
+        print_error(format_args!("rank 0: {e}"));
         abort_job(transport);
     }
     let report = Message::Error {
