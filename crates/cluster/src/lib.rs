@@ -32,6 +32,8 @@ mod worker;
 
 #[cfg(test)]
 mod job_tests;
+#[cfg(test)]
+mod test_scene;
 
 pub use error::{JobError, TransportError};
 pub use framing::{HEADER_BYTES, PROTOCOL_VERSION};

@@ -4,13 +4,10 @@
 
 use super::*;
 use przsweep_octree::bricks::{BrickSource, FailingLeaf, InCoreVolume};
-use przsweep_octree::generate::{Generator, Synthetic};
-use przsweep_octree::DType;
-use przsweep_sweep::camera::{Camera, View};
+use przsweep_sweep::camera::View;
 use przsweep_sweep::integrate::IntegratorKind;
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::render::{render, Engine, RenderOutput};
-use przsweep_sweep::scene::default_transfer_for_range;
 use przsweep_sweep::transfer::TransferFunction;
 use std::sync::atomic::Ordering;
 use std::sync::Mutex;
@@ -19,19 +16,11 @@ const W: u32 = 53;
 const H: u32 = 41;
 
 fn volume() -> InCoreVolume {
-    let mut g = Generator::new(Synthetic::MarschnerLobb, [21, 18, 16], DType::F32).unwrap();
-    InCoreVolume::from_source(&mut g, 4).unwrap()
+    crate::test_scene::ml_volume([21, 18, 16])
 }
 
 fn setup(vol: &dyn BrickSource) -> (View, TransferFunction) {
-    let camera = Camera {
-        size: [W, H],
-        rotate: [25.0, 40.0, 10.0],
-        zoom: 1.1,
-    };
-    let view = View::new(&camera, vol.info().dims, vol.info().axes);
-    let (lo, hi) = vol.node_range(0);
-    (view, default_transfer_for_range(lo as f64, hi as f64))
+    crate::test_scene::view_and_tf(vol, W, H)
 }
 
 /// The render driver's output for `opts` (what the single-process render wrote before the

@@ -4,29 +4,17 @@
 use super::*;
 use crate::{run_in_process, run_job, JobOutput};
 use przsweep_octree::bricks::{FailingLeaf, InCoreVolume};
-use przsweep_octree::generate::{Generator, Synthetic};
-use przsweep_octree::DType;
-use przsweep_sweep::camera::Camera;
 use przsweep_sweep::render::{plan_leaves, render, RenderOptions};
-use przsweep_sweep::scene::default_transfer_for_range;
 
 const W: u32 = 44;
 const H: u32 = 36;
 
 fn volume() -> InCoreVolume {
-    let mut g = Generator::new(Synthetic::MarschnerLobb, [20, 17, 15], DType::F32).unwrap();
-    InCoreVolume::from_source(&mut g, 4).unwrap()
+    crate::test_scene::ml_volume([20, 17, 15])
 }
 
 fn setup(vol: &InCoreVolume) -> (View, TransferFunction) {
-    let camera = Camera {
-        size: [W, H],
-        rotate: [25.0, 40.0, 10.0],
-        zoom: 1.1,
-    };
-    let view = View::new(&camera, vol.info().dims, vol.info().axes);
-    let (lo, hi) = vol.node_range(0);
-    (view, default_transfer_for_range(lo as f64, hi as f64))
+    crate::test_scene::view_and_tf(vol, W, H)
 }
 
 /// The single-process image (`render::render`), as the CLI writes it.
