@@ -75,17 +75,53 @@ fn quad_linear(l: f64, c_f: [f64; 3], tau_f: f64, c_b: [f64; 3], tau_b: f64) -> 
 }
 
 /// Quadrature of the transfer function along a linear scalar from `s_f` to `s_b`.
+///
+/// The segment is cut where the scalar passes a control point, and on each piece the
+/// colour and extinction are the linear function of the one transfer-function interval the
+/// piece lies in (zero outside the points), taken from the piece's midpoint. So a jump at
+/// a piece's end is its one-sided limit, however the scalar rounds there: evaluating the
+/// transfer function itself at a nudged end point can land on the far side of a control
+/// point (a scalar ulp is wider than the nudge) and gave a first-order error of ~1e-8.
 fn quad_tf(tf: &TransferFunction, l: f64, s_f: f64, s_b: f64) -> Rgba {
-    let ct = |t: f64| tf.eval(s_f + (s_b - s_f) * t / l);
-    let breaks: Vec<f64> = if s_f == s_b {
+    let scalar = |t: f64| s_f + (s_b - s_f) * t / l;
+    let mut cuts: Vec<f64> = if s_f == s_b {
         vec![]
     } else {
         tf.points()
             .iter()
             .map(|p| l * (p.v - s_f) / (s_b - s_f))
+            .filter(|&t| t > 0.0 && t < l)
             .collect()
     };
-    quadrature(&ct, l, &breaks, 20_000)
+    cuts.push(l);
+    cuts.sort_by(f64::total_cmp);
+    let pts = tf.points();
+    let mut state = [1.0, 0.0, 0.0, 0.0];
+    let mut t0 = 0.0;
+    for t1 in cuts {
+        let mid = scalar(0.5 * (t0 + t1));
+        let hi = pts.partition_point(|p| p.v <= mid);
+        let piece: Box<dyn Fn(f64) -> ([f64; 3], f64)> = if hi == 0 || mid > pts[pts.len() - 1].v {
+            Box::new(|_| ([0.0; 3], 0.0))
+        } else if hi == pts.len() {
+            // Exactly at the last point (a zero-length scalar range): its value.
+            let last = pts[pts.len() - 1];
+            Box::new(move |_| (last.rgb, last.tau))
+        } else {
+            let (a, b) = (pts[hi - 1], pts[hi]);
+            Box::new(move |t: f64| {
+                let w = (scalar(t) - a.v) / (b.v - a.v);
+                let lerp = |x: f64, y: f64| x + (y - x) * w;
+                (
+                    std::array::from_fn(|i| lerp(a.rgb[i], b.rgb[i])),
+                    lerp(a.tau, b.tau),
+                )
+            })
+        };
+        rk4(&*piece, t0, t1, 20_000, &mut state);
+        t0 = t1;
+    }
+    [state[1], state[2], state[3], 1.0 - state[0]]
 }
 
 fn assert_close(got: Rgba, want: Rgba, tol: f64, what: &str) {
