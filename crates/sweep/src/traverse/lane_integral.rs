@@ -14,8 +14,10 @@
 //! `D <= 1/4` (error `3 D^7 / 8! < 5e-9`), composited front to back: the emission-absorption
 //! integral of a piece is the composite of its sub-pieces' integrals, and `tau` and the colour
 //! stay linear on each. `alpha = 1 - exp(-D)` is its Taylor polynomial of degree 8 (relative
-//! error `D^8 / 9! < 5e-11`); thinner lanes use lower degrees with the same bounds
-//! ([`thin_weights`]). A lane stops once its pixel's f32 alpha is 1. Extinctions are capped
+//! error `D^8 / 9! < 5e-11`). Only these two truncations: with lower degrees for thinner
+//! pieces (there were four, down to `D <= 1/256`) the choice between them, made per step for
+//! all sixteen lanes, changed from step to step (a mispredicted branch each time) and cost
+//! more than the few multiply-adds it saved. A lane stops once its pixel's f32 alpha is 1. Extinctions are capped
 //! at 1e30 per world unit in the f32 tables (opaque within 1e-30 of a unit either way), so
 //! that no optical depth overflows f32.
 
@@ -27,10 +29,10 @@ use super::simd::LaneIntegrator;
 use crate::integrate::thin::COEF;
 
 /// `(w_f, w_b, alpha)` of the linear closed form for `a = tau_f l`, `c = tau_b l` with
-/// optical depth `D = (a + c) / 2` at most 1/4, 1/16, 1/64 or 1/256 for `DEG` 7, 5, 4, 3
-/// (`w_f` truncated after total degree `DEG`, relative error below `3 D^DEG / (DEG + 1)!`,
-/// at most 8e-9) and `alpha` of degree `ADEG` 8, 6, 4, 3 (error `D^ADEG / (ADEG + 1)!`
-/// relative, at most 4e-10): module doc.
+/// optical depth `D = (a + c) / 2` at most 1/4 or 1/16 for `DEG` 7 or 5 (`w_f` truncated
+/// after total degree `DEG`, relative error below `3 D^DEG / (DEG + 1)!`, at most 5e-9) and
+/// `alpha` of degree `ADEG` 8 or 6 (error `D^ADEG / (ADEG + 1)!` relative, at most 4e-10):
+/// module doc.
 #[inline(always)]
 fn thin_weights<V: Lanes, const DEG: usize, const ADEG: usize>(a: V, c: V) -> (V, V, V) {
     let mut w_f = V::splat(0.0);
@@ -96,10 +98,6 @@ const RECIP_FACT: [f64; 9] = {
 /// Which truncation of [`thin_weights`] serves every lane: a bound on the optical depth.
 #[derive(Clone, Copy)]
 enum Tier {
-    /// `D <= 1/256`.
-    D256,
-    /// `D <= 1/64`.
-    D64,
     /// `D <= 1/16`.
     D16,
     /// `D <= 1/4`.
@@ -111,16 +109,11 @@ impl Tier {
     /// `mask` (all at most 1/4).
     #[inline(always)]
     fn of<V: Lanes>(mask: V, bound: V) -> Tier {
-        // Mask tests (one compare and move-mask each), not a horizontal maximum.
-        let m = mask.select(bound, V::splat(0.0));
-        if V::splat(1.0 / 16.0).lt(m).any() {
+        // A mask test (one compare and move-mask), not a horizontal maximum.
+        if mask.and(V::splat(1.0 / 16.0).lt(bound)).any() {
             Tier::D4
-        } else if V::splat(1.0 / 64.0).lt(m).any() {
-            Tier::D16
-        } else if V::splat(1.0 / 256.0).lt(m).any() {
-            Tier::D64
         } else {
-            Tier::D256
+            Tier::D16
         }
     }
 }
@@ -196,8 +189,6 @@ impl<V: Lanes> Acc<V> {
         let one = V::splat(1.0);
         let zero = V::splat(0.0);
         let (w_f, w_b, alpha) = match tier {
-            Tier::D256 => thin_weights::<V, 3, 3>(a, c),
-            Tier::D64 => thin_weights::<V, 4, 4>(a, c),
             Tier::D16 => thin_weights::<V, 5, 6>(a, c),
             Tier::D4 => thin_weights::<V, 7, 8>(a, c),
         };
