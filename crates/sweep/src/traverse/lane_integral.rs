@@ -255,7 +255,9 @@ pub(super) fn segment<V: Lanes>(
         return;
     }
     let max_splits = hmax(splits.to_array());
-    let ds = b.s.sub(f.s);
+    // Depth per unit of scalar along the segment (one division per segment, not per piece):
+    // the control point `p` lies at depth `(p - s_f) length / (s_b - s_f)`.
+    let rate = length.div(b.s.sub(f.s));
     let mut t0 = zero;
     let mut e0 = (f.s, f.rgb, f.tau);
     let mut i = 0.0f32;
@@ -267,7 +269,7 @@ pub(super) fn segment<V: Lanes>(
             .select(start.add(iv), end.sub(one).sub(iv))
             .clamp(zero, V::splat((n - 1) as f32));
         let pv = tfl.point(0, k);
-        let tk = length.mul(pv.sub(f.s).div(ds)).clamp(t0, length);
+        let tk = pv.sub(f.s).mul(rate).clamp(t0, length);
         let t1 = is_last.select(length, tk);
         let s1 = is_last.select(b.s, pv);
         let rgb1 = [
