@@ -204,6 +204,26 @@ fn items(visible: &[(LeafPlan, Rect)], bands: &Bands) -> Vec<Item> {
     out
 }
 
+/// [`render_leaves_in_place`] with the lanes of [`lanes_kind`] when they render `cx` in place;
+/// `None`, with nothing drawn, when they do not (the caller's other path then renders): the
+/// one test of every schedule that can take the in-place path.
+pub(crate) fn render_in_place_if_lanes(
+    cx: &RenderContext,
+    plans: &[LeafPlan],
+    tables: &TfTables,
+    target: Rect,
+    accum: &mut [Rgba],
+    parallel: bool,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Option<RenderStats>, Error> {
+    match lanes_kind(cx) {
+        Some(kind) => {
+            render_leaves_in_place(cx, kind, plans, tables, target, accum, parallel, tick).map(Some)
+        }
+        None => Ok(None),
+    }
+}
+
 /// Renders the leaves of `plans` (front to back) of `cx` that meet `target` with the lanes of
 /// `kind`, compositing into `accum`, the pixels of `target` (rows top to bottom, behind what
 /// they hold). With `parallel`, on as many threads as the current rayon pool has; else

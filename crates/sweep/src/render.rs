@@ -575,14 +575,11 @@ pub fn render(
                     place_tile(&mut accum, whole, tile, &px);
                 }
             }
-            Schedule::Leaves => match crate::leaf_major::lanes_kind(&cx) {
+            Schedule::Leaves => match crate::leaf_major::render_in_place_if_lanes(
+                &cx, &plans, &tables, whole, &mut accum, true, &tick,
+            )? {
                 // Each leaf read once, its pixels split among the threads, in place.
-                Some(kind) => {
-                    let st = crate::leaf_major::render_leaves_in_place(
-                        &cx, kind, &plans, &tables, whole, &mut accum, true, &tick,
-                    )?;
-                    stats.merge(&st);
-                }
+                Some(st) => stats.merge(&st),
                 None => {
                     // Leaves front to back on every thread, each partial composited as soon as
                     // those in front of it are (no barrier); at most 16 per thread wait for an

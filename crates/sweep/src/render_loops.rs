@@ -4,7 +4,7 @@
 //! after another; and where their pixels go (placed, or combined front to back).
 
 use crate::integrate::Rgba;
-use crate::leaf_major::{lanes_kind, render_leaves_in_place};
+use crate::leaf_major::render_in_place_if_lanes;
 use crate::modes::RenderMode;
 use crate::prefault::written_vec;
 use crate::raster::Rect;
@@ -124,17 +124,9 @@ pub fn render_rect(
     sub_tile: u32,
 ) -> Result<(Vec<Rgba>, RenderStats), Error> {
     let mut pixels = written_vec([0.0; 4], target.width() as usize * target.height() as usize);
-    if let Some(kind) = lanes_kind(cx) {
-        let st = render_leaves_in_place(
-            cx,
-            kind,
-            plans,
-            tables,
-            target,
-            &mut pixels,
-            parallel,
-            &|| {},
-        )?;
+    if let Some(st) =
+        render_in_place_if_lanes(cx, plans, tables, target, &mut pixels, parallel, &|| {})?
+    {
         return Ok((pixels, st));
     }
     let subs = split_rect(target, sub_tile);
@@ -159,17 +151,9 @@ pub fn render_leaf_group(
     parallel: bool,
 ) -> Result<(Vec<Rgba>, RenderStats), Error> {
     let mut pixels = written_vec([0.0; 4], union.width() as usize * union.height() as usize);
-    if let Some(kind) = lanes_kind(cx) {
-        let st = render_leaves_in_place(
-            cx,
-            kind,
-            group,
-            tables,
-            union,
-            &mut pixels,
-            parallel,
-            &|| {},
-        )?;
+    if let Some(st) =
+        render_in_place_if_lanes(cx, group, tables, union, &mut pixels, parallel, &|| {})?
+    {
         return Ok((pixels, st));
     }
     let mut stats = RenderStats::default();
