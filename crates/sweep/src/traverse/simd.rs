@@ -358,6 +358,9 @@ fn set_up_rays(
     (setup, any)
 }
 
+/// Crossings the walk of [`chunk`] runs ahead of the compositing.
+const STEPS: usize = 4;
+
 /// Per-leaf constants of [`chunk`].
 #[derive(Clone, Copy)]
 struct ChunkConsts<V> {
@@ -409,71 +412,91 @@ fn chunk<V: Lanes>(
     // after the first step has a previous crossing.
     let mut first_step = true;
     let mut counts = TraverseCounts::default();
-    loop {
-        let mut tn = [zero; 3];
-        for f in 0..3 {
-            tn[f] = kk[f].lt(n[f]).select(kk[f].fma(k.step[f], t0[f]), k.inf);
+    // The walk runs ahead of the compositing by up to STEPS crossings: the walk (which plane,
+    // cell and samples each lane takes next, its gathers and face value) depends only on
+    // whether the lane's ray still crosses the leaf (`walking`), never on the pixel's opacity,
+    // so a batch of crossings is walked first and then classified and integrated in order.
+    // Each loop then holds only its own state, and the integral's branches (control points,
+    // thick pieces) wait on no gathers. `live` = walking and not yet opaque masks every
+    // contribution and the counts exactly as a step-by-step loop would; an opaque lane walks
+    // on without contributing.
+    let mut batch_t = [zero; STEPS];
+    let mut batch_value = [zero; STEPS];
+    let mut batch_walking = [zero; STEPS];
+    'walk: loop {
+        let mut walked = 0;
+        while walked < STEPS {
+            let mut tn = [zero; 3];
+            for f in 0..3 {
+                tn[f] = kk[f].lt(n[f]).select(kk[f].fma(k.step[f], t0[f]), k.inf);
+            }
+            let t = tn[0].min(tn[1].min(tn[2]));
+            let walking = t.lt(k.inf);
+            if walking.bits() == 0 {
+                break;
+            }
+            let m0 = walking.and(tn[0].eq(t));
+            let m1 = walking.and(tn[1].eq(t)).and(m0.andnot(V::all_set()));
+            let m2 = walking.and(m0.or(m1).andnot(V::all_set()));
+            let m = [m0, m1, m2];
+            // The crossing's plane (leaf-relative, exact) and position.
+            // The face's corner: the plane along the normal, the cell (clamped into the leaf)
+            // along the spanning axes; the crossing's offsets in that cell.
+            let (mut cell, mut frac) = ([zero; 3], [zero; 3]);
+            for a in 0..3 {
+                let c_rel = kk[a].fma(k.sgn[a], c0[a]);
+                kk[a] = m[a].select(kk[a].add(one), kk[a]);
+                let pos = t.fma(k.dv[a], q[a]);
+                cell[a] = m[a].select(c_rel, pos.floor().clamp(zero, k.hi_cell[a]));
+                frac[a] = pos.sub(cell[a]);
+            }
+            let u = m0.select(frac[1], frac[0]);
+            let v = m2.select(frac[1], frac[2]);
+            let base = cell[2]
+                .add(k.g)
+                .fma(k.py_dim, cell[1].add(k.g))
+                .fma(k.sx, cell[0].add(k.g));
+            let base = walking.select(base, zero);
+            let sa = m0.select(k.sx, one);
+            let sb = m2.select(k.sx, k.sy);
+            // SAFETY: walking lanes address owned vertices of the leaf (the corner in
+            // 0..=n - 1 along the spanning axes, the plane in 0..=n along the normal, plus the
+            // ghost layer), the others the first samples; all inside the padded block.
+            let (s00, s10, s01, s11) = unsafe {
+                (
+                    V::gather(data, base),
+                    V::gather(data, base.add(sa)),
+                    V::gather(data, base.add(sb)),
+                    V::gather(data, base.add(sa).add(sb)),
+                )
+            };
+            let lo_s = s00.min(s10).min(s01.min(s11));
+            let hi_s = s00.max(s10).max(s01.max(s11));
+            let a_edge = s10.sub(s00).fma(u, s00);
+            let b_edge = s11.sub(s01).fma(u, s01);
+            batch_value[walked] = b_edge.sub(a_edge).fma(v, a_edge).clamp(lo_s, hi_s);
+            batch_t[walked] = t;
+            batch_walking[walked] = walking;
+            walked += 1;
         }
-        let t = tn[0].min(tn[1].min(tn[2]));
-        // `walking`: the lane's ray still has a crossing in the leaf; `live`: and the pixel is
-        // not yet opaque. The walk (which plane, which cell, which samples) follows `walking`
-        // only, so that the next crossing's loads never wait for this crossing's compositing
-        // (the opacity): the loads of later crossings overlap the arithmetic of earlier ones.
-        // An opaque lane walks on without contributing (its terms are masked by `live`).
-        let walking = t.lt(k.inf);
-        let live = walking.and(acc.alive());
-        let bits = live.bits();
-        if bits == 0 {
+        for i in 0..walked {
+            let live = batch_walking[i].and(acc.alive());
+            let bits = live.bits();
+            if bits == 0 {
+                break 'walk;
+            }
+            let cur = tfl.classify(batch_t[i], batch_value[i]);
+            counts.crossings += u64::from(bits.count_ones());
+            if !first_step {
+                counts.segments += u64::from(bits.count_ones());
+                segment(tfl, kind, live, &prev, &cur, &mut acc);
+            }
+            prev = cur;
+            first_step = false;
+        }
+        if walked < STEPS {
             break;
         }
-        let m0 = walking.and(tn[0].eq(t));
-        let m1 = walking.and(tn[1].eq(t)).and(m0.andnot(V::all_set()));
-        let m2 = walking.and(m0.or(m1).andnot(V::all_set()));
-        let m = [m0, m1, m2];
-        // The crossing's plane (leaf-relative, exact) and position.
-        // The face's corner: the plane along the normal, the cell (clamped into the leaf)
-        // along the spanning axes; the crossing's offsets in that cell.
-        let (mut cell, mut frac) = ([zero; 3], [zero; 3]);
-        for a in 0..3 {
-            let c_rel = kk[a].fma(k.sgn[a], c0[a]);
-            kk[a] = m[a].select(kk[a].add(one), kk[a]);
-            let pos = t.fma(k.dv[a], q[a]);
-            cell[a] = m[a].select(c_rel, pos.floor().clamp(zero, k.hi_cell[a]));
-            frac[a] = pos.sub(cell[a]);
-        }
-        let u = m0.select(frac[1], frac[0]);
-        let v = m2.select(frac[1], frac[2]);
-        let base = cell[2]
-            .add(k.g)
-            .fma(k.py_dim, cell[1].add(k.g))
-            .fma(k.sx, cell[0].add(k.g));
-        let base = walking.select(base, zero);
-        let sa = m0.select(k.sx, one);
-        let sb = m2.select(k.sx, k.sy);
-        // SAFETY: walking lanes address owned vertices of the leaf (the corner in 0..=n - 1
-        // along the spanning axes, the plane in 0..=n along the normal, plus the ghost layer),
-        // the others the first samples; all inside the padded block.
-        let (s00, s10, s01, s11) = unsafe {
-            (
-                V::gather(data, base),
-                V::gather(data, base.add(sa)),
-                V::gather(data, base.add(sb)),
-                V::gather(data, base.add(sa).add(sb)),
-            )
-        };
-        let lo_s = s00.min(s10).min(s01.min(s11));
-        let hi_s = s00.max(s10).max(s01.max(s11));
-        let a_edge = s10.sub(s00).fma(u, s00);
-        let b_edge = s11.sub(s01).fma(u, s01);
-        let value = b_edge.sub(a_edge).fma(v, a_edge).clamp(lo_s, hi_s);
-        let cur = tfl.classify(t, value);
-        counts.crossings += u64::from(bits.count_ones());
-        if !first_step {
-            counts.segments += u64::from(bits.count_ones());
-            segment(tfl, kind, live, &prev, &cur, &mut acc);
-        }
-        prev = cur;
-        first_step = false;
     }
     let mut c = [[0.0f32; WIDTH]; 4];
     for (dst, lanes) in c.iter_mut().zip(&acc.c) {
