@@ -401,13 +401,14 @@ fn chunk<V: Lanes>(
         c: [zero; 4],
         front_alpha: V::from_array(setup.front_alpha),
     };
-    let mut prev = Ends {
+    let no_ends = Ends {
         t: zero,
         s: zero,
         rgb: [zero; 3],
         tau: zero,
         hi: zero,
     };
+    let mut prev = no_ends;
     // A lane that is not live at a step (done or opaque) never is again, so every live lane
     // after the first step has a previous crossing.
     let mut first_step = true;
@@ -415,9 +416,9 @@ fn chunk<V: Lanes>(
     // The walk runs ahead of the compositing by up to STEPS crossings: the walk (which plane,
     // cell and samples each lane takes next, its gathers and face value) depends only on
     // whether the lane's ray still crosses the leaf (`walking`), never on the pixel's opacity,
-    // so a batch of crossings is walked first and then classified and integrated in order.
-    // Each loop then holds only its own state, and the integral's branches (control points,
-    // thick pieces) wait on no gathers. `live` = walking and not yet opaque masks every
+    // so a batch of crossings is walked first, then classified, then integrated in order.
+    // Each of the three loops holds only its own state, and the integral's branches (control
+    // points, thick pieces) wait on no gathers. `live` = walking and not yet opaque masks every
     // contribution and the counts exactly as a step-by-step loop would; an opaque lane walks
     // on without contributing.
     let mut batch_t = [zero; STEPS];
@@ -479,13 +480,17 @@ fn chunk<V: Lanes>(
             batch_walking[walked] = walking;
             walked += 1;
         }
+        let mut ends = [no_ends; STEPS];
+        for i in 0..walked {
+            ends[i] = tfl.classify(batch_t[i], batch_value[i]);
+        }
         for i in 0..walked {
             let live = batch_walking[i].and(acc.alive());
             let bits = live.bits();
             if bits == 0 {
                 break 'walk;
             }
-            let cur = tfl.classify(batch_t[i], batch_value[i]);
+            let cur = ends[i];
             counts.crossings += u64::from(bits.count_ones());
             if !first_step {
                 counts.segments += u64::from(bits.count_ones());
