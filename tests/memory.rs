@@ -159,3 +159,59 @@ fn peak_rss_of_an_out_of_core_render_stays_under_the_bound() {
         "peak RSS {peak} B is not well under the store's {store_bytes} B"
     );
 }
+
+/// The peak resident set of a render of `volume` at `edge x edge` under `schedule`.
+fn peak_at(dir: &Path, volume: &str, edge: u64, schedule: &str) -> u64 {
+    let (size, threads) = (format!("{edge}x{edge}"), THREADS.to_string());
+    let stats = format!("{volume}-{edge}-{schedule}.json");
+    run_ok(
+        dir,
+        &[
+            "render",
+            volume,
+            "--output",
+            "out.png",
+            "--size",
+            &size,
+            "--threads",
+            &threads,
+            "--schedule",
+            schedule,
+            "--stats",
+            &stats,
+            "--quiet",
+        ],
+    );
+    field(&read_json(&dir.join(&stats)), "peak_rss_bytes")
+}
+
+/// The image term `I` of docs/out-of-core.md's bound, per pixel: the f64 accumulator (32 B)
+/// and the f32 image (16 B) under `leaves`, and under `tiles` also the finished tiles' f64
+/// colours (32 B) until they are copied in, while the f32 image is made after they are gone.
+/// Measured as the growth of the peak between two image sizes of a one-leaf store, so that
+/// nothing but the image grows.
+#[test]
+#[cfg(target_os = "linux")]
+fn the_image_costs_the_bytes_per_pixel_the_bound_says() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    generate(dir, "tiny.przs", 8);
+    let (small, big) = (256u64, 1024u64);
+    let pixels = (big * big - small * small) as f64;
+    for (schedule, bound) in [("leaves", 48.0), ("tiles", 64.0)] {
+        let grown = peak_at(dir, "tiny.przs", big, schedule) as f64
+            - peak_at(dir, "tiny.przs", small, schedule) as f64;
+        let per_pixel = grown / pixels;
+        eprintln!("{schedule}: {per_pixel:.1} B per pixel (bound {bound})");
+        // A little over for the allocator's rounding and the PNG encoder's buffers.
+        assert!(
+            per_pixel <= bound * 1.05,
+            "{schedule}: the image costs {per_pixel:.1} B per pixel, over the bound's {bound}"
+        );
+        // And the measure measures: the accumulator alone is 32 B per pixel.
+        assert!(
+            per_pixel >= 32.0,
+            "{schedule}: {per_pixel:.1} B per pixel is less than the accumulator"
+        );
+    }
+}

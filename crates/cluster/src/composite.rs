@@ -21,7 +21,10 @@ pub(crate) struct RegionCompositor<'a> {
 }
 
 impl<'a> RegionCompositor<'a> {
-    /// A transparent `width x height` target at (x0, y0), for the items of `slot_of`.
+    /// A transparent `width x height` target at (x0, y0), for the items of `slot_of`. Its
+    /// pixels are allocated when the first piece is applied, unless that piece is the whole
+    /// target and can be taken as it is (a one-rank job's one item): then the image is held
+    /// once, not twice.
     pub fn new(
         rect: (u32, u32, u32, u32),
         schedule: Schedule,
@@ -33,7 +36,7 @@ impl<'a> RegionCompositor<'a> {
             y0,
             width,
             height,
-            rgba: przsweep_sweep::prefault::written_vec([0.0; 4], width as usize * height as usize),
+            rgba: Vec::new(),
         };
         RegionCompositor {
             target,
@@ -84,8 +87,9 @@ impl<'a> RegionCompositor<'a> {
                 piece.width, piece.height, piece.x0, piece.y0, t.width, t.height, t.x0, t.y0
             ));
         }
+        let (t_x0, t_y0, t_width, t_height) = (t.x0, t.y0, t.width, t.height);
         let whole =
-            (piece.x0, piece.y0, piece.width, piece.height) == (t.x0, t.y0, t.width, t.height);
+            (piece.x0, piece.y0, piece.width, piece.height) == (t_x0, t_y0, t_width, t_height);
         match self.schedule {
             // A tile that is the whole target (a one-rank job's one item) is taken, not
             // copied: tiles do not overlap, so it is the only one.
@@ -94,12 +98,29 @@ impl<'a> RegionCompositor<'a> {
             Schedule::Leaves => {
                 self.early.insert(slot, piece);
                 while let Some(next) = self.early.remove(&self.next_slot) {
-                    self.apply(&next);
+                    let covers = (next.x0, next.y0, next.width, next.height)
+                        == (t_x0, t_y0, t_width, t_height);
+                    // The first piece `over` a transparent target is that piece (1 - 0 = 1,
+                    // 0 + 1 s = s), so a whole first piece is taken as it is.
+                    if covers && self.target.rgba.is_empty() && self.mode.is_composite() {
+                        self.target.rgba = next.rgba;
+                    } else {
+                        self.apply(&next);
+                    }
                     self.next_slot += 1;
                 }
             }
         }
         Ok(())
+    }
+
+    /// The target's pixels, transparent until the first piece (allocated on first use).
+    fn pixels(&mut self) -> &mut Vec<[f32; 4]> {
+        let len = self.target.width as usize * self.target.height as usize;
+        if self.target.rgba.len() != len {
+            self.target.rgba = przsweep_sweep::prefault::written_vec([0.0; 4], len);
+        }
+        &mut self.target.rgba
     }
 
     /// True once every item's piece has arrived and been applied.
@@ -108,29 +129,30 @@ impl<'a> RegionCompositor<'a> {
     }
 
     /// The composited target.
-    pub fn into_pixels(self) -> PixelRect {
+    pub fn into_pixels(mut self) -> PixelRect {
+        self.pixels();
         self.target
     }
 
     fn apply(&mut self, piece: &PixelRect) {
-        let tw = self.target.width as usize;
+        let (tw, tx0, ty0) = (self.target.width as usize, self.target.x0, self.target.y0);
+        let (schedule, mode) = (self.schedule, self.mode);
+        let target = self.pixels();
         for row in 0..piece.height as usize {
-            let ty = (piece.y0 - self.target.y0) as usize + row;
-            let tx = (piece.x0 - self.target.x0) as usize;
-            let dst = &mut self.target.rgba[ty * tw + tx..ty * tw + tx + piece.width as usize];
+            let ty = (piece.y0 - ty0) as usize + row;
+            let tx = (piece.x0 - tx0) as usize;
+            let dst = &mut target[ty * tw + tx..ty * tw + tx + piece.width as usize];
             let src = &piece.rgba[row * piece.width as usize..(row + 1) * piece.width as usize];
-            match self.schedule {
+            match schedule {
                 Schedule::Tiles => dst.copy_from_slice(src),
                 // Front-to-back `over` (in f32, as the pieces are) or a per-ray statistic.
-                Schedule::Leaves if self.mode.is_composite() => {
+                Schedule::Leaves if mode.is_composite() => {
                     dst.iter_mut().zip(src).for_each(|(d, s)| over(d, *s))
                 }
-                Schedule::Leaves => {
-                    let mode = self.mode;
-                    dst.iter_mut()
-                        .zip(src)
-                        .for_each(|(d, s)| mode.combine_f32(d, s))
-                }
+                Schedule::Leaves => dst
+                    .iter_mut()
+                    .zip(src)
+                    .for_each(|(d, s)| mode.combine_f32(d, s)),
             }
         }
     }
