@@ -90,6 +90,30 @@ pub(crate) fn thin_run(first: f64, end: f64, lo: f64, stride: f64, increasing: b
     (lo + m * stride, len)
 }
 
+/// [`thin_run`] for [`WIDTH`] rays: per lane the first kept plane and the count. The branch
+/// on the stride is taken once, outside the loop, so that the loop of the usual stride 1
+/// (every plane kept) has no branch and runs in vector registers.
+#[inline(always)]
+pub(crate) fn thin_runs_lanes(
+    first: &[f64; WIDTH],
+    end: &[f64; WIDTH],
+    lo: f64,
+    stride: f64,
+    increasing: bool,
+) -> ([f64; WIDTH], [f64; WIDTH]) {
+    let (mut c, mut len) = ([0.0; WIDTH], [0.0; WIDTH]);
+    if stride == 1.0 {
+        for j in 0..WIDTH {
+            (c[j], len[j]) = thin_run(first[j], end[j], lo, 1.0, increasing);
+        }
+    } else {
+        for j in 0..WIDTH {
+            (c[j], len[j]) = thin_run(first[j], end[j], lo, stride, increasing);
+        }
+    }
+    (c, len)
+}
+
 impl LeafPlanes {
     /// The planes of `leaf` under `view` whose crossings `crossings` keeps.
     pub fn new(view: &View, leaf: &Leaf, crossings: Crossings) -> LeafPlanes {

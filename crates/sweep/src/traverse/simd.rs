@@ -28,7 +28,7 @@ pub use super::lane_tf::LaneTf;
 use super::lane_tf::{Ends, TfLanes};
 use super::lanes::{LaneArray, Lanes, Portable, WIDTH};
 use super::outline::Outline;
-use super::rays::{thin_run, LeafPlanes, Origins};
+use super::rays::{thin_runs_lanes, LeafPlanes, Origins};
 use super::scalar::TraverseCounts;
 use super::Crossings;
 use crate::camera::View;
@@ -342,9 +342,10 @@ fn set_up_rays(
         let (first, end) = planes.runs_lanes(fam, &o, dir);
         let cell_lo = planes.lo[fam.f];
         let stride = fam.stride as f64;
+        // The first kept crossing in depth order (the lowest plane when d_f > 0).
+        let (c_first, run_len) = thin_runs_lanes(&first, &end, cell_lo, stride, fam.inv > 0.0);
         for j in 0..WIDTH {
-            // The first kept crossing in depth order (the lowest plane when d_f > 0).
-            let (c, len) = thin_run(first[j], end[j], cell_lo, stride, fam.inv > 0.0);
+            let (c, len) = (c_first[j], run_len[j]);
             let len = if hit[j] { len } else { 0.0 };
             // plane_crossing's t = (c - o_f) / d_f.
             let t = (c - o[fam.f][j]) * fam.inv;
