@@ -204,9 +204,13 @@ fn items(visible: &[(LeafPlan, Rect)], bands: &Bands) -> Vec<Item> {
     out
 }
 
-/// [`render_leaves_in_place`] with the lanes of [`lanes_kind`] when they render `cx` in place;
-/// `None`, with nothing drawn, when they do not (the caller's other path then renders): the
-/// one test of every schedule that can take the in-place path.
+/// Renders the leaves of `plans` (front to back) of `cx` that meet `target` with the lanes of
+/// [`lanes_kind`], compositing into `accum`, the pixels of `target` (rows top to bottom, behind
+/// what they hold), and returns their counters; `None`, with nothing drawn, when the lanes do
+/// not render `cx` in place (the caller's other path then renders): the one test of every
+/// schedule that can take the in-place path. With `parallel`, on as many threads as the
+/// current rayon pool has; else everything on the calling thread. `tick` is called once per
+/// leaf that meets `target`.
 pub(crate) fn render_in_place_if_lanes(
     cx: &RenderContext,
     plans: &[LeafPlan],
@@ -216,29 +220,9 @@ pub(crate) fn render_in_place_if_lanes(
     parallel: bool,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Option<RenderStats>, Error> {
-    match lanes_kind(cx) {
-        Some(kind) => {
-            render_leaves_in_place(cx, kind, plans, tables, target, accum, parallel, tick).map(Some)
-        }
-        None => Ok(None),
-    }
-}
-
-/// Renders the leaves of `plans` (front to back) of `cx` that meet `target` with the lanes of
-/// `kind`, compositing into `accum`, the pixels of `target` (rows top to bottom, behind what
-/// they hold). With `parallel`, on as many threads as the current rayon pool has; else
-/// everything on the calling thread. `tick` is called once per leaf that meets `target`.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn render_leaves_in_place(
-    cx: &RenderContext,
-    kind: EndValueKind,
-    plans: &[LeafPlan],
-    tables: &TfTables,
-    target: Rect,
-    accum: &mut [Rgba],
-    parallel: bool,
-    tick: &(dyn Fn() + Sync),
-) -> Result<RenderStats, Error> {
+    let Some(kind) = lanes_kind(cx) else {
+        return Ok(None);
+    };
     let visible: Vec<(LeafPlan, Rect)> = plans
         .iter()
         .map(|p| (*p, p.rect.intersect(&target)))
@@ -250,7 +234,7 @@ pub(crate) fn render_leaves_in_place(
         1
     };
     if visible.is_empty() {
-        return Ok(RenderStats::default());
+        return Ok(Some(RenderStats::default()));
     }
     let mean_rows = visible.iter().map(|(_, c)| c.height()).sum::<u32>() / visible.len() as u32;
     let bands = Bands::new(target, band_rows(mean_rows, threads), accum);
@@ -294,7 +278,7 @@ pub(crate) fn render_leaves_in_place(
         return Err(e);
     }
     let stats = lock(&job.stats).clone();
-    Ok(stats)
+    Ok(Some(stats))
 }
 
 /// What the threads of one in-place render share.

@@ -140,18 +140,9 @@ fn a_rectangle_of_the_image_in_place_equals_its_tile_on_one_thread_or_many() {
     let n = (target.width() * target.height()) as usize;
     for parallel in [false, true] {
         let mut px = vec![[0.0; 4]; n];
-        let kind = lanes_kind(&cx).unwrap();
-        let s = render_leaves_in_place(
-            &cx,
-            kind,
-            &plans,
-            &tables,
-            target,
-            &mut px,
-            parallel,
-            &|| {},
-        )
-        .unwrap();
+        let s = render_in_place_if_lanes(&cx, &plans, &tables, target, &mut px, parallel, &|| {})
+            .unwrap()
+            .expect("the lanes render this scene in place");
         let e = px
             .iter()
             .zip(&tile)
