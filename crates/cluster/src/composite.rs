@@ -87,22 +87,18 @@ impl<'a> RegionCompositor<'a> {
                 piece.width, piece.height, piece.x0, piece.y0, t.width, t.height, t.x0, t.y0
             ));
         }
-        let (t_x0, t_y0, t_width, t_height) = (t.x0, t.y0, t.width, t.height);
-        let whole =
-            (piece.x0, piece.y0, piece.width, piece.height) == (t_x0, t_y0, t_width, t_height);
         match self.schedule {
             // A tile that is the whole target (a one-rank job's one item) is taken, not
             // copied: tiles do not overlap, so it is the only one.
-            Schedule::Tiles if whole => self.target.rgba = piece.rgba,
+            Schedule::Tiles if self.covers(&piece) => self.target.rgba = piece.rgba,
             Schedule::Tiles => self.apply(&piece),
             Schedule::Leaves => {
                 self.early.insert(slot, piece);
                 while let Some(next) = self.early.remove(&self.next_slot) {
-                    let covers = (next.x0, next.y0, next.width, next.height)
-                        == (t_x0, t_y0, t_width, t_height);
                     // The first piece `over` a transparent target is that piece (1 - 0 = 1,
                     // 0 + 1 s = s), so a whole first piece is taken as it is.
-                    if covers && self.target.rgba.is_empty() && self.mode.is_composite() {
+                    if self.covers(&next) && self.target.rgba.is_empty() && self.mode.is_composite()
+                    {
                         self.target.rgba = next.rgba;
                     } else {
                         self.apply(&next);
@@ -112,6 +108,12 @@ impl<'a> RegionCompositor<'a> {
             }
         }
         Ok(())
+    }
+
+    /// Whether `piece` is exactly the target's rectangle.
+    fn covers(&self, piece: &PixelRect) -> bool {
+        let t = &self.target;
+        (piece.x0, piece.y0, piece.width, piece.height) == (t.x0, t.y0, t.width, t.height)
     }
 
     /// The target's pixels, transparent until the first piece (allocated on first use).
