@@ -91,26 +91,26 @@ fn generate(dir: &Path, path: &str, n: u64) -> u64 {
     std::fs::metadata(dir.join(path)).expect("store").len()
 }
 
-/// Renders `volume` with the test's image, tile and thread settings; returns the --stats JSON.
-fn render(dir: &Path, volume: &str, extra: &[&str]) -> serde_json::Value {
-    let size = format!("{IMAGE}x{IMAGE}");
-    let (tile, threads) = (TILE_SIZE.to_string(), THREADS.to_string());
-    let stats = format!("{volume}.json");
+/// Renders `volume` at `edge x edge` under `schedule` on the test's threads, with `extra`
+/// flags (among them `--output`); returns the --stats JSON.
+fn render_with(
+    dir: &Path,
+    volume: &str,
+    edge: u64,
+    schedule: &str,
+    extra: &[&str],
+) -> serde_json::Value {
+    let (size, threads) = (format!("{edge}x{edge}"), THREADS.to_string());
+    let stats = format!("{volume}-{edge}-{schedule}.json");
     let mut args = vec![
         "render",
         volume,
-        "--output",
-        "out.exr",
         "--size",
         &size,
-        "--rotate",
-        "30,45,0",
-        "--tile-size",
-        &tile,
         "--threads",
         &threads,
         "--schedule",
-        "tiles",
+        schedule,
         "--stats",
         &stats,
         "--quiet",
@@ -118,6 +118,20 @@ fn render(dir: &Path, volume: &str, extra: &[&str]) -> serde_json::Value {
     args.extend_from_slice(extra);
     run_ok(dir, &args);
     read_json(&dir.join(&stats))
+}
+
+/// Renders `volume` with the test's image, tile and thread settings; returns the --stats JSON.
+fn render(dir: &Path, volume: &str) -> serde_json::Value {
+    let tile = TILE_SIZE.to_string();
+    let flags = [
+        "--output",
+        "out.exr",
+        "--rotate",
+        "30,45,0",
+        "--tile-size",
+        &tile,
+    ];
+    render_with(dir, volume, IMAGE, "tiles", &flags)
 }
 
 fn field(json: &serde_json::Value, key: &str) -> u64 {
@@ -133,8 +147,8 @@ fn peak_rss_of_an_out_of_core_render_stays_under_the_bound() {
     let dir = tmp.path();
     generate(dir, "tiny.przs", 8);
     let store_bytes = generate(dir, "ml256.przs", 256);
-    let baseline = field(&render(dir, "tiny.przs", &[]), "peak_rss_bytes");
-    let stats = render(dir, "ml256.przs", &[]);
+    let baseline = field(&render(dir, "tiny.przs"), "peak_rss_bytes");
+    let stats = render(dir, "ml256.przs");
     let peak = field(&stats, "peak_rss_bytes");
     let info: serde_json::Value =
         serde_json::from_str(&run_ok(dir, &["info", "ml256.przs", "--json"]).stdout).unwrap();
@@ -162,27 +176,8 @@ fn peak_rss_of_an_out_of_core_render_stays_under_the_bound() {
 
 /// The peak resident set of a render of `volume` at `edge x edge` under `schedule`.
 fn peak_at(dir: &Path, volume: &str, edge: u64, schedule: &str) -> u64 {
-    let (size, threads) = (format!("{edge}x{edge}"), THREADS.to_string());
-    let stats = format!("{volume}-{edge}-{schedule}.json");
-    run_ok(
-        dir,
-        &[
-            "render",
-            volume,
-            "--output",
-            "out.png",
-            "--size",
-            &size,
-            "--threads",
-            &threads,
-            "--schedule",
-            schedule,
-            "--stats",
-            &stats,
-            "--quiet",
-        ],
-    );
-    field(&read_json(&dir.join(&stats)), "peak_rss_bytes")
+    let stats = render_with(dir, volume, edge, schedule, &["--output", "out.png"]);
+    field(&stats, "peak_rss_bytes")
 }
 
 /// The image term `I` of docs/out-of-core.md's bound, per pixel: the f64 accumulator (32 B)
