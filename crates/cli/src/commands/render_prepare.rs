@@ -234,8 +234,8 @@ impl Prepared {
 
 /// Parses the work-split flags (the same in one process and under MPI, so that `mpirun -n 1`
 /// renders as one process does). Without `--schedule`: leaves where the traversal's lanes
-/// render them in place (each leaf read once; measured 5-12% faster than tiles on the
-/// headline scene), tiles for everything else (shading, clipping, the modes, `trilinear`,
+/// render them in place (each leaf read once; faster than tiles on the headline scene in every
+/// `scripts/bench-vs-vtk` run, by 3-12%), tiles for everything else (shading, clipping, the modes, `trilinear`,
 /// the vertex sweep), whose leaves would take partial images.
 fn resolve_strategy(a: &RenderArgs, scene: &Scene) -> Result<Strategy> {
     let in_place = renders_in_place(

@@ -14,12 +14,12 @@
 //! `D <= 1/4` (error `3 D^7 / 8! < 5e-9`), composited front to back: the emission-absorption
 //! integral of a piece is the composite of its sub-pieces' integrals, and `tau` and the colour
 //! stay linear on each. `alpha = 1 - exp(-D)` is its Taylor polynomial of degree 8 (relative
-//! error `D^8 / 9! < 5e-11`). Only these two truncations: with lower degrees for thinner
-//! pieces (there were four, down to `D <= 1/256`) the choice between them, made per step for
-//! all sixteen lanes, changed from step to step (a mispredicted branch each time) and cost
-//! more than the few multiply-adds it saved. A lane stops once its pixel's f32 alpha is 1. Extinctions are capped
-//! at 1e30 per world unit in the f32 tables (opaque within 1e-30 of a unit either way), so
-//! that no optical depth overflows f32.
+//! error `D^8 / 9! < 5e-11`). Only these two truncations: lower degrees for thinner pieces
+//! (down to `D <= 1/256`) would make the choice, taken per step for all sixteen lanes, change
+//! from step to step, and the mispredicted branch costs more than the few multiply-adds it
+//! saves. A lane stops once its pixel's f32 alpha is 1. Extinctions are capped at 1e30 per
+//! world unit in the f32 tables (opaque within 1e-30 of a unit either way), so that no optical
+//! depth overflows f32.
 
 use super::lane_tf::{Ends, TfLanes};
 #[cfg(test)]
