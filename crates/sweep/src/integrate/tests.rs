@@ -39,9 +39,8 @@ fn rk4(col_tau: &dyn Fn(f64) -> ([f64; 3], f64), t0: f64, t1: f64, n: usize, sta
     }
 }
 
-/// Quadrature over `[0, l]` split at the given break points `t` (where the integrand has
-/// kinks or jumps), `n` RK4 steps per piece.
-fn quadrature(col_tau: &dyn Fn(f64) -> ([f64; 3], f64), l: f64, breaks: &[f64], n: usize) -> Rgba {
+/// The pieces of `[0, l]` between the break points inside it, in order.
+fn pieces(l: f64, breaks: &[f64]) -> Vec<(f64, f64)> {
     let mut cuts: Vec<f64> = breaks
         .iter()
         .copied()
@@ -49,17 +48,26 @@ fn quadrature(col_tau: &dyn Fn(f64) -> ([f64; 3], f64), l: f64, breaks: &[f64], 
         .collect();
     cuts.push(l);
     cuts.sort_by(f64::total_cmp);
+    let starts = std::iter::once(0.0).chain(cuts.clone());
+    starts.zip(cuts).collect()
+}
+
+/// `(L_r, L_g, L_b, alpha)` of the RK4 state `(T, L_r, L_g, L_b)`.
+fn emitted(state: [f64; 4]) -> Rgba {
+    [state[1], state[2], state[3], 1.0 - state[0]]
+}
+
+/// Quadrature over `[0, l]` split at the given break points `t` (where the integrand has
+/// kinks or jumps), `n` RK4 steps per piece.
+fn quadrature(col_tau: &dyn Fn(f64) -> ([f64; 3], f64), l: f64, breaks: &[f64], n: usize) -> Rgba {
     let mut state = [1.0, 0.0, 0.0, 0.0];
-    let mut t0 = 0.0;
-    for t1 in cuts {
+    for (a, b) in pieces(l, breaks) {
         // Sample strictly inside each piece (RK4 evaluates the ends too, so nudge them in
         // for jumps: evaluate at the piece's own one-sided limits).
-        let (a, b) = (t0, t1);
         let inner = |t: f64| col_tau(t.clamp(a + (b - a) * 1e-13, b - (b - a) * 1e-13));
         rk4(&inner, a, b, n, &mut state);
-        t0 = t1;
     }
-    [state[1], state[2], state[3], 1.0 - state[0]]
+    emitted(state)
 }
 
 /// Quadrature of a linear segment (colour and extinction linear in t between end values).
@@ -84,21 +92,17 @@ fn quad_linear(l: f64, c_f: [f64; 3], tau_f: f64, c_b: [f64; 3], tau_b: f64) -> 
 /// point (a scalar ulp is wider than the nudge) and gave a first-order error of ~1e-8.
 fn quad_tf(tf: &TransferFunction, l: f64, s_f: f64, s_b: f64) -> Rgba {
     let scalar = |t: f64| s_f + (s_b - s_f) * t / l;
-    let mut cuts: Vec<f64> = if s_f == s_b {
+    let breaks: Vec<f64> = if s_f == s_b {
         vec![]
     } else {
         tf.points()
             .iter()
             .map(|p| l * (p.v - s_f) / (s_b - s_f))
-            .filter(|&t| t > 0.0 && t < l)
             .collect()
     };
-    cuts.push(l);
-    cuts.sort_by(f64::total_cmp);
     let pts = tf.points();
     let mut state = [1.0, 0.0, 0.0, 0.0];
-    let mut t0 = 0.0;
-    for t1 in cuts {
+    for (t0, t1) in pieces(l, &breaks) {
         let mid = scalar(0.5 * (t0 + t1));
         let hi = pts.partition_point(|p| p.v <= mid);
         let piece: Box<dyn Fn(f64) -> ([f64; 3], f64)> = if hi == 0 || mid > pts[pts.len() - 1].v {
@@ -119,9 +123,8 @@ fn quad_tf(tf: &TransferFunction, l: f64, s_f: f64, s_b: f64) -> Rgba {
             })
         };
         rk4(&*piece, t0, t1, 20_000, &mut state);
-        t0 = t1;
     }
-    [state[1], state[2], state[3], 1.0 - state[0]]
+    emitted(state)
 }
 
 fn assert_close(got: Rgba, want: Rgba, tol: f64, what: &str) {
