@@ -13,6 +13,7 @@
 #![warn(missing_docs)]
 
 mod composite;
+mod deal;
 mod error;
 mod framing;
 mod master;

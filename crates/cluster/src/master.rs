@@ -3,6 +3,7 @@
 //! own region under direct send), assembles the image and stops the job on failure.
 
 use crate::composite::{place, RegionCompositor};
+use crate::deal::{Deal, Dealer};
 use crate::protocol::{Counters, Message, PixelRect};
 use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
@@ -127,30 +128,37 @@ fn serve(
 /// What rank 0's render thread sends back: the item id, its outcome and seconds.
 type LocalOutcome = (u32, (Result<(PixelRect, Counters), String>, f64));
 
-/// Whether rank 0 may take an item of its own now: under dynamic assignment an unassigned one
-/// once every worker has made all its first requests (so that no worker waits for its first
-/// items while the master renders), under static one of its share.
-fn may_take(
-    plan: &JobPlan,
-    next_item: usize,
-    own_items: &VecDeque<usize>,
-    asked: &[usize],
-) -> bool {
+/// Whether rank 0 may take an item of its own now: under dynamic assignment one the dealer
+/// would deal it ([`Dealer::may_deal`]) once every worker has made all its first requests (so
+/// that no worker waits for its first items while the master renders), under static one of
+/// its share.
+fn may_take(plan: &JobPlan, dealer: &Dealer, own_items: &VecDeque<usize>, asked: &[usize]) -> bool {
     if plan.assignment == Assignment::Dynamic {
-        next_item < plan.items.len() && asked.iter().all(|&a| a >= REQUESTS_AHEAD)
+        dealer.may_deal(0) && asked.iter().all(|&a| a >= REQUESTS_AHEAD)
     } else {
         !own_items.is_empty()
     }
 }
 
 /// The plan position of rank 0's next own item (after [`may_take`] said yes).
-fn take_own(dynamic: bool, next_item: &mut usize, own_items: &mut VecDeque<usize>) -> usize {
+fn take_own(dynamic: bool, dealer: &mut Dealer, own_items: &mut VecDeque<usize>) -> usize {
     if dynamic {
-        *next_item += 1;
-        *next_item - 1
+        dealer.deal(0)
     } else {
         own_items.pop_front().unwrap_or_default()
     }
+}
+
+/// Sends `from` the answers the dealer gave to its requests.
+fn answer(cx: &RankContext, from: usize, deals: Vec<Deal>) -> Result<(), JobError> {
+    for deal in deals {
+        let reply = match deal {
+            Deal::Item(position) => Message::Assign(cx.plan.items[position].clone()),
+            Deal::NoMore => Message::NoMoreWork,
+        };
+        send_or_cause(cx, from, &reply)?;
+    }
+    Ok(())
 }
 
 /// Rank 0's render thread: items go in by plan position, outcomes come back.
@@ -200,7 +208,7 @@ fn serve_with(
     };
     let mut region_in = vec![!direct; size];
     let mut done = vec![None; size];
-    let mut next_item = 0;
+    let mut dealer = Dealer::new(&cx.plan.items, size);
     // The master's own items under static assignment (dynamic: it takes the next unassigned one).
     let mut own_items: VecDeque<usize> = if dynamic {
         VecDeque::new()
@@ -234,6 +242,8 @@ fn serve_with(
                         if let Some(next) = l.on_thread.front_mut() {
                             next.since = Instant::now();
                         }
+                        // Rank 0 never waits for a deal (it takes items when it may).
+                        dealer.returned(0, item_id);
                         let pixels = record(cx, outcome, seconds)
                             .map_err(|e| JobError::reported(0, Some(item_id), e))?;
                         deliver_own(cx, &mut compositor, item_id, pixels)?;
@@ -251,7 +261,7 @@ fn serve_with(
         let may_render = local
             .as_ref()
             .is_some_and(|l| l.on_thread.len() < ON_THREAD)
-            && may_take(cx.plan, next_item, &own_items, &asked);
+            && may_take(cx.plan, &dealer, &own_items, &asked);
         let received = match local.as_mut() {
             _ if may_render => cx.transport.recv_timeout(Duration::ZERO),
             Some(l) if busy => l.outcomes.wait(&cx.transport),
@@ -260,7 +270,7 @@ fn serve_with(
         .map_err(|e| JobError::failed(0, e))?;
         let envelope = match received {
             None if may_render => {
-                let position = take_own(dynamic, &mut next_item, &mut own_items);
+                let position = take_own(dynamic, &mut dealer, &mut own_items);
                 if let Some(l) = local.as_mut() {
                     l.start(cx.plan, position)?;
                 }
@@ -283,14 +293,11 @@ fn serve_with(
         match message {
             Message::Request if dynamic => {
                 asked[from] += 1;
-                let reply = match cx.plan.items.get(next_item) {
-                    Some(item) => Message::Assign(item.clone()),
-                    None => Message::NoMoreWork,
-                };
-                next_item += 1;
-                send_or_cause(cx, from, &reply)?;
+                answer(cx, from, dealer.request(from).into_iter().collect())?;
             }
             Message::Result { item_id, result } if !direct => {
+                // A request waiting for this result is answered before the compositing.
+                answer(cx, from, dealer.returned(from, item_id))?;
                 let start = Instant::now();
                 let pixels = crate::protocol::PixelRect {
                     x0: result.x0,
@@ -305,6 +312,7 @@ fn serve_with(
                 cx.stats.composite_seconds += start.elapsed().as_secs_f64();
             }
             Message::Piece { item_id, pixels } if direct => {
+                answer(cx, from, dealer.returned(from, item_id))?;
                 let start = Instant::now();
                 compositor
                     .accept(item_id, pixels)

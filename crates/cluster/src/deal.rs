@@ -1,0 +1,227 @@
+//! Dynamic assignment's bookkeeping on rank 0: the items not yet dealt, what each rank holds,
+//! and whether a rank's request is answered now or once it has returned what it holds.
+//!
+//! A rank keeps requests outstanding so that its next item is in hand when it finishes one
+//! (worker.rs `REQUESTS_AHEAD`). Near the end of a job that look-ahead hoards: a rank can be
+//! handed the next item while it still renders a large one, and the other ranks then run out
+//! of work while that item waits. So a rank that holds work gets more only while the work not
+//! yet dealt is at least what it holds for each other rank (they would otherwise finish the
+//! rest before it finishes its own); its request is answered when its results come back.
+//! Work is measured in leaves for a leaf group and as 1 for a tile (tiles are dealt the most
+//! expensive first, so the last ones are the cheapest).
+
+use crate::protocol::WorkItem;
+use std::collections::HashMap;
+
+/// The answer to a request: the plan position of the item to send, or that there is no more.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Deal {
+    /// Send the item at this plan position.
+    Item(usize),
+    /// Every item has been dealt.
+    NoMore,
+}
+
+/// The dealer of one job's items, in plan order, to `ranks` ranks.
+pub(crate) struct Dealer {
+    /// Each item's work, by plan position.
+    work: Vec<u64>,
+    /// Plan position of each item id.
+    position_of: HashMap<u32, usize>,
+    /// Which rank holds each dealt item not yet returned, by plan position.
+    holder: Vec<Option<usize>>,
+    /// The next plan position to deal.
+    next: usize,
+    /// Work of the items not yet dealt.
+    undealt: u64,
+    /// Work each rank holds (dealt, not yet returned).
+    held: Vec<u64>,
+    /// Requests of each rank waiting for its results.
+    waiting: Vec<usize>,
+}
+
+/// The work of `item`: its leaves for a leaf group, 1 for a tile.
+fn work_of(item: &WorkItem) -> u64 {
+    match item {
+        WorkItem::Tile { .. } => 1,
+        WorkItem::Leaves { leaves, .. } => leaves.len().max(1) as u64,
+    }
+}
+
+impl Dealer {
+    /// A dealer of `items` (in plan order) to `ranks` ranks.
+    pub fn new(items: &[WorkItem], ranks: usize) -> Self {
+        let work: Vec<u64> = items.iter().map(work_of).collect();
+        Dealer {
+            undealt: work.iter().sum(),
+            position_of: items.iter().enumerate().map(|(i, w)| (w.id(), i)).collect(),
+            holder: vec![None; items.len()],
+            work,
+            next: 0,
+            held: vec![0; ranks.max(1)],
+            waiting: vec![0; ranks.max(1)],
+        }
+    }
+
+    /// Whether items are left to deal.
+    pub fn has_more(&self) -> bool {
+        self.next < self.work.len()
+    }
+
+    /// Whether `rank` may be dealt another item now: it holds nothing, or the work not yet
+    /// dealt is at least what it holds for each other rank.
+    pub fn may_deal(&self, rank: usize) -> bool {
+        let others = self.held.len().saturating_sub(1).max(1) as u64;
+        self.has_more() && (self.held[rank] == 0 || self.undealt >= self.held[rank] * others)
+    }
+
+    /// Deals the next item to `rank` (call after [`Dealer::may_deal`] said yes): its position.
+    pub fn deal(&mut self, rank: usize) -> usize {
+        let position = self.next;
+        self.next += 1;
+        self.undealt -= self.work[position];
+        self.held[rank] += self.work[position];
+        self.holder[position] = Some(rank);
+        position
+    }
+
+    /// A request of `rank`: answered now, or `None` when it waits for the rank's results.
+    pub fn request(&mut self, rank: usize) -> Option<Deal> {
+        if !self.has_more() {
+            Some(Deal::NoMore)
+        } else if self.waiting[rank] == 0 && self.may_deal(rank) {
+            Some(Deal::Item(self.deal(rank)))
+        } else {
+            self.waiting[rank] += 1;
+            None
+        }
+    }
+
+    /// `rank` returned item `item_id` (unknown or foreign ids change nothing): the answers to
+    /// its waiting requests that are due now, in order.
+    pub fn returned(&mut self, rank: usize, item_id: u32) -> Vec<Deal> {
+        if let Some(&position) = self.position_of.get(&item_id) {
+            if self.holder[position] == Some(rank) {
+                self.holder[position] = None;
+                self.held[rank] -= self.work[position];
+            }
+        }
+        let mut answers = Vec::new();
+        while self.waiting[rank] > 0 && (!self.has_more() || self.may_deal(rank)) {
+            self.waiting[rank] -= 1;
+            answers.push(match self.has_more() {
+                true => Deal::Item(self.deal(rank)),
+                false => Deal::NoMore,
+            });
+        }
+        answers
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn groups(sizes: &[usize]) -> Vec<WorkItem> {
+        let mut next_leaf = 0;
+        sizes
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| {
+                let leaves = (next_leaf..next_leaf + n as u32).collect();
+                next_leaf += n as u32;
+                WorkItem::Leaves {
+                    id: 100 + i as u32,
+                    order: i as u32,
+                    leaves,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_rank_holding_more_than_is_left_waits_for_its_results() {
+        // Two ranks; rank 1 is dealt the two largest groups first.
+        let items = groups(&[128, 96, 72, 54, 13, 10, 8, 6]);
+        let mut d = Dealer::new(&items, 2);
+        assert_eq!(d.request(1), Some(Deal::Item(0)));
+        // 259 undealt >= 128 held: its look-ahead is granted.
+        assert_eq!(d.request(1), Some(Deal::Item(1)));
+        assert_eq!(d.deal(0), 2);
+        assert!(d.may_deal(0));
+        assert_eq!(d.deal(0), 3);
+        assert_eq!(d.returned(1, 100), vec![]);
+        // Rank 1 holds 96, 37 are left: it waits, rank 0 takes the rest.
+        assert_eq!(d.request(1), None);
+        assert_eq!(d.returned(0, 102), vec![]);
+        // Rank 0 holds item 3 (54, more than the 37 left): it finishes that first.
+        assert!(d.has_more() && !d.may_deal(0));
+        assert_eq!(d.returned(0, 103), vec![]);
+        while d.may_deal(0) {
+            let p = d.deal(0);
+            assert_eq!(d.returned(0, 100 + p as u32), vec![]);
+        }
+        assert!(!d.has_more());
+        // Rank 1's waiting request is answered when its item comes back.
+        assert_eq!(d.returned(1, 101), vec![Deal::NoMore]);
+        assert_eq!(d.request(1), Some(Deal::NoMore));
+    }
+
+    #[test]
+    fn a_waiting_rank_is_dealt_once_it_holds_nothing() {
+        let items = groups(&[50, 4, 4]);
+        let mut d = Dealer::new(&items, 3);
+        assert_eq!(d.request(2), Some(Deal::Item(0)));
+        // 8 undealt < 50 held x 2 other ranks.
+        assert_eq!(d.request(2), None);
+        assert_eq!(d.request(2), None);
+        // Back with nothing in hand: one item each time it may.
+        assert_eq!(d.returned(2, 100), vec![Deal::Item(1)]);
+        // Holding 4 with 4 left and two others: it waits again.
+        assert_eq!(d.returned(2, 101), vec![Deal::Item(2)]);
+        assert!(!d.has_more());
+        assert_eq!(d.returned(2, 102), vec![]);
+        assert_eq!(d.request(2), Some(Deal::NoMore));
+    }
+
+    #[test]
+    fn every_item_is_dealt_once_whatever_the_order_of_requests() {
+        let items = groups(&[40, 30, 20, 10, 5, 5, 5, 4, 4, 3]);
+        for ranks in 1..=4 {
+            let mut d = Dealer::new(&items, ranks);
+            let mut dealt = Vec::new();
+            let mut held: Vec<Vec<usize>> = vec![Vec::new(); ranks];
+            let mut done = vec![false; ranks];
+            let mut step = 0usize;
+            // Each rank keeps two requests out; ranks return their oldest item in turn.
+            let mut answers: Vec<Vec<Deal>> = vec![Vec::new(); ranks];
+            for r in 0..ranks {
+                for _ in 0..2 {
+                    answers[r].extend(d.request(r));
+                }
+            }
+            while done.iter().any(|d| !d) {
+                step += 1;
+                assert!(step < 1000, "no progress");
+                let r = step % ranks;
+                for a in answers[r].drain(..) {
+                    match a {
+                        Deal::Item(p) => {
+                            dealt.push(p);
+                            held[r].push(p);
+                        }
+                        Deal::NoMore => done[r] = true,
+                    }
+                }
+                if !held[r].is_empty() {
+                    let p = held[r].remove(0);
+                    let mut due = d.returned(r, 100 + p as u32);
+                    due.extend(d.request(r));
+                    answers[r].extend(due);
+                }
+            }
+            dealt.sort();
+            assert_eq!(dealt, (0..items.len()).collect::<Vec<_>>(), "{ranks} ranks");
+        }
+    }
+}
