@@ -32,6 +32,8 @@ pub(crate) struct Dealer {
     holder: Vec<Option<usize>>,
     /// The next plan position to deal.
     next: usize,
+    /// Work of all the items.
+    total: u64,
     /// Work of the items not yet dealt.
     undealt: u64,
     /// Work each rank holds (dealt, not yet returned).
@@ -52,8 +54,10 @@ impl Dealer {
     /// A dealer of `items` (in plan order) to `ranks` ranks.
     pub fn new(items: &[WorkItem], ranks: usize) -> Self {
         let work: Vec<u64> = items.iter().map(work_of).collect();
+        let total = work.iter().sum();
         Dealer {
-            undealt: work.iter().sum(),
+            total,
+            undealt: total,
             position_of: items.iter().enumerate().map(|(i, w)| (w.id(), i)).collect(),
             holder: vec![None; items.len()],
             work,
@@ -66,6 +70,14 @@ impl Dealer {
     /// Whether items are left to deal.
     pub fn has_more(&self) -> bool {
         self.next < self.work.len()
+    }
+
+    /// The share of the job's work not yet dealt, in [0, 1].
+    pub fn undealt_fraction(&self) -> f64 {
+        if self.total == 0 {
+            return 0.0;
+        }
+        self.undealt as f64 / self.total as f64
     }
 
     /// Whether `rank` may be dealt another item now: it holds nothing, or the work not yet

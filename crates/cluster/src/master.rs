@@ -9,7 +9,8 @@ use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
 use crate::transport::{Received, Transport};
 use crate::worker::{
-    record, render_checked, render_item, stuck, InHand, Outcomes, ON_THREAD, REQUESTS_AHEAD,
+    record, render_checked, render_item, stuck, InHand, Outcomes, CALM_POLL, ITEM_POLL, ON_THREAD,
+    REQUESTS_AHEAD,
 };
 use crate::{JobError, JobOutput, RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
@@ -129,12 +130,18 @@ fn serve(
 type LocalOutcome = (u32, (Result<(PixelRect, Counters), String>, f64));
 
 /// Whether rank 0 may take an item of its own now: under dynamic assignment one the dealer
-/// would deal it ([`Dealer::may_deal`]) once every worker has made all its first requests (so
-/// that no worker waits for its first items while the master renders), under static one of
-/// its share.
-fn may_take(plan: &JobPlan, dealer: &Dealer, own_items: &VecDeque<usize>, asked: &[usize]) -> bool {
+/// would deal it ([`Dealer::may_deal`]), and while it is `holding` one only once every worker
+/// has made all its first requests (so that the workers' first items are not all behind
+/// rank 0's), under static one of its share.
+fn may_take(
+    plan: &JobPlan,
+    dealer: &Dealer,
+    own_items: &VecDeque<usize>,
+    asked: &[usize],
+    holding: bool,
+) -> bool {
     if plan.assignment == Assignment::Dynamic {
-        dealer.may_deal(0) && asked.iter().all(|&a| a >= REQUESTS_AHEAD)
+        dealer.may_deal(0) && (!holding || asked.iter().all(|&a| a >= REQUESTS_AHEAD))
     } else {
         !own_items.is_empty()
     }
@@ -215,10 +222,18 @@ fn serve_with(
     } else {
         static_share(cx.plan.items.len(), 0, size, cx.plan.master_renders).into()
     };
-    // Under dynamic assignment the master renders only once every worker has made all its
-    // first requests, so that no worker waits for its first items while the master renders.
+    // Under dynamic assignment the master takes a second item only once every worker has made
+    // all its first requests.
     let mut asked = vec![REQUESTS_AHEAD; size];
     asked[1..].fill(0);
+    // Rank 0's first item starts before the workers have joined: the handshake and their
+    // first requests take a few round trips (1-2 ms) that its render thread need not wait for.
+    if let Some(l) = local.as_mut() {
+        if may_take(cx.plan, &dealer, &own_items, &asked, false) {
+            let position = take_own(dynamic, &mut dealer, &mut own_items);
+            l.start(cx.plan, position)?;
+        }
+    }
     start_handshake(cx)?;
     // When each worker was last heard from, and the longest wait between two of its messages.
     let mut heard = vec![Instant::now(); size];
@@ -261,10 +276,16 @@ fn serve_with(
         let may_render = local
             .as_ref()
             .is_some_and(|l| l.on_thread.len() < ON_THREAD)
-            && may_take(cx.plan, &dealer, &own_items, &asked);
+            && may_take(cx.plan, &dealer, &own_items, &asked, busy);
         let received = match local.as_mut() {
             _ if may_render => cx.transport.recv_timeout(Duration::ZERO),
-            Some(l) if busy => l.outcomes.wait(&cx.transport),
+            Some(l) if busy => {
+                // While long items are being dealt a result can wait (its sender waits in its
+                // main thread); near the end every look counts.
+                let calm = dynamic && dealer.undealt_fraction() >= 0.25;
+                l.outcomes
+                    .wait(&cx.transport, if calm { CALM_POLL } else { ITEM_POLL })
+            }
             _ => cx.transport.recv_timeout(POLL),
         }
         .map_err(|e| JobError::failed(0, e))?;

@@ -22,12 +22,22 @@ pub(crate) const REQUESTS_AHEAD: usize = 2;
 pub(crate) const ON_THREAD: usize = 2;
 
 /// The longest a rank whose render thread has an item sleeps between two looks at its
-/// transport (a peer's large send to it completes only when it looks).
-const ITEM_POLL: Duration = Duration::from_millis(1);
+/// transport when a message may be urgent: a peer's large send to it completes only when it
+/// looks, and a reply it waits for feeds its render thread.
+pub(crate) const ITEM_POLL: Duration = Duration::from_millis(1);
 
-/// The first such sleep after a message or an outcome; each further one doubles, up to
-/// [`ITEM_POLL`].
-const MIN_PAUSE: Duration = Duration::from_micros(50);
+/// The longest such sleep when nothing the rank receives is urgent: a worker whose render
+/// thread holds [`ON_THREAD`] items and that receives no pieces, or rank 0 while a quarter or
+/// more of the work is still to be dealt (items are then long, and a worker sending a result
+/// waits in its own thread, not its render thread). Each wake-up of a rank's main thread
+/// takes a core from a render thread: with 1 ms sleeps a 2-rank job on 2 cores switched
+/// context about 450 times per rank, with these about 260.
+pub(crate) const CALM_POLL: Duration = Duration::from_millis(3);
+
+/// The first such sleep after a message or an outcome; each further one doubles, up to the
+/// cap. Replies come in pairs (a result, then the request behind it), so the first look is
+/// soon.
+const MIN_PAUSE: Duration = Duration::from_micros(200);
 
 /// The outcomes of a rank's render thread, waited for together with the transport: the rank
 /// probes its transport, then sleeps on the thread's channel, so that a finished item is seen
@@ -64,10 +74,12 @@ impl<O> Outcomes<O> {
     }
 
     /// Looks at `transport` once and returns what arrived; if nothing did, sleeps until the
-    /// thread's outcome arrives (kept for [`Outcomes::take`]) or the pause is over.
+    /// thread's outcome arrives (kept for [`Outcomes::take`]) or the pause is over (pauses
+    /// double from [`MIN_PAUSE`] up to `cap`).
     pub(crate) fn wait(
         &mut self,
         transport: &dyn Transport,
+        cap: Duration,
     ) -> Result<Option<Received>, TransportError> {
         if let Some(event) = transport.recv_timeout(Duration::ZERO)? {
             self.pause = MIN_PAUSE;
@@ -80,7 +92,7 @@ impl<O> Outcomes<O> {
                     self.pause = MIN_PAUSE;
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
-                    self.pause = (self.pause * 2).min(ITEM_POLL);
+                    self.pause = (self.pause * 2).min(cap);
                 }
                 // `take` reports it.
                 Err(mpsc::RecvTimeoutError::Disconnected) => {}
@@ -434,7 +446,10 @@ impl<'a> WorkerState<'a> {
             let region_pending = self.compositor.as_ref().is_some_and(|c| !c.is_complete());
             if !on_thread.is_empty() || !self.no_more_work || region_pending {
                 let event = if !on_thread.is_empty() {
-                    thread.outcomes.wait(&cx.transport)?
+                    // A full render thread needs no reply soon; pieces from peers do.
+                    let calm = on_thread.len() >= ON_THREAD && self.compositor.is_none();
+                    let cap = if calm { CALM_POLL } else { ITEM_POLL };
+                    thread.outcomes.wait(&cx.transport, cap)?
                 } else {
                     cx.transport.recv_timeout(POLL)?
                 };
