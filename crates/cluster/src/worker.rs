@@ -30,8 +30,8 @@ pub(crate) const ITEM_POLL: Duration = Duration::from_millis(1);
 /// thread holds [`ON_THREAD`] items and that receives no pieces, or rank 0 while a quarter or
 /// more of the work is still to be dealt (items are then long, and a worker sending a result
 /// waits in its own thread, not its render thread). Each wake-up of a rank's main thread
-/// takes a core from a render thread: with 1 ms sleeps a 2-rank job on 2 cores switched
-/// context about 450 times per rank, with these about 260.
+/// takes a core from a render thread: with 1 ms sleeps a 2-rank job on 2 cores (ML 256^3 at
+/// 512x512) switched context about 530 times per rank, with these about 425.
 pub(crate) const CALM_POLL: Duration = Duration::from_millis(3);
 
 /// The first such sleep after a message or an outcome; each further one doubles, up to the
