@@ -109,6 +109,21 @@ impl Dealer {
         }
     }
 
+    /// Once every item is dealt, the ranks whose requests still wait and how many: each is
+    /// answered [`Deal::NoMore`] now (their results need not come back first), so that a
+    /// rank ends the job as soon as it finishes what it holds.
+    pub fn dealt_out_waiting(&mut self) -> Vec<(usize, usize)> {
+        if self.has_more() {
+            return Vec::new();
+        }
+        self.waiting
+            .iter_mut()
+            .enumerate()
+            .filter(|(_, w)| **w > 0)
+            .map(|(rank, w)| (rank, std::mem::take(w)))
+            .collect()
+    }
+
     /// `rank` returned item `item_id` (unknown or foreign ids change nothing): the answers to
     /// its waiting requests that are due now, in order.
     pub fn returned(&mut self, rank: usize, item_id: u32) -> Vec<Deal> {
@@ -194,6 +209,20 @@ mod tests {
         assert!(!d.has_more());
         assert_eq!(d.returned(2, 102), vec![]);
         assert_eq!(d.request(2), Some(Deal::NoMore));
+    }
+
+    #[test]
+    fn waiting_requests_are_told_no_more_once_everything_is_dealt() {
+        let items = groups(&[20, 4]);
+        let mut d = Dealer::new(&items, 2);
+        assert_eq!(d.request(1), Some(Deal::Item(0)));
+        assert_eq!(d.request(1), None);
+        assert!(d.dealt_out_waiting().is_empty(), "item 1 is still to deal");
+        assert_eq!(d.deal(0), 1);
+        assert_eq!(d.dealt_out_waiting(), vec![(1, 1)]);
+        assert!(d.dealt_out_waiting().is_empty());
+        // Nothing waits any more when rank 1's item comes back.
+        assert_eq!(d.returned(1, 100), vec![]);
     }
 
     #[test]

@@ -130,18 +130,10 @@ fn serve(
 type LocalOutcome = (u32, (Result<(PixelRect, Counters), String>, f64));
 
 /// Whether rank 0 may take an item of its own now: under dynamic assignment one the dealer
-/// would deal it ([`Dealer::may_deal`]), and while it is `holding` one only once every worker
-/// has made all its first requests (so that the workers' first items are not all behind
-/// rank 0's), under static one of its share.
-fn may_take(
-    plan: &JobPlan,
-    dealer: &Dealer,
-    own_items: &VecDeque<usize>,
-    asked: &[usize],
-    holding: bool,
-) -> bool {
+/// would deal it ([`Dealer::may_deal`]), under static one of its share.
+fn may_take(plan: &JobPlan, dealer: &Dealer, own_items: &VecDeque<usize>) -> bool {
     if plan.assignment == Assignment::Dynamic {
-        dealer.may_deal(0) && (!holding || asked.iter().all(|&a| a >= REQUESTS_AHEAD))
+        dealer.may_deal(0)
     } else {
         !own_items.is_empty()
     }
@@ -222,23 +214,31 @@ fn serve_with(
     } else {
         static_share(cx.plan.items.len(), 0, size, cx.plan.master_renders).into()
     };
-    // Under dynamic assignment the master takes a second item only once every worker has made
-    // all its first requests.
-    let mut asked = vec![REQUESTS_AHEAD; size];
-    asked[1..].fill(0);
     // Rank 0's first item starts before the workers have joined: the handshake and their
     // first requests take a few round trips (1-2 ms) that its render thread need not wait for.
     if let Some(l) = local.as_mut() {
-        if may_take(cx.plan, &dealer, &own_items, &asked, false) {
+        if may_take(cx.plan, &dealer, &own_items) {
             let position = take_own(dynamic, &mut dealer, &mut own_items);
             l.start(cx.plan, position)?;
         }
     }
     start_handshake(cx)?;
+    if dynamic {
+        // Each worker's first REQUESTS_AHEAD requests, answered with the Go (worker.rs):
+        // its first items come without a round trip, before rank 0 takes a second one.
+        for rank in 1..size {
+            for _ in 0..REQUESTS_AHEAD {
+                answer(cx, rank, dealer.request(rank).into_iter().collect())?;
+            }
+        }
+    }
     // When each worker was last heard from, and the longest wait between two of its messages.
     let mut heard = vec![Instant::now(); size];
     let mut longest_gap = Duration::ZERO;
     loop {
+        for (rank, waiting) in dealer.dealt_out_waiting() {
+            answer(cx, rank, vec![Deal::NoMore; waiting])?;
+        }
         if let Some(cause) = stalled(cx.plan, &heard, longest_gap, &done) {
             return Err(cause);
         }
@@ -276,7 +276,7 @@ fn serve_with(
         let may_render = local
             .as_ref()
             .is_some_and(|l| l.on_thread.len() < ON_THREAD)
-            && may_take(cx.plan, &dealer, &own_items, &asked, busy);
+            && may_take(cx.plan, &dealer, &own_items);
         let received = match local.as_mut() {
             _ if may_render => cx.transport.recv_timeout(Duration::ZERO),
             Some(l) if busy => {
@@ -313,7 +313,6 @@ fn serve_with(
             .map_err(|e| JobError::failed(from, e))?;
         match message {
             Message::Request if dynamic => {
-                asked[from] += 1;
                 answer(cx, from, dealer.request(from).into_iter().collect())?;
             }
             Message::Result { item_id, result } if !direct => {

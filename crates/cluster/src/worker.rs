@@ -14,7 +14,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-/// Requests a worker keeps outstanding under dynamic assignment (one item in hand, one queued).
+/// Requests a worker keeps outstanding under dynamic assignment (one item in hand, one queued);
+/// the first ones are answered with the start handshake's Go, without being sent.
 pub(crate) const REQUESTS_AHEAD: usize = 2;
 
 /// Items a rank keeps on its render thread's channel (the one rendering and the next), so that
@@ -388,13 +389,9 @@ impl<'a> WorkerState<'a> {
                 self.handle(cx, event)?;
             }
         }
-        if dynamic && !self.stopped {
-            // Keep REQUESTS_AHEAD requests outstanding, so that the next item is already here
-            // while the master is busy rendering one of its own.
-            for _ in 0..REQUESTS_AHEAD {
-                cx.send(0, &Message::Request)?;
-            }
-        }
+        // Under dynamic assignment the master deals this rank REQUESTS_AHEAD items with the
+        // Go, as if asked; after each result it asks for one more, so that the next item is
+        // already here when it finishes one.
         // The items on the render thread, in order; the first is the one it renders now.
         let mut on_thread: VecDeque<InHand> = VecDeque::new();
         let mut longest_item = Duration::ZERO;
