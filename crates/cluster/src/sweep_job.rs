@@ -19,7 +19,7 @@ use przsweep_sweep::transfer::TransferFunction;
 use przsweep_sweep::Rect;
 use przsweep_sweep::RenderStats;
 use std::collections::HashMap;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 /// Edge in pixels of the sub-tiles a tile item is split into for the threads of one rank
@@ -48,6 +48,10 @@ pub struct SweepRenderer<'a> {
     pool: Option<rayon::ThreadPool>,
     /// The transfer function's tables, made once and shared by every item and thread.
     tables: Arc<TfTables>,
+    /// The last item's f64 pixels, whose memory the next item renders into: a rank's items
+    /// come one at a time, and a fresh buffer per item costs a page fault per 4 KiB (a 2-rank
+    /// job on ML 256^3 at 512x512 faults about 700 times less with it, of some 12,700).
+    recycled: Mutex<Vec<Rgba>>,
 }
 
 impl<'a> SweepRenderer<'a> {
@@ -91,6 +95,7 @@ impl<'a> SweepRenderer<'a> {
             sub_tile: SUB_TILE,
             pool,
             tables: Arc::new(TfTables::new(tf)),
+            recycled: Mutex::new(Vec::new()),
         })
     }
 
@@ -173,6 +178,14 @@ impl<'a> SweepRenderer<'a> {
         self.threads
     }
 
+    /// The buffer the last item left ([`SweepRenderer::recycled`]), empty if none.
+    fn take_recycled(&self) -> Vec<Rgba> {
+        self.recycled
+            .lock()
+            .map(|mut v| std::mem::take(&mut *v))
+            .unwrap_or_default()
+    }
+
     /// Runs `job` on this renderer's threads: its pool, the global pool, or sequentially.
     fn on_threads<T: Send>(&self, job: impl FnOnce() -> T + Send) -> T {
         match &self.pool {
@@ -194,6 +207,7 @@ impl<'a> SweepRenderer<'a> {
                 &self.tables,
                 parallel,
                 self.sub_tile,
+                self.take_recycled(),
             )
         })?;
         stats.merge(&st);
@@ -224,7 +238,10 @@ impl<'a> SweepRenderer<'a> {
         let parallel = self.threads != 1;
         let cx = self.context();
         let (pixels, st) = self
-            .on_threads(|| render_leaf_group(&cx, &group, union, &self.tables, parallel))
+            .on_threads(|| {
+                let recycled = self.take_recycled();
+                render_leaf_group(&cx, &group, union, &self.tables, parallel, recycled)
+            })
             .map_err(|e| e.to_string())?;
         stats.merge(&st);
         Ok((union, pixels))
@@ -258,14 +275,18 @@ impl WorkRenderer for SweepRenderer<'_> {
             self.source.bytes_read().saturating_sub(bytes0),
             start.elapsed().as_secs_f64(),
         );
-        Ok(ItemResult {
+        let result = ItemResult {
             x0: rect.x0,
             y0: rect.y0,
             width: rect.width(),
             height: rect.height(),
             rgba: pixels.iter().map(|c| c.map(|v| v as f32)).collect(),
             counters,
-        })
+        };
+        if let Ok(mut slot) = self.recycled.lock() {
+            *slot = pixels;
+        }
+        Ok(result)
     }
 }
 

@@ -11,6 +11,18 @@
 /// Bytes of one memory page (the smallest on the platforms przsweep runs on).
 const PAGE_BYTES: usize = 4096;
 
+/// `len` copies of `value` in `recycled`'s memory when it has room (its pages are mapped
+/// already: no fault at all), else in a fresh [`written_vec`].
+pub fn reuse_or_written_vec<T: Copy>(mut recycled: Vec<T>, value: T, len: usize) -> Vec<T> {
+    if recycled.capacity() < len {
+        drop(recycled);
+        return written_vec(value, len);
+    }
+    recycled.clear();
+    recycled.resize(len, value);
+    recycled
+}
+
 /// `len` copies of `value`, every page of the buffer written once.
 pub fn written_vec<T: Copy>(value: T, len: usize) -> Vec<T> {
     let mut out = vec![value; len];
@@ -24,7 +36,7 @@ pub fn written_vec<T: Copy>(value: T, len: usize) -> Vec<T> {
 
 #[cfg(test)]
 mod tests {
-    use super::written_vec;
+    use super::{reuse_or_written_vec, written_vec};
 
     #[test]
     fn holds_the_value_everywhere() {
@@ -35,5 +47,17 @@ mod tests {
         }
         let v = written_vec(7u8, 10_000);
         assert!(v.iter().all(|&b| b == 7));
+    }
+
+    #[test]
+    fn a_recycled_buffer_is_refilled_in_place_when_it_has_room() {
+        let old = vec![5u32; 1000];
+        let at = old.as_ptr();
+        let v = reuse_or_written_vec(old, 0, 600);
+        assert_eq!((v.len(), v.as_ptr()), (600, at));
+        assert!(v.iter().all(|&x| x == 0));
+        let v = reuse_or_written_vec(v, 1, 5000);
+        assert_eq!(v.len(), 5000);
+        assert!(v.iter().all(|&x| x == 1));
     }
 }

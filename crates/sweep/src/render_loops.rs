@@ -6,7 +6,7 @@
 use crate::integrate::Rgba;
 use crate::leaf_major::render_in_place_if_lanes;
 use crate::modes::RenderMode;
-use crate::prefault::written_vec;
+use crate::prefault::reuse_or_written_vec;
 use crate::raster::Rect;
 use crate::render::{
     render_leaf_partial, render_tile, LeafPlan, PartialImage, RenderContext, RenderScratch,
@@ -114,7 +114,8 @@ pub fn render_leaf_partials(
 /// The pixels of `target` (f64, rows top to bottom) and their counters: the leaves of
 /// `plans` that meet it, front to back, each read once and traversed in place when the lanes
 /// apply ([`crate::leaf_major`]), else sub-tiles of edge `sub_tile` ([`render_tiles`]); on
-/// the current rayon pool when `parallel`. A cluster rank's tile item.
+/// the current rayon pool when `parallel`. A cluster rank's tile item, in `recycled`'s memory
+/// when it has room.
 pub fn render_rect(
     cx: &RenderContext,
     plans: &[LeafPlan],
@@ -122,8 +123,10 @@ pub fn render_rect(
     tables: &Arc<TfTables>,
     parallel: bool,
     sub_tile: u32,
+    recycled: Vec<Rgba>,
 ) -> Result<(Vec<Rgba>, RenderStats), Error> {
-    let mut pixels = written_vec([0.0; 4], target.width() as usize * target.height() as usize);
+    let len = target.width() as usize * target.height() as usize;
+    let mut pixels = reuse_or_written_vec(recycled, [0.0; 4], len);
     if let Some(st) =
         render_in_place_if_lanes(cx, plans, tables, target, &mut pixels, parallel, &|| {})?
     {
@@ -142,15 +145,18 @@ pub fn render_rect(
 /// its f64 pixels and their counters. In place when the lanes apply (each leaf read once,
 /// its pixels split among the threads), else each leaf into a partial image
 /// ([`render_leaf_partials`]) combined in order; on the current rayon pool when `parallel`.
-/// A cluster rank's leaf-group item.
+/// A cluster rank's leaf-group item; the pixels go into `recycled`'s memory when it has room
+/// (a rank reuses one buffer for all its items, without page faults).
 pub fn render_leaf_group(
     cx: &RenderContext,
     group: &[LeafPlan],
     union: Rect,
     tables: &Arc<TfTables>,
     parallel: bool,
+    recycled: Vec<Rgba>,
 ) -> Result<(Vec<Rgba>, RenderStats), Error> {
-    let mut pixels = written_vec([0.0; 4], union.width() as usize * union.height() as usize);
+    let len = union.width() as usize * union.height() as usize;
+    let mut pixels = reuse_or_written_vec(recycled, [0.0; 4], len);
     if let Some(st) =
         render_in_place_if_lanes(cx, group, tables, union, &mut pixels, parallel, &|| {})?
     {
