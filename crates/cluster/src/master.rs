@@ -257,8 +257,14 @@ fn serve_with(
                         if let Some(next) = l.on_thread.front_mut() {
                             next.since = Instant::now();
                         }
-                        // Rank 0 never waits for a deal (it takes items when it may).
+                        // Rank 0 never waits for a deal (it takes items when it may), and
+                        // takes its next one before compositing this one (a millisecond or
+                        // two), so that its render thread does not wait for that.
                         dealer.returned(0, item_id);
+                        if l.on_thread.len() < ON_THREAD && may_take(cx.plan, &dealer, &own_items) {
+                            let position = take_own(dynamic, &mut dealer, &mut own_items);
+                            l.start(cx.plan, position)?;
+                        }
                         let pixels = record(cx, outcome, seconds)
                             .map_err(|e| JobError::reported(0, Some(item_id), e))?;
                         deliver_own(cx, &mut compositor, item_id, pixels)?;

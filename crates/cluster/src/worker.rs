@@ -423,11 +423,14 @@ impl<'a> WorkerState<'a> {
                         }
                         let pixels =
                             record(cx, outcome, seconds).map_err(|e| Cause::item(id, e.into()))?;
-                        self.deliver(cx, id, pixels)
-                            .map_err(|e| Cause::item(id, e))?;
+                        // The request goes first: it is small and arrives at once, while a
+                        // large result completes only when rank 0 next looks, and the answer
+                        // should be here before the item now rendering ends.
                         if dynamic && !self.no_more_work {
                             cx.send(0, &Message::Request)?;
                         }
+                        self.deliver(cx, id, pixels)
+                            .map_err(|e| Cause::item(id, e))?;
                         continue;
                     }
                     None => {
