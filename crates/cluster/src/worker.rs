@@ -35,20 +35,17 @@ pub(crate) const ITEM_POLL: Duration = Duration::from_millis(1);
 /// 512x512) switched context about 530 times per rank, with these about 425.
 pub(crate) const CALM_POLL: Duration = Duration::from_millis(3);
 
-/// The first such sleep after a message or an outcome; each further one doubles, up to the
-/// cap. Replies come in pairs (a result, then the request behind it), so the first look is
-/// soon.
-const MIN_PAUSE: Duration = Duration::from_micros(200);
-
 /// The outcomes of a rank's render thread, waited for together with the transport: the rank
 /// probes its transport, then sleeps on the thread's channel, so that a finished item is seen
-/// at once (and the next one handed over) while an idle transport costs a few wake-ups per
-/// item rather than thousands per second.
+/// at once (and the next one handed over) while an idle transport costs one wake-up per poll
+/// interval. Each look takes every message that has arrived (a worker's request and the
+/// result behind it come together), so no quicker look follows a message: sleeps that
+/// started at 0.2 ms after each one and doubled cost rank 0's main thread 13 ms of CPU per
+/// 2-rank job on ML 256^3 at 512x512, whole-interval sleeps 11.5 ms.
 pub(crate) struct Outcomes<O> {
     from_thread: mpsc::Receiver<O>,
     /// An outcome that arrived during [`Outcomes::wait`], not yet taken.
     ready: Option<O>,
-    pause: Duration,
 }
 
 impl<O> Outcomes<O> {
@@ -57,7 +54,6 @@ impl<O> Outcomes<O> {
         Outcomes {
             from_thread,
             ready: None,
-            pause: MIN_PAUSE,
         }
     }
 
@@ -75,28 +71,20 @@ impl<O> Outcomes<O> {
     }
 
     /// Looks at `transport` once and returns what arrived; if nothing did, sleeps until the
-    /// thread's outcome arrives (kept for [`Outcomes::take`]) or the pause is over (pauses
-    /// double from [`MIN_PAUSE`] up to `cap`).
+    /// thread's outcome arrives (kept for [`Outcomes::take`]) or `interval` is over.
     pub(crate) fn wait(
         &mut self,
         transport: &dyn Transport,
-        cap: Duration,
+        interval: Duration,
     ) -> Result<Option<Received>, TransportError> {
         if let Some(event) = transport.recv_timeout(Duration::ZERO)? {
-            self.pause = MIN_PAUSE;
             return Ok(Some(event));
         }
         if self.ready.is_none() {
-            match self.from_thread.recv_timeout(self.pause) {
-                Ok(outcome) => {
-                    self.ready = Some(outcome);
-                    self.pause = MIN_PAUSE;
-                }
-                Err(mpsc::RecvTimeoutError::Timeout) => {
-                    self.pause = (self.pause * 2).min(cap);
-                }
-                // `take` reports it.
-                Err(mpsc::RecvTimeoutError::Disconnected) => {}
+            match self.from_thread.recv_timeout(interval) {
+                Ok(outcome) => self.ready = Some(outcome),
+                // Nothing yet, or (`take` reports it) the thread has exited.
+                Err(mpsc::RecvTimeoutError::Timeout | mpsc::RecvTimeoutError::Disconnected) => {}
             }
         }
         Ok(None)
