@@ -145,6 +145,28 @@ impl Dealer {
     }
 }
 
+/// The deals of a job's opening, made alike by every rank before the start handshake (each
+/// holds the same plan): rank 0's first item when it renders (`master_renders`), then one
+/// request of each worker in rank order. Each rank starts its opening item at once, without a
+/// message (the handshake and the first messages take a few round trips, 1-2 ms); rank 0
+/// goes on with the dealer returned, which has them dealt. A worker's opening is
+/// [`Deal::NoMore`] when there are fewer items than ranks.
+pub(crate) fn opening(
+    items: &[WorkItem],
+    ranks: usize,
+    master_renders: bool,
+) -> (Dealer, Vec<Option<Deal>>) {
+    let mut dealer = Dealer::new(items, ranks);
+    let mut first = vec![None; ranks.max(1)];
+    if master_renders && dealer.may_deal(0) {
+        first[0] = Some(Deal::Item(dealer.deal(0)));
+    }
+    for (rank, deal) in first.iter_mut().enumerate().skip(1) {
+        *deal = dealer.request(rank);
+    }
+    (dealer, first)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,6 +245,30 @@ mod tests {
         assert!(d.dealt_out_waiting().is_empty());
         // Nothing waits any more when rank 1's item comes back.
         assert_eq!(d.returned(1, 100), vec![]);
+    }
+
+    #[test]
+    fn the_opening_gives_rank_0_the_first_item_then_each_worker_one() {
+        let items = groups(&[128, 96, 72, 54]);
+        let (mut d, first) = opening(&items, 3, true);
+        assert_eq!(
+            first,
+            vec![
+                Some(Deal::Item(0)),
+                Some(Deal::Item(1)),
+                Some(Deal::Item(2))
+            ]
+        );
+        // The dealer goes on from there: rank 1 holds 96, and 54 left for two other ranks
+        // is less, so its next request waits until its item is back.
+        assert_eq!(d.request(1), None);
+        assert_eq!(d.returned(1, 101), vec![Deal::Item(3)]);
+        // Without rank 0 rendering, the workers open with the first items.
+        let (_, first) = opening(&items, 3, false);
+        assert_eq!(first, vec![None, Some(Deal::Item(0)), Some(Deal::Item(1))]);
+        // More ranks than items: the last worker opens with nothing.
+        let (_, first) = opening(&items[..2], 3, true);
+        assert_eq!(first[2], Some(Deal::NoMore));
     }
 
     #[test]

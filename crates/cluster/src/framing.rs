@@ -11,8 +11,9 @@ use crate::protocol::DecodeError;
 pub(crate) const MAGIC: [u8; 4] = *b"PRZC";
 
 /// The protocol version this build speaks; a frame of another version is refused. Version 4
-/// sends pixels as one byte string (pixel_bytes.rs); version 5 deals a worker its first items
-/// with the start handshake's Go, without its requests.
+/// sends pixels as one byte string (pixel_bytes.rs); in version 5 a worker starts an opening
+/// item that every rank derives from the plan (deal.rs `opening`) and gets its next ones with
+/// the start handshake's Go, without sending its first requests.
 pub const PROTOCOL_VERSION: u8 = 5;
 
 /// Size of the frame header in bytes.

@@ -3,7 +3,7 @@
 //! own region under direct send), assembles the image and stops the job on failure.
 
 use crate::composite::{place, RegionCompositor};
-use crate::deal::{Deal, Dealer};
+use crate::deal::{opening, Deal, Dealer};
 use crate::protocol::{Counters, Message, PixelRect};
 use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
@@ -207,27 +207,38 @@ fn serve_with(
     };
     let mut region_in = vec![!direct; size];
     let mut done = vec![None; size];
-    let mut dealer = Dealer::new(&cx.plan.items, size);
+    let (mut dealer, opened) = if dynamic {
+        opening(&cx.plan.items, size, local.is_some())
+    } else {
+        (Dealer::new(&cx.plan.items, size), vec![None; size])
+    };
     // The master's own items under static assignment (dynamic: it takes the next unassigned one).
     let mut own_items: VecDeque<usize> = if dynamic {
         VecDeque::new()
     } else {
         static_share(cx.plan.items.len(), 0, size, cx.plan.master_renders).into()
     };
-    // Rank 0's first item starts before the workers have joined: the handshake and their
-    // first requests take a few round trips (1-2 ms) that its render thread need not wait for.
+    // Rank 0's first item starts before the workers have joined, as each worker's does
+    // (deal.rs `opening`; under static assignment the first of its share).
     if let Some(l) = local.as_mut() {
-        if may_take(cx.plan, &dealer, &own_items) {
-            let position = take_own(dynamic, &mut dealer, &mut own_items);
+        let first = match opened[0] {
+            Some(Deal::Item(position)) => Some(position),
+            _ if !dynamic => own_items.pop_front(),
+            _ => None,
+        };
+        if let Some(position) = first {
             l.start(cx.plan, position)?;
         }
     }
     start_handshake(cx)?;
     if dynamic {
-        // Each worker's first REQUESTS_AHEAD requests, answered with the Go (worker.rs):
-        // its first items come without a round trip, before rank 0 takes a second one.
-        for rank in 1..size {
-            for _ in 0..REQUESTS_AHEAD {
+        // A worker's other first requests are answered with the Go (worker.rs), before rank 0
+        // takes a second item; one that opened with nothing is told so.
+        for (rank, opened) in opened.iter().enumerate().skip(1) {
+            if *opened == Some(Deal::NoMore) {
+                answer(cx, rank, vec![Deal::NoMore])?;
+            }
+            for _ in 1..REQUESTS_AHEAD {
                 answer(cx, rank, dealer.request(rank).into_iter().collect())?;
             }
         }

@@ -2,6 +2,7 @@
 //! owners), composites its own region under direct send, and reports failures to the master.
 
 use crate::composite::RegionCompositor;
+use crate::deal::{opening, Deal};
 use crate::protocol::{Counters, Message, PixelRect, WorkItem};
 use crate::schedule::{
     clip_rows, heartbeat_interval, static_share, Assignment, Compositing, JobPlan, STALL_FACTOR,
@@ -370,6 +371,23 @@ impl<'a> WorkerState<'a> {
     fn work(&mut self, cx: &mut RankContext<'a>, thread: &mut RenderThread) -> Result<(), Cause> {
         let dynamic = cx.plan.assignment == Assignment::Dynamic;
         let heartbeat = heartbeat_interval(cx.plan);
+        // The items on the render thread, in order; the first is the one it renders now.
+        let mut on_thread: VecDeque<InHand> = VecDeque::new();
+        // This rank's opening item starts before the handshake, without a message (deal.rs
+        // `opening`; under static assignment the first of its share).
+        let first = if dynamic {
+            let rank = cx.transport.rank();
+            let size = cx.transport.size();
+            match opening(&cx.plan.items, size, cx.plan.master_renders).1[rank] {
+                Some(Deal::Item(position)) => Some(cx.plan.items[position].clone()),
+                _ => None,
+            }
+        } else {
+            self.queue.pop_front()
+        };
+        if let Some(item) = first {
+            on_thread.push_back(thread.start(item)?);
+        }
         // Start handshake: no rank sends job messages to a worker before it is in the job.
         cx.send(0, &Message::Ready)?;
         while !self.started && !self.stopped {
@@ -377,11 +395,10 @@ impl<'a> WorkerState<'a> {
                 self.handle(cx, event)?;
             }
         }
-        // Under dynamic assignment the master deals this rank REQUESTS_AHEAD items with the
-        // Go, as if asked; after each result it asks for one more, so that the next item is
-        // already here when it finishes one.
-        // The items on the render thread, in order; the first is the one it renders now.
-        let mut on_thread: VecDeque<InHand> = VecDeque::new();
+        // Under dynamic assignment the opening item and the master's answers to the other
+        // REQUESTS_AHEAD - 1 requests (sent with the Go) stand for this rank's first requests;
+        // after each result it asks for one more, so that the next item is already here when
+        // it finishes one.
         let mut longest_item = Duration::ZERO;
         loop {
             while !self.stopped {
