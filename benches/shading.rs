@@ -1,5 +1,5 @@
 //! What gradient shading costs (criterion): Marschner–Lobb 128^3 u8 in memory, 400x400,
-//! rotation (30, 45, 0), the peers README transfer function, `exact`, tiles, all cores,
+//! rotation (30, 45, 0), the headline scene's transfer function (common/peers-tf.txt, the one the VTK comparison uses), `exact`, tiles, all cores,
 //! rendered without and with the default `[shading]` table. Prints both times, the ratio
 //! and the gradients evaluated (0 without shading).
 //!

@@ -1,5 +1,5 @@
-//! Speed of both render engines on the peers' scene (criterion): Marschner–Lobb 256^3 u8 in
-//! memory, 800x800, rotation (30, 45, 0), the peers README transfer function, all cores:
+//! Speed of both render engines on the headline scene (the one the VTK comparison renders) (criterion): Marschner–Lobb 256^3 u8 in
+//! memory, 800x800, rotation (30, 45, 0), its transfer function (common/peers-tf.txt), all cores:
 //! engine x schedule x integrator. One group per engine (`sweep_*`: the vertex sweep,
 //! throughput in faces projected per second; `traverse_*`: the per-leaf traversal, the
 //! default, throughput in crossings per second), one benchmark per schedule and integrator

@@ -1,5 +1,5 @@
-//! The peers' scene, shared by the benches that render it: Marschner-Lobb `n^3` u8 in memory,
-//! a square image, rotation (30, 45, 0) and the peers' transfer function. The transfer
+//! The headline scene (the one scripts/bench-vs-vtk renders with VTK), shared by the benches that render it: Marschner-Lobb `n^3` u8 in memory,
+//! a square image, rotation (30, 45, 0) and its transfer function. The transfer
 //! function lives in `peers-tf.txt` beside this file, in the `--tf` syntax, which the
 //! scripts (`scripts/bench-*`, `compare-builds`, ...) pass to the binary as it is.
 
@@ -11,10 +11,10 @@ use przsweep_sweep::camera::{Camera, View};
 use przsweep_sweep::scene::transfer_from_rows;
 use przsweep_sweep::transfer::TransferFunction;
 
-/// The peers' transfer function in the `--tf` syntax (`V:R,G,B,TAU;...`).
+/// The headline scene's transfer function in the `--tf` syntax (`V:R,G,B,TAU;...`).
 pub const PEERS_TF: &str = include_str!("peers-tf.txt");
 
-/// The peers' rotation, degrees about x, y, z.
+/// The headline scene's rotation, degrees about x, y, z.
 pub const PEERS_ROTATE: [f64; 3] = [30.0, 45.0, 0.0];
 
 /// [`PEERS_TF`] as a transfer function: each `;`-separated point is `V:R,G,B,TAU`.
@@ -29,10 +29,10 @@ pub fn peers_tf() -> TransferFunction {
                 .collect()
         })
         .collect();
-    transfer_from_rows(&rows).expect("the peers transfer function is valid")
+    transfer_from_rows(&rows).expect("the headline transfer function is valid")
 }
 
-/// The peers' scene at volume edge `n` and image edge `side`: the volume in memory (default
+/// The headline scene at volume edge `n` and image edge `side`: the volume in memory (default
 /// leaf size), the view and the transfer function.
 pub fn peers_scene(n: usize, side: u32) -> (InCoreVolume, View, TransferFunction) {
     let dims = [n; 3];
