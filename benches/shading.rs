@@ -1,7 +1,7 @@
-//! What gradient shading costs (criterion): Marschner–Lobb 128^3 u8 in memory, 400x400,
-//! rotation (30, 45, 0), the headline scene's transfer function (common/peers-tf.txt, the one the VTK comparison uses), `exact`, tiles, all cores,
-//! rendered without and with the default `[shading]` table. Prints both times, the ratio
-//! and the gradients evaluated (0 without shading).
+//! What gradient shading costs (criterion): Marschner–Lobb 128^3 u8 in memory, 400x400, rotation
+//! (30, 45, 0), the headline scene's transfer function (common/peers-tf.txt, the one the VTK
+//! comparison uses), `exact`, tiles, all cores, rendered without and with the default `[shading]`
+//! table. Prints both times, the ratio and the gradients evaluated (0 without shading).
 //!
 //! Run: `cargo bench --bench shading` (about a minute after the build; measured 0.72 s
 //! without and 0.93 s with shading on 2 cores, ratio 1.29).

@@ -1,9 +1,10 @@
-//! Speed of both render engines on the headline scene (the one the VTK comparison renders) (criterion): Marschner–Lobb 256^3 u8 in
-//! memory, 800x800, rotation (30, 45, 0), its transfer function (common/peers-tf.txt), all cores:
-//! engine x schedule x integrator. One group per engine (`sweep_*`: the vertex sweep,
-//! throughput in faces projected per second; `traverse_*`: the per-leaf traversal, the
-//! default, throughput in crossings per second), one benchmark per schedule and integrator
-//! (`tiles/exact`, ...); segments per second are printed once per case from `RenderStats`.
+//! Speed of both render engines on the headline scene, the one the VTK comparison renders
+//! (criterion): Marschner–Lobb 256^3 u8 in memory, 800x800, rotation (30, 45, 0), its transfer
+//! function (common/peers-tf.txt), all cores: engine x schedule x integrator. One group per engine
+//! (`sweep_*`: the vertex sweep, throughput in faces projected per second; `traverse_*`: the
+//! per-leaf traversal, the default, throughput in crossings per second), one benchmark per schedule
+//! and integrator (`tiles/exact`, ...); segments per second are printed once per case from
+//! `RenderStats`.
 //!
 //! `PRZSWEEP_BENCH_SIZE=128` switches to 128^3 at 400x400 for quick iteration;
 //! `PRZSWEEP_BENCH_INTEGRATORS=exact,linear` picks integrators (default: all four, with

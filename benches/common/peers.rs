@@ -1,7 +1,8 @@
-//! The headline scene (the one scripts/bench-vs-vtk renders with VTK), shared by the benches that render it: Marschner-Lobb `n^3` u8 in memory,
-//! a square image, rotation (30, 45, 0) and its transfer function. The transfer
-//! function lives in `peers-tf.txt` beside this file, in the `--tf` syntax, which the
-//! scripts (`scripts/bench-*`, `compare-builds`, ...) pass to the binary as it is.
+//! The headline scene (the one scripts/bench-vs-vtk renders with VTK too), shared by the benches
+//! that render it: Marschner-Lobb `n^3` u8 in memory, a square image, rotation (30, 45, 0) and its
+//! transfer function. The transfer function lives in `peers-tf.txt` beside this file, in the `--tf`
+//! syntax, which the scripts (`scripts/bench-*`, `compare-builds`, ...) pass to the binary as it
+//! is.
 
 use przsweep_octree::bricks::InCoreVolume;
 use przsweep_octree::generate::{Generator, Synthetic};
