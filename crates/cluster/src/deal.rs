@@ -8,7 +8,8 @@
 //! yet dealt is at least what it holds for each other rank (they would otherwise finish the
 //! rest before it finishes its own); its request is answered when its results come back.
 //! Work is measured in leaves for a leaf group and as 1 for a tile (tiles are dealt the most
-//! expensive first, so the last ones are the cheapest).
+//! expensive first, so the last ones are the cheapest). The job's first deals ([`opening`])
+//! need no message: every rank makes them alike from the plan before the start handshake.
 
 use crate::protocol::WorkItem;
 use std::collections::HashMap;
