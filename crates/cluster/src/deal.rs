@@ -41,6 +41,8 @@ pub(crate) struct Dealer {
     held: Vec<u64>,
     /// Requests of each rank waiting for its results.
     waiting: Vec<usize>,
+    /// How many other ranks render beside any one rendering rank (at least 1).
+    others: u64,
 }
 
 /// The work of `item`: its leaves for a leaf group, 1 for a tile.
@@ -65,7 +67,14 @@ impl Dealer {
             next: 0,
             held: vec![0; ranks.max(1)],
             waiting: vec![0; ranks.max(1)],
+            others: ranks.saturating_sub(1).max(1) as u64,
         }
+    }
+
+    /// The same dealer when only `rendering` of the ranks render (rank 0 may only serve).
+    pub fn with_rendering_ranks(mut self, rendering: usize) -> Self {
+        self.others = rendering.saturating_sub(1).max(1) as u64;
+        self
     }
 
     /// Whether items are left to deal.
@@ -84,8 +93,7 @@ impl Dealer {
     /// Whether `rank` may be dealt another item now: it holds nothing, or the work not yet
     /// dealt is at least what it holds for each other rank.
     pub fn may_deal(&self, rank: usize) -> bool {
-        let others = self.held.len().saturating_sub(1).max(1) as u64;
-        self.has_more() && (self.held[rank] == 0 || self.undealt >= self.held[rank] * others)
+        self.has_more() && (self.held[rank] == 0 || self.undealt >= self.held[rank] * self.others)
     }
 
     /// Deals the next item to `rank` (call after [`Dealer::may_deal`] said yes): its position.
@@ -157,7 +165,8 @@ pub(crate) fn opening(
     ranks: usize,
     master_renders: bool,
 ) -> (Dealer, Vec<Option<Deal>>) {
-    let mut dealer = Dealer::new(items, ranks);
+    let rendering = if master_renders { ranks } else { ranks.saturating_sub(1) };
+    let mut dealer = Dealer::new(items, ranks).with_rendering_ranks(rendering);
     let mut first = vec![None; ranks.max(1)];
     if master_renders && dealer.may_deal(0) {
         first[0] = Some(Deal::Item(dealer.deal(0)));
@@ -270,6 +279,24 @@ mod tests {
         // More ranks than items: the last worker opens with nothing.
         let (_, first) = opening(&items[..2], 3, true);
         assert_eq!(first[2], Some(Deal::NoMore));
+    }
+
+    #[test]
+    fn a_rank_0_that_only_serves_is_not_counted_among_the_others() {
+        // Three ranks; rank 1 holds 50 with 80 left: two other rendering ranks would finish
+        // those first (80 < 2 x 50), one other would not (80 >= 50).
+        let items = groups(&[50, 40, 40]);
+        let mut all = Dealer::new(&items, 3);
+        assert_eq!(all.request(1), Some(Deal::Item(0)));
+        assert_eq!(all.request(1), None);
+        let mut two = Dealer::new(&items, 3).with_rendering_ranks(2);
+        assert_eq!(two.request(1), Some(Deal::Item(0)));
+        assert_eq!(two.request(1), Some(Deal::Item(1)));
+        // The opening counts the same way: without rank 0 rendering, rank 2 (holding 40, 40
+        // left, one other) gets its look-ahead.
+        let (mut d, first) = opening(&items, 3, false);
+        assert_eq!(first, vec![None, Some(Deal::Item(0)), Some(Deal::Item(1))]);
+        assert_eq!(d.request(2), Some(Deal::Item(2)));
     }
 
     #[test]
