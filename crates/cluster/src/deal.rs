@@ -165,7 +165,11 @@ pub(crate) fn opening(
     ranks: usize,
     master_renders: bool,
 ) -> (Dealer, Vec<Option<Deal>>) {
-    let rendering = if master_renders { ranks } else { ranks.saturating_sub(1) };
+    let rendering = if master_renders {
+        ranks
+    } else {
+        ranks.saturating_sub(1)
+    };
     let mut dealer = Dealer::new(items, ranks).with_rendering_ranks(rendering);
     let mut first = vec![None; ranks.max(1)];
     if master_renders && dealer.may_deal(0) {

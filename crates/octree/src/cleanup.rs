@@ -49,6 +49,12 @@ pub fn unregister_temp(slot: usize) {
     }
 }
 
+/// Removes every registered temp file now, for a process about to end without unwinding
+/// (`MPI_Abort`, `process::exit`), which would skip the temp files' `Drop`.
+pub fn remove_registered_temps() {
+    remove_temps();
+}
+
 /// Removes every registered temp file (async-signal-safe).
 fn remove_temps() {
     for cell in &TEMPS {

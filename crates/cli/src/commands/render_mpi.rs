@@ -241,9 +241,12 @@ fn render_orbit(
 const REPORT_GRACE: Duration = Duration::from_millis(500);
 
 /// Ends the whole job with exit status 1 after this rank's error line has had time to reach
-/// the launcher.
+/// the launcher. This process's temp outputs (an orbit's frames written so far) are removed
+/// first: the abort skips their `Drop`, and it can come from a path that still holds them
+/// (rank 0's render thread inside an item when the job fails).
 fn abort_job(transport: &MpiTransport) -> ! {
     use std::io::Write as _;
+    przsweep_octree::cleanup::remove_registered_temps();
     let _ = std::io::stderr().flush();
     std::thread::sleep(REPORT_GRACE);
     transport.abort(1);
