@@ -371,10 +371,15 @@ impl<'a> WorkerState<'a> {
     fn work(&mut self, cx: &mut RankContext<'a>, thread: &mut RenderThread) -> Result<(), Cause> {
         let dynamic = cx.plan.assignment == Assignment::Dynamic;
         let heartbeat = heartbeat_interval(cx.plan);
+        // Start handshake: no rank sends job messages to a worker before it is in the job.
+        // Ready goes first, so that rank 0 knows this rank joined even if the opening item
+        // below never returns (a frozen or stuck rank is then named as such, not as one that
+        // never joined).
+        cx.send(0, &Message::Ready)?;
         // The items on the render thread, in order; the first is the one it renders now.
         let mut on_thread: VecDeque<InHand> = VecDeque::new();
-        // This rank's opening item starts before the handshake, without a message (deal.rs
-        // `opening`; under static assignment the first of its share).
+        // This rank's opening item starts before the handshake ends, without a message
+        // (deal.rs `opening`; under static assignment the first of its share).
         let first = if dynamic {
             let rank = cx.transport.rank();
             let size = cx.transport.size();
@@ -388,8 +393,6 @@ impl<'a> WorkerState<'a> {
         if let Some(item) = first {
             on_thread.push_back(thread.start(item)?);
         }
-        // Start handshake: no rank sends job messages to a worker before it is in the job.
-        cx.send(0, &Message::Ready)?;
         while !self.started && !self.stopped {
             if let Some(event) = cx.transport.recv_timeout(POLL)? {
                 self.handle(cx, event)?;
