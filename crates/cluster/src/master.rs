@@ -182,6 +182,22 @@ impl LocalRenderer {
         });
         Ok(())
     }
+
+    /// Hands the thread rank 0's next item when it has room for one and rank 0 may take one
+    /// ([`may_take`], [`take_own`]).
+    fn top_up(
+        &mut self,
+        plan: &JobPlan,
+        dealer: &mut Dealer,
+        own_items: &mut VecDeque<usize>,
+    ) -> Result<(), JobError> {
+        if self.on_thread.len() < ON_THREAD && may_take(plan, dealer, own_items) {
+            let dynamic = plan.assignment == Assignment::Dynamic;
+            let position = take_own(dynamic, dealer, own_items);
+            self.start(plan, position)?;
+        }
+        Ok(())
+    }
 }
 
 /// [`serve`] with or without a render thread.
@@ -272,10 +288,7 @@ fn serve_with(
                         // takes its next one before compositing this one (a millisecond or
                         // two), so that its render thread does not wait for that.
                         dealer.returned(0, item_id);
-                        if l.on_thread.len() < ON_THREAD && may_take(cx.plan, &dealer, &own_items) {
-                            let position = take_own(dynamic, &mut dealer, &mut own_items);
-                            l.start(cx.plan, position)?;
-                        }
+                        l.top_up(cx.plan, &mut dealer, &mut own_items)?;
                         let pixels = record(cx, outcome, seconds)
                             .map_err(|e| JobError::reported(0, Some(item_id), e))?;
                         deliver_own(cx, &mut compositor, item_id, pixels)?;
@@ -308,9 +321,8 @@ fn serve_with(
         .map_err(|e| JobError::failed(0, e))?;
         let envelope = match received {
             None if may_render => {
-                let position = take_own(dynamic, &mut dealer, &mut own_items);
                 if let Some(l) = local.as_mut() {
-                    l.start(cx.plan, position)?;
+                    l.top_up(cx.plan, &mut dealer, &mut own_items)?;
                 }
                 continue;
             }
