@@ -213,7 +213,9 @@ fn fuzz_scene_file() {
 fn fuzz_protocol_frames() {
     use przsweep_cluster::{Counters, ItemResult, Message, PixelRect};
     let seeds: Vec<(u32, Vec<u8>)> = [
-        Message::Request,
+        Message::Request {
+            finished: vec![2, 3],
+        },
         Message::Error {
             item: Some(1),
             message: "rank 1: bad".into(),
@@ -226,7 +228,7 @@ fn fuzz_protocol_frames() {
             rgba: vec![[0.5; 4]; 2],
         }),
         Message::Result {
-            item_id: 3,
+            item_ids: vec![3],
             result: ItemResult {
                 x0: 0,
                 y0: 0,

@@ -128,7 +128,7 @@ fn item_set(renderer: &SweepRenderer, plan: &JobPlan, label: &str) -> Result<Ite
         let r = renderer.render(item)?;
         let seconds = start.elapsed().as_secs_f64();
         let bytes = Message::Result {
-            item_id: item.id(),
+            item_ids: vec![item.id()],
             result: r.clone(),
         }
         .encode()
@@ -146,7 +146,7 @@ fn item_set(renderer: &SweepRenderer, plan: &JobPlan, label: &str) -> Result<Ite
         pixels += u64::from(r.width) * u64::from(r.height);
     }
     let empty_piece = Message::Piece {
-        item_id: 0,
+        item_ids: vec![0],
         pixels: Default::default(),
     }
     .encode()

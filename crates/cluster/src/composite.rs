@@ -17,7 +17,9 @@ pub(crate) struct RegionCompositor<'a> {
     received: Vec<bool>,
     n_received: usize,
     next_slot: usize,
-    early: BTreeMap<usize, PixelRect>,
+    /// Pieces that came before the ones in front of them: by first slot, with the slot
+    /// after their last.
+    early: BTreeMap<usize, (PixelRect, usize)>,
 }
 
 impl<'a> RegionCompositor<'a> {
@@ -59,14 +61,38 @@ impl<'a> RegionCompositor<'a> {
 
     /// Takes the piece of item `item_id`; checks that it is expected and fits the target.
     pub fn accept(&mut self, item_id: u32, piece: PixelRect) -> Result<(), String> {
-        let slot = *self
-            .slot_of
-            .get(&item_id)
-            .ok_or_else(|| format!("result for unknown work item {item_id}"))?;
-        if std::mem::replace(&mut self.received[slot], true) {
-            return Err(format!("second result for work item {item_id}"));
+        self.accept_run(&[item_id], piece)
+    }
+
+    /// Takes the piece of the items `ids`: one item, or a run of leaf groups consecutive in
+    /// visibility order (run.rs), front to back; checks that they are expected and that the
+    /// piece fits the target.
+    pub fn accept_run(&mut self, ids: &[u32], piece: PixelRect) -> Result<(), String> {
+        let Some(&item_id) = ids.first() else {
+            return Err("result for no work item".into());
+        };
+        let mut slots = Vec::with_capacity(ids.len());
+        for &id in ids {
+            let slot = *self
+                .slot_of
+                .get(&id)
+                .ok_or_else(|| format!("result for unknown work item {id}"))?;
+            if self.received[slot] || slots.contains(&slot) {
+                return Err(format!("second result for work item {id}"));
+            }
+            slots.push(slot);
         }
-        self.n_received += 1;
+        let consecutive = slots.windows(2).all(|w| w[1] == w[0] + 1);
+        if ids.len() > 1 && (self.schedule == Schedule::Tiles || !consecutive) {
+            return Err(format!(
+                "one result for work items {ids:?}, which are not consecutive leaf groups"
+            ));
+        }
+        for &slot in &slots {
+            self.received[slot] = true;
+        }
+        self.n_received += slots.len();
+        let (first_slot, end_slot) = (slots[0], slots[slots.len() - 1] + 1);
         if piece.rgba.len() as u64 != u64::from(piece.width) * u64::from(piece.height) {
             return Err(format!(
                 "result for work item {item_id} has the wrong number of pixels"
@@ -93,8 +119,8 @@ impl<'a> RegionCompositor<'a> {
             Schedule::Tiles if self.covers(&piece) => self.target.rgba = piece.rgba,
             Schedule::Tiles => self.apply(&piece),
             Schedule::Leaves => {
-                self.early.insert(slot, piece);
-                while let Some(next) = self.early.remove(&self.next_slot) {
+                self.early.insert(first_slot, (piece, end_slot));
+                while let Some((next, end)) = self.early.remove(&self.next_slot) {
                     // The first piece `over` a transparent target is that piece (1 - 0 = 1,
                     // 0 + 1 s = s), so a whole first piece is taken as it is.
                     if self.covers(&next) && self.target.rgba.is_empty() && self.mode.is_composite()
@@ -103,11 +129,17 @@ impl<'a> RegionCompositor<'a> {
                     } else {
                         self.apply(&next);
                     }
-                    self.next_slot += 1;
+                    self.next_slot = end;
                 }
             }
         }
         Ok(())
+    }
+
+    /// Allocates the target's pixels now (transparent) rather than at the first piece, so
+    /// that their first writes are not paid at the end of a job, when the last pieces come.
+    pub fn prepare(&mut self) {
+        self.pixels();
     }
 
     /// Whether `piece` is exactly the target's rectangle.

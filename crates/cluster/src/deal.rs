@@ -23,7 +23,7 @@ pub(crate) enum Deal {
     NoMore,
 }
 
-/// The dealer of one job's items, in plan order, to `ranks` ranks.
+/// The dealer of one job's items to `ranks` ranks.
 pub(crate) struct Dealer {
     /// Each item's work, by plan position.
     work: Vec<u64>,
@@ -31,8 +31,15 @@ pub(crate) struct Dealer {
     position_of: HashMap<u32, usize>,
     /// Which rank holds each dealt item not yet returned, by plan position.
     holder: Vec<Option<usize>>,
-    /// The next plan position to deal.
-    next: usize,
+    /// The plan positions not yet dealt, as lanes `[next, end)`.
+    lanes: Vec<(usize, usize)>,
+    /// The lane each rank is dealt from (`None`: none yet, or the rank does not render).
+    lane_of: Vec<Option<usize>>,
+    /// Whether the items are leaf groups (dealt in lanes, one per rendering rank) or tiles
+    /// (one lane, shared).
+    leaf_groups: bool,
+    /// Items not yet dealt.
+    left: usize,
     /// Work of all the items.
     total: u64,
     /// Work of the items not yet dealt.
@@ -53,33 +60,76 @@ fn work_of(item: &WorkItem) -> u64 {
     }
 }
 
+/// `work` cut into `lanes` consecutive lanes of about equal work: lane `k` starts at the first
+/// position whose work in front of it is at least `k / lanes` of the whole (plan_job's lanes
+/// of leaves start exactly there, work_split.rs `lane_starts`).
+fn lanes_of(work: &[u64], lanes: usize) -> Vec<(usize, usize)> {
+    let lanes = lanes.max(1) as u64;
+    let total: u64 = work.iter().sum();
+    let mut starts = Vec::new();
+    let mut before = 0u64;
+    for (position, w) in work.iter().enumerate() {
+        while (starts.len() as u64) < lanes && before * lanes >= starts.len() as u64 * total {
+            starts.push(position);
+        }
+        before += w;
+    }
+    while (starts.len() as u64) < lanes {
+        starts.push(work.len());
+    }
+    starts
+        .iter()
+        .enumerate()
+        .map(|(k, &a)| (a, starts.get(k + 1).copied().unwrap_or(work.len())))
+        .collect()
+}
+
 impl Dealer {
-    /// A dealer of `items` (in plan order) to `ranks` ranks.
+    /// A dealer of `items` (in plan order) to `ranks` ranks, all of them rendering.
     pub fn new(items: &[WorkItem], ranks: usize) -> Self {
         let work: Vec<u64> = items.iter().map(work_of).collect();
         let total = work.iter().sum();
-        Dealer {
+        let ranks = ranks.max(1);
+        let dealer = Dealer {
             total,
             undealt: total,
             position_of: items.iter().enumerate().map(|(i, w)| (w.id(), i)).collect(),
             holder: vec![None; items.len()],
+            left: items.len(),
+            leaf_groups: items.iter().all(|i| matches!(i, WorkItem::Leaves { .. })),
+            lanes: Vec::new(),
+            lane_of: vec![None; ranks],
             work,
-            next: 0,
-            held: vec![0; ranks.max(1)],
-            waiting: vec![0; ranks.max(1)],
-            others: ranks.saturating_sub(1).max(1) as u64,
-        }
+            held: vec![0; ranks],
+            waiting: vec![0; ranks],
+            others: 1,
+        };
+        dealer.with_rendering_ranks(ranks)
     }
 
-    /// The same dealer when only `rendering` of the ranks render (rank 0 may only serve).
+    /// The same dealer when only the last `rendering` of the ranks render (rank 0 may only
+    /// serve). Leaf groups are laid out in one lane per rendering rank, in rank order: each
+    /// rank is dealt its lane front to back, so that its groups follow one another and go
+    /// into one run (run.rs); a rank whose lane is dealt out takes the back half of the lane
+    /// with the most work left ([`Dealer::deal`]). Tiles are dealt in plan order.
     pub fn with_rendering_ranks(mut self, rendering: usize) -> Self {
-        self.others = rendering.saturating_sub(1).max(1) as u64;
+        let ranks = self.held.len();
+        let rendering = rendering.clamp(1, ranks);
+        self.others = (rendering - 1).max(1) as u64;
+        let first = ranks - rendering;
+        if self.leaf_groups {
+            self.lanes = lanes_of(&self.work, rendering);
+            self.lane_of = (0..ranks).map(|r| r.checked_sub(first)).collect();
+        } else {
+            self.lanes = vec![(0, self.work.len())];
+            self.lane_of = vec![Some(0); ranks];
+        }
         self
     }
 
     /// Whether items are left to deal.
     pub fn has_more(&self) -> bool {
-        self.next < self.work.len()
+        self.left > 0
     }
 
     /// The share of the job's work not yet dealt, in [0, 1].
@@ -96,14 +146,54 @@ impl Dealer {
         self.has_more() && (self.held[rank] == 0 || self.undealt >= self.held[rank] * self.others)
     }
 
-    /// Deals the next item to `rank` (call after [`Dealer::may_deal`] said yes): its position.
+    /// Deals `rank` its next item (call after [`Dealer::may_deal`] said yes): its position,
+    /// the front of the rank's lane. A rank whose lane is dealt out (or that has none) is
+    /// given the back half, by work, of the lane with the most work left (all of it when it
+    /// is one item), and goes on from there: the half it leaves is the one its owner reaches
+    /// first, and each lane stays consecutive in visibility order.
     pub fn deal(&mut self, rank: usize) -> usize {
-        let position = self.next;
-        self.next += 1;
+        let lane = match self.lane_of[rank] {
+            Some(l) if self.lanes[l].0 < self.lanes[l].1 => l,
+            _ => self.steal_for(rank),
+        };
+        let position = self.lanes[lane].0;
+        self.lanes[lane].0 += 1;
+        self.left -= 1;
         self.undealt -= self.work[position];
         self.held[rank] += self.work[position];
         self.holder[position] = Some(rank);
         position
+    }
+
+    /// A new lane for `rank`: the back half of the lane with the most work left.
+    fn steal_for(&mut self, rank: usize) -> usize {
+        let work_in = |&(a, b): &(usize, usize)| self.work[a..b].iter().sum::<u64>();
+        let victim = self
+            .lanes
+            .iter()
+            .enumerate()
+            .filter(|(_, &(a, b))| a < b)
+            .max_by_key(|&(l, lane)| (work_in(lane), std::cmp::Reverse(l)))
+            .map_or(0, |(l, _)| l);
+        let (a, b) = self.lanes[victim];
+        // The first position after which at least half the lane's work lies in front (the
+        // owner keeps at least its next item); a lane of one item is taken whole.
+        let split = if b - a <= 1 {
+            a
+        } else {
+            let half = work_in(&(a, b)).div_ceil(2);
+            let (mut split, mut before) = (a + 1, self.work[a]);
+            while split < b - 1 && before < half {
+                before += self.work[split];
+                split += 1;
+            }
+            split
+        };
+        self.lanes[victim].1 = split;
+        self.lanes.push((split, b));
+        let lane = self.lanes.len() - 1;
+        self.lane_of[rank] = Some(lane);
+        lane
     }
 
     /// A request of `rank`: answered now, or `None` when it waits for the rank's results.
@@ -203,104 +293,147 @@ mod tests {
     }
 
     #[test]
-    fn a_rank_holding_more_than_is_left_waits_for_its_results() {
-        // Two ranks; rank 1 is dealt the two largest groups first.
-        let items = groups(&[128, 96, 72, 54, 13, 10, 8, 6]);
+    fn leaf_groups_go_one_lane_per_rank_and_a_rank_done_takes_the_back_half_of_the_most_left() {
+        // Two lanes of 20 leaves each: positions 0..4 and 4..8.
+        let items = groups(&[8, 4, 4, 4, 8, 4, 4, 4]);
         let mut d = Dealer::new(&items, 2);
-        assert_eq!(d.request(1), Some(Deal::Item(0)));
-        // 259 undealt >= 128 held: its look-ahead is granted.
-        assert_eq!(d.request(1), Some(Deal::Item(1)));
+        assert_eq!(d.deal(0), 0);
+        assert_eq!(d.request(1), Some(Deal::Item(4)));
+        assert_eq!(d.returned(1, 104), vec![]);
+        // Each rank goes on with its own lane, front to back.
+        assert_eq!(d.deal(0), 1);
+        assert_eq!(d.request(1), Some(Deal::Item(5)));
         assert_eq!(d.deal(0), 2);
-        assert!(d.may_deal(0));
         assert_eq!(d.deal(0), 3);
-        assert_eq!(d.returned(1, 100), vec![]);
-        // Rank 1 holds 96, 37 are left: it waits, rank 0 takes the rest.
-        assert_eq!(d.request(1), None);
-        assert_eq!(d.returned(0, 102), vec![]);
-        // Rank 0 holds item 3 (54, more than the 37 left): it finishes that first.
-        assert!(d.has_more() && !d.may_deal(0));
-        assert_eq!(d.returned(0, 103), vec![]);
-        while d.may_deal(0) {
-            let p = d.deal(0);
-            assert_eq!(d.returned(0, 100 + p as u32), vec![]);
-        }
+        // Rank 0's lane is dealt out; 6 and 7 (8 leaves) are left in rank 1's: rank 0 takes
+        // the back half, item 7, and rank 1 keeps item 6, next to what it has.
+        assert_eq!(d.deal(0), 7);
+        assert_eq!(d.deal(1), 6);
         assert!(!d.has_more());
-        // Rank 1's waiting request is answered when its item comes back.
-        assert_eq!(d.returned(1, 101), vec![Deal::NoMore]);
+        assert_eq!(d.request(0), Some(Deal::NoMore));
+    }
+
+    #[test]
+    fn a_long_lane_is_split_by_work_and_its_owner_keeps_its_next_item() {
+        let items = groups(&[4, 30, 1, 1, 1, 1, 1, 1]);
+        // One rank renders: one lane; a second rank (rank 0 serving only) steals.
+        let mut d = Dealer::new(&items, 3).with_rendering_ranks(2);
+        assert_eq!(d.deal(1), 0);
+        // Rank 2's lane starts where half the work lies in front: item 2.
+        assert_eq!(d.deal(2), 2);
+        for p in 3..8 {
+            assert_eq!(d.deal(2), p);
+        }
+        // Rank 2 is out; rank 1's lane has items 1 (30 leaves) left: one item, taken whole.
+        assert_eq!(d.deal(2), 1);
+        assert!(!d.has_more());
+        // Four items of 1 and one of 30: half the work is never in front before the last
+        // item, so the second lane is empty and its rank steals: the 30 first, then the back
+        // half of 0..4 by work.
+        let items = groups(&[1, 1, 1, 1, 30]);
+        let mut d = Dealer::new(&items, 2);
+        assert_eq!(d.deal(1), 4);
+        assert_eq!(d.deal(1), 2);
+        assert_eq!(d.deal(0), 0);
+        assert_eq!(d.deal(0), 1);
+        assert_eq!(d.deal(1), 3);
+        assert!(!d.has_more());
+    }
+
+    #[test]
+    fn a_rank_holding_more_than_is_left_waits_for_its_results() {
+        // Lanes 0..2 (rank 0) and 2..4 (rank 1) of 54 leaves each.
+        let items = groups(&[50, 4, 4, 50]);
+        let mut d = Dealer::new(&items, 2);
+        assert_eq!(d.request(1), Some(Deal::Item(2)));
+        // 104 undealt >= 4 held: its look-ahead is granted.
+        assert_eq!(d.request(1), Some(Deal::Item(3)));
+        assert_eq!(d.deal(0), 0);
+        // 4 left: rank 0 (holding 50) may not take it, and rank 1's request waits.
+        assert!(d.has_more() && !d.may_deal(0));
+        assert_eq!(d.request(1), None);
+        assert_eq!(d.returned(1, 102), vec![], "still holds 50");
+        assert!(d.dealt_out_waiting().is_empty(), "item 1 is still to deal");
+        assert_eq!(d.returned(0, 100), vec![]);
+        assert!(d.may_deal(0));
+        assert_eq!(d.deal(0), 1);
+        // Everything is dealt: rank 1's waiting request is told so at once.
+        assert_eq!(d.dealt_out_waiting(), vec![(1, 1)]);
+        assert!(d.dealt_out_waiting().is_empty());
+        assert_eq!(d.returned(1, 103), vec![]);
         assert_eq!(d.request(1), Some(Deal::NoMore));
     }
 
     #[test]
     fn a_waiting_rank_is_dealt_once_it_holds_nothing() {
-        let items = groups(&[50, 4, 4]);
+        // Tiles: one lane for all, work 1 each; three ranks.
+        let items: Vec<WorkItem> = (0..4)
+            .map(|i| WorkItem::Tile {
+                id: 100 + i,
+                x0: 0,
+                y0: 0,
+                x1: 1,
+                y1: 1,
+            })
+            .collect();
         let mut d = Dealer::new(&items, 3);
         assert_eq!(d.request(2), Some(Deal::Item(0)));
-        // 8 undealt < 50 held x 2 other ranks.
+        assert_eq!(d.request(2), Some(Deal::Item(1)), "3 left >= 1 x 2");
+        // Holding 2 with 2 left and two other ranks: it waits.
         assert_eq!(d.request(2), None);
-        assert_eq!(d.request(2), None);
-        // Back with nothing in hand: one item each time it may.
-        assert_eq!(d.returned(2, 100), vec![Deal::Item(1)]);
-        // Holding 4 with 4 left and two others: it waits again.
-        assert_eq!(d.returned(2, 101), vec![Deal::Item(2)]);
+        assert_eq!(d.returned(2, 100), vec![Deal::Item(2)]);
+        assert_eq!(d.deal(1), 3);
         assert!(!d.has_more());
-        assert_eq!(d.returned(2, 102), vec![]);
+        assert_eq!(d.returned(2, 101), vec![]);
         assert_eq!(d.request(2), Some(Deal::NoMore));
     }
 
     #[test]
-    fn waiting_requests_are_told_no_more_once_everything_is_dealt() {
-        let items = groups(&[20, 4]);
-        let mut d = Dealer::new(&items, 2);
-        assert_eq!(d.request(1), Some(Deal::Item(0)));
-        assert_eq!(d.request(1), None);
-        assert!(d.dealt_out_waiting().is_empty(), "item 1 is still to deal");
-        assert_eq!(d.deal(0), 1);
-        assert_eq!(d.dealt_out_waiting(), vec![(1, 1)]);
-        assert!(d.dealt_out_waiting().is_empty());
-        // Nothing waits any more when rank 1's item comes back.
-        assert_eq!(d.returned(1, 100), vec![]);
-    }
-
-    #[test]
-    fn the_opening_gives_rank_0_the_first_item_then_each_worker_one() {
-        let items = groups(&[128, 96, 72, 54]);
+    fn the_opening_gives_each_rendering_rank_the_front_of_its_lane() {
+        let items = groups(&[40, 40, 40, 40, 40, 40]);
         let (mut d, first) = opening(&items, 3, true);
         assert_eq!(
             first,
             vec![
                 Some(Deal::Item(0)),
-                Some(Deal::Item(1)),
-                Some(Deal::Item(2))
+                Some(Deal::Item(2)),
+                Some(Deal::Item(4))
             ]
         );
-        // The dealer goes on from there: rank 1 holds 96, and 54 left for two other ranks
-        // is less, so its next request waits until its item is back.
-        assert_eq!(d.request(1), None);
-        assert_eq!(d.returned(1, 101), vec![Deal::Item(3)]);
-        // Without rank 0 rendering, the workers open with the first items.
+        // The dealer goes on from there: each rank's next is the rest of its lane.
+        assert_eq!(d.request(1), Some(Deal::Item(3)));
+        // Without rank 0 rendering, the workers open with the fronts of two lanes.
         let (_, first) = opening(&items, 3, false);
-        assert_eq!(first, vec![None, Some(Deal::Item(0)), Some(Deal::Item(1))]);
-        // More ranks than items: the last worker opens with nothing.
-        let (_, first) = opening(&items[..2], 3, true);
-        assert_eq!(first[2], Some(Deal::NoMore));
+        assert_eq!(first, vec![None, Some(Deal::Item(0)), Some(Deal::Item(3))]);
+        // More ranks than items: the last worker's lane is empty and it takes the back of
+        // the other's (one item: all of it), so nothing is left for a third.
+        let (_, first) = opening(&items[..2], 4, false);
+        assert_eq!(
+            first,
+            vec![
+                None,
+                Some(Deal::Item(0)),
+                Some(Deal::Item(1)),
+                Some(Deal::NoMore)
+            ]
+        );
     }
 
     #[test]
     fn a_rank_0_that_only_serves_is_not_counted_among_the_others() {
-        // Three ranks; rank 1 holds 50 with 80 left: two other rendering ranks would finish
-        // those first (80 < 2 x 50), one other would not (80 >= 50).
-        let items = groups(&[50, 40, 40]);
+        // Rank 1 holds 40 with 60 left: two other rendering ranks would finish those first
+        // (60 < 2 x 40), one other would not (60 >= 40).
+        let items = groups(&[20, 20, 20, 20, 20, 20]);
         let mut all = Dealer::new(&items, 3);
-        assert_eq!(all.request(1), Some(Deal::Item(0)));
-        assert_eq!(all.request(1), None);
+        all.deal(1);
+        all.deal(1);
+        all.deal(0);
+        assert!(!all.may_deal(1));
         let mut two = Dealer::new(&items, 3).with_rendering_ranks(2);
-        assert_eq!(two.request(1), Some(Deal::Item(0)));
-        assert_eq!(two.request(1), Some(Deal::Item(1)));
-        // The opening counts the same way: without rank 0 rendering, rank 2 (holding 40, 40
-        // left, one other) gets its look-ahead.
-        let (mut d, first) = opening(&items, 3, false);
-        assert_eq!(first, vec![None, Some(Deal::Item(0)), Some(Deal::Item(1))]);
-        assert_eq!(d.request(2), Some(Deal::Item(2)));
+        two.deal(1);
+        two.deal(1);
+        two.deal(2);
+        assert!(two.may_deal(1));
     }
 
     #[test]

@@ -13,8 +13,9 @@ pub(crate) const MAGIC: [u8; 4] = *b"PRZC";
 /// The protocol version this build speaks; a frame of another version is refused. Version 4
 /// sends pixels as one byte string (pixel_bytes.rs); in version 5 a worker starts an opening
 /// item that every rank derives from the plan (deal.rs `opening`) and gets its next ones with
-/// the start handshake's Go, without sending its first requests.
-pub const PROTOCOL_VERSION: u8 = 5;
+/// the start handshake's Go, without sending its first requests; in version 6 a result or
+/// piece names every item of a run (run.rs) and a request names the items finished into one.
+pub const PROTOCOL_VERSION: u8 = 6;
 
 /// Size of the frame header in bytes.
 pub const HEADER_BYTES: usize = 24;

@@ -23,6 +23,7 @@ mod peak_rss;
 mod pixel_bytes;
 mod protocol;
 mod render_job;
+mod run;
 mod schedule;
 mod sweep_job;
 mod threads;
@@ -48,6 +49,7 @@ pub use render_job::{
     JobHooks, JobReport, NoHooks, RenderJob, RenderJobError, RenderResult, Strategy,
     CLUSTER_TILE_SIZE,
 };
+pub use run::RunImage;
 pub use schedule::{
     heartbeat_interval, Assignment, Compositing, JobPlan, Schedule, DEFAULT_STALL_LIMIT,
     HEARTBEAT_MAX, STALL_FACTOR,
@@ -56,7 +58,8 @@ pub use sweep_job::{plan_job, SweepRenderer, SUB_TILE};
 pub use threads::{run_in_process, ThreadTransport};
 pub use transport::{Envelope, Received, Transport};
 pub use work_split::{
-    group_sizes, tile_cost, tiles_by_cost, Grouping, GUIDED_MAX, GUIDED_MIN, GUIDED_SHARES,
+    group_sizes, lane_starts, tile_cost, tiles_by_cost, Grouping, GUIDED_MAX, GUIDED_MIN,
+    GUIDED_SHARES, LANE_ITEMS,
 };
 
 use schedule::Layout;
@@ -70,6 +73,16 @@ pub(crate) const POLL: Duration = Duration::from_millis(100);
 pub trait WorkRenderer: Sync {
     /// Renders one work item (a tile or a group of leaves) into a result payload.
     fn render(&self, item: &WorkItem) -> Result<ItemResult, String>;
+
+    /// Renders the leaf group `item` into `run` behind what it holds (the groups just in front
+    /// of it, rendered by this rank), and returns its counters. By default the group is
+    /// rendered alone ([`WorkRenderer::render`]) and its pixels combined in; a renderer that
+    /// can go on with the rays where they stopped does so instead.
+    fn render_behind(&self, item: &WorkItem, run: &mut RunImage) -> Result<Counters, String> {
+        let result = self.render(item)?;
+        run.combine_behind(&result)?;
+        Ok(result.counters)
+    }
 }
 
 /// The finished job, on rank 0.

@@ -5,11 +5,12 @@
 use crate::composite::{place, RegionCompositor};
 use crate::deal::{opening, Deal, Dealer};
 use crate::protocol::{Counters, Message, PixelRect};
+use crate::run::{render_thread, uses_runs, FromThread, ToThread};
 use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
 use crate::transport::{Received, Transport};
 use crate::worker::{
-    record, render_checked, render_item, stuck, InHand, Outcomes, CALM_POLL, ITEM_POLL, ON_THREAD,
+    record, render_item, stuck, InHand, Outcomes, RunState, CALM_POLL, ITEM_POLL, ON_THREAD,
     REQUESTS_AHEAD,
 };
 use crate::{JobError, JobOutput, RankContext, WorkRenderer, POLL};
@@ -93,22 +94,15 @@ fn serve(
     }
     let plan: &JobPlan = cx.plan;
     std::thread::scope(|scope| {
-        let (to_thread, positions) = mpsc::channel::<usize>();
+        let (to_thread, jobs) = mpsc::channel::<ToThread>();
         let (results, from_thread) = mpsc::channel();
-        scope.spawn(move || {
-            for position in positions {
-                let item = &plan.items[position];
-                let outcome = render_checked(renderer, item, plan.width, plan.height);
-                if results.send((item.id(), outcome)).is_err() {
-                    break;
-                }
-            }
-        });
+        scope.spawn(move || render_thread(renderer, plan, jobs, results));
         let mut local = LocalRenderer {
             to_thread,
             outcomes: Outcomes::new(from_thread),
             on_thread: VecDeque::new(),
             longest: Duration::ZERO,
+            run: RunState::default(),
         };
         let outcome = serve_with(cx, Some(&mut local));
         if let Err(error) = &outcome {
@@ -125,9 +119,6 @@ fn serve(
         outcome
     })
 }
-
-/// What rank 0's render thread sends back: the item id, its outcome and seconds.
-type LocalOutcome = (u32, (Result<(PixelRect, Counters), String>, f64));
 
 /// Whether rank 0 may take an item of its own now: under dynamic assignment one the dealer
 /// would deal it ([`Dealer::may_deal`]), under static one of its share.
@@ -160,21 +151,24 @@ fn answer(cx: &RankContext, from: usize, deals: Vec<Deal>) -> Result<(), JobErro
     Ok(())
 }
 
-/// Rank 0's render thread: items go in by plan position, outcomes come back.
+/// Rank 0's render thread (run.rs [`render_thread`]): items go in, outcomes come back in
+/// order, with the runs' pieces among them.
 struct LocalRenderer {
-    to_thread: mpsc::Sender<usize>,
-    outcomes: Outcomes<LocalOutcome>,
+    to_thread: mpsc::Sender<ToThread>,
+    outcomes: Outcomes<FromThread>,
     /// The items on the thread, in order; the first is the one it renders now.
     on_thread: VecDeque<InHand>,
     /// The longest item rank 0 has rendered so far.
     longest: Duration,
+    /// The thread's open run.
+    run: RunState,
 }
 
 impl LocalRenderer {
     /// Hands the item at plan position `position` to the thread.
     fn start(&mut self, plan: &JobPlan, position: usize) -> Result<(), JobError> {
         self.to_thread
-            .send(position)
+            .send(ToThread::Render(plan.items[position].clone()))
             .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
         self.on_thread.push_back(InHand {
             id: plan.items[position].id(),
@@ -247,6 +241,9 @@ fn serve_with(
         }
     }
     start_handshake(cx)?;
+    // The image's memory is written now, while the ranks render, not when the last pieces
+    // come (rank 0's own run among them), when the other ranks would wait for it.
+    compositor.prepare();
     if dynamic {
         // A worker's other first requests are answered with the Go (worker.rs), before rank 0
         // takes a second item; one that opened with nothing is told so.
@@ -262,9 +259,19 @@ fn serve_with(
     // When each worker was last heard from, and the longest wait between two of its messages.
     let mut heard = vec![Instant::now(); size];
     let mut longest_gap = Duration::ZERO;
+    // Whether every worker was told that everything is dealt.
+    let mut all_told = !dynamic;
     loop {
         for (rank, waiting) in dealer.dealt_out_waiting() {
             answer(cx, rank, vec![Deal::NoMore; waiting])?;
+        }
+        // Once everything is dealt each worker hears so at once, not in answer to its next
+        // request, so that it ends its run as soon as its last item is done.
+        if !all_told && !dealer.has_more() {
+            for rank in 1..size {
+                answer(cx, rank, vec![Deal::NoMore])?;
+            }
+            all_told = true;
         }
         if let Some(cause) = stalled(cx.plan, &heard, longest_gap, &done) {
             return Err(cause);
@@ -275,11 +282,16 @@ fn serve_with(
             break;
         }
         if let Some(l) = local.as_mut() {
-            if let Some(item) = l.on_thread.front() {
+            if !l.on_thread.is_empty() || l.run.ending {
                 match l.outcomes.take().map_err(|e| JobError::failed(0, e))? {
-                    Some((item_id, (outcome, seconds))) => {
-                        l.longest = l.longest.max(item.since.elapsed());
-                        l.on_thread.pop_front();
+                    Some(FromThread::Item {
+                        id,
+                        outcome,
+                        seconds,
+                    }) => {
+                        if let Some(item) = l.on_thread.pop_front() {
+                            l.longest = l.longest.max(item.since.elapsed());
+                        }
                         // The next item on the thread starts now.
                         if let Some(next) = l.on_thread.front_mut() {
                             next.since = Instant::now();
@@ -287,22 +299,56 @@ fn serve_with(
                         // Rank 0 never waits for a deal (it takes items when it may), and
                         // takes its next one before compositing this one (a millisecond or
                         // two), so that its render thread does not wait for that.
-                        dealer.returned(0, item_id);
+                        dealer.returned(0, id);
                         l.top_up(cx.plan, &mut dealer, &mut own_items)?;
                         let pixels = record(cx, outcome, seconds)
-                            .map_err(|e| JobError::reported(0, Some(item_id), e))?;
-                        deliver_own(cx, &mut compositor, item_id, pixels)?;
+                            .map_err(|e| JobError::reported(0, Some(id), e))?;
+                        l.run.open |= pixels.is_none();
+                        if let Some(pixels) = pixels {
+                            deliver_own(cx, &mut compositor, vec![id], pixels)?;
+                        }
+                        continue;
+                    }
+                    Some(FromThread::Run {
+                        ids,
+                        pixels,
+                        requested,
+                    }) => {
+                        l.run.open = false;
+                        l.run.ending &= !requested;
+                        if !ids.is_empty() {
+                            deliver_own(cx, &mut compositor, ids, pixels)?;
+                        }
                         continue;
                     }
                     None => {
-                        if let Some(cause) = stuck(cx.plan, item, l.longest) {
-                            return Err(JobError::reported(0, Some(item.id), cause));
+                        if let Some(item) = l.on_thread.front() {
+                            if let Some(cause) = stuck(cx.plan, item, l.longest) {
+                                return Err(JobError::reported(0, Some(item.id), cause));
+                            }
                         }
                     }
                 }
             }
+            // Nothing more will join rank 0's open run: it goes to the compositor as soon as
+            // the thread's last item is done (the request to end it queues behind that item).
+            let last = if dynamic {
+                !dealer.has_more()
+            } else {
+                own_items.is_empty()
+            };
+            let busy = l.run.open || !l.on_thread.is_empty();
+            if uses_runs(cx.plan) && last && !l.run.ending && busy {
+                l.to_thread
+                    .send(ToThread::EndRun)
+                    .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
+                l.run.ending = true;
+                continue;
+            }
         }
-        let busy = local.as_ref().is_some_and(|l| !l.on_thread.is_empty());
+        let busy = local
+            .as_ref()
+            .is_some_and(|l| !l.on_thread.is_empty() || l.run.ending);
         let may_render = local
             .as_ref()
             .is_some_and(|l| l.on_thread.len() < ON_THREAD)
@@ -341,12 +387,17 @@ fn serve_with(
         let message = Message::decode(envelope.tag, &envelope.bytes)
             .map_err(|e| JobError::failed(from, e))?;
         match message {
-            Message::Request if dynamic => {
+            Message::Request { finished } if dynamic => {
+                for id in finished {
+                    answer(cx, from, dealer.returned(from, id))?;
+                }
                 answer(cx, from, dealer.request(from).into_iter().collect())?;
             }
-            Message::Result { item_id, result } if !direct => {
+            Message::Result { item_ids, result } if !direct => {
                 // A request waiting for this result is answered before the compositing.
-                answer(cx, from, dealer.returned(from, item_id))?;
+                for &id in &item_ids {
+                    answer(cx, from, dealer.returned(from, id))?;
+                }
                 let start = Instant::now();
                 let pixels = crate::protocol::PixelRect {
                     x0: result.x0,
@@ -356,15 +407,17 @@ fn serve_with(
                     rgba: result.rgba,
                 };
                 compositor
-                    .accept(item_id, pixels)
+                    .accept_run(&item_ids, pixels)
                     .map_err(|e| JobError::failed(from, e))?;
                 cx.stats.composite_seconds += start.elapsed().as_secs_f64();
             }
-            Message::Piece { item_id, pixels } if direct => {
-                answer(cx, from, dealer.returned(from, item_id))?;
+            Message::Piece { item_ids, pixels } if direct => {
+                for &id in &item_ids {
+                    answer(cx, from, dealer.returned(from, id))?;
+                }
                 let start = Instant::now();
                 compositor
-                    .accept(item_id, pixels)
+                    .accept_run(&item_ids, pixels)
                     .map_err(|e| JobError::failed(from, e))?;
                 cx.stats.composite_seconds += start.elapsed().as_secs_f64();
             }
@@ -502,14 +555,15 @@ fn start_handshake(cx: &mut RankContext) -> Result<(), JobError> {
 fn deliver_own(
     cx: &mut RankContext,
     compositor: &mut RegionCompositor,
-    item_id: u32,
+    item_ids: Vec<u32>,
     pixels: PixelRect,
 ) -> Result<(), JobError> {
+    let item_id = item_ids.first().copied();
     if cx.plan.compositing == Compositing::Gather {
         let start = Instant::now();
         compositor
-            .accept(item_id, pixels)
-            .map_err(|e| JobError::reported(0, Some(item_id), e))?;
+            .accept_run(&item_ids, pixels)
+            .map_err(|e| JobError::reported(0, item_id, e))?;
         cx.stats.composite_seconds += start.elapsed().as_secs_f64();
         return Ok(());
     }
@@ -518,12 +572,12 @@ fn deliver_own(
         if owner == 0 {
             let start = Instant::now();
             compositor
-                .accept(item_id, piece)
-                .map_err(|e| JobError::reported(0, Some(item_id), e))?;
+                .accept_run(&item_ids, piece)
+                .map_err(|e| JobError::reported(0, item_id, e))?;
             cx.stats.composite_seconds += start.elapsed().as_secs_f64();
         } else {
             let message = Message::Piece {
-                item_id,
+                item_ids: item_ids.clone(),
                 pixels: piece,
             };
             send_or_cause(cx, owner, &message)?;

@@ -182,24 +182,30 @@ pub fn load_balance(ranks: &[RankStats]) -> f64 {
 /// A message between two ranks.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Message {
-    /// Worker to master: give me my next item (dynamic assignment).
-    Request,
+    /// Worker to master: give me my next item (dynamic assignment); `finished` names the
+    /// items this worker finished since its last message whose pixels wait in its open run
+    /// (run.rs), so that the dealer knows they are done before their result comes.
+    Request {
+        /// Items finished into the open run.
+        finished: Vec<u32>,
+    },
     /// Master to worker: render this item.
     Assign(WorkItem),
     /// Master to worker: there is no more work.
     NoMoreWork,
-    /// Worker to master: the whole result of one item (gather compositing).
+    /// Worker to master: the whole result of one item, or of a run of consecutive leaf
+    /// groups (gather compositing).
     Result {
-        /// Id of the rendered item.
-        item_id: u32,
+        /// Ids of the rendered items, front to back.
+        item_ids: Vec<u32>,
         /// Its pixels and counters.
         result: ItemResult,
     },
-    /// Any rank to a region owner: the part of one item's result inside the owner's region
-    /// (direct-send compositing; may be empty).
+    /// Any rank to a region owner: the part of one item's (or run's) result inside the
+    /// owner's region (direct-send compositing; may be empty).
     Piece {
-        /// Id of the rendered item.
-        item_id: u32,
+        /// Ids of the rendered items, front to back.
+        item_ids: Vec<u32>,
         /// The clipped pixels.
         pixels: PixelRect,
     },
@@ -236,7 +242,7 @@ impl Message {
     /// The message's kind code, also used as the transport tag.
     pub fn tag(&self) -> u32 {
         match self {
-            Message::Request => 1,
+            Message::Request { .. } => 1,
             Message::Assign(_) => 2,
             Message::NoMoreWork => 3,
             Message::Result { .. } => 4,
@@ -442,7 +448,10 @@ mod tests {
             busy_seconds: 0.25,
         };
         vec![
-            Message::Request,
+            Message::Request { finished: vec![] },
+            Message::Request {
+                finished: vec![3, 4],
+            },
             Message::Assign(WorkItem::Tile {
                 id: 4,
                 x0: 1,
@@ -457,7 +466,7 @@ mod tests {
             }),
             Message::NoMoreWork,
             Message::Result {
-                item_id: 5,
+                item_ids: vec![5],
                 result: ItemResult {
                     x0: 1,
                     y0: 2,
@@ -468,7 +477,7 @@ mod tests {
                 },
             },
             Message::Piece {
-                item_id: 3,
+                item_ids: vec![3, 4, 5],
                 pixels: PixelRect {
                     x0: 0,
                     y0: 9,
@@ -602,7 +611,7 @@ mod tests {
     #[test]
     fn wrong_tag_is_rejected() {
         let frame = Message::Stop.encode();
-        assert!(Message::decode(Message::Request.tag(), &frame).is_err());
+        assert!(Message::decode(Message::Request { finished: vec![] }.tag(), &frame).is_err());
     }
 
     #[test]

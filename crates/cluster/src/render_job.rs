@@ -18,7 +18,7 @@ use crate::threads::{run_in_process, ThreadTransport};
 use crate::transport::Transport;
 use crate::whole_image::WholeImage;
 use crate::work_split::Grouping;
-use crate::{run_job_with, JobError, JobOutput, WorkRenderer};
+use crate::{run_job_with, JobError, JobOutput, RunImage, WorkRenderer};
 use przsweep_octree::Error;
 use przsweep_sweep::image_out::Image;
 use przsweep_sweep::render::{
@@ -519,6 +519,13 @@ impl WorkRenderer for Hooked<'_> {
     fn render(&self, item: &WorkItem) -> Result<ItemResult, String> {
         self.hooks.item_start(item);
         let out = self.inner.render(item);
+        self.hooks.item_end(item);
+        out
+    }
+
+    fn render_behind(&self, item: &WorkItem, run: &mut RunImage) -> Result<Counters, String> {
+        self.hooks.item_start(item);
+        let out = self.inner.render_behind(item, run);
         self.hooks.item_end(item);
         out
     }

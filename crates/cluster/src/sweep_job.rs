@@ -4,7 +4,7 @@
 use crate::protocol::{Counters, ItemResult, WorkItem};
 use crate::schedule::{Assignment, Compositing, JobPlan, Schedule};
 use crate::work_split::{group_sizes, tiles_by_cost, Grouping};
-use crate::WorkRenderer;
+use crate::{RunImage, WorkRenderer};
 use przsweep_octree::bricks::BrickSource;
 use przsweep_octree::Error;
 use przsweep_sweep::camera::View;
@@ -12,7 +12,8 @@ use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::integrate::{IntegratorKind, Rgba};
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::render::{
-    render_leaf_group, render_rect, split_rect, Engine, LeafPlan, RenderContext, TfTables,
+    render_leaf_group, render_leaves_behind, render_rect, split_rect, Engine, LeafPlan,
+    RenderContext, TfTables,
 };
 use przsweep_sweep::scene::Shading;
 use przsweep_sweep::transfer::TransferFunction;
@@ -41,6 +42,8 @@ pub struct SweepRenderer<'a> {
     /// The clip region in grid coordinates.
     clip: Option<ClipRegion>,
     plans: Vec<LeafPlan>,
+    /// The union of the leaves' rectangles: where a run's pixels lie.
+    footprint: Rect,
     /// Leaf id to its position in `plans`.
     plan_of: HashMap<usize, usize>,
     threads: usize,
@@ -80,6 +83,11 @@ impl<'a> SweepRenderer<'a> {
             None
         };
         let plan_of = plans.iter().enumerate().map(|(i, p)| (p.id, i)).collect();
+        let footprint = plans
+            .iter()
+            .map(|p| p.rect)
+            .reduce(|a, b| a.union(&b))
+            .unwrap_or_default();
         Ok(SweepRenderer {
             source,
             view,
@@ -90,6 +98,7 @@ impl<'a> SweepRenderer<'a> {
             mode: RenderMode::Composite,
             clip: None,
             plans,
+            footprint,
             plan_of,
             threads,
             sub_tile: SUB_TILE,
@@ -214,13 +223,9 @@ impl<'a> SweepRenderer<'a> {
         Ok(pixels)
     }
 
-    /// The leaves `ids` (consecutive in visibility order) rendered in parallel and composited
-    /// front to back over the union of their rectangles: the rectangle and its f64 pixels.
-    fn render_leaves_item(
-        &self,
-        ids: &[u32],
-        stats: &mut RenderStats,
-    ) -> Result<(Rect, Vec<Rgba>), String> {
+    /// The plans of the leaves `ids` (consecutive in visibility order), front to back, and the
+    /// union of their rectangles.
+    fn group_of(&self, ids: &[u32]) -> Result<(Vec<LeafPlan>, Rect), String> {
         let mut group = Vec::with_capacity(ids.len());
         for &id in ids {
             let plan = self
@@ -235,6 +240,17 @@ impl<'a> SweepRenderer<'a> {
         let Some(union) = group.iter().map(|p| p.rect).reduce(|a, b| a.union(&b)) else {
             return Err("work item has no leaves".into());
         };
+        Ok((group, union))
+    }
+
+    /// The leaves `ids` (consecutive in visibility order) rendered in parallel and composited
+    /// front to back over the union of their rectangles: the rectangle and its f64 pixels.
+    fn render_leaves_item(
+        &self,
+        ids: &[u32],
+        stats: &mut RenderStats,
+    ) -> Result<(Rect, Vec<Rgba>), String> {
+        let (group, union) = self.group_of(ids)?;
         let parallel = self.threads != 1;
         let cx = self.context();
         let (pixels, st) = self
@@ -287,6 +303,32 @@ impl WorkRenderer for SweepRenderer<'_> {
             *slot = pixels;
         }
         Ok(result)
+    }
+
+    /// A leaf group goes on with the rays in the run's image where the groups in front of it
+    /// left them ([`render_leaves_behind`]), in one buffer over the leaves' whole footprint.
+    fn render_behind(&self, item: &WorkItem, run: &mut RunImage) -> Result<Counters, String> {
+        let WorkItem::Leaves { leaves, .. } = item else {
+            let result = self.render(item)?;
+            run.combine_behind(&result)?;
+            return Ok(result.counters);
+        };
+        let start = Instant::now();
+        let (loaded0, bytes0) = (self.source.leaves_loaded(), self.source.bytes_read());
+        let (group, union) = self.group_of(leaves)?;
+        let (area, pixels) = run.pixels_for(self.footprint);
+        let parallel = self.threads != 1;
+        let cx = self.context();
+        let stats = self
+            .on_threads(|| render_leaves_behind(&cx, &group, area, pixels, &self.tables, parallel))
+            .map_err(|e| e.to_string())?;
+        run.mark_drawn(union);
+        Ok(Counters::of_render(
+            &stats,
+            self.source.leaves_loaded().saturating_sub(loaded0),
+            self.source.bytes_read().saturating_sub(bytes0),
+            start.elapsed().as_secs_f64(),
+        ))
     }
 }
 

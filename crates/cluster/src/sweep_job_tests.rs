@@ -318,3 +318,52 @@ fn a_leaf_group_naming_an_unknown_leaf_is_an_error() {
     };
     assert!(r.render(&item).unwrap_err().contains("not among"));
 }
+
+#[test]
+fn consecutive_groups_rendered_into_one_run_are_the_render_of_all_their_leaves() {
+    let vol = volume();
+    let (view, tf) = setup(&vol);
+    let (plans, _) = plan_leaves(&vol, &view, &tf);
+    assert!(plans.len() >= 3, "the scene needs several leaves");
+    let ids: Vec<u32> = plans.iter().map(|p| p.id as u32).collect();
+    let r = SweepRenderer::new(&vol, &view, &tf, IntegratorKind::default(), plans, 1).unwrap();
+    let item = |id: u32, leaves: &[u32]| WorkItem::Leaves {
+        id,
+        order: id,
+        leaves: leaves.to_vec(),
+    };
+    let cut = ids.len() / 3;
+    let front = item(0, &ids[..cut]);
+    let back = item(1, &ids[cut..]);
+    let whole = r.render(&item(0, &ids)).unwrap();
+    for default_path in [false, true] {
+        let mut run = RunImage::new(W, H, RenderMode::Composite);
+        for it in [&front, &back] {
+            if default_path {
+                // The trait's own way: the group alone, combined in.
+                let alone = r.render(it).unwrap();
+                run.combine_behind(&alone).unwrap();
+            } else {
+                r.render_behind(it, &mut run).unwrap();
+            }
+            run.push(it.id(), it.id());
+        }
+        let (run_ids, piece) = run.take();
+        assert_eq!(run_ids, vec![0, 1]);
+        assert_eq!(
+            (piece.x0, piece.y0, piece.width, piece.height),
+            (whole.x0, whole.y0, whole.width, whole.height)
+        );
+        let diff = piece
+            .rgba
+            .iter()
+            .zip(&whole.rgba)
+            .flat_map(|(p, q)| (0..4).map(move |c| (p[c] - q[c]).abs()))
+            .fold(0.0f32, f32::max);
+        // Going on with the rays is the one render up to f32 rounding; combining two f32
+        // pieces adds their rounding.
+        let tolerance = if default_path { 1e-6 } else { 1e-7 };
+        assert!(diff <= tolerance, "default path {default_path}: {diff}");
+        assert!(piece.rgba.iter().any(|p| p[3] > 0.1), "something is drawn");
+    }
+}

@@ -1,5 +1,6 @@
 //! How an image's work is cut into items so that the ranks finish together: tiles dealt the
-//! most expensive first, and leaf groups that shrink towards the end of the visibility order.
+//! most expensive first, and leaf groups in one lane per rank that shrink towards each lane's
+//! end.
 //!
 //! Under dynamic assignment a rank asks for the next item when it is done with one, so the
 //! ranks end at most one item apart; what is left is the last items' size. Both rules below
@@ -9,6 +10,10 @@
 //! to compositing; guided self-scheduling (Polychronopoulos and Kuck, IEEE Trans. Computers
 //! 36(12), 1987: each chunk is the remaining work over the number of processors, so chunks
 //! shrink geometrically) for leaf groups, which must stay consecutive in visibility order.
+//! The leaves are first cut into one lane per rank (consecutive, of equal size): each rank
+//! renders its lane front to back into one run (run.rs), and one that finishes its lane takes
+//! the back half of what another has left (deal.rs), which the small groups at the lanes'
+//! ends make fine-grained.
 
 use przsweep_sweep::render::LeafPlan;
 use przsweep_sweep::Rect;
@@ -18,41 +23,71 @@ use przsweep_sweep::Rect;
 pub enum Grouping {
     /// The same number of leaves in every item (the last may hold fewer).
     Fixed(usize),
-    /// Guided self-scheduling over `ranks` ranks: each item holds the leaves not yet grouped
-    /// divided by [`GUIDED_SHARES`] times the ranks, at least [`GUIDED_MIN`] and at most
-    /// [`GUIDED_MAX`].
+    /// Guided self-scheduling over `ranks` ranks: the leaves cut into `ranks` lanes
+    /// ([`lane_starts`]), and in each lane each item holds the lane's leaves not yet grouped
+    /// divided by [`GUIDED_SHARES`], at least [`GUIDED_MIN`] and at most [`GUIDED_MAX`] and the
+    /// leaves over [`LANE_ITEMS`] times the ranks.
     Guided {
         /// The ranks the items are for.
         ranks: usize,
     },
 }
 
-/// Items per rank that the leaves not yet grouped are cut into by [`Grouping::Guided`]: with
-/// 2 the first item of 2 ranks holds a quarter of the leaves.
+/// Items that the leaves of a lane not yet grouped are cut into by [`Grouping::Guided`]:
+/// with 2 the first item of each of 2 lanes holds a quarter of the leaves.
 pub const GUIDED_SHARES: usize = 2;
+
+/// About how many items a lane is cut into at least: a guided item holds at most the leaves
+/// over this many times the ranks. A rank that runs out of work takes the back of another's
+/// lane, and the other then still renders what it holds (its item and the next), so items
+/// must be small against a lane; with 4-leaf items a worker's next item came too late (2-rank
+/// job on ML 256^3 at 512x512: 23-45 ms of gaps between its items), with items of 8-32 leaves
+/// (16-64 per lane) the 2-rank times were within each other's noise.
+pub const LANE_ITEMS: usize = 16;
 
 /// The fewest leaves in a guided item (the last items), so that no item is too small to be
 /// worth a message and a partial image.
 pub const GUIDED_MIN: usize = 4;
 
-/// The most leaves in a guided item, so that the first items of a large volume still arrive
-/// at rank 0 while the others render (rank 0 composites them in order).
+/// The most leaves in a guided item, so that the items of a large volume stay small enough to
+/// share out at the end.
 pub const GUIDED_MAX: usize = 256;
+
+/// The first position of each of `lanes` lanes of `n` consecutive leaves: lane `k` starts at
+/// `ceil(k n / lanes)`, the first position with at least `k / lanes` of the leaves in front
+/// (the dealer finds the lanes by that rule, deal.rs).
+pub fn lane_starts(n: usize, lanes: usize) -> Vec<usize> {
+    let lanes = lanes.max(1);
+    (0..lanes).map(|k| (k * n).div_ceil(lanes)).collect()
+}
 
 /// The sizes of consecutive groups of `n` leaves under `grouping` (they add up to `n`).
 pub fn group_sizes(n: usize, grouping: Grouping) -> Vec<usize> {
     let mut sizes = Vec::new();
-    let mut left = n;
-    while left > 0 {
-        let size = match grouping {
-            Grouping::Fixed(size) => size.max(1),
-            Grouping::Guided { ranks } => left
-                .div_ceil(GUIDED_SHARES * ranks.max(1))
-                .clamp(GUIDED_MIN, GUIDED_MAX),
-        };
-        let size = size.min(left);
-        sizes.push(size);
-        left -= size;
+    match grouping {
+        Grouping::Fixed(size) => {
+            let size = size.max(1);
+            let mut left = n;
+            while left > 0 {
+                sizes.push(size.min(left));
+                left -= size.min(left);
+            }
+        }
+        Grouping::Guided { ranks } => {
+            let starts = lane_starts(n, ranks);
+            let most = (n / (ranks.max(1) * LANE_ITEMS)).clamp(GUIDED_MIN, GUIDED_MAX);
+            for (k, &start) in starts.iter().enumerate() {
+                let mut left = starts.get(k + 1).copied().unwrap_or(n) - start;
+                while left > 0 {
+                    let size = left
+                        .div_ceil(GUIDED_SHARES)
+                        .clamp(GUIDED_MIN, most)
+                        .min(left);
+                    sizes.push(size);
+                    left -= size;
+                }
+            }
+        }
     }
     sizes
 }
@@ -98,21 +133,40 @@ mod tests {
     }
 
     #[test]
-    fn guided_groups_shrink_to_the_minimum_and_add_up() {
-        for (n, ranks) in [(512, 2), (512, 4), (7, 2), (100_000, 3), (1, 1)] {
+    fn guided_groups_shrink_to_the_minimum_in_each_lane_and_add_up() {
+        for (n, ranks) in [(512, 2), (512, 4), (7, 2), (100_000, 3), (1, 1), (3, 4)] {
             let sizes = group_sizes(n, Grouping::Guided { ranks });
             assert_eq!(sizes.iter().sum::<usize>(), n, "{n} leaves, {ranks} ranks");
-            assert!(sizes.windows(2).all(|w| w[0] >= w[1]), "{sizes:?}");
-            assert!(sizes.iter().all(|&s| s <= GUIDED_MAX));
-            // Only the very last group may be below the minimum (what was left).
-            assert!(sizes[..sizes.len() - 1].iter().all(|&s| s >= GUIDED_MIN));
+            assert!(sizes.iter().all(|&s| s <= GUIDED_MAX && s > 0));
+            // Each lane's groups end exactly at the next lane's start, shrinking; only a
+            // lane's last group may be below the minimum (what was left).
+            let starts = lane_starts(n, ranks);
+            let mut at = 0;
+            let mut lane_groups: Vec<Vec<usize>> = vec![Vec::new(); starts.len()];
+            for &s in &sizes {
+                let lane = starts.iter().rposition(|&a| a <= at).unwrap();
+                lane_groups[lane].push(s);
+                at += s;
+                assert!(
+                    lane + 1 == starts.len() || at <= starts[lane + 1],
+                    "{sizes:?}"
+                );
+            }
+            for g in lane_groups.iter().filter(|g| !g.is_empty()) {
+                assert!(g.windows(2).all(|w| w[0] >= w[1]), "{g:?}");
+                assert!(g[..g.len() - 1].iter().all(|&s| s >= GUIDED_MIN), "{g:?}");
+            }
         }
-        // 512 leaves on 2 ranks: a quarter first, then a quarter of the rest, ...
+        // 512 leaves on 2 ranks: two lanes of 256, each in items of at most 512 / 32 leaves,
+        // then halves of what is left.
         let sizes = group_sizes(512, Grouping::Guided { ranks: 2 });
-        assert_eq!(&sizes[..4], &[128, 96, 72, 54]);
-        assert_eq!(&sizes[sizes.len() - 4..], &[4, 4, 4, 3]);
-        // Far fewer items than fixed groups of the minimum, with the same last item.
-        assert!(sizes.len() < 512 / GUIDED_MIN / 4);
+        let lane: Vec<usize> = [vec![16; 15], vec![8, 4, 4]].concat();
+        assert_eq!(sizes, [lane.clone(), lane].concat());
+        // A large volume's items stop at the most.
+        let sizes = group_sizes(1 << 20, Grouping::Guided { ranks: 2 });
+        assert_eq!(sizes[0], GUIDED_MAX);
+        assert_eq!(lane_starts(7, 2), vec![0, 4]);
+        assert_eq!(lane_starts(3, 4), vec![0, 1, 2, 3]);
     }
 
     #[test]

@@ -4,6 +4,7 @@
 use crate::composite::RegionCompositor;
 use crate::deal::{opening, Deal};
 use crate::protocol::{Counters, Message, PixelRect, WorkItem};
+use crate::run::{render_thread, uses_runs, FromThread, ToThread};
 use crate::schedule::{
     clip_rows, heartbeat_interval, static_share, Assignment, Compositing, JobPlan, STALL_FACTOR,
 };
@@ -104,11 +105,11 @@ pub(crate) fn render_item(
 }
 
 /// Adds one rendered item (its outcome and seconds) to this rank's statistics.
-pub(crate) fn record(
+pub(crate) fn record<P>(
     cx: &mut RankContext,
-    outcome: Result<(PixelRect, Counters), String>,
+    outcome: Result<(P, Counters), String>,
     seconds: f64,
-) -> Result<PixelRect, String> {
+) -> Result<P, String> {
     cx.stats.render_seconds += seconds;
     let (pixels, counters) = outcome?;
     cx.stats.counters.add(&counters);
@@ -205,16 +206,9 @@ pub(crate) fn run_worker(
     // Items render on a second thread, so that this one keeps receiving (a peer's large send
     // completes only when this rank receives it), sends heartbeats and watches the item's time.
     std::thread::scope(|scope| {
-        let (to_thread, items) = mpsc::channel::<WorkItem>();
+        let (to_thread, jobs) = mpsc::channel::<ToThread>();
         let (results, from_thread) = mpsc::channel();
-        scope.spawn(move || {
-            for item in items {
-                let outcome = render_checked(renderer, &item, plan.width, plan.height);
-                if results.send(outcome).is_err() {
-                    break;
-                }
-            }
-        });
+        scope.spawn(move || render_thread(renderer, plan, jobs, results));
         let mut thread = RenderThread {
             to_thread,
             outcomes: Outcomes::new(from_thread),
@@ -271,13 +265,11 @@ fn stop_was_sent(cx: &RankContext) -> bool {
     false
 }
 
-/// What a worker's render thread sends back: the item's outcome and seconds.
-type ThreadOutcome = (Result<(PixelRect, Counters), String>, f64);
-
-/// A worker's render thread: items go in, outcomes come back in the same order.
+/// A worker's render thread (run.rs [`render_thread`]): items go in, outcomes come back in
+/// the same order, with the runs' pieces among them.
 struct RenderThread {
-    to_thread: mpsc::Sender<WorkItem>,
-    outcomes: Outcomes<ThreadOutcome>,
+    to_thread: mpsc::Sender<ToThread>,
+    outcomes: Outcomes<FromThread>,
 }
 
 impl RenderThread {
@@ -288,9 +280,16 @@ impl RenderThread {
             since: Instant::now(),
         };
         self.to_thread
-            .send(item)
+            .send(ToThread::Render(item))
             .map_err(|_| "its render thread has exited".to_string())?;
         Ok(in_hand)
+    }
+
+    /// Asks the thread to end its open run.
+    fn end_run(&self) -> Result<(), Cause> {
+        self.to_thread
+            .send(ToThread::EndRun)
+            .map_err(|_| "its render thread has exited".to_string().into())
     }
 }
 
@@ -341,6 +340,16 @@ pub(crate) struct InHand {
     pub id: u32,
     /// When the item went to the thread.
     pub since: Instant,
+}
+
+/// The render thread's open run as the main thread sees it: whether items went into one,
+/// and whether the thread was asked to end it (the answer is still to come).
+#[derive(Default)]
+pub(crate) struct RunState {
+    /// Items went into the run and it has not ended.
+    pub open: bool,
+    /// [`ToThread::EndRun`] was sent, its answer not yet taken.
+    pub ending: bool,
 }
 
 struct WorkerState<'a> {
@@ -403,6 +412,8 @@ impl<'a> WorkerState<'a> {
         // after each result it asks for one more, so that the next item is already here when
         // it finishes one.
         let mut longest_item = Duration::ZERO;
+        let mut run = RunState::default();
+        let runs = uses_runs(cx.plan);
         loop {
             while !self.stopped {
                 let Some(event) = cx.transport.recv_timeout(Duration::ZERO)? else {
@@ -419,41 +430,76 @@ impl<'a> WorkerState<'a> {
                     continue;
                 }
             }
-            if let Some(item) = on_thread.front() {
+            if !on_thread.is_empty() || run.ending {
                 match thread.outcomes.take()? {
-                    Some((outcome, seconds)) => {
-                        let id = item.id;
-                        longest_item = longest_item.max(item.since.elapsed());
-                        on_thread.pop_front();
+                    Some(FromThread::Item {
+                        id,
+                        outcome,
+                        seconds,
+                    }) => {
+                        if let Some(item) = on_thread.pop_front() {
+                            longest_item = longest_item.max(item.since.elapsed());
+                        }
                         // The next item on the thread starts now.
                         if let Some(next) = on_thread.front_mut() {
                             next.since = Instant::now();
                         }
                         let pixels =
                             record(cx, outcome, seconds).map_err(|e| Cause::item(id, e.into()))?;
+                        run.open |= pixels.is_none();
                         // The request goes first: it is small and arrives at once, while a
                         // large result completes only when rank 0 next looks, and the answer
                         // should be here before the item now rendering ends.
                         if dynamic && !self.no_more_work {
-                            cx.send(0, &Message::Request)?;
+                            let finished = if pixels.is_none() {
+                                vec![id]
+                            } else {
+                                Vec::new()
+                            };
+                            cx.send(0, &Message::Request { finished })?;
                         }
-                        self.deliver(cx, id, pixels)
-                            .map_err(|e| Cause::item(id, e))?;
+                        if let Some(pixels) = pixels {
+                            self.deliver(cx, vec![id], pixels)
+                                .map_err(|e| Cause::item(id, e))?;
+                        }
+                        continue;
+                    }
+                    Some(FromThread::Run {
+                        ids,
+                        pixels,
+                        requested,
+                    }) => {
+                        run.open = false;
+                        run.ending &= !requested;
+                        if let Some(&id) = ids.first() {
+                            self.deliver(cx, ids, pixels)
+                                .map_err(|e| Cause::item(id, e))?;
+                        }
                         continue;
                     }
                     None => {
-                        if let Some(cause) = stuck(cx.plan, item, longest_item) {
-                            return Err(Cause::item(item.id, cause.into()));
+                        if let Some(item) = on_thread.front() {
+                            if let Some(cause) = stuck(cx.plan, item, longest_item) {
+                                return Err(Cause::item(item.id, cause.into()));
+                            }
                         }
                     }
                 }
+            }
+            // Nothing more will join the open run: it goes out as soon as the thread's last
+            // item is done (the request to end it queues behind that item).
+            let last = self.queue.is_empty() && self.no_more_work;
+            if runs && last && !run.ending && (run.open || !on_thread.is_empty()) {
+                thread.end_run()?;
+                run.ending = true;
+                continue;
             }
             if heartbeat.is_some_and(|every| cx.transport.since_sent_to_master() >= every) {
                 cx.send(0, &Message::Alive)?;
             }
             let region_pending = self.compositor.as_ref().is_some_and(|c| !c.is_complete());
-            if !on_thread.is_empty() || !self.no_more_work || region_pending {
-                let event = if !on_thread.is_empty() {
+            if !on_thread.is_empty() || run.ending || !self.no_more_work || region_pending {
+                let event = if !on_thread.is_empty() || run.ending {
                     // A full render thread needs no reply soon; pieces from peers do.
                     let calm = on_thread.len() >= ON_THREAD && self.compositor.is_none();
                     let cap = if calm { CALM_POLL } else { ITEM_POLL };
@@ -487,7 +533,7 @@ impl<'a> WorkerState<'a> {
     fn deliver(
         &mut self,
         cx: &mut RankContext<'a>,
-        item_id: u32,
+        item_ids: Vec<u32>,
         pixels: PixelRect,
     ) -> Result<(), Cause> {
         let Some(compositor) = self.compositor.as_mut() else {
@@ -499,20 +545,20 @@ impl<'a> WorkerState<'a> {
                 rgba: pixels.rgba,
                 counters: Default::default(),
             };
-            return Ok(cx.send(0, &Message::Result { item_id, result })?);
+            return Ok(cx.send(0, &Message::Result { item_ids, result })?);
         };
         let me = cx.transport.rank();
         for (owner, &(y0, y1)) in cx.layout.regions.iter().enumerate() {
             let piece = clip_rows(&pixels, y0, y1);
             if owner == me {
                 let start = Instant::now();
-                compositor.accept(item_id, piece)?;
+                compositor.accept_run(&item_ids, piece)?;
                 cx.stats.composite_seconds += start.elapsed().as_secs_f64();
             } else {
                 cx.send(
                     owner,
                     &Message::Piece {
-                        item_id,
+                        item_ids: item_ids.clone(),
                         pixels: piece,
                     },
                 )?;
@@ -537,16 +583,16 @@ impl<'a> WorkerState<'a> {
             Message::Go if from == 0 => self.started = true,
             Message::Assign(item) if from == 0 => self.queue.push_back(item),
             Message::NoMoreWork if from == 0 => self.no_more_work = true,
-            Message::Piece { item_id, pixels } => {
+            Message::Piece { item_ids, pixels } => {
                 let Some(compositor) = self.compositor.as_mut() else {
                     return Err(format!(
-                        "unexpected piece of work item {item_id} from rank {from}"
+                        "unexpected piece of work items {item_ids:?} from rank {from}"
                     )
                     .into());
                 };
                 let start = Instant::now();
                 compositor
-                    .accept(item_id, pixels)
+                    .accept_run(&item_ids, pixels)
                     .map_err(|e| format!("from rank {from}: {e}"))?;
                 cx.stats.composite_seconds += start.elapsed().as_secs_f64();
             }

@@ -17,7 +17,7 @@ use crate::modes::RenderMode;
 use crate::raster::Rect;
 pub use crate::render_loops::{
     combine_partial_in, image_tiles, place_tile, render_leaf_group, render_leaf_partials,
-    render_rect, render_tiles, split_rect, TileResult,
+    render_leaves_behind, render_rect, render_tiles, split_rect, TileResult,
 };
 use crate::scene::Shading;
 use crate::segments::LeafSamples;

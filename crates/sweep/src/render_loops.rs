@@ -142,9 +142,7 @@ pub fn render_rect(
 }
 
 /// The leaves `group` (front to back) composited over the union `union` of their rectangles:
-/// its f64 pixels and their counters. In place when the lanes apply (each leaf read once,
-/// its pixels split among the threads), else each leaf into a partial image
-/// ([`render_leaf_partials`]) combined in order; on the current rayon pool when `parallel`.
+/// its f64 pixels and their counters ([`render_leaves_behind`] into a transparent image).
 /// A cluster rank's leaf-group item; the pixels go into `recycled`'s memory when it has room
 /// (a rank reuses one buffer for all its items, without page faults).
 pub fn render_leaf_group(
@@ -157,18 +155,35 @@ pub fn render_leaf_group(
 ) -> Result<(Vec<Rgba>, RenderStats), Error> {
     let len = union.width() as usize * union.height() as usize;
     let mut pixels = reuse_or_written_vec(recycled, [0.0; 4], len);
-    if let Some(st) =
-        render_in_place_if_lanes(cx, group, tables, union, &mut pixels, parallel, &|| {})?
+    let stats = render_leaves_behind(cx, group, union, &mut pixels, tables, parallel)?;
+    Ok((pixels, stats))
+}
+
+/// Renders the leaves `group` (front to back) into `accum`, the f64 pixels of `target`
+/// (which holds their rectangles), behind what `accum` holds: the leaves just in front of
+/// them, so that a run of consecutive groups ends as the one render of all their leaves. In
+/// place when the lanes apply (each leaf read once, its pixels split among the threads), else
+/// each leaf into a partial image ([`render_leaf_partials`]) combined in order; on the current
+/// rayon pool when `parallel`. Its counters.
+pub fn render_leaves_behind(
+    cx: &RenderContext,
+    group: &[LeafPlan],
+    target: Rect,
+    accum: &mut [Rgba],
+    tables: &Arc<TfTables>,
+    parallel: bool,
+) -> Result<RenderStats, Error> {
+    if let Some(st) = render_in_place_if_lanes(cx, group, tables, target, accum, parallel, &|| {})?
     {
-        return Ok((pixels, st));
+        return Ok(st);
     }
     let mut stats = RenderStats::default();
     for (part, st) in render_leaf_partials(cx, group, tables, parallel, &|| {})? {
         stats.merge(&st);
         // Front to back (later leaves lie behind); a per-ray statistic in any order.
-        combine_partial_in(cx.mode, &mut pixels, union, &part);
+        combine_partial_in(cx.mode, accum, target, &part);
     }
-    Ok((pixels, stats))
+    Ok(stats)
 }
 
 /// Copies the pixels `px` of `tile` into `accum`, the pixels of rectangle `target` (which

@@ -1,0 +1,399 @@
+//! Runs: consecutive leaf groups (in visibility order) that one rank renders into one image
+//! and sends as one piece, and the render thread that makes them.
+//!
+//! A leaf group behind the groups a rank has just rendered is rendered straight into their
+//! image, behind what it holds: the rays go on where they stopped, as in a one-rank render of
+//! all those leaves. So a run costs one image and one piece, however many groups it holds,
+//! where a piece per group costs its own image (zeroed, converted to f32, sent, decoded and
+//! composited), and the groups' pieces overlap on screen: on ML 256^3 at 512x512 the 16
+//! guided groups of a 2-rank job covered 650,000 pixels for a 262,144-pixel image. The dealer
+//! (deal.rs) keeps each rank's groups consecutive where it can.
+
+use crate::protocol::{Counters, ItemResult, PixelRect, WorkItem};
+use crate::schedule::{JobPlan, Schedule};
+use crate::threads::panic_text;
+use crate::worker::render_checked;
+use crate::WorkRenderer;
+use przsweep_sweep::integrate::Rgba;
+use przsweep_sweep::modes::RenderMode;
+use przsweep_sweep::Rect;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::mpsc;
+use std::time::Instant;
+
+/// The image of one run: f64 pixels of a rectangle of the image, the groups rendered into
+/// it and the part they drew.
+pub struct RunImage {
+    mode: RenderMode,
+    /// The whole image's rectangle: every group's pixels lie in it.
+    image: Rect,
+    /// The rectangle `pixels` holds (empty before the first use).
+    area: Rect,
+    /// The pixels of `area`, rows top to bottom; zero outside `drawn`.
+    pixels: Vec<Rgba>,
+    /// The union of the rectangles drawn in this run (`None`: nothing yet).
+    drawn: Option<Rect>,
+    /// The run's item ids, front to back.
+    ids: Vec<u32>,
+    /// The visibility order of the group after the run's last one.
+    next_order: u32,
+}
+
+impl RunImage {
+    /// An empty run of a `width x height` image combining under `mode`.
+    pub fn new(width: u32, height: u32, mode: RenderMode) -> RunImage {
+        RunImage {
+            mode,
+            image: Rect {
+                x0: 0,
+                y0: 0,
+                x1: width,
+                y1: height,
+            },
+            area: Rect::default(),
+            pixels: Vec::new(),
+            drawn: None,
+            ids: Vec::new(),
+            next_order: 0,
+        }
+    }
+
+    /// Whether the run holds no group yet.
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    /// Whether the group of visibility order `order` goes on this run: the run is empty or
+    /// ends just in front of it.
+    pub fn continues(&self, order: u32) -> bool {
+        self.is_empty() || self.next_order == order
+    }
+
+    /// The run's pixels for rendering into, as the f64 pixels of a rectangle that holds
+    /// `area` (clipped to the image), and that rectangle. Keep `area` the same for every group
+    /// of a run (a renderer's whole footprint, say): a larger one moves what is drawn into a
+    /// new buffer.
+    pub fn pixels_for(&mut self, area: Rect) -> (Rect, &mut [Rgba]) {
+        let area = area.intersect(&self.image);
+        let fits = area.x0 >= self.area.x0
+            && area.y0 >= self.area.y0
+            && area.x1 <= self.area.x1
+            && area.y1 <= self.area.y1;
+        if !fits {
+            let grown = match self.drawn {
+                Some(_) => area.union(&self.area),
+                None => area,
+            };
+            let len = grown.width() as usize * grown.height() as usize;
+            let mut pixels = przsweep_sweep::prefault::written_vec([0.0; 4], len);
+            if let Some(drawn) = self.drawn {
+                copy_rows(&self.pixels, self.area, &mut pixels, grown, drawn);
+            }
+            self.area = grown;
+            self.pixels = pixels;
+        }
+        (self.area, &mut self.pixels)
+    }
+
+    /// Records that `rect` (inside the rectangle of [`RunImage::pixels_for`]) was drawn.
+    pub fn mark_drawn(&mut self, rect: Rect) {
+        if rect.is_empty() {
+            return;
+        }
+        self.drawn = Some(match self.drawn {
+            Some(d) => d.union(&rect),
+            None => rect,
+        });
+    }
+
+    /// Combines an item's f32 pixels behind what the run holds (the default
+    /// [`WorkRenderer::render_behind`]); the item must lie inside the image.
+    pub fn combine_behind(&mut self, piece: &ItemResult) -> Result<(), String> {
+        let rect = Rect {
+            x0: piece.x0,
+            y0: piece.y0,
+            x1: piece.x0.saturating_add(piece.width),
+            y1: piece.y0.saturating_add(piece.height),
+        };
+        let inside = rect.x1 <= self.image.x1 && rect.y1 <= self.image.y1;
+        if !inside || piece.rgba.len() as u64 != u64::from(piece.width) * u64::from(piece.height) {
+            return Err(format!(
+                "renderer returned {} pixels for a {}x{} rectangle at ({}, {}) of the {}x{} image",
+                piece.rgba.len(),
+                piece.width,
+                piece.height,
+                piece.x0,
+                piece.y0,
+                self.image.x1,
+                self.image.y1
+            ));
+        }
+        let mode = self.mode;
+        let image = self.image;
+        let (area, pixels) = self.pixels_for(image);
+        let w = area.width() as usize;
+        let pw = piece.width as usize;
+        for row in 0..piece.height as usize {
+            let at =
+                (piece.y0 as usize + row - area.y0 as usize) * w + (piece.x0 - area.x0) as usize;
+            let src = &piece.rgba[row * pw..(row + 1) * pw];
+            for (acc, p) in pixels[at..at + pw].iter_mut().zip(src) {
+                mode.combine(acc, p.map(f64::from));
+            }
+        }
+        self.mark_drawn(rect);
+        Ok(())
+    }
+
+    /// Adds the item `id` of visibility order `order`, just rendered into the run.
+    pub(crate) fn push(&mut self, id: u32, order: u32) {
+        self.ids.push(id);
+        self.next_order = order.wrapping_add(1);
+    }
+
+    /// Ends the run: its item ids (front to back) and the drawn part of its image as f32
+    /// pixels (empty when nothing was drawn). The buffer is cleared and kept for the next run.
+    pub(crate) fn take(&mut self) -> (Vec<u32>, PixelRect) {
+        let ids = std::mem::take(&mut self.ids);
+        let Some(d) = self.drawn.take() else {
+            return (ids, PixelRect::default());
+        };
+        let (w, dw) = (self.area.width() as usize, d.width() as usize);
+        let mut rgba = Vec::with_capacity(dw * d.height() as usize);
+        for y in d.y0..d.y1 {
+            let at = (y - self.area.y0) as usize * w + (d.x0 - self.area.x0) as usize;
+            let row = &mut self.pixels[at..at + dw];
+            rgba.extend(row.iter().map(|p| p.map(|v| v as f32)));
+            row.fill([0.0; 4]);
+        }
+        let piece = PixelRect {
+            x0: d.x0,
+            y0: d.y0,
+            width: d.width(),
+            height: d.height(),
+            rgba,
+        };
+        (ids, piece)
+    }
+}
+
+/// Copies the rows of `rect` from `src` (the pixels of `from`) into `dst` (those of `to`).
+fn copy_rows(src: &[Rgba], from: Rect, dst: &mut [Rgba], to: Rect, rect: Rect) {
+    let (fw, tw, rw) = (
+        from.width() as usize,
+        to.width() as usize,
+        rect.width() as usize,
+    );
+    for y in rect.y0..rect.y1 {
+        let s = (y - from.y0) as usize * fw + (rect.x0 - from.x0) as usize;
+        let d = (y - to.y0) as usize * tw + (rect.x0 - to.x0) as usize;
+        dst[d..d + rw].copy_from_slice(&src[s..s + rw]);
+    }
+}
+
+/// What a rank's main thread asks of its render thread.
+pub(crate) enum ToThread {
+    /// Render this item.
+    Render(WorkItem),
+    /// End the open run (answered with one [`FromThread::Run`], empty when none is open).
+    EndRun,
+}
+
+/// What a render thread reports, in the order it happens.
+pub(crate) enum FromThread {
+    /// An item is finished: its id; its pixels when they go out alone (`None`: it joined the
+    /// open run), or why it failed; its counters and seconds.
+    Item {
+        /// The item's id.
+        id: u32,
+        /// Its pixels (alone) or `None` (in the run), and counters; or the failure.
+        outcome: Result<(Option<PixelRect>, Counters), String>,
+        /// Seconds it took.
+        seconds: f64,
+    },
+    /// A run ended: its item ids, front to back (empty: there was none), and its pixels.
+    Run {
+        /// The items the run holds.
+        ids: Vec<u32>,
+        /// The drawn part of its image.
+        pixels: PixelRect,
+        /// Whether it answers [`ToThread::EndRun`] (else an item that does not continue the
+        /// run ended it).
+        requested: bool,
+    },
+}
+
+/// Whether the items of `plan` on several ranks go into runs: leaf groups do.
+pub(crate) fn uses_runs(plan: &JobPlan) -> bool {
+    plan.schedule == Schedule::Leaves
+}
+
+/// A rank's render thread: renders the items it is given in order and reports each. Under
+/// [`uses_runs`] a leaf group that follows the open run in visibility order joins it; any
+/// other ends the run first (reported before the item). Returns when `jobs` closes or the
+/// main thread stops listening.
+pub(crate) fn render_thread(
+    renderer: &dyn WorkRenderer,
+    plan: &JobPlan,
+    jobs: mpsc::Receiver<ToThread>,
+    out: mpsc::Sender<FromThread>,
+) {
+    let runs = uses_runs(plan);
+    let mut run = RunImage::new(plan.width, plan.height, plan.mode);
+    for job in jobs {
+        let report = match job {
+            ToThread::EndRun => {
+                let (ids, pixels) = run.take();
+                FromThread::Run {
+                    ids,
+                    pixels,
+                    requested: true,
+                }
+            }
+            ToThread::Render(item) => match (&item, runs) {
+                (WorkItem::Leaves { id, order, .. }, true) => {
+                    if !run.continues(*order) {
+                        let (ids, pixels) = run.take();
+                        let ended = FromThread::Run {
+                            ids,
+                            pixels,
+                            requested: false,
+                        };
+                        if out.send(ended).is_err() {
+                            return;
+                        }
+                    }
+                    let start = Instant::now();
+                    let outcome =
+                        catch_unwind(AssertUnwindSafe(|| renderer.render_behind(&item, &mut run)));
+                    let seconds = start.elapsed().as_secs_f64();
+                    let outcome = match outcome {
+                        Ok(Ok(counters)) => {
+                            run.push(*id, *order);
+                            Ok((None, counters))
+                        }
+                        Ok(Err(cause)) => Err(cause),
+                        Err(panic) => Err(format!(
+                            "renderer panicked on work item {id}: {}",
+                            panic_text(&*panic)
+                        )),
+                    };
+                    FromThread::Item {
+                        id: *id,
+                        outcome,
+                        seconds,
+                    }
+                }
+                _ => {
+                    let (outcome, seconds) =
+                        render_checked(renderer, &item, plan.width, plan.height);
+                    FromThread::Item {
+                        id: item.id(),
+                        outcome: outcome.map(|(pixels, counters)| (Some(pixels), counters)),
+                        seconds,
+                    }
+                }
+            },
+        };
+        if out.send(report).is_err() {
+            return;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn piece(x0: u32, y0: u32, w: u32, h: u32, c: [f32; 4]) -> ItemResult {
+        ItemResult {
+            x0,
+            y0,
+            width: w,
+            height: h,
+            rgba: vec![c; (w * h) as usize],
+            counters: Counters::default(),
+        }
+    }
+
+    #[test]
+    fn a_run_is_its_groups_composited_front_to_back() {
+        let mut run = RunImage::new(8, 6, RenderMode::Composite);
+        assert!(run.continues(3));
+        run.combine_behind(&piece(1, 1, 3, 2, [0.25, 0.0, 0.0, 0.5]))
+            .unwrap();
+        run.push(10, 3);
+        assert!(run.continues(4) && !run.continues(5) && !run.continues(3));
+        run.combine_behind(&piece(2, 2, 4, 3, [0.0, 0.5, 0.0, 0.5]))
+            .unwrap();
+        run.push(11, 4);
+        let (ids, px) = run.take();
+        assert_eq!(ids, vec![10, 11]);
+        // The drawn part: the union of (1,1)-(4,3) and (2,2)-(6,5).
+        assert_eq!((px.x0, px.y0, px.width, px.height), (1, 1, 5, 4));
+        let at = |x: u32, y: u32| px.rgba[((y - 1) * 5 + (x - 1)) as usize];
+        // Behind the first group: 0.25 + (1 - 0.5) * 0, 0 + 0.5 * 0.5, alpha 0.5 + 0.5 * 0.5.
+        assert_eq!(at(2, 2), [0.25, 0.25, 0.0, 0.75]);
+        assert_eq!(at(1, 1), [0.25, 0.0, 0.0, 0.5]);
+        assert_eq!(at(5, 4), [0.0, 0.5, 0.0, 0.5]);
+        assert_eq!(at(1, 4), [0.0; 4]);
+        // The next run starts empty, in the same (cleared) buffer.
+        assert!(run.is_empty() && run.continues(0));
+        let (ids, px) = run.take();
+        assert!(ids.is_empty() && px.rgba.is_empty());
+        run.combine_behind(&piece(0, 0, 1, 1, [0.1, 0.1, 0.1, 0.1]))
+            .unwrap();
+        let (_, px) = run.take();
+        assert_eq!((px.width, px.height, px.rgba[0]), (1, 1, [0.1f32; 4]));
+    }
+
+    #[test]
+    fn a_larger_area_keeps_what_was_drawn() {
+        let mut run = RunImage::new(10, 10, RenderMode::Composite);
+        let small = Rect {
+            x0: 2,
+            y0: 2,
+            x1: 4,
+            y1: 4,
+        };
+        let (area, px) = run.pixels_for(small);
+        assert_eq!(area, small);
+        px[0] = [0.5; 4];
+        run.mark_drawn(Rect {
+            x0: 2,
+            y0: 2,
+            x1: 3,
+            y1: 3,
+        });
+        let big = Rect {
+            x0: 0,
+            y0: 1,
+            x1: 6,
+            y1: 20,
+        };
+        let (area, _) = run.pixels_for(big);
+        assert_eq!(
+            area,
+            Rect {
+                x0: 0,
+                y0: 1,
+                x1: 6,
+                y1: 10
+            }
+        );
+        let (_, piece) = run.take();
+        assert_eq!(
+            (piece.x0, piece.y0, piece.rgba.clone()),
+            (2, 2, vec![[0.5f32; 4]])
+        );
+    }
+
+    #[test]
+    fn a_piece_outside_the_image_is_refused() {
+        let mut run = RunImage::new(4, 4, RenderMode::Composite);
+        assert!(run.combine_behind(&piece(3, 0, 2, 1, [0.0; 4])).is_err());
+        let mut short = piece(0, 0, 2, 2, [0.0; 4]);
+        short.rgba.pop();
+        assert!(run.combine_behind(&short).is_err());
+    }
+}
