@@ -228,8 +228,8 @@ pub struct RenderArgs {
     #[arg(long)]
     pub tile_size: Option<u32>,
     /// Leaves per work item for --schedule leaves under MPI, consecutive in visibility order
-    /// (default: guided, each item a quarter of the leaves left on 2 ranks, shrinking to 4
-    /// at the end, so that the ranks finish together).
+    /// (default: guided, one lane of leaves per rank cut into items of at most leaves/(16 x
+    /// ranks), shrinking to 4 at each lane's end, so that the ranks finish together).
     #[arg(long)]
     pub group_size: Option<usize>,
     /// Write render statistics as JSON.

@@ -34,7 +34,8 @@ pub enum Grouping {
 }
 
 /// Items that the leaves of a lane not yet grouped are cut into by [`Grouping::Guided`]:
-/// with 2 the first item of each of 2 lanes holds a quarter of the leaves.
+/// with 2 each item holds half of what is left of its lane (up to the cap that
+/// [`LANE_ITEMS`] sets), so a lane ends in items of 8, 4, 4 leaves.
 pub const GUIDED_SHARES: usize = 2;
 
 /// About how many items a lane is cut into at least: a guided item holds at most the leaves
