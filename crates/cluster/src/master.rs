@@ -15,7 +15,8 @@ use crate::worker::{
 };
 use crate::{JobError, JobOutput, RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 /// Runs rank 0 to the end: the image on success, the failure of the rank at fault otherwise.
@@ -96,8 +97,11 @@ fn serve(
     std::thread::scope(|scope| {
         let (to_thread, jobs) = mpsc::channel::<ToThread>();
         let (results, from_thread) = mpsc::channel();
-        scope.spawn(move || render_thread(renderer, plan, jobs, results));
+        let closing = Arc::new(AtomicBool::new(false));
+        let thread_closing = closing.clone();
+        scope.spawn(move || render_thread(renderer, plan, jobs, results, &thread_closing));
         let mut local = LocalRenderer {
+            closing,
             to_thread,
             outcomes: Outcomes::new(from_thread),
             on_thread: VecDeque::new(),
@@ -162,6 +166,8 @@ struct LocalRenderer {
     longest: Duration,
     /// The thread's open run.
     run: RunState,
+    /// Set once rank 0 will take nothing more (run.rs [`render_thread`]).
+    closing: Arc<AtomicBool>,
 }
 
 impl LocalRenderer {
@@ -339,6 +345,7 @@ fn serve_with(
             };
             let busy = l.run.open || !l.on_thread.is_empty();
             if uses_runs(cx.plan) && last && !l.run.ending && busy {
+                l.closing.store(true, Ordering::Relaxed);
                 l.to_thread
                     .send(ToThread::EndRun)
                     .map_err(|_| JobError::failed(0, "its render thread has exited"))?;

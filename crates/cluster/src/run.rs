@@ -18,6 +18,7 @@ use przsweep_sweep::integrate::Rgba;
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::Rect;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Instant;
 
@@ -230,13 +231,18 @@ pub(crate) fn uses_runs(plan: &JobPlan) -> bool {
 
 /// A rank's render thread: renders the items it is given in order and reports each. Under
 /// [`uses_runs`] a leaf group that follows the open run in visibility order joins it; any
-/// other ends the run first (reported before the item). Returns when `jobs` closes or the
-/// main thread stops listening.
+/// other ends the run first (reported before the item). Once `closing` is set (the rank will
+/// be dealt nothing more) the next item ends the open run first too: the run's large piece
+/// then travels while the rank's last items render, and only their small pieces are left for
+/// the job's end (with the run ended behind the last item, a 2-rank job on ML 256^3 at
+/// 512x512 ended 4-12 ms after its last item, converting, encoding, sending and compositing
+/// a 2 MB piece). Returns when `jobs` closes or the main thread stops listening.
 pub(crate) fn render_thread(
     renderer: &dyn WorkRenderer,
     plan: &JobPlan,
     jobs: mpsc::Receiver<ToThread>,
     out: mpsc::Sender<FromThread>,
+    closing: &AtomicBool,
 ) {
     let runs = uses_runs(plan);
     let mut run = RunImage::new(plan.width, plan.height, plan.mode);
@@ -252,7 +258,8 @@ pub(crate) fn render_thread(
             }
             ToThread::Render(item) => match (&item, runs) {
                 (WorkItem::Leaves { id, order, .. }, true) => {
-                    if !run.continues(*order) {
+                    let last_items = closing.load(Ordering::Relaxed);
+                    if !run.continues(*order) || (last_items && !run.is_empty()) {
                         let (ids, pixels) = run.take();
                         let ended = FromThread::Run {
                             ids,
@@ -304,6 +311,104 @@ pub(crate) fn render_thread(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::schedule::{Assignment, Compositing};
+
+    /// Paints each leaf group as one pixel at (its id, 0), alpha 0.5.
+    struct Dot;
+
+    impl WorkRenderer for Dot {
+        fn render(&self, item: &WorkItem) -> Result<ItemResult, String> {
+            Ok(piece(item.id(), 0, 1, 1, [0.25, 0.0, 0.0, 0.5]))
+        }
+    }
+
+    /// The reports of a render thread given `jobs`, with `closing` set before the job at
+    /// index `close_at`.
+    fn reports(jobs: Vec<ToThread>, close_at: usize) -> Vec<(Option<u32>, Vec<u32>)> {
+        let plan = JobPlan {
+            width: 8,
+            height: 2,
+            items: Vec::new(),
+            schedule: Schedule::Leaves,
+            assignment: Assignment::Dynamic,
+            compositing: Compositing::Gather,
+            master_renders: true,
+            stall_limit: None,
+            mode: RenderMode::Composite,
+        };
+        let closing = AtomicBool::new(false);
+        let (to, from_main) = mpsc::channel();
+        let (to_main, from_thread) = mpsc::channel();
+        std::thread::scope(|s| {
+            s.spawn(|| render_thread(&Dot, &plan, from_main, to_main, &closing));
+            let mut out = Vec::new();
+            for (k, job) in jobs.into_iter().enumerate() {
+                if k == close_at {
+                    closing.store(true, Ordering::Relaxed);
+                }
+                let is_end = matches!(job, ToThread::EndRun);
+                to.send(job).unwrap();
+                // One job at a time (its own report ends it), so that `closing` is set
+                // between two of them.
+                loop {
+                    match from_thread.recv().unwrap() {
+                        FromThread::Item { id, outcome, .. } => {
+                            assert!(matches!(outcome, Ok((None, _))), "item {id} joins a run");
+                            out.push((Some(id), Vec::new()));
+                            if !is_end {
+                                break;
+                            }
+                        }
+                        FromThread::Run { ids, requested, .. } => {
+                            out.push((None, ids));
+                            if requested {
+                                break;
+                            }
+                        }
+                    }
+                }
+            }
+            drop(to);
+            out
+        })
+    }
+
+    fn group(id: u32) -> ToThread {
+        ToThread::Render(WorkItem::Leaves {
+            id,
+            order: id,
+            leaves: vec![id],
+        })
+    }
+
+    #[test]
+    fn the_render_thread_ends_a_run_at_a_gap_on_request_and_once_closing() {
+        // 0, 1 follow each other; 3 does not follow 1; the end is asked for.
+        let got = reports(
+            vec![group(0), group(1), group(3), ToThread::EndRun],
+            usize::MAX,
+        );
+        let want = vec![
+            (Some(0), vec![]),
+            (Some(1), vec![]),
+            (None, vec![0, 1]),
+            (Some(3), vec![]),
+            (None, vec![3]),
+        ];
+        assert_eq!(got, want);
+        // Closing before group 2: the run of 0 and 1 ends before it, although 2 follows 1.
+        let got = reports(vec![group(0), group(1), group(2), ToThread::EndRun], 2);
+        let want = vec![
+            (Some(0), vec![]),
+            (Some(1), vec![]),
+            (None, vec![0, 1]),
+            (Some(2), vec![]),
+            (None, vec![2]),
+        ];
+        assert_eq!(got, want);
+        // Nothing open: the end is an empty run.
+        assert_eq!(reports(vec![ToThread::EndRun], 0), vec![(None, vec![])]);
+    }
 
     fn piece(x0: u32, y0: u32, w: u32, h: u32, c: [f32; 4]) -> ItemResult {
         ItemResult {

@@ -13,7 +13,8 @@ use crate::transport::{Received, Transport};
 use crate::{JobError, RankContext, TransportError, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 /// Requests a worker keeps outstanding under dynamic assignment (one item in hand, one queued);
@@ -208,10 +209,13 @@ pub(crate) fn run_worker(
     std::thread::scope(|scope| {
         let (to_thread, jobs) = mpsc::channel::<ToThread>();
         let (results, from_thread) = mpsc::channel();
-        scope.spawn(move || render_thread(renderer, plan, jobs, results));
+        let closing = Arc::new(AtomicBool::new(false));
+        let thread_closing = closing.clone();
+        scope.spawn(move || render_thread(renderer, plan, jobs, results, &thread_closing));
         let mut thread = RenderThread {
             to_thread,
             outcomes: Outcomes::new(from_thread),
+            closing,
         };
         let outcome = state.work(cx, &mut thread);
         // The report goes out before the scope joins the render thread, which may be stuck
@@ -270,6 +274,8 @@ fn stop_was_sent(cx: &RankContext) -> bool {
 struct RenderThread {
     to_thread: mpsc::Sender<ToThread>,
     outcomes: Outcomes<FromThread>,
+    /// Set once this rank will be dealt nothing more (run.rs [`render_thread`]).
+    closing: Arc<AtomicBool>,
 }
 
 impl RenderThread {
@@ -285,8 +291,9 @@ impl RenderThread {
         Ok(in_hand)
     }
 
-    /// Asks the thread to end its open run.
+    /// Asks the thread to end its open run before its next item and behind its last.
     fn end_run(&self) -> Result<(), Cause> {
+        self.closing.store(true, Ordering::Relaxed);
         self.to_thread
             .send(ToThread::EndRun)
             .map_err(|_| "its render thread has exited".to_string().into())
