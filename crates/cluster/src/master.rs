@@ -247,9 +247,6 @@ fn serve_with(
         }
     }
     start_handshake(cx)?;
-    // The image's memory is written now, while the ranks render, not when the last pieces
-    // come (rank 0's own run among them), when the other ranks would wait for it.
-    compositor.prepare();
     if dynamic {
         // A worker's other first requests are answered with the Go (worker.rs), before rank 0
         // takes a second item; one that opened with nothing is told so.
@@ -262,6 +259,10 @@ fn serve_with(
             }
         }
     }
+    // The image's memory is written now, while the ranks render, not when the last pieces
+    // come (rank 0's own run among them), when the other ranks would wait for it; after the
+    // workers' first deals, which they need first.
+    compositor.prepare();
     // When each worker was last heard from, and the longest wait between two of its messages.
     let mut heard = vec![Instant::now(); size];
     let mut longest_gap = Duration::ZERO;
