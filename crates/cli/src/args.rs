@@ -219,8 +219,8 @@ pub struct RenderArgs {
     #[arg(long, value_parser = assignment_choice())]
     pub assignment: Option<Assignment>,
     /// How results reach rank 0 under MPI: gather (rank 0 composites everything; the default,
-    /// measured 2-10% faster than direct-send at 2 ranks on 128^3 at 512x512) or direct-send
-    /// (each rank composites a band of rows, IceT style).
+    /// measured 2-4% faster than direct-send at 2 ranks on 128^3 at 512x512 with the other
+    /// defaults) or direct-send (each rank composites a band of rows, IceT style).
     #[arg(long, value_parser = compositing_choice())]
     pub compositing: Option<Compositing>,
     /// Tile edge in pixels for --schedule tiles (default 160 in one process; 128 under MPI,
