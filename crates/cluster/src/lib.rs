@@ -28,6 +28,7 @@ mod schedule;
 mod sweep_job;
 mod threads;
 mod transport;
+mod watchdog;
 mod whole_image;
 mod work_split;
 mod worker;

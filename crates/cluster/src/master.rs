@@ -5,13 +5,13 @@
 use crate::composite::{place, RegionCompositor};
 use crate::deal::{opening, Deal, Dealer};
 use crate::protocol::{Counters, Message, PixelRect};
-use crate::run::{render_thread, uses_runs, FromThread, ToThread};
+use crate::run::{render_thread, uses_runs, FromThread, RunState, ToThread};
 use crate::schedule::JobPlan;
-use crate::schedule::{clip_rows, static_share, Assignment, Compositing, STALL_FACTOR};
+use crate::schedule::{clip_rows, static_share, Assignment, Compositing};
 use crate::transport::{Received, Transport};
+use crate::watchdog::{stalled, stuck, InHand};
 use crate::worker::{
-    record, render_item, stuck, InHand, Outcomes, RunState, CALM_POLL, ITEM_POLL, ON_THREAD,
-    REQUESTS_AHEAD,
+    record, render_item, Outcomes, CALM_POLL, ITEM_POLL, ON_THREAD, REQUESTS_AHEAD,
 };
 use crate::{JobError, JobOutput, RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
@@ -469,35 +469,6 @@ fn serve_with(
     }
     ranks.extend(done.into_iter().skip(1).flatten());
     Ok(output(cx, rgba, ranks))
-}
-
-/// The worker silent the longest, if its silence exceeds the plan's stall limit (and
-/// [`STALL_FACTOR`] times the longest wait seen so far): the cause that ends the job.
-fn stalled(
-    plan: &JobPlan,
-    heard: &[Instant],
-    longest_gap: Duration,
-    done: &[Option<crate::protocol::RankStats>],
-) -> Option<JobError> {
-    // Workers with work send rank 0 at least a heartbeat now and then (worker.rs), so silence
-    // means a stuck or lost rank under every assignment and compositing.
-    let floor = plan.stall_limit?;
-    let limit = floor.max(longest_gap * STALL_FACTOR);
-    let (rank, silent) = (1..heard.len())
-        .filter(|&r| done.get(r).is_some_and(|d| d.is_none()))
-        .map(|r| (r, heard[r].elapsed()))
-        .max_by_key(|&(_, silent)| silent)?;
-    (silent > limit)
-        .then(|| {
-            format!(
-                "sent nothing for {:.1} s while it still had work, not even a heartbeat (the \
-                 longest wait between two messages of a worker so far was {:.1} s): the rank \
-                 is lost or frozen; ending the job",
-                silent.as_secs_f64(),
-                longest_gap.as_secs_f64()
-            )
-        })
-        .map(|cause| JobError::lost(rank, cause))
 }
 
 /// Start handshake: every worker is in this job before anyone sends it job messages.

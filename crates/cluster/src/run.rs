@@ -192,6 +192,16 @@ fn copy_rows(src: &[Rgba], from: Rect, dst: &mut [Rgba], to: Rect, rect: Rect) {
     }
 }
 
+/// The render thread's open run as the main thread sees it: whether items went into one,
+/// and whether the thread was asked to end it (the answer is still to come).
+#[derive(Default)]
+pub(crate) struct RunState {
+    /// Items went into the run and it has not ended.
+    pub open: bool,
+    /// [`ToThread::EndRun`] was sent, its answer not yet taken.
+    pub ending: bool,
+}
+
 /// What a rank's main thread asks of its render thread.
 pub(crate) enum ToThread {
     /// Render this item.

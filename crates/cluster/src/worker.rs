@@ -4,12 +4,11 @@
 use crate::composite::RegionCompositor;
 use crate::deal::{opening, Deal};
 use crate::protocol::{Counters, Message, PixelRect, WorkItem};
-use crate::run::{render_thread, uses_runs, FromThread, ToThread};
-use crate::schedule::{
-    clip_rows, heartbeat_interval, static_share, Assignment, Compositing, JobPlan, STALL_FACTOR,
-};
+use crate::run::{render_thread, uses_runs, FromThread, RunState, ToThread};
+use crate::schedule::{clip_rows, heartbeat_interval, static_share, Assignment, Compositing};
 use crate::threads::panic_text;
 use crate::transport::{Received, Transport};
+use crate::watchdog::{stuck, InHand};
 use crate::{JobError, RankContext, TransportError, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -341,46 +340,12 @@ impl From<TransportError> for Cause {
     }
 }
 
-/// The item on a render thread: its id and when it went there.
-pub(crate) struct InHand {
-    /// The item's id.
-    pub id: u32,
-    /// When the item went to the thread.
-    pub since: Instant,
-}
-
-/// The render thread's open run as the main thread sees it: whether items went into one,
-/// and whether the thread was asked to end it (the answer is still to come).
-#[derive(Default)]
-pub(crate) struct RunState {
-    /// Items went into the run and it has not ended.
-    pub open: bool,
-    /// [`ToThread::EndRun`] was sent, its answer not yet taken.
-    pub ending: bool,
-}
-
 struct WorkerState<'a> {
     queue: VecDeque<WorkItem>,
     no_more_work: bool,
     compositor: Option<RegionCompositor<'a>>,
     started: bool,
     stopped: bool,
-}
-
-/// The cause that ends the job when the item in hand has run past the plan's stall limit
-/// (and past [`STALL_FACTOR`] times the longest item of this rank so far); the same watchdog
-/// on every rank, rank 0's own render thread included.
-pub(crate) fn stuck(plan: &JobPlan, item: &InHand, longest: Duration) -> Option<String> {
-    let limit = plan.stall_limit?.max(longest * STALL_FACTOR);
-    let inside = item.since.elapsed();
-    (inside > limit).then(|| {
-        format!(
-            "stuck inside work item {} for {:.1} s (the stall limit is {:.1} s); ending the job",
-            item.id,
-            inside.as_secs_f64(),
-            limit.as_secs_f64()
-        )
-    })
 }
 
 impl<'a> WorkerState<'a> {
