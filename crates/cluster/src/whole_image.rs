@@ -20,7 +20,7 @@ pub(crate) struct WholeImage<'a> {
     view: &'a View,
     tf: &'a TransferFunction,
     opts: RenderOptions,
-    /// The driver's own error, kept for [`RenderJobError::Render`].
+    /// The driver's own error, kept for [`crate::RenderJobError::Render`].
     error: Mutex<Option<Error>>,
     /// The driver's leaves skipped as empty and clipped.
     planning: Mutex<(u64, u64)>,
