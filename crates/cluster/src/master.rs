@@ -5,7 +5,7 @@
 use crate::composite::{place, RegionCompositor};
 use crate::deal::{opening, Deal, Dealer};
 use crate::protocol::{Counters, Message, PixelRect};
-use crate::run::{render_thread, uses_runs, FromThread, RunState, ToThread};
+use crate::run::{render_thread, FromThread, RunState, ToThread};
 use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing};
 use crate::transport::{Received, Transport};
@@ -310,7 +310,7 @@ fn serve_with(
                         l.top_up(cx.plan, &mut dealer, &mut own_items)?;
                         let pixels = record(cx, outcome, seconds)
                             .map_err(|e| JobError::reported(0, Some(id), e))?;
-                        l.run.open |= pixels.is_none();
+                        l.run.item_done(pixels.is_none());
                         if let Some(pixels) = pixels {
                             deliver_own(cx, &mut compositor, vec![id], pixels)?;
                         }
@@ -321,8 +321,7 @@ fn serve_with(
                         pixels,
                         requested,
                     }) => {
-                        l.run.open = false;
-                        l.run.ending &= !requested;
+                        l.run.ended(requested);
                         if !ids.is_empty() {
                             deliver_own(cx, &mut compositor, ids, pixels)?;
                         }
@@ -344,13 +343,11 @@ fn serve_with(
             } else {
                 own_items.is_empty()
             };
-            let busy = l.run.open || !l.on_thread.is_empty();
-            if uses_runs(cx.plan) && last && !l.run.ending && busy {
+            if l.run.end_now(cx.plan, last, !l.on_thread.is_empty()) {
                 l.closing.store(true, Ordering::Relaxed);
                 l.to_thread
                     .send(ToThread::EndRun)
                     .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
-                l.run.ending = true;
                 continue;
             }
         }

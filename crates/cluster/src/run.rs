@@ -202,6 +202,28 @@ pub(crate) struct RunState {
     pub ending: bool,
 }
 
+impl RunState {
+    /// An item's outcome came back: `in_run` when its pixels went into the run.
+    pub(crate) fn item_done(&mut self, in_run: bool) {
+        self.open |= in_run;
+    }
+
+    /// A [`FromThread::Run`] came back (`requested`: the answer to [`ToThread::EndRun`]).
+    pub(crate) fn ended(&mut self, requested: bool) {
+        self.open = false;
+        self.ending &= !requested;
+    }
+
+    /// Whether to ask the thread to end its run now: nothing more will be dealt to this rank
+    /// (`last`), and the run is open or items on the thread will go into it. The answer
+    /// queues behind those items. Marks the request as sent.
+    pub(crate) fn end_now(&mut self, plan: &JobPlan, last: bool, items_on_thread: bool) -> bool {
+        let end = uses_runs(plan) && last && !self.ending && (self.open || items_on_thread);
+        self.ending |= end;
+        end
+    }
+}
+
 /// What a rank's main thread asks of its render thread.
 pub(crate) enum ToThread {
     /// Render this item.

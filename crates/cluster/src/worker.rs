@@ -4,7 +4,7 @@
 use crate::composite::RegionCompositor;
 use crate::deal::{opening, Deal};
 use crate::protocol::{Counters, Message, PixelRect, WorkItem};
-use crate::run::{render_thread, uses_runs, FromThread, RunState, ToThread};
+use crate::run::{render_thread, FromThread, RunState, ToThread};
 use crate::schedule::{clip_rows, heartbeat_interval, static_share, Assignment, Compositing};
 use crate::threads::panic_text;
 use crate::transport::{Received, Transport};
@@ -385,7 +385,6 @@ impl<'a> WorkerState<'a> {
         // it finishes one.
         let mut longest_item = Duration::ZERO;
         let mut run = RunState::default();
-        let runs = uses_runs(cx.plan);
         loop {
             while !self.stopped {
                 let Some(event) = cx.transport.recv_timeout(Duration::ZERO)? else {
@@ -418,7 +417,7 @@ impl<'a> WorkerState<'a> {
                         }
                         let pixels =
                             record(cx, outcome, seconds).map_err(|e| Cause::item(id, e.into()))?;
-                        run.open |= pixels.is_none();
+                        run.item_done(pixels.is_none());
                         // The request goes first: it is small and arrives at once, while a
                         // large result completes only when rank 0 next looks, and the answer
                         // should be here before the item now rendering ends.
@@ -441,8 +440,7 @@ impl<'a> WorkerState<'a> {
                         pixels,
                         requested,
                     }) => {
-                        run.open = false;
-                        run.ending &= !requested;
+                        run.ended(requested);
                         if let Some(&id) = ids.first() {
                             self.deliver(cx, ids, pixels)
                                 .map_err(|e| Cause::item(id, e))?;
@@ -461,9 +459,8 @@ impl<'a> WorkerState<'a> {
             // Nothing more will join the open run: it goes out as soon as the thread's last
             // item is done (the request to end it queues behind that item).
             let last = self.queue.is_empty() && self.no_more_work;
-            if runs && last && !run.ending && (run.open || !on_thread.is_empty()) {
+            if run.end_now(cx.plan, last, !on_thread.is_empty()) {
                 thread.end_run()?;
-                run.ending = true;
                 continue;
             }
             if heartbeat.is_some_and(|every| cx.transport.since_sent_to_master() >= every) {
