@@ -12,8 +12,8 @@ use przsweep_sweep::clip::ClipRegion;
 use przsweep_sweep::integrate::{IntegratorKind, Rgba};
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::render::{
-    render_leaf_group, render_leaves_behind, render_rect, split_rect, Engine, LeafPlan,
-    RenderContext, TfTables,
+    render_leaf_group, render_leaves_behind, render_rect, split_rect, Engine, ItemScratch,
+    LeafPlan, RenderContext, TfTables,
 };
 use przsweep_sweep::scene::Shading;
 use przsweep_sweep::transfer::TransferFunction;
@@ -51,10 +51,9 @@ pub struct SweepRenderer<'a> {
     pool: Option<rayon::ThreadPool>,
     /// The transfer function's tables, made once and shared by every item and thread.
     tables: Arc<TfTables>,
-    /// The last item's f64 pixels, whose memory the next item renders into: a rank's items
-    /// come one at a time, and a fresh buffer per item costs a page fault per 4 KiB (a 2-rank
-    /// job on ML 256^3 at 512x512 faults about 700 times less with it, of some 12,700).
-    recycled: Mutex<Vec<Rgba>>,
+    /// What the last item left for the next (its f64 pixels, the lanes' leaf copies): a
+    /// rank's items come one at a time, and fresh buffers per item cost a page fault per 4 KiB.
+    scratch: Mutex<ItemScratch>,
 }
 
 impl<'a> SweepRenderer<'a> {
@@ -104,7 +103,7 @@ impl<'a> SweepRenderer<'a> {
             sub_tile: SUB_TILE,
             pool,
             tables: Arc::new(TfTables::new(tf)),
-            recycled: Mutex::new(Vec::new()),
+            scratch: Mutex::new(ItemScratch::default()),
         })
     }
 
@@ -187,12 +186,10 @@ impl<'a> SweepRenderer<'a> {
         self.threads
     }
 
-    /// The buffer the last item left ([`SweepRenderer::recycled`]), empty if none.
-    fn take_recycled(&self) -> Vec<Rgba> {
-        self.recycled
-            .lock()
-            .map(|mut v| std::mem::take(&mut *v))
-            .unwrap_or_default()
+    /// What the last item left ([`SweepRenderer::scratch`]); a fresh one if another thread
+    /// panicked holding it.
+    fn scratch(&self) -> std::sync::MutexGuard<'_, ItemScratch> {
+        self.scratch.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// Runs `job` on this renderer's threads: its pool, the global pool, or sequentially.
@@ -209,14 +206,16 @@ impl<'a> SweepRenderer<'a> {
         let parallel = self.threads != 1;
         let cx = self.context();
         let (pixels, st) = self.on_threads(|| {
+            let mut scratch = self.scratch();
+            let (tables, sub_tile) = (&self.tables, self.sub_tile);
             render_rect(
                 &cx,
                 &self.plans,
                 tile,
-                &self.tables,
+                tables,
                 parallel,
-                self.sub_tile,
-                self.take_recycled(),
+                sub_tile,
+                &mut scratch,
             )
         })?;
         stats.merge(&st);
@@ -255,8 +254,8 @@ impl<'a> SweepRenderer<'a> {
         let cx = self.context();
         let (pixels, st) = self
             .on_threads(|| {
-                let recycled = self.take_recycled();
-                render_leaf_group(&cx, &group, union, &self.tables, parallel, recycled)
+                let mut scratch = self.scratch();
+                render_leaf_group(&cx, &group, union, &self.tables, parallel, &mut scratch)
             })
             .map_err(|e| e.to_string())?;
         stats.merge(&st);
@@ -299,9 +298,7 @@ impl WorkRenderer for SweepRenderer<'_> {
             rgba: pixels.iter().map(|c| c.map(|v| v as f32)).collect(),
             counters,
         };
-        if let Ok(mut slot) = self.recycled.lock() {
-            *slot = pixels;
-        }
+        self.scratch().pixels = pixels;
         Ok(result)
     }
 
@@ -320,7 +317,10 @@ impl WorkRenderer for SweepRenderer<'_> {
         let parallel = self.threads != 1;
         let cx = self.context();
         let stats = self
-            .on_threads(|| render_leaves_behind(&cx, &group, area, pixels, &self.tables, parallel))
+            .on_threads(|| {
+                let leaves = &mut self.scratch().leaves;
+                render_leaves_behind(&cx, &group, area, pixels, &self.tables, parallel, leaves)
+            })
             .map_err(|e| e.to_string())?;
         run.mark_drawn(union);
         Ok(Counters::of_render(

@@ -174,6 +174,13 @@ fn band_rows(rows: u32, threads: usize) -> u32 {
 /// Leaves read ahead and being traversed at most: leaf `k` lives in slot `k % SLOTS`.
 const SLOTS: usize = 3;
 
+/// The leaf copies an in-place render reads into (one per slot), kept by a caller that renders
+/// many items so that each item does not fault in fresh buffers: a leaf of 32^3 cells is
+/// 157 KB, and a 2-rank job on ML 256^3 at 512x512 faulted about 80 times per item more
+/// with fresh ones (of some 6,000-9,000 faults per rank).
+#[derive(Debug, Default)]
+pub struct LeafSlots([Vec<f32>; SLOTS]);
+
 /// One unit of work.
 #[derive(Debug, Clone, Copy)]
 enum Item {
@@ -210,7 +217,9 @@ fn items(visible: &[(LeafPlan, Rect)], bands: &Bands) -> Vec<Item> {
 /// not render `cx` in place (the caller's other path then renders): the one test of every
 /// schedule that can take the in-place path. With `parallel`, on as many threads as the
 /// current rayon pool has; else everything on the calling thread. `tick` is called once per
-/// leaf that meets `target`.
+/// leaf that meets `target`. The leaves are read into `slots`' buffers, which keep their
+/// memory for the caller's next render.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn render_in_place_if_lanes(
     cx: &RenderContext,
     plans: &[LeafPlan],
@@ -219,6 +228,7 @@ pub(crate) fn render_in_place_if_lanes(
     accum: &mut [Rgba],
     parallel: bool,
     tick: &(dyn Fn() + Sync),
+    slots: &mut LeafSlots,
 ) -> Result<Option<RenderStats>, Error> {
     let Some(kind) = lanes_kind(cx) else {
         return Ok(None);
@@ -239,7 +249,7 @@ pub(crate) fn render_in_place_if_lanes(
     let mean_rows = visible.iter().map(|(_, c)| c.height()).sum::<u32>() / visible.len() as u32;
     let bands = Bands::new(target, band_rows(mean_rows, threads), accum);
     let items = items(&visible, &bands);
-    let job = Job {
+    let mut job = Job {
         cx,
         lanes: kind.lanes(),
         pass: LeafPass::new(Engine::Traverse, cx.integrator, cx.view),
@@ -257,7 +267,7 @@ pub(crate) fn render_in_place_if_lanes(
         bands,
         items,
         next: AtomicUsize::new(0),
-        slots: std::array::from_fn(|_| RwLock::new(Vec::new())),
+        slots: std::array::from_fn(|i| RwLock::new(std::mem::take(&mut slots.0[i]))),
         in_slot: std::array::from_fn(|_| AtomicUsize::new(usize::MAX)),
         failed: AtomicBool::new(false),
         error: Mutex::new(None),
@@ -273,6 +283,9 @@ pub(crate) fn render_in_place_if_lanes(
             }
             job.run();
         });
+    }
+    for (keep, slot) in slots.0.iter_mut().zip(job.slots.iter_mut()) {
+        *keep = std::mem::take(slot.get_mut().unwrap_or_else(|e| e.into_inner()));
     }
     if let Some(e) = lock(&job.error).take() {
         return Err(e);

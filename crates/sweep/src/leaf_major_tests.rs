@@ -140,9 +140,19 @@ fn a_rectangle_of_the_image_in_place_equals_its_tile_on_one_thread_or_many() {
     let n = (target.width() * target.height()) as usize;
     for parallel in [false, true] {
         let mut px = vec![[0.0; 4]; n];
-        let s = render_in_place_if_lanes(&cx, &plans, &tables, target, &mut px, parallel, &|| {})
-            .unwrap()
-            .expect("the lanes render this scene in place");
+        let mut slots = LeafSlots::default();
+        let s = render_in_place_if_lanes(
+            &cx,
+            &plans,
+            &tables,
+            target,
+            &mut px,
+            parallel,
+            &|| {},
+            &mut slots,
+        )
+        .unwrap()
+        .expect("the lanes render this scene in place");
         let e = px
             .iter()
             .zip(&tile)

@@ -7,7 +7,7 @@ use crate::classified::{TfEntry, TfTable};
 use crate::clip::ClipRegion;
 use crate::image_out::Image;
 use crate::integrate::{IntegratorKind, Rgba};
-pub use crate::leaf_major::renders_in_place;
+pub use crate::leaf_major::{renders_in_place, LeafSlots};
 use crate::leaf_sweep::{
     sweep_leaf_classified, sweep_leaf_mode, sweep_leaf_shaded, sweep_leaf_trilinear, LeafJob,
     LeafWork, PlainIntegrand, ShadedScratch,
@@ -17,7 +17,7 @@ use crate::modes::RenderMode;
 use crate::raster::Rect;
 pub use crate::render_loops::{
     combine_partial_in, image_tiles, place_tile, render_leaf_group, render_leaf_partials,
-    render_leaves_behind, render_rect, render_tiles, split_rect, TileResult,
+    render_leaves_behind, render_rect, render_tiles, split_rect, ItemScratch, TileResult,
 };
 use crate::scene::Shading;
 use crate::segments::LeafSamples;
@@ -576,7 +576,14 @@ pub fn render(
                 }
             }
             Schedule::Leaves => match crate::leaf_major::render_in_place_if_lanes(
-                &cx, &plans, &tables, whole, &mut accum, true, &tick,
+                &cx,
+                &plans,
+                &tables,
+                whole,
+                &mut accum,
+                true,
+                &tick,
+                &mut LeafSlots::default(),
             )? {
                 // Each leaf read once, its pixels split among the threads, in place.
                 Some(st) => stats.merge(&st),

@@ -4,7 +4,7 @@
 //! after another; and where their pixels go (placed, or combined front to back).
 
 use crate::integrate::Rgba;
-use crate::leaf_major::render_in_place_if_lanes;
+use crate::leaf_major::{render_in_place_if_lanes, LeafSlots};
 use crate::modes::RenderMode;
 use crate::prefault::reuse_or_written_vec;
 use crate::raster::Rect;
@@ -50,6 +50,17 @@ pub fn split_rect(r: Rect, edge: u32) -> Vec<Rect> {
         y = y1;
     }
     out
+}
+
+/// What a cluster rank keeps from one work item to the next, so that the next does not fault
+/// in fresh memory: the last item's f64 pixels (the next renders into their memory when it
+/// has room) and the leaf copies of the in-place lanes.
+#[derive(Debug, Default)]
+pub struct ItemScratch {
+    /// The last item's pixels, or empty.
+    pub pixels: Vec<Rgba>,
+    /// The in-place lanes' leaf copies.
+    pub leaves: LeafSlots,
 }
 
 /// A rendered tile: its rectangle, its f64 pixels (rows top to bottom) and its counters.
@@ -114,8 +125,8 @@ pub fn render_leaf_partials(
 /// The pixels of `target` (f64, rows top to bottom) and their counters: the leaves of
 /// `plans` that meet it, front to back, each read once and traversed in place when the lanes
 /// apply ([`crate::leaf_major`]), else sub-tiles of edge `sub_tile` ([`render_tiles`]); on
-/// the current rayon pool when `parallel`. A cluster rank's tile item, in `recycled`'s memory
-/// when it has room.
+/// the current rayon pool when `parallel`. A cluster rank's tile item, in the memory of
+/// `scratch` (its pixels when they have room, its leaf copies).
 pub fn render_rect(
     cx: &RenderContext,
     plans: &[LeafPlan],
@@ -123,13 +134,21 @@ pub fn render_rect(
     tables: &Arc<TfTables>,
     parallel: bool,
     sub_tile: u32,
-    recycled: Vec<Rgba>,
+    scratch: &mut ItemScratch,
 ) -> Result<(Vec<Rgba>, RenderStats), Error> {
     let len = target.width() as usize * target.height() as usize;
-    let mut pixels = reuse_or_written_vec(recycled, [0.0; 4], len);
-    if let Some(st) =
-        render_in_place_if_lanes(cx, plans, tables, target, &mut pixels, parallel, &|| {})?
-    {
+    let mut pixels = reuse_or_written_vec(std::mem::take(&mut scratch.pixels), [0.0; 4], len);
+    let leaves = &mut scratch.leaves;
+    if let Some(st) = render_in_place_if_lanes(
+        cx,
+        plans,
+        tables,
+        target,
+        &mut pixels,
+        parallel,
+        &|| {},
+        leaves,
+    )? {
         return Ok((pixels, st));
     }
     let subs = split_rect(target, sub_tile);
@@ -143,28 +162,29 @@ pub fn render_rect(
 
 /// The leaves `group` (front to back) composited over the union `union` of their rectangles:
 /// its f64 pixels and their counters ([`render_leaves_behind`] into a transparent image).
-/// A cluster rank's leaf-group item; the pixels go into `recycled`'s memory when it has room
-/// (a rank reuses one buffer for all its items, without page faults).
+/// A cluster rank's leaf-group item, in the memory of `scratch` (its pixels when they have
+/// room, its leaf copies).
 pub fn render_leaf_group(
     cx: &RenderContext,
     group: &[LeafPlan],
     union: Rect,
     tables: &Arc<TfTables>,
     parallel: bool,
-    recycled: Vec<Rgba>,
+    scratch: &mut ItemScratch,
 ) -> Result<(Vec<Rgba>, RenderStats), Error> {
     let len = union.width() as usize * union.height() as usize;
-    let mut pixels = reuse_or_written_vec(recycled, [0.0; 4], len);
-    let stats = render_leaves_behind(cx, group, union, &mut pixels, tables, parallel)?;
+    let mut pixels = reuse_or_written_vec(std::mem::take(&mut scratch.pixels), [0.0; 4], len);
+    let leaves = &mut scratch.leaves;
+    let stats = render_leaves_behind(cx, group, union, &mut pixels, tables, parallel, leaves)?;
     Ok((pixels, stats))
 }
 
 /// Renders the leaves `group` (front to back) into `accum`, the f64 pixels of `target`
 /// (which holds their rectangles), behind what `accum` holds: the leaves just in front of
 /// them, so that a run of consecutive groups ends as the one render of all their leaves. In
-/// place when the lanes apply (each leaf read once, its pixels split among the threads), else
-/// each leaf into a partial image ([`render_leaf_partials`]) combined in order; on the current
-/// rayon pool when `parallel`. Its counters.
+/// place when the lanes apply (each leaf read once into `leaves`, its pixels split among the
+/// threads), else each leaf into a partial image ([`render_leaf_partials`]) combined in order;
+/// on the current rayon pool when `parallel`. Its counters.
 pub fn render_leaves_behind(
     cx: &RenderContext,
     group: &[LeafPlan],
@@ -172,8 +192,10 @@ pub fn render_leaves_behind(
     accum: &mut [Rgba],
     tables: &Arc<TfTables>,
     parallel: bool,
+    leaves: &mut LeafSlots,
 ) -> Result<RenderStats, Error> {
-    if let Some(st) = render_in_place_if_lanes(cx, group, tables, target, accum, parallel, &|| {})?
+    if let Some(st) =
+        render_in_place_if_lanes(cx, group, tables, target, accum, parallel, &|| {}, leaves)?
     {
         return Ok(st);
     }
