@@ -228,7 +228,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub tile_size: Option<u32>,
     /// Leaves per work item for --schedule leaves under MPI, consecutive in visibility order
-    /// (default: guided, one lane of leaves per rank cut into items of at most leaves/(32 x
+    /// (default: guided, one lane of leaves per rank cut into items of at most leaves/(16 x
     /// ranks), shrinking to 4 at each lane's end, so that the ranks finish together).
     #[arg(long)]
     pub group_size: Option<usize>,

@@ -35,17 +35,20 @@ pub enum Grouping {
 
 /// Items that the leaves of a lane not yet grouped are cut into by [`Grouping::Guided`]:
 /// with 2 each item holds half of what is left of its lane (up to the cap that
-/// [`LANE_ITEMS`] sets), so a lane ends in items of 4 or 8, 4, 4 leaves.
+/// [`LANE_ITEMS`] sets), so a lane ends in items of 8, 4, 4 leaves.
 pub const GUIDED_SHARES: usize = 2;
 
 /// About how many items a lane is cut into at least: a guided item holds at most the leaves
 /// over this many times the ranks. A rank that runs out of work takes the back of another's
 /// lane, and the other then still renders what it holds (its item and the next), so items
-/// must be small against a lane. Measured on a 2-rank job on ML 256^3 at 512x512 (512 leaves):
-/// with at most 8 leaves per item (this value) it was 1-3% faster than with 16 in three
-/// alternating runs, once an item no longer faulted in fresh leaf buffers; with 4-leaf items a
-/// worker's next item came too late (23-45 ms of gaps between its items).
-pub const LANE_ITEMS: usize = 32;
+/// must be small against a lane; but an item also has to last longer than the round trip
+/// that brings the next one (a worker holds two). With 4-leaf items of 32^3 a worker's next
+/// item came too late (2-rank job on ML 256^3 at 512x512: 23-45 ms of gaps between its
+/// items). With 32 instead of 16 here that job was 1-3% faster in three alternating runs, but
+/// ML 128^3 in leaves of 16^3 got items of 6 small leaves, about 2 ms, shorter than that round
+/// trip can be (1-6 ms); its 2-rank times were within the noise of 16's (0.070-0.078 s against
+/// 0.065-0.070 s), so 16 stays until items are sized by their expected time, not their leaves.
+pub const LANE_ITEMS: usize = 16;
 
 /// The fewest leaves in a guided item (the last items), so that no item is too small to be
 /// worth a message and a partial image.
@@ -159,10 +162,10 @@ mod tests {
                 assert!(g[..g.len() - 1].iter().all(|&s| s >= GUIDED_MIN), "{g:?}");
             }
         }
-        // 512 leaves on 2 ranks: two lanes of 256, each in items of at most 512 / 64 leaves,
+        // 512 leaves on 2 ranks: two lanes of 256, each in items of at most 512 / 32 leaves,
         // then halves of what is left.
         let sizes = group_sizes(512, Grouping::Guided { ranks: 2 });
-        let lane: Vec<usize> = [vec![8; 31], vec![4, 4]].concat();
+        let lane: Vec<usize> = [vec![16; 15], vec![8, 4, 4]].concat();
         assert_eq!(sizes, [lane.clone(), lane].concat());
         // A large volume's items stop at the most.
         let sizes = group_sizes(1 << 20, Grouping::Guided { ranks: 2 });
