@@ -80,9 +80,7 @@ pub trait WorkRenderer: Sync {
     /// rendered alone ([`WorkRenderer::render`]) and its pixels combined in; a renderer that
     /// can go on with the rays where they stopped does so instead.
     fn render_behind(&self, item: &WorkItem, run: &mut RunImage) -> Result<Counters, String> {
-        let result = self.render(item)?;
-        run.combine_behind(&result)?;
-        Ok(result.counters)
+        run.combine_behind(&self.render(item)?)
     }
 }
 

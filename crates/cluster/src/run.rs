@@ -12,7 +12,7 @@
 use crate::protocol::{Counters, ItemResult, PixelRect, WorkItem};
 use crate::schedule::{JobPlan, Schedule};
 use crate::threads::panic_text;
-use crate::worker::render_checked;
+use crate::worker::{misfit, render_checked};
 use crate::WorkRenderer;
 use przsweep_sweep::integrate::Rgba;
 use przsweep_sweep::modes::RenderMode;
@@ -108,27 +108,18 @@ impl RunImage {
     }
 
     /// Combines an item's f32 pixels behind what the run holds (the default
-    /// [`WorkRenderer::render_behind`]); the item must lie inside the image.
-    pub fn combine_behind(&mut self, piece: &ItemResult) -> Result<(), String> {
+    /// [`WorkRenderer::render_behind`]) and returns its counters; the item must lie inside the
+    /// image ([`misfit`]).
+    pub fn combine_behind(&mut self, piece: &ItemResult) -> Result<Counters, String> {
+        if let Some(why) = misfit(piece, self.image.x1, self.image.y1) {
+            return Err(why);
+        }
         let rect = Rect {
             x0: piece.x0,
             y0: piece.y0,
-            x1: piece.x0.saturating_add(piece.width),
-            y1: piece.y0.saturating_add(piece.height),
+            x1: piece.x0 + piece.width,
+            y1: piece.y0 + piece.height,
         };
-        let inside = rect.x1 <= self.image.x1 && rect.y1 <= self.image.y1;
-        if !inside || piece.rgba.len() as u64 != u64::from(piece.width) * u64::from(piece.height) {
-            return Err(format!(
-                "renderer returned {} pixels for a {}x{} rectangle at ({}, {}) of the {}x{} image",
-                piece.rgba.len(),
-                piece.width,
-                piece.height,
-                piece.x0,
-                piece.y0,
-                self.image.x1,
-                self.image.y1
-            ));
-        }
         let mode = self.mode;
         let image = self.image;
         let (area, pixels) = self.pixels_for(image);
@@ -143,7 +134,7 @@ impl RunImage {
             }
         }
         self.mark_drawn(rect);
-        Ok(())
+        Ok(piece.counters)
     }
 
     /// Adds the item `id` of visibility order `order`, just rendered into the run.

@@ -306,9 +306,7 @@ impl WorkRenderer for SweepRenderer<'_> {
     /// left them ([`render_leaves_behind`]), in one buffer over the leaves' whole footprint.
     fn render_behind(&self, item: &WorkItem, run: &mut RunImage) -> Result<Counters, String> {
         let WorkItem::Leaves { leaves, .. } = item else {
-            let result = self.render(item)?;
-            run.combine_behind(&result)?;
-            return Ok(result.counters);
+            return run.combine_behind(&self.render(item)?);
         };
         let start = Instant::now();
         let (loaded0, bytes0) = (self.source.leaves_loaded(), self.source.bytes_read());

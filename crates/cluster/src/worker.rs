@@ -3,7 +3,7 @@
 
 use crate::composite::RegionCompositor;
 use crate::deal::{opening, Deal};
-use crate::protocol::{Counters, Message, PixelRect, WorkItem};
+use crate::protocol::{Counters, ItemResult, Message, PixelRect, WorkItem};
 use crate::run::{render_thread, FromThread, RunState, ToThread};
 use crate::schedule::{clip_rows, heartbeat_interval, static_share, Assignment, Compositing};
 use crate::threads::panic_text;
@@ -141,20 +141,8 @@ pub(crate) fn render_checked(
             return (Err(cause), seconds);
         }
     };
-    let (w, h) = (u64::from(width), u64::from(height));
-    let fits = u64::from(result.x0) + u64::from(result.width) <= w
-        && u64::from(result.y0) + u64::from(result.height) <= h;
-    if result.rgba.len() as u64 != u64::from(result.width) * u64::from(result.height) || !fits {
-        let cause = format!(
-            "renderer returned {} pixels for a {}x{} rectangle at ({}, {}) of the {w}x{h} image (work item {})",
-            result.rgba.len(),
-            result.width,
-            result.height,
-            result.x0,
-            result.y0,
-            item.id()
-        );
-        return (Err(cause), seconds);
+    if let Some(why) = misfit(&result, width, height) {
+        return (Err(format!("{why} (work item {})", item.id())), seconds);
     }
     let pixels = PixelRect {
         x0: result.x0,
@@ -164,6 +152,24 @@ pub(crate) fn render_checked(
         rgba: result.rgba,
     };
     (Ok((pixels, result.counters)), seconds)
+}
+
+/// Why `result` is not a rectangle of pixels inside a `width x height` image, if it is not:
+/// its pixel count is not its width times its height, or it reaches past the image.
+pub(crate) fn misfit(result: &ItemResult, width: u32, height: u32) -> Option<String> {
+    let fits = u64::from(result.x0) + u64::from(result.width) <= u64::from(width)
+        && u64::from(result.y0) + u64::from(result.height) <= u64::from(height);
+    let count = result.rgba.len() as u64 == u64::from(result.width) * u64::from(result.height);
+    (!fits || !count).then(|| {
+        format!(
+            "renderer returned {} pixels for a {}x{} rectangle at ({}, {}) of the {width}x{height} image",
+            result.rgba.len(),
+            result.width,
+            result.height,
+            result.x0,
+            result.y0,
+        )
+    })
 }
 
 /// Runs a worker rank to the end; a failure is reported to the master and is `Ok` here unless
