@@ -269,12 +269,12 @@ fn serve_with(
     // Whether every worker was told that everything is dealt.
     let mut all_told = !dynamic;
     loop {
-        for (rank, waiting) in dealer.dealt_out_waiting() {
-            answer(cx, rank, vec![Deal::NoMore; waiting])?;
-        }
         // Once everything is dealt each worker hears so at once, not in answer to its next
-        // request, so that it ends its run as soon as its last item is done.
+        // request, so that it ends its run as soon as its last item is done. That one
+        // NoMoreWork also answers the requests waiting for its results (a worker only notes
+        // that there is no more work), and no request waits after it.
         if !all_told && !dealer.has_more() {
+            dealer.dealt_out_waiting();
             for rank in 1..size {
                 answer(cx, rank, vec![Deal::NoMore])?;
             }
