@@ -5,18 +5,14 @@
 use crate::composite::{place, RegionCompositor};
 use crate::deal::{opening, Deal, Dealer};
 use crate::protocol::{Counters, Message, PixelRect};
-use crate::run::{render_thread, FromThread, RunState, ToThread};
+use crate::run::{FromThread, RenderThread, RunState};
 use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing};
 use crate::transport::{Received, Transport};
 use crate::watchdog::{stalled, stuck, InHand};
-use crate::worker::{
-    record, render_item, Outcomes, CALM_POLL, ITEM_POLL, ON_THREAD, REQUESTS_AHEAD,
-};
+use crate::worker::{record, render_item, CALM_POLL, ITEM_POLL, ON_THREAD, REQUESTS_AHEAD};
 use crate::{JobError, JobOutput, RankContext, WorkRenderer, POLL};
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 /// Runs rank 0 to the end: the image on success, the failure of the rank at fault otherwise.
@@ -95,15 +91,8 @@ fn serve(
     }
     let plan: &JobPlan = cx.plan;
     std::thread::scope(|scope| {
-        let (to_thread, jobs) = mpsc::channel::<ToThread>();
-        let (results, from_thread) = mpsc::channel();
-        let closing = Arc::new(AtomicBool::new(false));
-        let thread_closing = closing.clone();
-        scope.spawn(move || render_thread(renderer, plan, jobs, results, &thread_closing));
         let mut local = LocalRenderer {
-            closing,
-            to_thread,
-            outcomes: Outcomes::new(from_thread),
+            thread: RenderThread::spawn(scope, renderer, plan),
             on_thread: VecDeque::new(),
             longest: Duration::ZERO,
             run: RunState::default(),
@@ -155,31 +144,26 @@ fn answer(cx: &RankContext, from: usize, deals: Vec<Deal>) -> Result<(), JobErro
     Ok(())
 }
 
-/// Rank 0's render thread (run.rs [`render_thread`]): items go in, outcomes come back in
-/// order, with the runs' pieces among them.
+/// Rank 0's render thread and what rank 0 keeps of it.
 struct LocalRenderer {
-    to_thread: mpsc::Sender<ToThread>,
-    outcomes: Outcomes<FromThread>,
+    /// The thread ([`RenderThread`]): items go in, outcomes come back in order.
+    thread: RenderThread,
     /// The items on the thread, in order; the first is the one it renders now.
     on_thread: VecDeque<InHand>,
     /// The longest item rank 0 has rendered so far.
     longest: Duration,
     /// The thread's open run.
     run: RunState,
-    /// Set once rank 0 will take nothing more (run.rs [`render_thread`]).
-    closing: Arc<AtomicBool>,
 }
 
 impl LocalRenderer {
     /// Hands the item at plan position `position` to the thread.
     fn start(&mut self, plan: &JobPlan, position: usize) -> Result<(), JobError> {
-        self.to_thread
-            .send(ToThread::Render(plan.items[position].clone()))
-            .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
-        self.on_thread.push_back(InHand {
-            id: plan.items[position].id(),
-            since: Instant::now(),
-        });
+        let in_hand = self
+            .thread
+            .start(plan.items[position].clone())
+            .map_err(|e| JobError::failed(0, e))?;
+        self.on_thread.push_back(in_hand);
         Ok(())
     }
 
@@ -290,7 +274,12 @@ fn serve_with(
         }
         if let Some(l) = local.as_mut() {
             if !l.on_thread.is_empty() || l.run.ending {
-                match l.outcomes.take().map_err(|e| JobError::failed(0, e))? {
+                match l
+                    .thread
+                    .outcomes
+                    .take()
+                    .map_err(|e| JobError::failed(0, e))?
+                {
                     Some(FromThread::Item {
                         id,
                         outcome,
@@ -344,10 +333,7 @@ fn serve_with(
                 own_items.is_empty()
             };
             if l.run.end_now(cx.plan, last, !l.on_thread.is_empty()) {
-                l.closing.store(true, Ordering::Relaxed);
-                l.to_thread
-                    .send(ToThread::EndRun)
-                    .map_err(|_| JobError::failed(0, "its render thread has exited"))?;
+                l.thread.end_run().map_err(|e| JobError::failed(0, e))?;
                 continue;
             }
         }
@@ -364,7 +350,8 @@ fn serve_with(
                 // While long items are being dealt a result can wait (its sender waits in its
                 // main thread); near the end every look counts.
                 let calm = dynamic && dealer.undealt_fraction() >= 0.25;
-                l.outcomes
+                l.thread
+                    .outcomes
                     .wait(&cx.transport, if calm { CALM_POLL } else { ITEM_POLL })
             }
             _ => cx.transport.recv_timeout(POLL),

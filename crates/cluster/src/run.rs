@@ -12,14 +12,15 @@
 use crate::protocol::{Counters, ItemResult, PixelRect, WorkItem};
 use crate::schedule::{JobPlan, Schedule};
 use crate::threads::panic_text;
-use crate::worker::{misfit, render_checked};
+use crate::watchdog::InHand;
+use crate::worker::{misfit, render_checked, Outcomes};
 use crate::WorkRenderer;
 use przsweep_sweep::integrate::Rgba;
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::Rect;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
 use std::time::Instant;
 
 /// The image of one run: f64 pixels of a rectangle of the image, the groups rendered into
@@ -245,6 +246,59 @@ pub(crate) enum FromThread {
         /// run ended it).
         requested: bool,
     },
+}
+
+/// A rank's render thread seen from its main thread: items go in, outcomes
+/// ([`FromThread`]) come back in the same order, with the runs' pieces among them. The same
+/// for rank 0 and the workers.
+pub(crate) struct RenderThread {
+    to_thread: mpsc::Sender<ToThread>,
+    /// The thread's outcomes, waited for together with the transport.
+    pub(crate) outcomes: Outcomes<FromThread>,
+    /// Set once this rank will be dealt nothing more ([`render_thread`]).
+    closing: Arc<AtomicBool>,
+}
+
+impl RenderThread {
+    /// Starts [`render_thread`] for `renderer` and `plan` in `scope`.
+    pub(crate) fn spawn<'scope, 'env>(
+        scope: &'scope std::thread::Scope<'scope, 'env>,
+        renderer: &'env dyn WorkRenderer,
+        plan: &'env JobPlan,
+    ) -> RenderThread {
+        let (to_thread, jobs) = mpsc::channel();
+        let (results, from_thread) = mpsc::channel();
+        let closing = Arc::new(AtomicBool::new(false));
+        let thread_closing = closing.clone();
+        scope.spawn(move || render_thread(renderer, plan, jobs, results, &thread_closing));
+        RenderThread {
+            to_thread,
+            outcomes: Outcomes::new(from_thread),
+            closing,
+        }
+    }
+
+    /// Hands `item` to the thread; what is now in hand.
+    pub(crate) fn start(&self, item: WorkItem) -> Result<InHand, String> {
+        let in_hand = InHand {
+            id: item.id(),
+            since: Instant::now(),
+        };
+        self.send(ToThread::Render(item))?;
+        Ok(in_hand)
+    }
+
+    /// Asks the thread to end its open run before its next item and behind its last.
+    pub(crate) fn end_run(&self) -> Result<(), String> {
+        self.closing.store(true, Ordering::Relaxed);
+        self.send(ToThread::EndRun)
+    }
+
+    fn send(&self, job: ToThread) -> Result<(), String> {
+        self.to_thread
+            .send(job)
+            .map_err(|_| "its render thread has exited".to_string())
+    }
 }
 
 /// Whether the items of `plan` on several ranks go into runs: leaf groups do.

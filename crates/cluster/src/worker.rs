@@ -4,7 +4,7 @@
 use crate::composite::RegionCompositor;
 use crate::deal::{opening, Deal};
 use crate::protocol::{Counters, ItemResult, Message, PixelRect, WorkItem};
-use crate::run::{render_thread, FromThread, RunState, ToThread};
+use crate::run::{FromThread, RenderThread, RunState};
 use crate::schedule::{clip_rows, heartbeat_interval, static_share, Assignment, Compositing};
 use crate::threads::panic_text;
 use crate::transport::{Received, Transport};
@@ -12,8 +12,7 @@ use crate::watchdog::{stuck, InHand};
 use crate::{JobError, RankContext, TransportError, WorkRenderer, POLL};
 use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 /// Requests a worker keeps outstanding under dynamic assignment (one item in hand, one queued);
@@ -212,16 +211,7 @@ pub(crate) fn run_worker(
     // Items render on a second thread, so that this one keeps receiving (a peer's large send
     // completes only when this rank receives it), sends heartbeats and watches the item's time.
     std::thread::scope(|scope| {
-        let (to_thread, jobs) = mpsc::channel::<ToThread>();
-        let (results, from_thread) = mpsc::channel();
-        let closing = Arc::new(AtomicBool::new(false));
-        let thread_closing = closing.clone();
-        scope.spawn(move || render_thread(renderer, plan, jobs, results, &thread_closing));
-        let mut thread = RenderThread {
-            to_thread,
-            outcomes: Outcomes::new(from_thread),
-            closing,
-        };
+        let mut thread = RenderThread::spawn(scope, renderer, plan);
         let outcome = state.work(cx, &mut thread);
         // The report goes out before the scope joins the render thread, which may be stuck
         // inside an item (rank 0 then ends the job, and under MPI this process with it).
@@ -272,37 +262,6 @@ fn stop_was_sent(cx: &RankContext) -> bool {
         }
     }
     false
-}
-
-/// A worker's render thread (run.rs [`render_thread`]): items go in, outcomes come back in
-/// the same order, with the runs' pieces among them.
-struct RenderThread {
-    to_thread: mpsc::Sender<ToThread>,
-    outcomes: Outcomes<FromThread>,
-    /// Set once this rank will be dealt nothing more (run.rs [`render_thread`]).
-    closing: Arc<AtomicBool>,
-}
-
-impl RenderThread {
-    /// Hands `item` to the thread; what is now in hand.
-    fn start(&self, item: WorkItem) -> Result<InHand, Cause> {
-        let in_hand = InHand {
-            id: item.id(),
-            since: Instant::now(),
-        };
-        self.to_thread
-            .send(ToThread::Render(item))
-            .map_err(|_| "its render thread has exited".to_string())?;
-        Ok(in_hand)
-    }
-
-    /// Asks the thread to end its open run before its next item and behind its last.
-    fn end_run(&self) -> Result<(), Cause> {
-        self.closing.store(true, Ordering::Relaxed);
-        self.to_thread
-            .send(ToThread::EndRun)
-            .map_err(|_| "its render thread has exited".to_string().into())
-    }
 }
 
 /// Why a worker stopped: the cause, the work item to blame if one is, and the peer found
