@@ -77,11 +77,12 @@ impl<'a> RegionCompositor<'a> {
                 .slot_of
                 .get(&id)
                 .ok_or_else(|| format!("result for unknown work item {id}"))?;
-            if self.received[slot] || slots.contains(&slot) {
+            if self.received[slot] {
                 return Err(format!("second result for work item {id}"));
             }
             slots.push(slot);
         }
+        // Consecutive slots are distinct, so an id named twice in one run is refused here.
         let consecutive = slots.windows(2).all(|w| w[1] == w[0] + 1);
         if ids.len() > 1 && (self.schedule == Schedule::Tiles || !consecutive) {
             return Err(format!(
@@ -322,5 +323,40 @@ mod tests {
         let mut c = RegionCompositor::new((0, 2, 3, 2), Schedule::Leaves, &slot_of);
         c.accept(1, solid(2, 3, 1, 1, [0.0; 4])).unwrap();
         assert!(c.accept(1, PixelRect::default()).is_err());
+    }
+
+    #[test]
+    fn a_run_is_composited_once_in_its_place_and_bad_runs_are_errors() {
+        // Four leaf groups, ids 10..13 in orders 0..3, on one pixel.
+        let slot_of: HashMap<u32, usize> = (0..4).map(|k| (10 + k, k as usize)).collect();
+        let layer = |a: f32| solid(0, 0, 1, 1, [a, 0.0, 0.0, a]);
+        let mut c = RegionCompositor::new((0, 0, 1, 1), Schedule::Leaves, &slot_of);
+        // The run of 11 and 12 comes first and waits for 10; 13 closes the image.
+        c.accept_run(&[11, 12], layer(0.5)).unwrap();
+        assert!(!c.is_complete());
+        c.accept(10, layer(0.5)).unwrap();
+        assert!(!c.is_complete());
+        c.accept(13, layer(0.5)).unwrap();
+        assert!(c.is_complete());
+        // Three layers of alpha 0.5 front to back: 0.5 + 0.25 + 0.125.
+        assert_eq!(c.into_pixels().rgba[0], [0.875, 0.0, 0.0, 0.875]);
+        for bad in [
+            vec![],
+            vec![10, 12],
+            vec![11, 10],
+            vec![11, 11],
+            vec![10, 99],
+        ] {
+            let mut c = RegionCompositor::new((0, 0, 1, 1), Schedule::Leaves, &slot_of);
+            assert!(c.accept_run(&bad, layer(0.5)).is_err(), "{bad:?}");
+        }
+        // A group already in a run cannot come again, alone or in another run.
+        let mut c = RegionCompositor::new((0, 0, 1, 1), Schedule::Leaves, &slot_of);
+        c.accept_run(&[10, 11], layer(0.5)).unwrap();
+        assert!(c.accept(11, layer(0.5)).is_err());
+        assert!(c.accept_run(&[11, 12], layer(0.5)).is_err());
+        // Tiles do not come in runs.
+        let mut c = RegionCompositor::new((0, 0, 1, 1), Schedule::Tiles, &slot_of);
+        assert!(c.accept_run(&[10, 11], layer(0.5)).is_err());
     }
 }
