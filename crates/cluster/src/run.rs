@@ -11,14 +11,12 @@
 
 use crate::protocol::{Counters, ItemResult, PixelRect, WorkItem};
 use crate::schedule::{JobPlan, Schedule};
-use crate::threads::panic_text;
 use crate::watchdog::InHand;
-use crate::worker::{misfit, render_checked, Outcomes};
+use crate::worker::{misfit, render_checked, timed_catching_panics, Outcomes};
 use crate::WorkRenderer;
 use przsweep_sweep::integrate::Rgba;
 use przsweep_sweep::modes::RenderMode;
 use przsweep_sweep::Rect;
-use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::Instant;
@@ -347,24 +345,14 @@ pub(crate) fn render_thread(
                             return;
                         }
                     }
-                    let start = Instant::now();
-                    let outcome =
-                        catch_unwind(AssertUnwindSafe(|| renderer.render_behind(&item, &mut run)));
-                    let seconds = start.elapsed().as_secs_f64();
-                    let outcome = match outcome {
-                        Ok(Ok(counters)) => {
-                            run.push(*id, *order);
-                            Ok((None, counters))
-                        }
-                        Ok(Err(cause)) => Err(cause),
-                        Err(panic) => Err(format!(
-                            "renderer panicked on work item {id}: {}",
-                            panic_text(&*panic)
-                        )),
-                    };
+                    let (outcome, seconds) =
+                        timed_catching_panics(&item, || renderer.render_behind(&item, &mut run));
+                    if outcome.is_ok() {
+                        run.push(*id, *order);
+                    }
                     FromThread::Item {
                         id: *id,
-                        outcome,
+                        outcome: outcome.map(|counters| (None, counters)),
                         seconds,
                     }
                 }

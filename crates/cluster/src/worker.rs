@@ -125,20 +125,10 @@ pub(crate) fn render_checked(
     width: u32,
     height: u32,
 ) -> (Result<(PixelRect, Counters), String>, f64) {
-    let start = Instant::now();
-    let outcome = catch_unwind(AssertUnwindSafe(|| renderer.render(item)));
-    let seconds = start.elapsed().as_secs_f64();
+    let (outcome, seconds) = timed_catching_panics(item, || renderer.render(item));
     let result = match outcome {
-        Ok(Ok(result)) => result,
-        Ok(Err(cause)) => return (Err(cause), seconds),
-        Err(panic) => {
-            let cause = format!(
-                "renderer panicked on work item {}: {}",
-                item.id(),
-                panic_text(&*panic)
-            );
-            return (Err(cause), seconds);
-        }
+        Ok(result) => result,
+        Err(cause) => return (Err(cause), seconds),
     };
     if let Some(why) = misfit(&result, width, height) {
         return (Err(format!("{why} (work item {})", item.id())), seconds);
@@ -151,6 +141,25 @@ pub(crate) fn render_checked(
         rgba: result.rgba,
     };
     (Ok((pixels, result.counters)), seconds)
+}
+
+/// Runs `render` (the renderer's work on `item`), timing it and turning a panic into the
+/// error that names the item; its outcome and seconds.
+pub(crate) fn timed_catching_panics<T>(
+    item: &WorkItem,
+    render: impl FnOnce() -> Result<T, String>,
+) -> (Result<T, String>, f64) {
+    let start = Instant::now();
+    let outcome = catch_unwind(AssertUnwindSafe(render));
+    let seconds = start.elapsed().as_secs_f64();
+    let outcome = outcome.unwrap_or_else(|panic| {
+        Err(format!(
+            "renderer panicked on work item {}: {}",
+            item.id(),
+            panic_text(&*panic)
+        ))
+    });
+    (outcome, seconds)
 }
 
 /// Why `result` is not a rectangle of pixels inside a `width x height` image, if it is not:
