@@ -12,6 +12,7 @@
 //! need no message: every rank makes them alike from the plan before the start handshake.
 
 use crate::protocol::WorkItem;
+use crate::work_split::lanes_by_work;
 use std::collections::HashMap;
 
 /// The answer to a request: the plan position of the item to send, or that there is no more.
@@ -60,30 +61,6 @@ fn work_of(item: &WorkItem) -> u64 {
     }
 }
 
-/// `work` cut into `lanes` consecutive lanes of about equal work: lane `k` starts at the first
-/// position whose work in front of it is at least `k / lanes` of the whole (plan_job's lanes
-/// of leaves start exactly there, work_split.rs `lane_starts`).
-fn lanes_of(work: &[u64], lanes: usize) -> Vec<(usize, usize)> {
-    let lanes = lanes.max(1) as u64;
-    let total: u64 = work.iter().sum();
-    let mut starts = Vec::new();
-    let mut before = 0u64;
-    for (position, w) in work.iter().enumerate() {
-        while (starts.len() as u64) < lanes && before * lanes >= starts.len() as u64 * total {
-            starts.push(position);
-        }
-        before += w;
-    }
-    while (starts.len() as u64) < lanes {
-        starts.push(work.len());
-    }
-    starts
-        .iter()
-        .enumerate()
-        .map(|(k, &a)| (a, starts.get(k + 1).copied().unwrap_or(work.len())))
-        .collect()
-}
-
 impl Dealer {
     /// A dealer of `items` (in plan order) to `ranks` ranks, all of them rendering.
     pub fn new(items: &[WorkItem], ranks: usize) -> Self {
@@ -118,7 +95,7 @@ impl Dealer {
         self.others = (rendering - 1).max(1) as u64;
         let first = ranks - rendering;
         if self.leaf_groups {
-            self.lanes = lanes_of(&self.work, rendering);
+            self.lanes = lanes_by_work(&self.work, rendering);
             self.lane_of = (0..ranks).map(|r| r.checked_sub(first)).collect();
         } else {
             self.lanes = vec![(0, self.work.len())];

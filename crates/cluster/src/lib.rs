@@ -59,8 +59,8 @@ pub use sweep_job::{plan_job, SweepRenderer, SUB_TILE};
 pub use threads::{run_in_process, ThreadTransport};
 pub use transport::{Envelope, Received, Transport};
 pub use work_split::{
-    group_sizes, lane_starts, tile_cost, tiles_by_cost, Grouping, GUIDED_MAX, GUIDED_MIN,
-    GUIDED_SHARES, LANE_ITEMS,
+    group_sizes, lane_starts, lanes_by_work, tile_cost, tiles_by_cost, Grouping, GUIDED_MAX,
+    GUIDED_MIN, GUIDED_SHARES, LANE_ITEMS,
 };
 
 use schedule::Layout;

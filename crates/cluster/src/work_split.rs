@@ -58,12 +58,39 @@ pub const GUIDED_MIN: usize = 4;
 /// share out at the end.
 pub const GUIDED_MAX: usize = 256;
 
-/// The first position of each of `lanes` lanes of `n` consecutive leaves: lane `k` starts at
-/// `ceil(k n / lanes)`, the first position with at least `k / lanes` of the leaves in front
-/// (the dealer finds the lanes by that rule, deal.rs).
+/// `work` (by position) cut into `lanes` consecutive lanes `[start, end)` of about equal
+/// work: lane `k` starts at the first position whose work in front of it is at least
+/// `k / lanes` of the whole. The dealer (deal.rs) finds its lanes of items so, and plan_job's
+/// lanes of leaves ([`lane_starts`]) are the same rule with one unit of work per leaf, so that
+/// they start exactly where the dealer's do.
+pub fn lanes_by_work(work: &[u64], lanes: usize) -> Vec<(usize, usize)> {
+    let lanes = lanes.max(1) as u64;
+    let total: u64 = work.iter().sum();
+    let mut starts = Vec::new();
+    let mut before = 0u64;
+    for (position, w) in work.iter().enumerate() {
+        while (starts.len() as u64) < lanes && before * lanes >= starts.len() as u64 * total {
+            starts.push(position);
+        }
+        before += w;
+    }
+    while (starts.len() as u64) < lanes {
+        starts.push(work.len());
+    }
+    starts
+        .iter()
+        .enumerate()
+        .map(|(k, &a)| (a, starts.get(k + 1).copied().unwrap_or(work.len())))
+        .collect()
+}
+
+/// The first position of each of `lanes` lanes of `n` consecutive leaves ([`lanes_by_work`]
+/// with one unit per leaf): lane `k` starts at `ceil(k n / lanes)`.
 pub fn lane_starts(n: usize, lanes: usize) -> Vec<usize> {
-    let lanes = lanes.max(1);
-    (0..lanes).map(|k| (k * n).div_ceil(lanes)).collect()
+    lanes_by_work(&vec![1; n], lanes)
+        .into_iter()
+        .map(|(start, _)| start)
+        .collect()
 }
 
 /// The sizes of consecutive groups of `n` leaves under `grouping` (they add up to `n`).
