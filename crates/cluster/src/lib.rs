@@ -150,10 +150,19 @@ pub fn run_job_with(
             ..RankStats::default()
         },
     };
-    if rank == 0 {
+    let outcome = if rank == 0 {
         master::run_master(&mut cx, renderer, abandon).map(Some)
     } else {
         worker::run_worker(&mut cx, renderer).map(|()| None)
+    };
+    // Nothing this rank sent may still be in flight when its job returns (the next job, or
+    // the process's end, would find it); a failed job's error stands whatever the flush says.
+    let flushed = transport.flush();
+    match outcome {
+        Ok(output) => flushed
+            .map(|()| output)
+            .map_err(|e| JobError::transport(rank, e)),
+        Err(e) => Err(e),
     }
 }
 

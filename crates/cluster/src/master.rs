@@ -356,7 +356,8 @@ fn serve_with(
             }
             _ => cx.transport.recv_timeout(POLL),
         }
-        .map_err(|e| JobError::failed(0, e))?;
+        // A send found undelivered here (sends complete in the background) names its peer.
+        .map_err(|e| JobError::transport(0, e))?;
         let envelope = match received {
             None if may_render => {
                 if let Some(l) = local.as_mut() {
@@ -464,7 +465,7 @@ fn start_handshake(cx: &mut RankContext) -> Result<(), JobError> {
         let received = cx
             .transport
             .recv_timeout(POLL)
-            .map_err(|e| JobError::failed(0, e))?;
+            .map_err(|e| JobError::transport(0, e))?;
         match received {
             None => {
                 let limit = cx.plan.stall_limit.filter(|&l| start.elapsed() > l);

@@ -1,9 +1,14 @@
 //! The MPI transport (rsmpi's environment over `MPI_COMM_WORLD`, point-to-point calls through
 //! checked `mpi-sys` FFI).
 //!
-//! Sends are non-blocking (`MPI_Isend`) and, while one waits to complete, incoming messages are
-//! received into a local inbox: two ranks that send large messages to each other at the same
-//! time therefore never deadlock, whatever the MPI library's eager limit.
+//! Sends are non-blocking (`MPI_Isend`): a send returns at once and its buffer is kept until
+//! the receiver has taken it, which every later call (send, receive, [`Transport::flush`])
+//! checks. A rank's main thread therefore goes on handing items to its render thread and
+//! asking for work while a large result travels (a blocking send of a 2 MB run piece held a
+//! worker's main thread for 2-8 ms on a 2-rank job on 2 cores, until rank 0 next looked).
+//! Incoming messages are received into a local inbox meanwhile: two ranks that send large
+//! messages to each other at the same time never deadlock, whatever the MPI library's eager
+//! limit.
 //!
 //! Errors are returned, not fatal: [`MpiTransport::initialize`] sets `MPI_ERRORS_RETURN` on the
 //! world communicator (rsmpi 0.8 has no call for it), and every probe, receive, send and test
@@ -28,8 +33,18 @@ use std::time::{Duration, Instant};
 pub struct MpiTransport {
     world: SimpleCommunicator,
     inbox: RefCell<VecDeque<Envelope>>,
+    /// Sends not yet completed, oldest first.
+    pending: RefCell<Vec<PendingSend>>,
     send_limit: Cell<Option<Duration>>,
     _universe: Universe,
+}
+
+/// One `MPI_Isend` in flight: its request and the bytes the library reads until it completes.
+struct PendingSend {
+    request: ffi::MPI_Request,
+    bytes: Vec<u8>,
+    to: usize,
+    since: Instant,
 }
 
 /// The text of an MPI error code (`MPI_Error_string`).
@@ -81,6 +96,7 @@ impl MpiTransport {
         Ok(MpiTransport {
             world,
             inbox: RefCell::new(VecDeque::new()),
+            pending: RefCell::new(Vec::new()),
             send_limit: Cell::new(None),
             _universe: universe,
         })
@@ -92,8 +108,61 @@ impl MpiTransport {
         self.send_limit.set(limit);
     }
 
+    /// Completes the sends whose receivers have taken them (`MPI_Test` on each, which also
+    /// moves the library's transfers on). A send still waiting after the send limit is to a
+    /// lost rank: `Err`. After an error the buffers of the sends in flight are leaked, not
+    /// freed: the library may still read them (the job is ending anyway).
+    fn progress_sends(&self) -> Result<(), TransportError> {
+        let mut pending = self.pending.borrow_mut();
+        let mut i = 0;
+        let mut failure = None;
+        while i < pending.len() {
+            let send = &mut pending[i];
+            let mut done: c_int = 0;
+            let mut status = empty_status();
+            // SAFETY: `send.request` is the live request of an Isend whose buffer is
+            // `send.bytes`, untouched until it completes.
+            let rc = unsafe { ffi::MPI_Test(&mut send.request, &mut done, &mut status) };
+            let to = send.to;
+            if let Err(e) = check(rc, || format!("MPI_Test of a send to rank {to}")) {
+                failure = Some(e);
+                break;
+            }
+            if done != 0 {
+                pending.swap_remove(i);
+                continue;
+            }
+            if let Some(limit) = self.send_limit.get().filter(|&l| send.since.elapsed() > l) {
+                failure = Some(TransportError::PeerLost {
+                    rank: to,
+                    message: format!(
+                        "has not received a message for {:.1} s (the send limit): lost",
+                        limit.as_secs_f64()
+                    ),
+                });
+                break;
+            }
+            i += 1;
+        }
+        match failure {
+            None => Ok(()),
+            Some(e) => {
+                for send in pending.drain(..) {
+                    std::mem::forget(send.bytes);
+                }
+                Err(e)
+            }
+        }
+    }
+
     /// Receives every message that has already arrived into the inbox.
+    ///
+    /// A probe that finds nothing moves the library on (MPICH's ch4 probes first, then makes
+    /// progress), so a message that arrived since the last look is seen only by the next probe:
+    /// after a miss the probe is made once more (with one probe per look, messages to a rank
+    /// polling every millisecond were taken 1-2 ms late).
     fn pull_arrived(&self) -> Result<(), TransportError> {
+        let mut misses = 0;
         loop {
             let mut flag: c_int = 0;
             // SAFETY: RSMPI_MESSAGE_NULL is a plain handle value.
@@ -112,7 +181,11 @@ impl MpiTransport {
             };
             check(rc, || "MPI_Improbe (a peer may be lost)".to_string())?;
             if flag == 0 {
-                return Ok(());
+                misses += 1;
+                if misses == 2 {
+                    return Ok(());
+                }
+                continue;
             }
             let from = status.MPI_SOURCE;
             let mut count: c_int = 0;
@@ -142,6 +215,12 @@ impl MpiTransport {
         }
     }
 }
+
+/// How many times a send tests its request before returning (a test of a small message that
+/// completed at once is the only one). With 1 test, 2 MB pieces of a 2-rank job on ML 256^3 at
+/// 512x512 were probed by rank 0 0.9-3.4 ms after their send (5 jobs); with 20, 0.6-4.1 ms,
+/// under 0.75 ms in 3 of 5.
+const SEND_TESTS: usize = 16;
 
 /// How long a receive keeps its sleeps short: the replies a rank waits for at a job's start
 /// (its first items) and end (the last results) come within a few milliseconds.
@@ -191,49 +270,29 @@ impl Transport for MpiTransport {
             )
         };
         check(rc, || format!("MPI_Isend to rank {to}"))?;
-        let start = Instant::now();
-        let mut spins = 0u32;
-        loop {
-            let mut done: c_int = 0;
-            let mut status = empty_status();
-            // SAFETY: `request` is the live request of the Isend above.
-            let rc = unsafe { ffi::MPI_Test(&mut request, &mut done, &mut status) };
-            let outcome = check(rc, || format!("MPI_Test of a send to rank {to}"))
-                .and_then(|()| self.pull_arrived().map(|()| done != 0));
-            let error = match outcome {
-                Ok(true) => return Ok(()),
-                Err(e) => Some(e),
-                Ok(false) => self
-                    .send_limit
-                    .get()
-                    .filter(|&limit| start.elapsed() > limit)
-                    .map(|limit| TransportError::PeerLost {
-                        rank: to,
-                        message: format!(
-                            "has not received a message for {:.1} s (the send limit): lost",
-                            limit.as_secs_f64()
-                        ),
-                    }),
-            };
-            if let Some(error) = error {
-                // The library may still read the buffer of a request that did not complete:
-                // it is leaked, not freed (the job is ending anyway).
-                std::mem::forget(bytes);
-                return Err(error);
-            }
-            spins += 1;
-            if spins > 100 {
-                std::thread::sleep(Duration::from_micros(50));
-            } else {
-                std::thread::yield_now();
+        self.pending.borrow_mut().push(PendingSend {
+            request,
+            bytes,
+            to,
+            since: Instant::now(),
+        });
+        // The library may send a large message's first part (its rendezvous request) only
+        // when it next makes progress: some tests here, not only at the next poll, which may
+        // be a millisecond or more away.
+        for _ in 0..SEND_TESTS {
+            self.progress_sends()?;
+            if self.pending.borrow().is_empty() {
+                break;
             }
         }
+        Ok(())
     }
     fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError> {
         let start = Instant::now();
         let deadline = start + timeout;
         let mut pause = Duration::from_micros(20);
         loop {
+            self.progress_sends()?;
             self.pull_arrived()?;
             if let Some(envelope) = self.inbox.borrow_mut().pop_front() {
                 return Ok(Some(Received::Message(envelope)));
@@ -251,7 +310,32 @@ impl Transport for MpiTransport {
             pause = (pause * 2).min(cap);
         }
     }
+    fn flush(&self) -> Result<(), TransportError> {
+        let mut spins = 0u32;
+        loop {
+            self.progress_sends()?;
+            if self.pending.borrow().is_empty() {
+                return Ok(());
+            }
+            // Messages sent to this rank meanwhile are received, so that two ranks flushing
+            // large sends to each other both complete.
+            self.pull_arrived()?;
+            spins += 1;
+            if spins > 100 {
+                std::thread::sleep(Duration::from_micros(50));
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
     fn abort(&self, code: i32) {
         self.world.abort(code)
+    }
+}
+
+impl Drop for MpiTransport {
+    /// Completes the sends still in flight (within the send limit) before MPI is finalized.
+    fn drop(&mut self) {
+        let _ = self.flush();
     }
 }

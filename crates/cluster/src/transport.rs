@@ -31,7 +31,13 @@ pub trait Transport {
     /// Number of ranks.
     fn size(&self) -> usize;
     /// Sends `bytes` with `tag` to rank `to`; does not wait for the receiver to receive it.
+    /// Messages from one rank to another arrive in the order they were sent.
     fn send(&self, to: usize, tag: u32, bytes: Vec<u8>) -> Result<(), TransportError>;
+    /// Waits until every message sent so far has been taken by its receiver (or its send
+    /// failed); transports that hand messages over at once have nothing to wait for.
+    fn flush(&self) -> Result<(), TransportError> {
+        Ok(())
+    }
     /// Waits up to `timeout` for the next message from any rank; `Ok(None)` on timeout.
     fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError>;
     /// Ends every rank of the job at once with exit code `code` (MPI_Abort); a no-op where
@@ -93,6 +99,9 @@ impl Transport for CountingTransport<'_> {
     }
     fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError> {
         self.inner.recv_timeout(timeout)
+    }
+    fn flush(&self) -> Result<(), TransportError> {
+        self.inner.flush()
     }
     fn abort(&self, code: i32) {
         self.inner.abort(code)

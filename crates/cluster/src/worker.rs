@@ -30,8 +30,8 @@ pub(crate) const ITEM_POLL: Duration = Duration::from_millis(1);
 
 /// The longest such sleep when nothing the rank receives is urgent: a worker whose render
 /// thread holds [`ON_THREAD`] items and that receives no pieces, or rank 0 while a quarter or
-/// more of the work is still to be dealt (items are then long, and a worker sending a result
-/// waits in its own thread, not its render thread). Each wake-up of a rank's main thread
+/// more of the work is still to be dealt (items are then long, and a worker's result waits in
+/// its transport, holding up no thread: sends do not block). Each wake-up of a rank's main thread
 /// takes a core from a render thread: with 1 ms sleeps a 2-rank job on 2 cores (ML 256^3 at
 /// 512x512) switched context about 530 times per rank, with these about 425.
 pub(crate) const CALM_POLL: Duration = Duration::from_millis(3);
@@ -392,9 +392,9 @@ impl<'a> WorkerState<'a> {
                         let pixels =
                             record(cx, outcome, seconds).map_err(|e| Cause::item(id, e.into()))?;
                         run.item_done(pixels.is_none());
-                        // The request goes first: it is small and arrives at once, while a
-                        // large result completes only when rank 0 next looks, and the answer
-                        // should be here before the item now rendering ends.
+                        // The request goes first: rank 0 takes messages in the order they were
+                        // sent, a large result only when it next looks, and the answer should
+                        // be here before the item now rendering ends.
                         if dynamic && !self.no_more_work {
                             let finished = if pixels.is_none() {
                                 vec![id]
