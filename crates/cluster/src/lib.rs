@@ -156,10 +156,12 @@ pub fn run_job_with(
         worker::run_worker(&mut cx, renderer).map(|()| None)
     };
     // Nothing this rank sent may still be in flight when its job returns (the next job, or
-    // the process's end, would find it); a failed job's error stands whatever the flush says.
-    let flushed = transport.flush();
+    // the process's end, would find it; a worker's report of its failure is among them). A
+    // failed job returns at once: its error is what counts, and a send to a lost peer would
+    // only complete at the send limit.
     match outcome {
-        Ok(output) => flushed
+        Ok(output) => transport
+            .flush()
             .map(|()| output)
             .map_err(|e| JobError::transport(rank, e)),
         Err(e) => Err(e),

@@ -216,12 +216,6 @@ impl MpiTransport {
     }
 }
 
-/// How many times a send tests its request before returning (a test of a small message that
-/// completed at once is the only one). With 1 test, 2 MB pieces of a 2-rank job on ML 256^3 at
-/// 512x512 were probed by rank 0 0.9-3.4 ms after their send (5 jobs); with 20, 0.6-4.1 ms,
-/// under 0.75 ms in 3 of 5.
-const SEND_TESTS: usize = 16;
-
 /// How long a receive keeps its sleeps short: the replies a rank waits for at a job's start
 /// (its first items) and end (the last results) come within a few milliseconds.
 const QUICK_WAIT: Duration = Duration::from_millis(20);
@@ -276,16 +270,7 @@ impl Transport for MpiTransport {
             to,
             since: Instant::now(),
         });
-        // The library may send a large message's first part (its rendezvous request) only
-        // when it next makes progress: some tests here, not only at the next poll, which may
-        // be a millisecond or more away.
-        for _ in 0..SEND_TESTS {
-            self.progress_sends()?;
-            if self.pending.borrow().is_empty() {
-                break;
-            }
-        }
-        Ok(())
+        self.progress_sends()
     }
     fn recv_timeout(&self, timeout: Duration) -> Result<Option<Received>, TransportError> {
         let start = Instant::now();
