@@ -157,10 +157,9 @@ impl MpiTransport {
 
     /// Receives every message that has already arrived into the inbox.
     ///
-    /// A probe that finds nothing moves the library on (MPICH's ch4 probes first, then makes
-    /// progress), so a message that arrived since the last look is seen only by the next probe:
-    /// after a miss the probe is made once more (with one probe per look, messages to a rank
-    /// polling every millisecond were taken 1-2 ms late).
+    /// A probe that finds nothing moves the library on (MPICH's ch4 `MPID_Improbe` probes
+    /// first, then makes progress), so a message brought in by that progress is seen only by
+    /// the next probe: after a miss the probe is made once more, not a poll interval later.
     fn pull_arrived(&self) -> Result<(), TransportError> {
         let mut misses = 0;
         loop {
