@@ -160,6 +160,9 @@ impl MpiTransport {
     /// A probe that finds nothing moves the library on (MPICH's ch4 `MPID_Improbe` probes
     /// first, then makes progress), so a message brought in by that progress is seen only by
     /// the next probe: after a miss the probe is made once more, not a poll interval later.
+    /// With one probe per look, 2 MB messages to a rank looking every millisecond were
+    /// received 2.1-2.4 ms (medians) after their send, with two 1.05-1.33 ms (four runs of
+    /// `examples/probe_latency`, a busy thread on each rank).
     fn pull_arrived(&self) -> Result<(), TransportError> {
         let mut misses = 0;
         loop {
