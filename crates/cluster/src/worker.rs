@@ -31,9 +31,9 @@ pub(crate) const ITEM_POLL: Duration = Duration::from_millis(1);
 /// The longest such sleep when nothing the rank receives is urgent: a worker whose render
 /// thread holds [`ON_THREAD`] items and that receives no pieces, or rank 0 while a quarter or
 /// more of the work is still to be dealt (items are then long, and a worker's result waits in
-/// its transport, holding up no thread: sends do not block). Each wake-up of a rank's main thread
-/// takes a core from a render thread: with 1 ms sleeps a 2-rank job on 2 cores (ML 256^3 at
-/// 512x512) switched context about 530 times per rank, with these about 425.
+/// its transport, holding up no thread: sends do not block). Each wake-up of a rank's main
+/// thread takes a core from a render thread: with 1 ms sleeps a 2-rank job on 2 cores (ML
+/// 256^3 at 512x512) switched context about 530 times per rank, with these about 425.
 pub(crate) const CALM_POLL: Duration = Duration::from_millis(3);
 
 /// The outcomes of a rank's render thread, waited for together with the transport: the rank
