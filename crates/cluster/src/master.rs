@@ -92,7 +92,7 @@ fn serve(
     let plan: &JobPlan = cx.plan;
     std::thread::scope(|scope| {
         let mut local = LocalRenderer {
-            thread: RenderThread::spawn(scope, renderer, plan),
+            thread: RenderThread::spawn(scope, renderer, plan, false),
             on_thread: VecDeque::new(),
             longest: Duration::ZERO,
             run: RunState::default(),
@@ -309,6 +309,7 @@ fn serve_with(
                         ids,
                         pixels,
                         requested,
+                        ..
                     }) => {
                         l.run.ended(requested);
                         if !ids.is_empty() {

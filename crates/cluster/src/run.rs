@@ -168,6 +168,36 @@ impl RunImage {
     }
 }
 
+impl RunImage {
+    /// Ends the run as the frame of its [`crate::protocol::Message::Result`] (gather
+    /// compositing: the piece goes to rank 0 whole), the f64 pixels converted straight into
+    /// it ([`crate::protocol::Message::result_frame`]); the buffer is cleared as by
+    /// [`RunImage::take`].
+    pub(crate) fn take_frame(&mut self) -> (Vec<u32>, Vec<u8>) {
+        let ids = std::mem::take(&mut self.ids);
+        let Some(d) = self.drawn.take() else {
+            let frame = crate::protocol::Message::result_frame(ids.clone(), (0, 0, 0, 0), |_| {});
+            return (ids, frame);
+        };
+        let (w, dw) = (self.area.width() as usize, d.width() as usize);
+        let (area, pixels) = (self.area, &mut self.pixels);
+        let rect = (d.x0, d.y0, d.width(), d.height());
+        let frame = crate::protocol::Message::result_frame(ids.clone(), rect, |bytes| {
+            for (y, out) in (d.y0..d.y1).zip(bytes.chunks_exact_mut(dw * 16)) {
+                let at = (y - area.y0) as usize * w + (d.x0 - area.x0) as usize;
+                let row = &mut pixels[at..at + dw];
+                for (o, p) in out.chunks_exact_mut(16).zip(row.iter()) {
+                    for (c, v) in o.chunks_exact_mut(4).zip(p) {
+                        c.copy_from_slice(&(*v as f32).to_le_bytes());
+                    }
+                }
+                row.fill([0.0; 4]);
+            }
+        });
+        (ids, frame)
+    }
+}
+
 /// Copies the rows of `rect` from `src` (the pixels of `from`) into `dst` (those of `to`).
 fn copy_rows(src: &[Rgba], from: Rect, dst: &mut [Rgba], to: Rect, rect: Rect) {
     let (fw, tw, rw) = (
@@ -238,8 +268,11 @@ pub(crate) enum FromThread {
     Run {
         /// The items the run holds.
         ids: Vec<u32>,
-        /// The drawn part of its image.
+        /// The drawn part of its image (empty when `frame` holds it).
         pixels: PixelRect,
+        /// Its [`crate::protocol::Message::Result`] to rank 0, when the thread writes frames
+        /// ([`RenderThread::spawn`]).
+        frame: Option<Vec<u8>>,
         /// Whether it answers [`ToThread::EndRun`] (else an item that does not continue the
         /// run ended it).
         requested: bool,
@@ -258,17 +291,19 @@ pub(crate) struct RenderThread {
 }
 
 impl RenderThread {
-    /// Starts [`render_thread`] for `renderer` and `plan` in `scope`.
+    /// Starts [`render_thread`] for `renderer` and `plan` in `scope`; with `frames` it ends
+    /// each run as the frame of its result to rank 0 (a worker under gather compositing).
     pub(crate) fn spawn<'scope, 'env>(
         scope: &'scope std::thread::Scope<'scope, 'env>,
         renderer: &'env dyn WorkRenderer,
         plan: &'env JobPlan,
+        frames: bool,
     ) -> RenderThread {
         let (to_thread, jobs) = mpsc::channel();
         let (results, from_thread) = mpsc::channel();
         let closing = Arc::new(AtomicBool::new(false));
         let thread_closing = closing.clone();
-        scope.spawn(move || render_thread(renderer, plan, jobs, results, &thread_closing));
+        scope.spawn(move || render_thread(renderer, plan, frames, jobs, results, &thread_closing));
         RenderThread {
             to_thread,
             outcomes: Outcomes::new(from_thread),
@@ -299,6 +334,24 @@ impl RenderThread {
     }
 }
 
+/// Ends `run`: the report of it, with its pixels as the frame of its result to rank 0 when
+/// the thread writes `frames` (`requested`: it answers [`ToThread::EndRun`]).
+fn end_run(run: &mut RunImage, frames: bool, requested: bool) -> FromThread {
+    let (ids, pixels, frame) = if frames {
+        let (ids, frame) = run.take_frame();
+        (ids, PixelRect::default(), Some(frame))
+    } else {
+        let (ids, pixels) = run.take();
+        (ids, pixels, None)
+    };
+    FromThread::Run {
+        ids,
+        pixels,
+        frame,
+        requested,
+    }
+}
+
 /// Whether the items of `plan` on several ranks go into runs: leaf groups do.
 pub(crate) fn uses_runs(plan: &JobPlan) -> bool {
     plan.schedule == Schedule::Leaves
@@ -315,6 +368,7 @@ pub(crate) fn uses_runs(plan: &JobPlan) -> bool {
 pub(crate) fn render_thread(
     renderer: &dyn WorkRenderer,
     plan: &JobPlan,
+    frames: bool,
     jobs: mpsc::Receiver<ToThread>,
     out: mpsc::Sender<FromThread>,
     closing: &AtomicBool,
@@ -323,27 +377,13 @@ pub(crate) fn render_thread(
     let mut run = RunImage::new(plan.width, plan.height, plan.mode);
     for job in jobs {
         let report = match job {
-            ToThread::EndRun => {
-                let (ids, pixels) = run.take();
-                FromThread::Run {
-                    ids,
-                    pixels,
-                    requested: true,
-                }
-            }
+            ToThread::EndRun => end_run(&mut run, frames, true),
             ToThread::Render(item) => match (&item, runs) {
                 (WorkItem::Leaves { id, order, .. }, true) => {
                     let last_items = closing.load(Ordering::Relaxed);
-                    if !run.continues(*order) || (last_items && !run.is_empty()) {
-                        let (ids, pixels) = run.take();
-                        let ended = FromThread::Run {
-                            ids,
-                            pixels,
-                            requested: false,
-                        };
-                        if out.send(ended).is_err() {
-                            return;
-                        }
+                    let ends = !run.continues(*order) || (last_items && !run.is_empty());
+                    if ends && out.send(end_run(&mut run, frames, false)).is_err() {
+                        return;
                     }
                     let (outcome, seconds) =
                         timed_catching_panics(&item, || renderer.render_behind(&item, &mut run));
@@ -405,7 +445,7 @@ mod tests {
         let (to, from_main) = mpsc::channel();
         let (to_main, from_thread) = mpsc::channel();
         std::thread::scope(|s| {
-            s.spawn(|| render_thread(&Dot, &plan, from_main, to_main, &closing));
+            s.spawn(|| render_thread(&Dot, &plan, false, from_main, to_main, &closing));
             let mut out = Vec::new();
             for (k, job) in jobs.into_iter().enumerate() {
                 if k == close_at {
@@ -515,6 +555,58 @@ mod tests {
             .unwrap();
         let (_, px) = run.take();
         assert_eq!((px.width, px.height, px.rgba[0]), (1, 1, [0.1f32; 4]));
+    }
+
+    #[test]
+    fn a_run_ended_as_a_frame_is_its_piece_encoded_and_leaves_the_buffer_clear() {
+        let fill = |run: &mut RunImage| {
+            run.combine_behind(&piece(1, 1, 3, 2, [0.25, 0.0, 0.1, 0.5]))
+                .unwrap();
+            run.push(10, 3);
+            run.combine_behind(&piece(2, 2, 4, 3, [0.0, 0.3, 0.0, 0.7]))
+                .unwrap();
+            run.push(11, 4);
+        };
+        let (mut a, mut b) = (
+            RunImage::new(8, 6, RenderMode::Composite),
+            RunImage::new(8, 6, RenderMode::Composite),
+        );
+        fill(&mut a);
+        fill(&mut b);
+        let (ids, px) = a.take();
+        let (frame_ids, frame) = b.take_frame();
+        let message = crate::protocol::Message::Result {
+            item_ids: ids.clone(),
+            result: ItemResult {
+                x0: px.x0,
+                y0: px.y0,
+                width: px.width,
+                height: px.height,
+                rgba: px.rgba,
+                counters: Counters::default(),
+            },
+        };
+        assert_eq!((frame_ids, frame), (ids, message.encode()));
+        // The next run starts from zeros; an empty one is an empty result.
+        b.combine_behind(&piece(0, 0, 1, 1, [0.1; 4])).unwrap();
+        b.push(12, 5);
+        let (_, frame) = b.take_frame();
+        let Ok(crate::protocol::Message::Result { result, .. }) =
+            crate::protocol::Message::decode(crate::protocol::Message::RESULT_TAG, &frame)
+        else {
+            panic!("not a result");
+        };
+        assert_eq!(
+            (result.width, result.height, result.rgba),
+            (1, 1, vec![[0.1f32; 4]])
+        );
+        let (ids, frame) = b.take_frame();
+        let decoded =
+            crate::protocol::Message::decode(crate::protocol::Message::RESULT_TAG, &frame);
+        assert!(ids.is_empty());
+        assert!(
+            matches!(decoded, Ok(crate::protocol::Message::Result { result, .. }) if result.rgba.is_empty())
+        );
     }
 
     #[test]

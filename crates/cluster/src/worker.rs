@@ -220,7 +220,9 @@ pub(crate) fn run_worker(
     // Items render on a second thread, so that this one keeps receiving (a peer's large send
     // completes only when this rank receives it), sends heartbeats and watches the item's time.
     std::thread::scope(|scope| {
-        let mut thread = RenderThread::spawn(scope, renderer, plan);
+        // Under gather a run's piece goes to rank 0 whole: the render thread writes its frame.
+        let frames = state.compositor.is_none();
+        let mut thread = RenderThread::spawn(scope, renderer, plan, frames);
         let outcome = state.work(cx, &mut thread);
         // The report goes out before the scope joins the render thread, which may be stuck
         // inside an item (rank 0 then ends the job, and under MPI this process with it).
@@ -412,12 +414,18 @@ impl<'a> WorkerState<'a> {
                     Some(FromThread::Run {
                         ids,
                         pixels,
+                        frame,
                         requested,
                     }) => {
                         run.ended(requested);
-                        if let Some(&id) = ids.first() {
-                            self.deliver(cx, ids, pixels)
-                                .map_err(|e| Cause::item(id, e))?;
+                        match (ids.first(), frame) {
+                            (None, _) => {}
+                            (Some(_), Some(frame)) => {
+                                cx.transport.send(0, Message::RESULT_TAG, frame)?
+                            }
+                            (Some(&id), None) => self
+                                .deliver(cx, ids, pixels)
+                                .map_err(|e| Cause::item(id, e))?,
                         }
                         continue;
                     }
