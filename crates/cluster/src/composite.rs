@@ -2,6 +2,7 @@
 //! images are composited front to back strictly in visibility order, buffering early arrivals.
 
 use crate::protocol::PixelRect;
+use crate::result_wire::{pixel, WirePixels};
 use crate::schedule::Schedule;
 use przsweep_sweep::integrate::over;
 use przsweep_sweep::modes::RenderMode;
@@ -19,7 +20,25 @@ pub(crate) struct RegionCompositor<'a> {
     next_slot: usize,
     /// Pieces that came before the ones in front of them: by first slot, with the slot
     /// after their last.
-    early: BTreeMap<usize, (PixelRect, usize)>,
+    early: BTreeMap<usize, (Piece, usize)>,
+}
+
+/// A piece's pixels: decoded, or still in the frame they came in (result_wire.rs).
+enum Piece {
+    /// Decoded pixels.
+    Pixels(PixelRect),
+    /// A result's pixels in its frame.
+    Wire(WirePixels),
+}
+
+impl Piece {
+    /// Its rectangle: x0, y0, width, height.
+    fn rect(&self) -> (u32, u32, u32, u32) {
+        match self {
+            Piece::Pixels(p) => (p.x0, p.y0, p.width, p.height),
+            Piece::Wire(p) => (p.x0, p.y0, p.width, p.height),
+        }
+    }
 }
 
 impl<'a> RegionCompositor<'a> {
@@ -68,6 +87,23 @@ impl<'a> RegionCompositor<'a> {
     /// visibility order (run.rs), front to back; checks that they are expected and that the
     /// piece fits the target.
     pub fn accept_run(&mut self, ids: &[u32], piece: PixelRect) -> Result<(), String> {
+        if piece.rgba.len() as u64 != u64::from(piece.width) * u64::from(piece.height) {
+            let id = ids.first().copied().unwrap_or_default();
+            return Err(format!(
+                "result for work item {id} has the wrong number of pixels"
+            ));
+        }
+        self.accept_piece(ids, Piece::Pixels(piece))
+    }
+
+    /// [`RegionCompositor::accept_run`] for pixels left in the frame they came in: they are
+    /// composited from there (a piece that has to wait is decoded).
+    pub fn accept_wire(&mut self, ids: &[u32], piece: WirePixels) -> Result<(), String> {
+        self.accept_piece(ids, Piece::Wire(piece))
+    }
+
+    /// Takes a piece whose pixel count is checked already.
+    fn accept_piece(&mut self, ids: &[u32], piece: Piece) -> Result<(), String> {
         let Some(&item_id) = ids.first() else {
             return Err("result for no work item".into());
         };
@@ -94,41 +130,41 @@ impl<'a> RegionCompositor<'a> {
         }
         self.n_received += slots.len();
         let (first_slot, end_slot) = (slots[0], slots[slots.len() - 1] + 1);
-        if piece.rgba.len() as u64 != u64::from(piece.width) * u64::from(piece.height) {
-            return Err(format!(
-                "result for work item {item_id} has the wrong number of pixels"
-            ));
-        }
+        let (x0, y0, width, height) = piece.rect();
         let t = &self.target;
-        let inside = piece.width == 0
-            || piece.height == 0
-            || (piece.x0 >= t.x0
-                && piece.y0 >= t.y0
-                && u64::from(piece.x0) + u64::from(piece.width)
-                    <= u64::from(t.x0) + u64::from(t.width)
-                && u64::from(piece.y0) + u64::from(piece.height)
-                    <= u64::from(t.y0) + u64::from(t.height));
+        let inside = width == 0
+            || height == 0
+            || (x0 >= t.x0
+                && y0 >= t.y0
+                && u64::from(x0) + u64::from(width) <= u64::from(t.x0) + u64::from(t.width)
+                && u64::from(y0) + u64::from(height) <= u64::from(t.y0) + u64::from(t.height));
         if !inside {
             return Err(format!(
-                "result for work item {item_id} ({}x{} at {},{}) lies outside the {}x{} area at {},{}",
-                piece.width, piece.height, piece.x0, piece.y0, t.width, t.height, t.x0, t.y0
+                "result for work item {item_id} ({width}x{height} at {x0},{y0}) lies outside the {}x{} area at {},{}",
+                t.width, t.height, t.x0, t.y0
             ));
         }
-        match self.schedule {
+        match (self.schedule, piece) {
             // A tile that is the whole target (a one-rank job's one item) is taken, not
             // copied: tiles do not overlap, so it is the only one.
-            Schedule::Tiles if self.covers(&piece) => self.target.rgba = piece.rgba,
-            Schedule::Tiles => self.apply(&piece),
-            Schedule::Leaves => {
+            (Schedule::Tiles, Piece::Pixels(p)) if self.covers(&p) => self.target.rgba = p.rgba,
+            (Schedule::Tiles, piece) => self.apply(&piece),
+            (Schedule::Leaves, piece) => {
+                // A piece that waits for the ones in front keeps its frame (no larger than
+                // its decoded pixels).
                 self.early.insert(first_slot, (piece, end_slot));
                 while let Some((next, end)) = self.early.remove(&self.next_slot) {
                     // The first piece `over` a transparent target is that piece (1 - 0 = 1,
                     // 0 + 1 s = s), so a whole first piece is taken as it is.
-                    if self.covers(&next) && self.target.rgba.is_empty() && self.mode.is_composite()
-                    {
-                        self.target.rgba = next.rgba;
-                    } else {
-                        self.apply(&next);
+                    match next {
+                        Piece::Pixels(p)
+                            if self.covers(&p)
+                                && self.target.rgba.is_empty()
+                                && self.mode.is_composite() =>
+                        {
+                            self.target.rgba = p.rgba
+                        }
+                        next => self.apply(&next),
                     }
                     self.next_slot = end;
                 }
@@ -169,27 +205,55 @@ impl<'a> RegionCompositor<'a> {
         self.target
     }
 
-    fn apply(&mut self, piece: &PixelRect) {
+    fn apply(&mut self, piece: &Piece) {
         let (tw, tx0, ty0) = (self.target.width as usize, self.target.x0, self.target.y0);
         let (schedule, mode) = (self.schedule, self.mode);
+        let (x0, y0, width, height) = piece.rect();
+        let w = width as usize;
+        // One row of a piece in its frame at a time, copied out (its bytes need not be
+        // aligned for f32): the compositing loop then runs on f32 pixels as for a decoded
+        // piece (decoding each pixel inside it made it twice as slow).
+        let mut row_pixels = match piece {
+            Piece::Wire(_) => vec![[0.0f32; 4]; w],
+            Piece::Pixels(_) => Vec::new(),
+        };
         let target = self.pixels();
-        for row in 0..piece.height as usize {
-            let ty = (piece.y0 - ty0) as usize + row;
-            let tx = (piece.x0 - tx0) as usize;
-            let dst = &mut target[ty * tw + tx..ty * tw + tx + piece.width as usize];
-            let src = &piece.rgba[row * piece.width as usize..(row + 1) * piece.width as usize];
-            match schedule {
-                Schedule::Tiles => dst.copy_from_slice(src),
-                // Front-to-back `over` (in f32, as the pieces are) or a per-ray statistic.
-                Schedule::Leaves if mode.is_composite() => {
-                    dst.iter_mut().zip(src).for_each(|(d, s)| over(d, *s))
+        for row in 0..height as usize {
+            let ty = (y0 - ty0) as usize + row;
+            let tx = (x0 - tx0) as usize;
+            let dst = &mut target[ty * tw + tx..ty * tw + tx + w];
+            let src = match piece {
+                Piece::Pixels(p) => &p.rgba[row * w..(row + 1) * w],
+                Piece::Wire(p) => {
+                    let bytes = p.row(row);
+                    if cfg!(target_endian = "little") {
+                        bytemuck::cast_slice_mut::<[f32; 4], u8>(&mut row_pixels)
+                            .copy_from_slice(bytes);
+                    } else {
+                        for (px, b) in row_pixels.iter_mut().zip(bytes.chunks_exact(16)) {
+                            *px = pixel(b);
+                        }
+                    }
+                    &row_pixels[..]
                 }
-                Schedule::Leaves => dst
-                    .iter_mut()
-                    .zip(src)
-                    .for_each(|(d, s)| mode.combine_f32(d, s)),
-            }
+            };
+            combine_row(schedule, mode, dst, src);
         }
+    }
+}
+
+/// Combines one row of a piece's pixels into `dst`: placed (tiles), front-to-back `over` (in
+/// f32, as the pieces are) or a per-ray statistic (leaf groups).
+fn combine_row(schedule: Schedule, mode: RenderMode, dst: &mut [[f32; 4]], src: &[[f32; 4]]) {
+    match schedule {
+        Schedule::Tiles => dst.copy_from_slice(src),
+        Schedule::Leaves if mode.is_composite() => {
+            dst.iter_mut().zip(src).for_each(|(d, s)| over(d, *s))
+        }
+        Schedule::Leaves => dst
+            .iter_mut()
+            .zip(src)
+            .for_each(|(d, s)| mode.combine_f32(d, s)),
     }
 }
 
@@ -251,6 +315,71 @@ mod tests {
                 assert!((px[ch] - expected[ch]).abs() < 1e-6, "{arrival:?}: {px:?}");
             }
         }
+    }
+
+    #[test]
+    fn pieces_in_their_frames_composite_as_decoded_ones_in_any_arrival_order() {
+        let slot_of: HashMap<u32, usize> = [(7, 0), (8, 1), (9, 2)].into_iter().collect();
+        let piece = |id: u32| {
+            let (x0, y0, w, h) = (id - 7, 1, 3, 2);
+            let rgba: Vec<[f32; 4]> = (0..w * h)
+                .map(|i| {
+                    [
+                        0.1 * i as f32,
+                        0.05 * id as f32,
+                        0.3,
+                        0.2 + 0.1 * (id - 7) as f32,
+                    ]
+                })
+                .collect();
+            PixelRect {
+                x0,
+                y0,
+                width: w,
+                height: h,
+                rgba,
+            }
+        };
+        let frame = |id: u32| {
+            let p = piece(id);
+            let message = crate::protocol::Message::Result {
+                item_ids: vec![id],
+                result: crate::protocol::ItemResult {
+                    x0: p.x0,
+                    y0: p.y0,
+                    width: p.width,
+                    height: p.height,
+                    rgba: p.rgba,
+                    counters: Default::default(),
+                },
+            };
+            crate::result_wire::read_result(message.encode()).unwrap().1
+        };
+        for schedule in [Schedule::Leaves, Schedule::Tiles] {
+            let slot_of = &slot_of;
+            for arrival in [[7, 8, 9], [9, 8, 7], [8, 9, 7]] {
+                let mut decoded = RegionCompositor::new((0, 0, 6, 4), schedule, slot_of);
+                let mut wire = RegionCompositor::new((0, 0, 6, 4), schedule, slot_of);
+                for id in arrival {
+                    decoded.accept(id, piece(id)).unwrap();
+                    wire.accept_wire(&[id], frame(id)).unwrap();
+                }
+                assert!(decoded.is_complete() && wire.is_complete());
+                let bits = |c: RegionCompositor| -> Vec<u32> {
+                    c.into_pixels()
+                        .rgba
+                        .iter()
+                        .flatten()
+                        .map(|v| v.to_bits())
+                        .collect()
+                };
+                assert_eq!(bits(decoded), bits(wire), "{schedule:?} {arrival:?}");
+            }
+        }
+        // A piece in its frame is checked like any other.
+        let mut c = RegionCompositor::new((0, 0, 2, 2), Schedule::Leaves, &slot_of);
+        let err = c.accept_wire(&[7], frame(7)).unwrap_err();
+        assert!(err.contains("lies outside"), "{err}");
     }
 
     #[test]

@@ -23,6 +23,7 @@ mod peak_rss;
 mod pixel_bytes;
 mod protocol;
 mod render_job;
+mod result_wire;
 mod run;
 mod schedule;
 mod sweep_job;

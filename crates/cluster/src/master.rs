@@ -5,6 +5,7 @@
 use crate::composite::{place, RegionCompositor};
 use crate::deal::{opening, Deal, Dealer};
 use crate::protocol::{Counters, Message, PixelRect};
+use crate::result_wire::read_result;
 use crate::run::{FromThread, RenderThread, RunState};
 use crate::schedule::JobPlan;
 use crate::schedule::{clip_rows, static_share, Assignment, Compositing};
@@ -378,6 +379,21 @@ fn serve_with(
             longest_gap = longest_gap.max(at.elapsed());
             *at = Instant::now();
         }
+        if envelope.tag == Message::RESULT_TAG && !direct {
+            // A result is composited from the bytes it came in (result_wire.rs).
+            let (item_ids, pixels) =
+                read_result(envelope.bytes).map_err(|e| JobError::failed(from, e))?;
+            // A request waiting for this result is answered before the compositing.
+            for &id in &item_ids {
+                answer(cx, from, dealer.returned(from, id))?;
+            }
+            let start = Instant::now();
+            compositor
+                .accept_wire(&item_ids, pixels)
+                .map_err(|e| JobError::failed(from, e))?;
+            cx.stats.composite_seconds += start.elapsed().as_secs_f64();
+            continue;
+        }
         let message = Message::decode(envelope.tag, &envelope.bytes)
             .map_err(|e| JobError::failed(from, e))?;
         match message {
@@ -386,24 +402,6 @@ fn serve_with(
                     answer(cx, from, dealer.returned(from, id))?;
                 }
                 answer(cx, from, dealer.request(from).into_iter().collect())?;
-            }
-            Message::Result { item_ids, result } if !direct => {
-                // A request waiting for this result is answered before the compositing.
-                for &id in &item_ids {
-                    answer(cx, from, dealer.returned(from, id))?;
-                }
-                let start = Instant::now();
-                let pixels = crate::protocol::PixelRect {
-                    x0: result.x0,
-                    y0: result.y0,
-                    width: result.width,
-                    height: result.height,
-                    rgba: result.rgba,
-                };
-                compositor
-                    .accept_run(&item_ids, pixels)
-                    .map_err(|e| JobError::failed(from, e))?;
-                cx.stats.composite_seconds += start.elapsed().as_secs_f64();
             }
             Message::Piece { item_ids, pixels } if direct => {
                 for &id in &item_ids {

@@ -242,59 +242,6 @@ impl Message {
     /// The kind code (and transport tag) of [`Message::Result`].
     pub(crate) const RESULT_TAG: u32 = 4;
 
-    /// The frame of a [`Message::Result`] of `item_ids` with default counters, whose pixels
-    /// (`rect`'s width x height of them) `write_pixels` writes straight into the frame, 16
-    /// bytes each (four f32 little-endian: pixel_bytes.rs): the bytes of that message's
-    /// [`Message::encode`] without a pixel vector on the way. A run's piece (run.rs) is 2 MB
-    /// on ML 256^3 at 512x512; its f32 copy and the copy into the frame took 1.2-1.5 ms of
-    /// fresh memory and copying near the job's end.
-    pub(crate) fn result_frame(
-        item_ids: Vec<u32>,
-        rect: (u32, u32, u32, u32),
-        write_pixels: impl FnOnce(&mut [u8]),
-    ) -> Vec<u8> {
-        let (x0, y0, width, height) = rect;
-        let counters = Counters::default();
-        let empty = Message::Result {
-            item_ids,
-            result: ItemResult {
-                x0,
-                y0,
-                width,
-                height,
-                rgba: Vec::new(),
-                counters,
-            },
-        };
-        let mut frame = empty.encode();
-        // Its payload ends in the empty pixel string (its length, 0) and the counters.
-        let tail = match postcard::to_allocvec(&counters) {
-            Ok(tail) => tail,
-            Err(e) => unreachable!("postcard cannot encode counters: {e}"),
-        };
-        let cut = frame.len() - tail.len() - 1;
-        frame.truncate(cut);
-        let bytes = width as usize * height as usize * 16;
-        frame.reserve(10 + bytes + tail.len());
-        // postcard's byte string: its length as a varint (LEB128), then the bytes.
-        let mut len = bytes;
-        loop {
-            let low = (len & 0x7f) as u8;
-            len >>= 7;
-            if len == 0 {
-                frame.push(low);
-                break;
-            }
-            frame.push(low | 0x80);
-        }
-        let start = frame.len();
-        frame.resize(start + bytes, 0);
-        write_pixels(&mut frame[start..]);
-        frame.extend_from_slice(&tail);
-        seal(&mut frame);
-        frame
-    }
-
     /// The message's kind code, also used as the transport tag.
     pub fn tag(&self) -> u32 {
         match self {
@@ -575,36 +522,6 @@ mod tests {
                 message: "has not received a message for 2.0 s".into(),
             },
         ]
-    }
-
-    #[test]
-    fn a_result_frame_written_in_place_is_the_encoded_result() {
-        for (w, h) in [(0u32, 0u32), (1, 1), (3, 2), (100, 90)] {
-            let rgba: Vec<[f32; 4]> = (0..w * h)
-                .map(|i| [i as f32 * 0.5, -0.25, f32::from_bits(i * 7919), 1.0])
-                .collect();
-            let ids = vec![7, 8, 9];
-            let message = Message::Result {
-                item_ids: ids.clone(),
-                result: ItemResult {
-                    x0: 5,
-                    y0: 300,
-                    width: w,
-                    height: h,
-                    rgba: rgba.clone(),
-                    counters: Counters::default(),
-                },
-            };
-            let frame = Message::result_frame(ids, (5, 300, w, h), |bytes| {
-                for (out, p) in bytes.chunks_exact_mut(16).zip(&rgba) {
-                    for (c, v) in out.chunks_exact_mut(4).zip(p) {
-                        c.copy_from_slice(&v.to_le_bytes());
-                    }
-                }
-            });
-            assert_eq!(frame, message.encode(), "{w}x{h}");
-            assert_eq!(Message::decode(Message::RESULT_TAG, &frame), Ok(message));
-        }
     }
 
     #[test]
