@@ -383,15 +383,9 @@ fn serve_with(
             // A result is composited from the bytes it came in (result_wire.rs).
             let (item_ids, pixels) =
                 read_result(envelope.bytes).map_err(|e| JobError::failed(from, e))?;
-            // A request waiting for this result is answered before the compositing.
-            for &id in &item_ids {
-                answer(cx, from, dealer.returned(from, id))?;
-            }
-            let start = Instant::now();
-            compositor
-                .accept_wire(&item_ids, pixels)
-                .map_err(|e| JobError::failed(from, e))?;
-            cx.stats.composite_seconds += start.elapsed().as_secs_f64();
+            take_piece(cx, &mut dealer, from, &item_ids, || {
+                compositor.accept_wire(&item_ids, pixels)
+            })?;
             continue;
         }
         let message = Message::decode(envelope.tag, &envelope.bytes)
@@ -404,14 +398,9 @@ fn serve_with(
                 answer(cx, from, dealer.request(from).into_iter().collect())?;
             }
             Message::Piece { item_ids, pixels } if direct => {
-                for &id in &item_ids {
-                    answer(cx, from, dealer.returned(from, id))?;
-                }
-                let start = Instant::now();
-                compositor
-                    .accept_run(&item_ids, pixels)
-                    .map_err(|e| JobError::failed(from, e))?;
-                cx.stats.composite_seconds += start.elapsed().as_secs_f64();
+                take_piece(cx, &mut dealer, from, &item_ids, || {
+                    compositor.accept_run(&item_ids, pixels)
+                })?;
             }
             Message::Region(pixels) if direct && !region_in[from] => {
                 let (x0, y0, w, h) = cx.layout.region_rect(from, width);
@@ -453,6 +442,24 @@ fn serve_with(
     }
     ranks.extend(done.into_iter().skip(1).flatten());
     Ok(output(cx, rgba, ranks))
+}
+
+/// A piece of `item_ids` from worker `from`: the requests waiting for those items are
+/// answered before the compositing, then `accept` gives it to the compositor (timed).
+fn take_piece(
+    cx: &mut RankContext,
+    dealer: &mut Dealer,
+    from: usize,
+    item_ids: &[u32],
+    accept: impl FnOnce() -> Result<(), String>,
+) -> Result<(), JobError> {
+    for &id in item_ids {
+        answer(cx, from, dealer.returned(from, id))?;
+    }
+    let start = Instant::now();
+    accept().map_err(|e| JobError::failed(from, e))?;
+    cx.stats.composite_seconds += start.elapsed().as_secs_f64();
+    Ok(())
 }
 
 /// Start handshake: every worker is in this job before anyone sends it job messages.
