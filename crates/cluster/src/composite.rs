@@ -1,8 +1,9 @@
 //! Combines result pieces into one rectangle of the image: tiles are placed, leaf-group partial
 //! images are composited front to back strictly in visibility order, buffering early arrivals.
 
+use crate::pixel_bytes::{pixel, PIXEL_BYTES};
 use crate::protocol::PixelRect;
-use crate::result_wire::{pixel, WirePixels};
+use crate::result_wire::WirePixels;
 use crate::schedule::Schedule;
 use przsweep_sweep::integrate::over;
 use przsweep_sweep::modes::RenderMode;
@@ -97,7 +98,7 @@ impl<'a> RegionCompositor<'a> {
     }
 
     /// [`RegionCompositor::accept_run`] for pixels left in the frame they came in: they are
-    /// composited from there (a piece that has to wait is decoded).
+    /// composited from there (a piece that has to wait keeps its frame until then).
     pub fn accept_wire(&mut self, ids: &[u32], piece: WirePixels) -> Result<(), String> {
         self.accept_piece(ids, Piece::Wire(piece))
     }
@@ -230,7 +231,7 @@ impl<'a> RegionCompositor<'a> {
                         bytemuck::cast_slice_mut::<[f32; 4], u8>(&mut row_pixels)
                             .copy_from_slice(bytes);
                     } else {
-                        for (px, b) in row_pixels.iter_mut().zip(bytes.chunks_exact(16)) {
+                        for (px, b) in row_pixels.iter_mut().zip(bytes.chunks_exact(PIXEL_BYTES)) {
                             *px = pixel(b);
                         }
                     }

@@ -11,7 +11,30 @@ use serde::{Deserializer, Serializer};
 use std::fmt;
 
 /// Bytes of one pixel on the wire.
-const PIXEL_BYTES: usize = 16;
+pub(crate) const PIXEL_BYTES: usize = 16;
+
+/// The number of pixels in a byte string of `len` bytes, or why it is not a whole number.
+pub(crate) fn whole_pixels(len: usize) -> Result<usize, String> {
+    if len.is_multiple_of(PIXEL_BYTES) {
+        Ok(len / PIXEL_BYTES)
+    } else {
+        Err(format!(
+            "{len} pixel bytes, not a multiple of {PIXEL_BYTES}"
+        ))
+    }
+}
+
+/// One pixel of the wire form ([`PIXEL_BYTES`] bytes).
+pub(crate) fn pixel(bytes: &[u8]) -> [f32; 4] {
+    std::array::from_fn(|c| {
+        f32::from_le_bytes([
+            bytes[4 * c],
+            bytes[4 * c + 1],
+            bytes[4 * c + 2],
+            bytes[4 * c + 3],
+        ])
+    })
+}
 
 /// Writes `rgba` as one byte string.
 pub(crate) fn serialize<S: Serializer>(rgba: &[[f32; 4]], s: S) -> Result<S::Ok, S::Error> {
@@ -35,14 +58,7 @@ pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f32; 4
 
 /// The pixels of `bytes` (a whole number of pixels).
 fn pixels_of(bytes: &[u8]) -> Vec<[f32; 4]> {
-    bytes
-        .chunks_exact(PIXEL_BYTES)
-        .map(|p| {
-            std::array::from_fn(|c| {
-                f32::from_le_bytes([p[4 * c], p[4 * c + 1], p[4 * c + 2], p[4 * c + 3]])
-            })
-        })
-        .collect()
+    bytes.chunks_exact(PIXEL_BYTES).map(pixel).collect()
 }
 
 /// Accepts the byte string in any of the forms a deserializer hands it over.
@@ -56,12 +72,7 @@ impl<'de> Visitor<'de> for PixelsVisitor {
     }
 
     fn visit_bytes<E: serde::de::Error>(self, bytes: &[u8]) -> Result<Self::Value, E> {
-        if !bytes.len().is_multiple_of(PIXEL_BYTES) {
-            return Err(E::custom(format!(
-                "{} pixel bytes, not a multiple of {PIXEL_BYTES}",
-                bytes.len()
-            )));
-        }
+        whole_pixels(bytes.len()).map_err(E::custom)?;
         Ok(pixels_of(bytes))
     }
 

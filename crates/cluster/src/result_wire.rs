@@ -7,11 +7,9 @@
 //! memory and copies), and decoding it into another vector took rank 0 about 1.2 ms more.
 
 use crate::framing::{seal, unframe, HEADER_BYTES};
+use crate::pixel_bytes::{whole_pixels, PIXEL_BYTES};
 use crate::protocol::{Counters, DecodeError, ItemResult, Message};
 use serde::Deserialize;
-
-/// Bytes of one pixel: four f32 little-endian, R G B A (pixel_bytes.rs).
-const PIXEL_BYTES: usize = 16;
 
 /// The encoded [`Message::Result`] of `item_ids` over `rect` (x0, y0, width, height) with
 /// default counters and an empty pixel string: its frame, and the counters' bytes that end
@@ -50,17 +48,11 @@ pub(crate) fn result_frame(
     frame.truncate(frame.len() - tail.len() - 1);
     let bytes = rect.2 as usize * rect.3 as usize * PIXEL_BYTES;
     frame.reserve(10 + bytes + tail.len());
-    // postcard's byte string: its length as a varint (LEB128), then the bytes.
-    let mut len = bytes;
-    loop {
-        let low = (len & 0x7f) as u8;
-        len >>= 7;
-        if len == 0 {
-            frame.push(low);
-            break;
-        }
-        frame.push(low | 0x80);
-    }
+    // postcard's byte string: its length as postcard writes a usize, then the bytes.
+    let mut frame = match postcard::to_extend(&bytes, frame) {
+        Ok(frame) => frame,
+        Err(e) => unreachable!("postcard cannot encode a length: {e}"),
+    };
     let start = frame.len();
     frame.resize(start + bytes, 0);
     write_pixels(&mut frame[start..]);
@@ -94,18 +86,6 @@ impl WirePixels {
     }
 }
 
-/// One pixel of the wire form.
-pub(crate) fn pixel(bytes: &[u8]) -> [f32; 4] {
-    std::array::from_fn(|c| {
-        f32::from_le_bytes([
-            bytes[4 * c],
-            bytes[4 * c + 1],
-            bytes[4 * c + 2],
-            bytes[4 * c + 3],
-        ])
-    })
-}
-
 /// The fields of a [`Message::Result`] in front of its pixels, in encoding order.
 #[derive(Deserialize)]
 struct ResultHead {
@@ -137,20 +117,12 @@ pub(crate) fn read_result(frame: Vec<u8>) -> Result<(Vec<u32>, WirePixels), Deco
     }
     let (head, rest): (ResultHead, _) = postcard::take_from_bytes(rest).map_err(malformed)?;
     let (pixels, rest): (&[u8], _) = postcard::take_from_bytes(rest).map_err(malformed)?;
+    let count =
+        whole_pixels(pixels.len()).map_err(|detail| DecodeError::Payload { kind, detail })?;
     let (_, rest): (Counters, _) = postcard::take_from_bytes(rest).map_err(malformed)?;
     if !rest.is_empty() {
         return Err(DecodeError::TrailingBytes { count: rest.len() });
     }
-    if !pixels.len().is_multiple_of(PIXEL_BYTES) {
-        return Err(DecodeError::Payload {
-            kind,
-            detail: format!(
-                "{} pixel bytes, not a multiple of {PIXEL_BYTES}",
-                pixels.len()
-            ),
-        });
-    }
-    let count = pixels.len() / PIXEL_BYTES;
     if u64::from(head.width) * u64::from(head.height) != count as u64 {
         return Err(DecodeError::PixelCount {
             width: head.width,
@@ -216,8 +188,11 @@ mod tests {
             assert_eq!(ids, vec![7, 8, 9]);
             assert_eq!((wire.x0, wire.y0, wire.width, wire.height), (5, 300, w, h));
             for row in 0..h as usize {
-                let decoded: Vec<[f32; 4]> =
-                    wire.row(row).chunks_exact(PIXEL_BYTES).map(pixel).collect();
+                let decoded: Vec<[f32; 4]> = wire
+                    .row(row)
+                    .chunks_exact(PIXEL_BYTES)
+                    .map(crate::pixel_bytes::pixel)
+                    .collect();
                 assert_eq!(decoded, rgba[row * w as usize..(row + 1) * w as usize]);
             }
         }

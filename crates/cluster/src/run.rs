@@ -9,6 +9,7 @@
 //! guided groups of a 2-rank job covered 650,000 pixels for a 262,144-pixel image. The dealer
 //! (deal.rs) keeps each rank's groups consecutive where it can.
 
+use crate::pixel_bytes::PIXEL_BYTES;
 use crate::protocol::{Counters, ItemResult, PixelRect, WorkItem};
 use crate::schedule::{JobPlan, Schedule};
 use crate::watchdog::InHand;
@@ -183,10 +184,10 @@ impl RunImage {
         let (area, pixels) = (self.area, &mut self.pixels);
         let rect = (d.x0, d.y0, d.width(), d.height());
         let frame = crate::result_wire::result_frame(ids.clone(), rect, |bytes| {
-            for (y, out) in (d.y0..d.y1).zip(bytes.chunks_exact_mut(dw * 16)) {
+            for (y, out) in (d.y0..d.y1).zip(bytes.chunks_exact_mut(dw * PIXEL_BYTES)) {
                 let at = (y - area.y0) as usize * w + (d.x0 - area.x0) as usize;
                 let row = &mut pixels[at..at + dw];
-                for (o, p) in out.chunks_exact_mut(16).zip(row.iter()) {
+                for (o, p) in out.chunks_exact_mut(PIXEL_BYTES).zip(row.iter()) {
                     for (c, v) in o.chunks_exact_mut(4).zip(p) {
                         c.copy_from_slice(&(*v as f32).to_le_bytes());
                     }
